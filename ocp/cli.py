@@ -1,0 +1,84 @@
+"""The ``headscan`` command line."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Callable
+
+from .scenario import ScenarioError, Scenario, load
+
+
+class UserError(Exception):
+    """A problem the user can fix; printed as one line, exit status ``code``."""
+
+    def __init__(self, message: str, code: int = 2):
+        super().__init__(message)
+        self.code = code
+
+
+def _scenario(args: argparse.Namespace) -> Scenario:
+    return load(args.env, tuple(args.set or ()))
+
+
+def cmd_points(args: argparse.Namespace) -> int:
+    from .points import format_table, penetration_report
+
+    report = penetration_report(_scenario(args))
+    print(json.dumps(report, indent=2) if args.json else format_table(report))
+    return 0
+
+
+def cmd_derive(args: argparse.Namespace) -> int:
+    from symbolic.codegen import GENERATED, derive
+
+    out = Path(args.out) if args.out else GENERATED
+    for path in derive(out):
+        print(path)
+    return 0
+
+
+def _add_env(p: argparse.ArgumentParser) -> None:
+    p.add_argument("env", nargs="?", default="environment.toml",
+                   help="scenario file (default: ./environment.toml)")
+    p.add_argument("--set", action="append", metavar="TABLE.KEY=VALUE",
+                   help="override one scenario value, e.g. --set robot.payload_mass=3")
+
+
+def parser() -> argparse.ArgumentParser:
+    """The argument parser with every subcommand."""
+    ap = argparse.ArgumentParser(prog="headscan", description=__doc__)
+    sub = ap.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("points", help="penetrations: surface points, reachability, optimum d2")
+    _add_env(p)
+    p.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    p.set_defaults(run=cmd_points)
+
+    p = sub.add_parser("derive", help="derive the model in SymPy and regenerate symbolic/generated")
+    p.add_argument("--out", help="write into this directory instead of symbolic/generated")
+    p.set_defaults(run=cmd_derive)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point: run one subcommand; user errors print one line and exit non-zero."""
+    args = parser().parse_args(argv)
+    run: Callable[[argparse.Namespace], int] = args.run
+    try:
+        return run(args)
+    except ScenarioError as exc:
+        print(f"headscan: error: {exc}", file=sys.stderr)
+        return 2
+    except UserError as exc:
+        print(f"headscan: error: {exc}", file=sys.stderr)
+        return exc.code
+    except KeyboardInterrupt:
+        print("headscan: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,114 @@
+"""The generated C library, compiled once per source version with the system's cc and loaded
+through ctypes. The build goes to $HEADSCAN_CACHE (default ~/.cache/headscan), keyed by a hash of
+the sources and flags, and is renamed into place atomically so parallel processes can share it."""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+from functools import cache
+from pathlib import Path
+
+import numpy as np
+
+from .codegen import GENERATED
+
+SOURCES = ("headscan.c", "headscan_model.c")
+HEADERS = ("headscan.h", "headscan_model.h")
+CFLAGS = ("-O2", "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-fPIC")
+
+
+class CompilerError(RuntimeError):
+    """No C compiler, or the generated sources failed to build."""
+
+
+def compiler() -> str:
+    """The C compiler: $CC, else cc or gcc on the PATH."""
+    for cand in (os.environ.get("CC"), "cc", "gcc"):
+        if cand and shutil.which(cand):
+            return cand
+    raise CompilerError("no C compiler found (set CC or install gcc)")
+
+
+def build(source_dir: Path = GENERATED, out: Path | None = None,
+          extra_flags: tuple[str, ...] = ()) -> Path:
+    """Compile the shared library from source_dir; returns its path (cached by content)."""
+    h = hashlib.sha256()
+    for name in SOURCES + HEADERS:
+        h.update((source_dir / name).read_bytes())
+    h.update(" ".join(CFLAGS + extra_flags).encode())
+    root = Path(os.environ.get("HEADSCAN_CACHE", Path.home() / ".cache" / "headscan"))
+    target = out or root / h.hexdigest()[:16] / "libheadscan.so"
+    if target.exists():
+        return target
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(suffix=".so", dir=target.parent)
+    os.close(fd)
+    cmd = [compiler(), *CFLAGS, *extra_flags, "-shared",
+           *(str(source_dir / s) for s in SOURCES), "-lm", "-o", tmp]
+    result = subprocess.run(cmd, capture_output=True, text=True)
+    if result.returncode != 0:
+        os.unlink(tmp)
+        raise CompilerError(f"building the C library failed: {result.stderr.strip()[:2000]}")
+    os.replace(tmp, target)
+    return target
+
+
+_D = ctypes.POINTER(ctypes.c_double)
+_I = ctypes.POINTER(ctypes.c_int)
+_SIGNATURES = {
+    "headscan_dgm": (None, [_D, _D, _D]),
+    "headscan_jacobian": (None, [_D, _D, _D]),
+    "headscan_igm": (ctypes.c_int, [_D, ctypes.c_double, ctypes.c_int, ctypes.c_int, _D, _D]),
+    "headscan_static_torques": (None, [_D, _D, _D, _D]),
+    "headscan_criterion_gradient": (None, [_D, _D, _D, _D]),
+    "headscan_pointwise_step": (ctypes.c_int, [_D, _D, _D, _D, ctypes.c_double, ctypes.c_double,
+                                               _D]),
+    "headscan_pointwise_trajectory": (
+        ctypes.c_int,
+        [ctypes.c_int, _D, ctypes.c_int, _D, _D, _D, ctypes.c_double, ctypes.c_double,
+         ctypes.c_double, ctypes.c_int, _D, _I],
+    ),
+}
+
+
+def load_library(path: Path) -> ctypes.CDLL:
+    """Load a built library and declare the public signatures."""
+    lib = ctypes.CDLL(str(path))
+    for name, (res, args) in _SIGNATURES.items():
+        fn = getattr(lib, name)
+        fn.restype, fn.argtypes = res, args
+    return lib
+
+
+@cache
+def library() -> ctypes.CDLL:
+    """The committed generated library, built on first use."""
+    return load_library(build())
+
+
+def ptr(a: np.ndarray) -> ctypes._Pointer:
+    """ctypes pointer to a C-contiguous float64 array."""
+    assert a.dtype == np.float64 and a.flags.c_contiguous
+    return a.ctypes.data_as(_D)
+
+
+def pointwise_trajectory(X: np.ndarray, branch_i: int, F: np.ndarray, p: np.ndarray,
+                         q0: np.ndarray, K: float, k0: float, tol: float, max_iter: int
+                         ) -> tuple[int, np.ndarray, np.ndarray]:
+    """Run headscan_pointwise_trajectory: (status, Q (N, 5), iterations (N,))."""
+    X = np.ascontiguousarray(X, float)
+    F = np.ascontiguousarray(F, float)
+    n = X.shape[0]
+    Q = np.zeros((n, 5))
+    its = np.zeros(n, dtype=np.intc)
+    status = library().headscan_pointwise_trajectory(
+        n, ptr(X), branch_i, ptr(F), ptr(np.ascontiguousarray(p, float)),
+        ptr(np.ascontiguousarray(q0, float)), K, k0, tol, max_iter, ptr(Q),
+        its.ctypes.data_as(_I),
+    )
+    return status, Q, its

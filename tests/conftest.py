@@ -1,0 +1,28 @@
+"""Shared fixtures: the default scenario and its 3 kg payload variant."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(Path(__file__).parent))
+
+from ocp.scenario import Scenario, load  # noqa: E402
+
+
+@pytest.fixture(scope="session")
+def root() -> Path:
+    return ROOT
+
+
+@pytest.fixture(scope="session")
+def scenario() -> Scenario:
+    return load(ROOT / "environment.toml")
+
+
+@pytest.fixture(scope="session")
+def payload_scenario() -> Scenario:
+    return load(ROOT / "environment.toml", ["robot.payload_mass=3"])

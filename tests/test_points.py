@@ -1,0 +1,107 @@
+"""`headscan points`: every penetration reported, reachable by default, optimum certified."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from ocp import cli
+from ocp.scenario import BRANCHES
+from symbolic.functions import function
+
+
+@pytest.fixture(scope="module")
+def report(root):
+    import contextlib
+    import io
+
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        assert cli.main(["points", str(root / "environment.toml"), "--json"]) == 0
+    return json.loads(buf.getvalue())
+
+
+def test_every_penetration_reachable(report, scenario):
+    assert [r["index"] for r in report] == list(range(len(scenario.penetrations.cx)))
+    assert all(r["status"] == "ok" and r["reachable"] for r in report)
+
+
+def test_surface_points_and_normals(report, scenario):
+    h = scenario.head
+    for r in report:
+        x, y, z = r["C"]
+        assert (x**2 + y**2) / h.a**2 + (z - h.d) ** 2 / h.b**2 == pytest.approx(1, abs=1e-12)
+        n = np.array(r["normal"])
+        grad = np.array([x / h.a**2, y / h.a**2, (z - h.d) / h.b**2])
+        np.testing.assert_allclose(n, grad / np.linalg.norm(grad), atol=1e-12)
+        assert r["alpha"] == pytest.approx(np.arccos(n[2]), abs=1e-12)
+
+
+def brute_force(X, F, scenario, n=20001):
+    """Independent of ocp.poses: a dense grid through the CasADi path, limits checked here."""
+    lim = scenario.limits
+    p = scenario.robot.params()
+    d2 = np.linspace(*lim.d2, n)
+    igm = function("igm").map(n)
+    crit = function("criterion").map(n)
+    best = (np.inf, None, None)
+    for i, j in BRANCHES:
+        Q = np.array(igm(np.tile(X, (n, 1)).T, d2, 1 if i == 1 else -1, 1 if j == 1 else -1, p))
+        ok = np.abs(Q[5]) <= 1
+        for k, rng in ((2, lim.theta3), (3, lim.theta4), (4, lim.theta5)):
+            ok &= (Q[k] >= rng[0]) & (Q[k] <= rng[1])
+        c = np.array(crit(Q[:5], np.tile(F, (n, 1)).T, p)).ravel()
+        c[~ok] = np.inf
+        k = int(np.argmin(c))
+        if c[k] < best[0]:
+            best = (c[k], d2[k], [i, j])
+    return best
+
+
+def test_optimum_is_global(report, scenario):
+    for r in report:
+        X = np.array([*r["C"], r["alpha"]])
+        F = -scenario.task.force * np.array(r["axis"])
+        cost, d2, branch = brute_force(X, F, scenario)
+        opt = r["optimum"]
+        assert opt["cost"] <= cost + 1e-9, (r["index"], opt, cost, d2, branch)
+        assert opt["cost"] == pytest.approx(cost, rel=1e-6)
+        # The intuitive choice (eq. 29) is never better than the optimum.
+        if r["intuitive"]:
+            assert r["intuitive"]["d2"] == pytest.approx(np.hypot(*r["C"][:2]))
+            assert r["intuitive"]["cost"] >= opt["cost"]
+
+
+def test_reachable_intervals_are_tight(report, scenario):
+    from ocp.poses import valid
+
+    for r in report:
+        X = np.array([*r["C"], r["alpha"]])
+        for e in r["reachable"]:
+            lo, hi = e["d2"]
+            b = tuple(e["branch"])
+            inside = np.linspace(lo, hi, 50)
+            assert valid(X[:, None], inside, b, scenario)[1].all()
+            for edge, step in ((lo, -1e-6), (hi, 1e-6)):
+                if scenario.limits.d2[0] < edge + step < scenario.limits.d2[1]:
+                    assert not valid(X, np.array(edge + step), b, scenario)[1]
+
+
+def test_tangent_axis_makes_the_first_penetrations_unreachable(root, capsys):
+    """Eq. 14 as printed (tangent) puts the wrist above the surface: with L1 = 1.2 the inner
+    penetrations cannot be reached; they are reported, not dropped."""
+    assert cli.main(["points", str(root / "environment.toml"), "--json",
+                     "--set", "task.probe_axis='tangent'"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert len(rep) == 15
+    assert rep[0]["status"] == "unreachable" and rep[0]["optimum"] is None
+    assert rep[0]["alpha"] > np.pi / 2
+
+
+def test_table_output(root, capsys):
+    assert cli.main(["points", str(root / "environment.toml")]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert len(out) == 2 + 15
+    assert "optimum" in out[0]
