@@ -5,10 +5,10 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
-from .scenario import ScenarioError, Scenario, load
+from .scenario import Scenario, ScenarioError, load
 
 
 class UserError(Exception):

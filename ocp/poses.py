@@ -64,7 +64,7 @@ def criterion(Q: np.ndarray, F: np.ndarray, p: np.ndarray) -> np.ndarray:
 
 def reachable_intervals(X: np.ndarray, branch: Branch, scenario: Scenario,
                         grid: int = 1501) -> list[tuple[float, float]]:
-    """Maximal d2 intervals in the stroke where the pose on ``branch`` is valid (edges to 1e-9 m)."""
+    """Maximal d2 intervals where the pose on ``branch`` is valid (edges to 1e-9 m)."""
     lo, hi = scenario.limits.d2
     d2 = np.linspace(lo, hi, grid)
     _, ok = valid(X[:, None], d2, branch, scenario)

@@ -158,7 +158,9 @@ def _used_symbols(reps: list[tuple[sp.Symbol, sp.Expr]], exprs: list[sp.Expr]) -
 def python_source(functions: list[Generated], reduced: list[Eliminated]) -> str:
     """model.py: one function per Generated, taking vectors and a math namespace m."""
     pr = _PyPrinter({"standard": "python3"})
-    out = [f'"""{HEADER_NOTE}', "", "Each function takes its vectors and a namespace m with sin, cos, sqrt, atan2, fmax, pi.", '"""', ""]
+    out = [f'"""{HEADER_NOTE}', "",
+           "Each function takes its vectors and a namespace m (sin, cos, sqrt, atan2, fmax, pi).",
+           '"""', ""]
     for g, (reps, exprs) in zip(functions, reduced, strict=True):
         args = ", ".join(n for n, _ in g.inputs)
         rows, cols = g.output.shape

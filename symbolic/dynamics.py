@@ -17,7 +17,6 @@ from .parameters import (
     contact_force,
     inertias,
     joint_accelerations,
-    joint_coordinates,
     joint_velocities,
     named,
     parameters,
@@ -37,7 +36,7 @@ def link_inertia(i: int) -> sp.Matrix:
 def inverse_dynamics() -> sp.Matrix:
     """tau(Q, Qdot, Qddot, F) of all five joints [N m, N for d2]: RNEA."""
     T = frames()
-    q, qd, qdd = joint_coordinates(), joint_velocities(), joint_accelerations()
+    qd, qdd = joint_velocities(), joint_accelerations()
     omega, domega, acc = sp.zeros(3, 1), sp.zeros(3, 1), -gravity()
     kin = {}
     for i in range(1, 6):

@@ -15,7 +15,7 @@ from functools import cache
 
 import sympy as sp
 
-from .parameters import joint_coordinates, named, parameters, PARAM_NAMES, task_coordinates
+from .parameters import PARAM_NAMES, joint_coordinates, named, parameters, task_coordinates
 
 
 def dh_transform(d: sp.Expr, theta: sp.Expr, a: sp.Expr, alpha: sp.Expr) -> sp.Matrix:

@@ -1,4 +1,4 @@
-"""Instantaneous kinematics: the 4x5 Jacobian J = dX/dQ (eq. 17) and its time derivative (eq. 18)."""
+"""Instantaneous kinematics: the 4x5 Jacobian J = dX/dQ (eq. 17) and dJ/dt (eq. 18)."""
 
 from __future__ import annotations
 

@@ -52,7 +52,8 @@ def test_c_equals_casadi_at_random_inputs(lib, scenario):
         ):
             _, got = _c(lib, name, n, *args)
             expected = np.array(function(ref)(*args)).ravel()  # row-major, as C
-            np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12 * np.abs(expected).max())
+            scale = np.abs(expected).max()
+            np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12 * scale)
 
 
 def test_c_igm_equals_casadi_and_leaves_q_untouched_when_unreachable(lib, scenario):

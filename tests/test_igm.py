@@ -1,4 +1,4 @@
-"""The closed-form IGM (eq. 7-10): round trips on every branch, the physical task, unreachability."""
+"""The closed-form IGM (eq. 7-10): round trips, the physical task on every branch, reachability."""
 
 from __future__ import annotations
 
