@@ -40,6 +40,30 @@ def cmd_derive(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_solve(args: argparse.Namespace) -> int:
+    from .run import METHODS, comparison_table, run
+    from .solution import Unreachable
+
+    methods = []
+    for item in args.method or list(METHODS):
+        for name in item.split(","):
+            if name not in METHODS:
+                raise UserError(f"--method {name}: unknown, choose from {', '.join(METHODS)}")
+            methods.append(name)
+    scenario = _scenario(args)
+    try:
+        summary, failures = run(scenario, Path(args.out), methods, quiet=args.quiet,
+                                make_figures=not args.no_figures)
+    except Unreachable as exc:
+        raise UserError(f"unreachable: {exc}", code=1) from None
+    print(comparison_table(summary, scenario))
+    if not args.quiet:
+        print(f"wrote {args.out}/summary.json", file=sys.stderr)
+    if failures:
+        raise UserError("; ".join(failures), code=1)
+    return 0
+
+
 def _add_env(p: argparse.ArgumentParser) -> None:
     p.add_argument("env", nargs="?", default="environment.toml",
                    help="scenario file (default: ./environment.toml)")
@@ -56,6 +80,15 @@ def parser() -> argparse.ArgumentParser:
     _add_env(p)
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.set_defaults(run=cmd_points)
+
+    p = sub.add_parser("solve", help="plan the inspection and solve the d2 trajectory")
+    _add_env(p)
+    p.add_argument("--out", default="out", help="output directory (default: out)")
+    p.add_argument("--method", action="append",
+                   help="method(s), comma-separated or repeated (default: all)")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    p.set_defaults(run=cmd_solve)
 
     p = sub.add_parser("derive", help="derive the model in SymPy and regenerate symbolic/generated")
     p.add_argument("--out", help="write into this directory instead of symbolic/generated")

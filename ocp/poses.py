@@ -50,11 +50,12 @@ def within_ranges(Q: np.ndarray, limits: Limits, tol: float = 0.0) -> np.ndarray
     return ok
 
 
-def valid(X: np.ndarray, d2: np.ndarray, branch: Branch, scenario: Scenario
-          ) -> tuple[np.ndarray, np.ndarray]:
-    """(Q, ok): the poses and where they exist (|c4| <= 1) within stroke and joint ranges."""
+def valid(X: np.ndarray, d2: np.ndarray, branch: Branch, scenario: Scenario,
+          limits: Limits | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(Q, ok): the poses and where they exist (|c4| <= 1) within stroke and joint ranges
+    (of ``limits``, default the scenario's)."""
     Q, c4 = poses(X, d2, branch, scenario.robot.params())
-    return Q, (np.abs(c4) <= 1.0) & within_ranges(Q, scenario.limits)
+    return Q, (np.abs(c4) <= 1.0) & within_ranges(Q, limits or scenario.limits)
 
 
 def criterion(Q: np.ndarray, F: np.ndarray, p: np.ndarray) -> np.ndarray:
@@ -108,38 +109,40 @@ class Optimum:
 
 
 def _objective(X: np.ndarray, F: np.ndarray, d2: np.ndarray, branch: Branch,
-               scenario: Scenario) -> np.ndarray:
-    Q, ok = valid(X, d2, branch, scenario)
+               scenario: Scenario, limits: Limits) -> np.ndarray:
+    Q, ok = valid(X, d2, branch, scenario, limits)
     return np.where(ok, criterion(Q, F, scenario.robot.params()), np.inf)
 
 
 def branch_minimum(X: np.ndarray, F: np.ndarray, branch: Branch, scenario: Scenario,
-                   grid: int = GRID) -> tuple[np.ndarray, np.ndarray]:
+                   limits: Limits | None = None, grid: int = GRID
+                   ) -> tuple[np.ndarray, np.ndarray]:
     """Global minimum over the stroke on one branch for samples X (4, S), F (3, S): (d2, cost).
 
     A grid over the whole stroke finds the best cell; golden-section search refines it. Cells
     next to an invalid grid point are refined too, so an optimum on a range edge is found.
     """
-    lo, hi = scenario.limits.d2
+    limits = limits or scenario.limits
+    lo, hi = limits.d2
     S = X.shape[1]
     g = np.linspace(lo, hi, grid)
     Xs, Fs = X[:, :, None], F[:, :, None]
-    cost = _objective(Xs, Fs, np.broadcast_to(g, (S, grid)), branch, scenario)
+    cost = _objective(Xs, Fs, np.broadcast_to(g, (S, grid)), branch, scenario, limits)
     k = np.argmin(cost, axis=1)
     best = cost[np.arange(S), k]
     a = g[np.clip(k - 1, 0, grid - 1)]
     b = g[np.clip(k + 1, 0, grid - 1)]
     ratio = (np.sqrt(5) - 1) / 2
     x1, x2 = b - ratio * (b - a), a + ratio * (b - a)
-    f1 = _objective(X, F, x1, branch, scenario)
-    f2 = _objective(X, F, x2, branch, scenario)
+    f1 = _objective(X, F, x1, branch, scenario, limits)
+    f2 = _objective(X, F, x2, branch, scenario, limits)
     for _ in range(GOLDEN_STEPS):
         left = f1 < f2
         b = np.where(left, x2, b)
         a = np.where(left, a, x1)
         x2n = np.where(left, x1, a + ratio * (b - a))
         x1n = np.where(left, b - ratio * (b - a), x2)
-        f_new = _objective(X, F, np.where(left, x1n, x2n), branch, scenario)
+        f_new = _objective(X, F, np.where(left, x1n, x2n), branch, scenario, limits)
         f1, f2 = np.where(left, f_new, f2), np.where(left, f1, f_new)
         x1, x2 = x1n, x2n
     xm = np.where(f1 < f2, x1, x2)
@@ -151,9 +154,10 @@ def branch_minimum(X: np.ndarray, F: np.ndarray, branch: Branch, scenario: Scena
 
 
 def global_minimum(X: np.ndarray, F: np.ndarray, scenario: Scenario,
-                   branches: tuple[Branch, ...] = BRANCHES) -> Optimum:
+                   branches: tuple[Branch, ...] = BRANCHES, limits: Limits | None = None
+                   ) -> Optimum:
     """Per-sample global minimum over the stroke and every branch (no smoothness, no speed)."""
-    per = {b: branch_minimum(X, F, b, scenario) for b in branches}
+    per = {b: branch_minimum(X, F, b, scenario, limits) for b in branches}
     costs = np.stack([per[b][1] for b in branches])
     k = np.argmin(costs, axis=0)
     S = X.shape[1]

@@ -26,3 +26,15 @@ def scenario() -> Scenario:
 @pytest.fixture(scope="session")
 def payload_scenario() -> Scenario:
     return load(ROOT / "environment.toml", ["robot.payload_mass=3"])
+
+
+SHORT = [
+    "penetrations.cx=[0.4720, 0.3540, 0.7080]",
+    "penetrations.cy=[0.0, 0.2044, 0.0]",
+]
+
+
+@pytest.fixture(scope="session")
+def short_scenario() -> Scenario:
+    """Three penetrations of the report: a trajectory of about 15 s."""
+    return load(ROOT / "environment.toml", SHORT)

@@ -1,0 +1,85 @@
+"""`headscan solve`: outputs, the objective recomputed from the CSV, atomic writes, errors."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from conftest import SHORT
+
+from ocp import cli
+from ocp.output import CSV_COLUMNS, read_csv
+
+
+@pytest.fixture(scope="module")
+def solved(root, tmp_path_factory):
+    out = tmp_path_factory.mktemp("solve") / "out"
+    args = ["solve", str(root / "environment.toml"), "--out", str(out), "--quiet",
+            "--method", "intuitive,pointwise"]
+    for s in SHORT:
+        args += ["--set", s]
+    assert cli.main(args) == 0
+    return out
+
+
+def test_summary_keys(solved):
+    s = json.loads((solved / "summary.json").read_text())
+    for key in ("samples", "dt", "duration_s"):
+        assert key in s
+    for name in ("intuitive", "pointwise"):
+        m = s["methods"][name]
+        for key in ("objective", "max_task_error", "d2_max_speed", "d2_max_accel",
+                    "within_limits", "wall_s", "status", "branch"):
+            assert key in m, (name, key)
+    assert s["validation"]["perturbation"]["samples_beaten"] == 0
+
+
+def test_csv_columns_and_objective(solved):
+    s = json.loads((solved / "summary.json").read_text())
+    for name in ("intuitive", "pointwise"):
+        path = solved / f"trajectory_{name}.csv"
+        header = path.read_text().split("\n", 1)[0].split(",")
+        assert tuple(header) == CSV_COLUMNS
+        c = read_csv(path)
+        assert len(c["t"]) == s["samples"]
+        J = np.trapezoid(c["tau3"] ** 2 + c["tau4"] ** 2 + c["tau5"] ** 2, c["t"])
+        assert J == pytest.approx(s["methods"][name]["objective"], rel=1e-10)
+
+
+def test_figures_written(solved):
+    for name in ("fig09_perturbation.png", "fig10_torques_intuitive.png", "fig11_d2.png",
+                 "fig12_static_vs_dynamic.png"):
+        data = (solved / name).read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
+
+
+def test_unreachable_stops_with_time_and_penetration(root, tmp_path, capsys):
+    out = tmp_path / "out"
+    args = ["solve", str(root / "environment.toml"), "--out", str(out), "--quiet",
+            "--method", "intuitive", "--set", "robot.L1=0.6"]
+    assert cli.main(args) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1
+    assert "t = 0.000 s" in err[0] and "penetration 0" in err[0] and "|c4|" in err[0]
+    assert not out.exists() or not any(out.iterdir())
+    assert not list(tmp_path.glob(".out-*"))
+
+
+def test_unknown_method(root, tmp_path, capsys):
+    assert cli.main(["solve", str(root / "environment.toml"), "--out", str(tmp_path / "o"),
+                     "--method", "magic"]) == 2
+    assert "unknown" in capsys.readouterr().err
+
+
+def test_not_converged_is_reported_not_answered(root, tmp_path, capsys):
+    out = tmp_path / "out"
+    args = ["solve", str(root / "environment.toml"), "--out", str(out), "--quiet",
+            "--method", "pointwise", "--set", "pointwise.max_iter=2", "--no-figures"]
+    for s in SHORT:
+        args += ["--set", s]
+    assert cli.main(args) == 1
+    assert "not converged" in capsys.readouterr().err
+    s = json.loads((out / "summary.json").read_text())
+    assert s["methods"]["pointwise"]["ok"] is False
+    assert not (out / "trajectory_pointwise.csv").exists()
