@@ -42,7 +42,7 @@ def cmd_derive(args: argparse.Namespace) -> int:
 
 def cmd_solve(args: argparse.Namespace) -> int:
     from .run import METHODS, comparison_table, run
-    from .solution import Unreachable
+    from .solution import UnreachableError
 
     methods = []
     for item in args.method or list(METHODS):
@@ -54,7 +54,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
     try:
         summary, failures = run(scenario, Path(args.out), methods, quiet=args.quiet,
                                 make_figures=not args.no_figures)
-    except Unreachable as exc:
+    except UnreachableError as exc:
         raise UserError(f"unreachable: {exc}", code=1) from None
     print(comparison_table(summary, scenario))
     if not args.quiet:

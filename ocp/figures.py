@@ -7,11 +7,11 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from .planner import Trajectory  # noqa: E402
-from .scenario import Scenario  # noqa: E402
+from .planner import Trajectory
+from .scenario import Scenario
 
 STYLE = {"pointwise": ("C0", "-"), "intuitive": ("C3", "--"), "ocp": ("C2", "-"),
          "lower bound": ("k", ":")}

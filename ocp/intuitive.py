@@ -10,18 +10,19 @@ from .planner import Trajectory
 from .points import intuitive_d2
 from .poses import poses
 from .scenario import BRANCHES, Branch, Scenario
-from .solution import Solution, Unreachable, objective, torques
+from .solution import Solution, UnreachableError, objective, torques
 
 
 def on_branch(traj: Trajectory, scenario: Scenario, branch: Branch) -> Solution:
-    """Q = IGM(X, d2 = r, branch) along the trajectory; Unreachable names the first bad sample."""
+    """Q = IGM(X, d2 = r, branch) along the trajectory; raises UnreachableError at a bad sample."""
     start = time.perf_counter()
     Q, c4 = poses(traj.X, intuitive_d2(traj.X), branch, scenario.robot.params())
     bad = np.flatnonzero(np.abs(c4) > 1)
     if bad.size:
         k = int(bad[0])
-        raise Unreachable(f"intuitive d2 = {Q[1, k]:.4f} m at {traj.describe(k)}: not reachable "
-                          f"on branch {list(branch)} (|c4| = {abs(c4[k]):.3f} > 1)")
+        raise UnreachableError(
+            f"intuitive d2 = {Q[1, k]:.4f} m at {traj.describe(k)}: not reachable on branch "
+            f"{list(branch)} (|c4| = {abs(c4[k]):.3f} > 1)")
     return Solution("intuitive", branch, Q, "ok", True, time.perf_counter() - start)
 
 
@@ -34,13 +35,13 @@ def solve(traj: Trajectory, scenario: Scenario, branches: tuple[Branch, ...] = B
     for b in branches:
         try:
             sol = on_branch(traj, scenario, b)
-        except Unreachable as exc:
+        except UnreachableError as exc:
             reasons.append(str(exc))
             continue
         J = objective(traj.t, torques(sol.Q, traj.F, p))
         if best is None or J < best[0]:
             best = (J, sol)
     if best is None:
-        raise Unreachable(reasons[0])
+        raise UnreachableError(reasons[0])
     sol = best[1]
     return Solution(sol.method, sol.branch, sol.Q, sol.status, True, time.perf_counter() - start)

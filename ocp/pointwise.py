@@ -24,7 +24,7 @@ from .points import intuitive_d2
 from .poses import poses, reachable_intervals
 from .progress import Progress
 from .scenario import Branch, Scenario
-from .solution import Solution, Unreachable
+from .solution import Solution, UnreachableError
 
 CHUNK = 1000  # samples per call into C, so progress can be shown between calls
 
@@ -39,7 +39,7 @@ def start_pose(traj: Trajectory, scenario: Scenario, branch: Branch) -> np.ndarr
         return Q
     intervals = reachable_intervals(X0, branch, scenario)
     if not intervals:
-        raise Unreachable(f"{traj.describe(0)}: no d2 in the stroke reaches it on branch "
+        raise UnreachableError(f"{traj.describe(0)}: no d2 in the stroke reaches it on branch "
                           f"{list(branch)}")
     lo, hi = intervals[0]
     return poses(X0, np.array(0.5 * (lo + hi)), branch, p)[0]
@@ -74,13 +74,11 @@ def _run_casadi(X, F, p, q0, K, k0, tol, max_iter, progress):
     Q, its, failed = np.zeros((n, 5)), np.zeros(n, int), 0
     q = np.array(q0, float)
     for s in range(n):
-        for it in range(1, max_iter + 1):
+        it, dq = 0, np.inf
+        while dq >= tol and it < max_iter:
             qn = np.array(step(q, X[s], F[s], p, K, k0)).ravel()
-            dq = np.linalg.norm(qn - q)
-            q = qn
-            if dq < tol:
-                break
-        else:
+            dq, q, it = np.linalg.norm(qn - q), qn, it + 1
+        if dq >= tol:
             it, failed = max_iter + 1, failed + 1
         Q[s], its[s] = q, it
         if s % CHUNK == 0:
@@ -110,7 +108,7 @@ def solve(traj: Trajectory, scenario: Scenario, branch: Branch | None = None,
                                                     st.k0, st.tolerance, st.max_iter)
             if rc < 0:
                 k = a - rc - 1
-                raise Unreachable(f"{traj.describe(k)}: J J^T singular in the pointwise step")
+                raise UnreachableError(f"{traj.describe(k)}: J J^T singular in the pointwise step")
             failed += rc
             Q[a:b], its[a:b], q = Qc, itc, Qc[-1]
             progress.update(b)

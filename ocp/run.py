@@ -149,4 +149,4 @@ def rate(n: int, seconds: float) -> str:
     return f"{n / max(seconds, 1e-9):,.0f}/s"
 
 
-__all__ = ["METHODS", "comparison_table", "run", "solve_all", "np"]
+__all__ = ["METHODS", "comparison_table", "np", "run", "solve_all"]

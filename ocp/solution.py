@@ -15,7 +15,7 @@ from .poses import within_ranges
 from .scenario import Branch, Limits, Scenario
 
 
-class Unreachable(RuntimeError):
+class UnreachableError(RuntimeError):
     """A sample of the task that a method cannot reach; the message names time and penetration."""
 
 

@@ -9,7 +9,7 @@ import numpy as np
 
 from symbolic.functions import evaluate
 
-from .iik import joint_rates, time_derivatives, arm_task
+from .iik import arm_task, joint_rates, time_derivatives
 from .planner import Trajectory
 from .poses import criterion, global_minimum, poses
 from .scenario import BRANCHES, Scenario

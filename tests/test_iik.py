@@ -44,7 +44,7 @@ def test_augmented_system_matches_finite_differences(fine):
 def test_without_the_djdt_term_accelerations_are_wrong(fine):
     """The report's eq. 27 (pseudo-inverse, no dJ/dt Qdot): rates that do not follow d2(t)."""
     sc, traj, Q, d2dot, _ = fine
-    Qdot, Qddot = pseudo_inverse_rates(Q, arm_task(traj.Xdot, 1), arm_task(traj.Xddot, 1),
+    Qdot, _ = pseudo_inverse_rates(Q, arm_task(traj.Xdot, 1), arm_task(traj.Xddot, 1),
                                        sc.robot.params())
     moving = np.linalg.norm(traj.Xdot, axis=0) > 0.05
     assert np.abs(Qdot[1, moving] - d2dot[moving]).max() > 0.01
