@@ -123,3 +123,19 @@ def fig12_static_vs_dynamic(traj: Trajectory, static: np.ndarray, dynamic: np.nd
              f"more than {summary['away_from_switches_window_s']} s away from them")
     styles = {"static": ("C0", "-"), "full dynamics": ("C1", "--")}
     return fig_torques(traj, {"static": static, "full dynamics": dynamic}, title, path, styles)
+
+
+def fig_criterion(traj: Trajectory, curves: dict[str, np.ndarray], title: str, path: Path
+                  ) -> Path:
+    """tau3² + tau4² + tau5² over time for several methods."""
+    fig, ax = plt.subplots(figsize=(11, 4.2))
+    shade_contact(ax, traj)
+    for name, c in curves.items():
+        color, ls = STYLE.get(name, ("C4", "-"))
+        ax.plot(traj.t, c, color=color, ls=ls, lw=1.2, label=name)
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel("tau3²+tau4²+tau5² [N² m²]")
+    ax.set_title(title)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=5, fontsize=8)
+    ax.grid(alpha=0.3)
+    return _save(fig, path)

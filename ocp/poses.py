@@ -51,11 +51,11 @@ def within_ranges(Q: np.ndarray, limits: Limits, tol: float = 0.0) -> np.ndarray
 
 
 def valid(X: np.ndarray, d2: np.ndarray, branch: Branch, scenario: Scenario,
-          limits: Limits | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """(Q, ok): the poses and where they exist (|c4| <= 1) within stroke and joint ranges
+          limits: Limits | None = None, c4_max: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """(Q, ok): the poses and where they exist (|c4| <= c4_max) within stroke and joint ranges
     (of ``limits``, default the scenario's)."""
     Q, c4 = poses(X, d2, branch, scenario.robot.params())
-    return Q, (np.abs(c4) <= 1.0) & within_ranges(Q, limits or scenario.limits)
+    return Q, (np.abs(c4) <= c4_max) & within_ranges(Q, limits or scenario.limits)
 
 
 def criterion(Q: np.ndarray, F: np.ndarray, p: np.ndarray) -> np.ndarray:
@@ -109,13 +109,13 @@ class Optimum:
 
 
 def _objective(X: np.ndarray, F: np.ndarray, d2: np.ndarray, branch: Branch,
-               scenario: Scenario, limits: Limits) -> np.ndarray:
-    Q, ok = valid(X, d2, branch, scenario, limits)
+               scenario: Scenario, limits: Limits, c4_max: float) -> np.ndarray:
+    Q, ok = valid(X, d2, branch, scenario, limits, c4_max)
     return np.where(ok, criterion(Q, F, scenario.robot.params()), np.inf)
 
 
 def branch_minimum(X: np.ndarray, F: np.ndarray, branch: Branch, scenario: Scenario,
-                   limits: Limits | None = None, grid: int = GRID
+                   limits: Limits | None = None, grid: int = GRID, c4_max: float = 1.0
                    ) -> tuple[np.ndarray, np.ndarray]:
     """Global minimum over the stroke on one branch for samples X (4, S), F (3, S): (d2, cost).
 
@@ -127,22 +127,22 @@ def branch_minimum(X: np.ndarray, F: np.ndarray, branch: Branch, scenario: Scena
     S = X.shape[1]
     g = np.linspace(lo, hi, grid)
     Xs, Fs = X[:, :, None], F[:, :, None]
-    cost = _objective(Xs, Fs, np.broadcast_to(g, (S, grid)), branch, scenario, limits)
+    cost = _objective(Xs, Fs, np.broadcast_to(g, (S, grid)), branch, scenario, limits, c4_max)
     k = np.argmin(cost, axis=1)
     best = cost[np.arange(S), k]
     a = g[np.clip(k - 1, 0, grid - 1)]
     b = g[np.clip(k + 1, 0, grid - 1)]
     ratio = (np.sqrt(5) - 1) / 2
     x1, x2 = b - ratio * (b - a), a + ratio * (b - a)
-    f1 = _objective(X, F, x1, branch, scenario, limits)
-    f2 = _objective(X, F, x2, branch, scenario, limits)
+    f1 = _objective(X, F, x1, branch, scenario, limits, c4_max)
+    f2 = _objective(X, F, x2, branch, scenario, limits, c4_max)
     for _ in range(GOLDEN_STEPS):
         left = f1 < f2
         b = np.where(left, x2, b)
         a = np.where(left, a, x1)
         x2n = np.where(left, x1, a + ratio * (b - a))
         x1n = np.where(left, b - ratio * (b - a), x2)
-        f_new = _objective(X, F, np.where(left, x1n, x2n), branch, scenario, limits)
+        f_new = _objective(X, F, np.where(left, x1n, x2n), branch, scenario, limits, c4_max)
         f1, f2 = np.where(left, f_new, f2), np.where(left, f1, f_new)
         x1, x2 = x1n, x2n
     xm = np.where(f1 < f2, x1, x2)

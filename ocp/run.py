@@ -10,10 +10,10 @@ from typing import Any
 
 import numpy as np
 
-from . import figures, intuitive, pointwise, validation
+from . import figures, intuitive, optimal, pointwise, validation
 from .output import Staging, trajectory_table, write_csv
 from .planner import Trajectory, plan
-from .poses import criterion
+from .poses import criterion, global_minimum
 from .scenario import Scenario
 from .solution import Solution, measures, torques
 
@@ -21,6 +21,7 @@ Method = Callable[[Trajectory, Scenario, bool], Solution]
 METHODS: dict[str, Method] = {
     "intuitive": lambda traj, sc, quiet: intuitive.solve(traj, sc),
     "pointwise": lambda traj, sc, quiet: pointwise.solve(traj, sc, quiet=quiet),
+    "ocp": lambda traj, sc, quiet: optimal.solve(traj, sc, quiet=quiet),
 }
 
 
@@ -48,6 +49,10 @@ def comparison_table(summary: dict[str, Any], scenario: Scenario) -> str:
             f"{'':>7} {'[s]':>9}",
             f"{'(limit)':<10} {'':>12} {'':>11} {lim.d2_speed:>10.3g} {lim.d2_accel:>10.3g}"]
     for name, m in summary["methods"].items():
+        if "objective" not in m:
+            rows.append(f"{name:<10} {'-':>12} {'-':>11} {'-':>10} {'-':>10} {'-':>7} "
+                        f"{m['wall_s']:>9.3f}  {m['status']}")
+            continue
         rows.append(f"{name:<10} {m['objective']:>12.2f} {m['max_task_error']:>11.2e} "
                     f"{m['d2_max_speed']:>10.4g} {m['d2_max_accel']:>10.4g} "
                     f"{'yes' if m['within_limits'] else 'NO':>7} {m['wall_s']:>9.3f}  "
@@ -88,8 +93,10 @@ def run(scenario: Scenario, out: Path, methods: list[str], quiet: bool = False,
         if "pointwise" in sols and sols["pointwise"].ok:
             summary["validation"] = validate_pointwise(traj, sols, scenario, stage, case,
                                                        make_figures, quiet)
+        if "ocp" in sols:
+            summary["lower_bound"] = lower_bound(traj, scenario, summary)
         if make_figures:
-            compare_figures(traj, sols, scenario, stage, case)
+            compare_figures(traj, sols, scenario, stage, case, summary.get("lower_bound"))
         summary["total_wall_s"] = time.perf_counter() - started
         stage.json("summary.json", summary)
         stage.commit()
@@ -121,8 +128,19 @@ def validate_pointwise(traj: Trajectory, sols: dict[str, Solution], scenario: Sc
     return out
 
 
+def lower_bound(traj: Trajectory, scenario: Scenario, summary: dict[str, Any]
+                ) -> dict[str, Any]:
+    """Per-sample global minimum of the criterion over the stroke, the joint ranges and every
+    branch, with no rate limits and no smoothness: no method can be below its integral."""
+    opt = global_minimum(traj.X, traj.F, scenario)
+    J = float(np.trapezoid(opt.cost, traj.t))
+    above = {name: (m["objective"] / J - 1.0) * 100.0
+             for name, m in summary["methods"].items() if "objective" in m}
+    return {"objective": J, "percent_above": above, "_cost": opt.cost}
+
+
 def compare_figures(traj: Trajectory, sols: dict[str, Solution], scenario: Scenario,
-                    stage: Staging, case: str) -> None:
+                    stage: Staging, case: str, bound: dict[str, Any] | None = None) -> None:
     """Figs. 10-11 (pointwise against intuitive) and, with the OCP, the three-way comparison."""
     p = scenario.robot.params()
     ok = {n: s for n, s in sols.items() if s.ok}
@@ -143,6 +161,12 @@ def compare_figures(traj: Trajectory, sols: dict[str, Solution], scenario: Scena
         stage.write("ocp_torques.png", lambda path: figures.fig_torques(
             traj, {n: tau[n] for n in names},
             f"Torques and criterion of the three methods ({case})", path))
+        crit = {n: np.sum(tau[n] ** 2, axis=0) for n in names}
+        if bound is not None:
+            crit["lower bound"] = bound["_cost"]
+        stage.write("ocp_criterion.png", lambda path: figures.fig_criterion(
+            traj, crit, f"Criterion over time ({case}); lower bound: per-sample global minimum "
+                        f"without rate limits", path))
 
 
 def rate(n: int, seconds: float) -> str:

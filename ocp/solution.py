@@ -85,7 +85,10 @@ def limit_report(Q: np.ndarray, dt: float, limits: Limits) -> dict[str, Any]:
 
 
 def measures(sol: Solution, traj: Trajectory, scenario: Scenario) -> dict[str, Any]:
-    """The summary.json entry of one method."""
+    """The summary.json entry of one method (status only if it produced no trajectory)."""
+    if not np.isfinite(sol.Q).all():
+        return {"status": sol.status, "ok": sol.ok, "branch": list(sol.branch),
+                "wall_s": sol.wall_s, **sol.info}
     p = scenario.robot.params()
     tau = torques(sol.Q, traj.F, p)
     out: dict[str, Any] = {

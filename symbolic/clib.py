@@ -34,22 +34,28 @@ def compiler() -> str:
     raise CompilerError("no C compiler found (set CC or install gcc)")
 
 
+def cache_root() -> Path:
+    """Where compiled libraries are kept: $HEADSCAN_CACHE or ~/.cache/headscan."""
+    return Path(os.environ.get("HEADSCAN_CACHE", Path.home() / ".cache" / "headscan"))
+
+
 def build(source_dir: Path = GENERATED, out: Path | None = None,
-          extra_flags: tuple[str, ...] = ()) -> Path:
-    """Compile the shared library from source_dir; returns its path (cached by content)."""
+          extra_flags: tuple[str, ...] = (), sources: tuple[str, ...] = SOURCES,
+          headers: tuple[str, ...] = HEADERS, cflags: tuple[str, ...] = CFLAGS,
+          name: str = "libheadscan.so") -> Path:
+    """Compile a shared library from source_dir; returns its path (cached by content)."""
     h = hashlib.sha256()
-    for name in SOURCES + HEADERS:
-        h.update((source_dir / name).read_bytes())
-    h.update(" ".join(CFLAGS + extra_flags).encode())
-    root = Path(os.environ.get("HEADSCAN_CACHE", Path.home() / ".cache" / "headscan"))
-    target = out or root / h.hexdigest()[:16] / "libheadscan.so"
+    for src in sources + headers:
+        h.update((source_dir / src).read_bytes())
+    h.update(" ".join(cflags + extra_flags).encode())
+    target = out or cache_root() / h.hexdigest()[:16] / name
     if target.exists():
         return target
     target.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(suffix=".so", dir=target.parent)
     os.close(fd)
-    cmd = [compiler(), *CFLAGS, *extra_flags, "-shared",
-           *(str(source_dir / s) for s in SOURCES), "-lm", "-o", tmp]
+    cmd = [compiler(), *cflags, *extra_flags, "-shared",
+           *(str(source_dir / s) for s in sources), "-lm", "-o", tmp]
     result = subprocess.run(cmd, capture_output=True, text=True)
     if result.returncode != 0:
         os.unlink(tmp)
@@ -68,6 +74,11 @@ _SIGNATURES = {
     "headscan_criterion_gradient": (None, [_D, _D, _D, _D]),
     "headscan_pointwise_step": (ctypes.c_int, [_D, _D, _D, _D, ctypes.c_double, ctypes.c_double,
                                                _D]),
+    "headscan_valid_intervals": (
+        None,
+        [ctypes.c_int, _D, _D, ctypes.c_int, ctypes.c_int, _D, _D, ctypes.c_double,
+         ctypes.c_double, ctypes.c_double, ctypes.c_double, ctypes.c_double, _D, _D, _I],
+    ),
     "headscan_pointwise_trajectory": (
         ctypes.c_int,
         [ctypes.c_int, _D, ctypes.c_int, _D, _D, _D, ctypes.c_double, ctypes.c_double,
@@ -91,6 +102,13 @@ def library() -> ctypes.CDLL:
     return load_library(build())
 
 
+@cache
+def ocp_stage_library() -> Path:
+    """The CasADi-generated OCP stage functions (headscan_ocp.c), compiled, for ca.external."""
+    return build(sources=("headscan_ocp.c",), headers=(), cflags=("-O2", "-fPIC"),
+                 name="libheadscan_ocp.so")
+
+
 def ptr(a: np.ndarray) -> ctypes._Pointer:
     """ctypes pointer to a C-contiguous float64 array."""
     assert a.dtype == np.float64 and a.flags.c_contiguous
@@ -112,3 +130,20 @@ def pointwise_trajectory(X: np.ndarray, branch_i: int, F: np.ndarray, p: np.ndar
         its.ctypes.data_as(_I),
     )
     return status, Q, its
+
+
+def valid_intervals(X: np.ndarray, d2: np.ndarray, branch: tuple[int, int], p: np.ndarray,
+                    ranges: np.ndarray, c4_max: float, stroke: tuple[float, float],
+                    step: float = 0.01, tol: float = 1e-9
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """headscan_valid_intervals: (lo, hi, ok) per sample for X (N, 4) and d2 (N,)."""
+    X = np.ascontiguousarray(X, float)
+    d2 = np.ascontiguousarray(d2, float)
+    n = d2.size
+    lo, hi = np.full(n, np.nan), np.full(n, np.nan)
+    ok = np.zeros(n, dtype=np.intc)
+    library().headscan_valid_intervals(
+        n, ptr(X), ptr(d2), branch[0], branch[1], ptr(np.ascontiguousarray(p, float)),
+        ptr(np.ascontiguousarray(ranges, float)), c4_max, stroke[0], stroke[1], step, tol,
+        ptr(lo), ptr(hi), ok.ctypes.data_as(_I))
+    return lo, hi, ok.astype(bool)

@@ -217,14 +217,52 @@ def c_source(functions: list[Generated], reduced: list[Eliminated]) -> tuple[str
     return "\n".join(body), "\n".join(protos)
 
 
+OCP_STAGE = "headscan_ocp"
+
+
+def ocp_stage_source(model_source: str) -> str:
+    """CasADi-generated C of the OCP's per-sample criterion and its d2 derivatives.
+
+    Built from the freshly generated model.py text (not the installed one), so the two can never
+    disagree. Inputs (d2, X, F, p, si, sj): one sample; outputs criterion, d/dd2, d2/dd2^2.
+    """
+    import math
+    from types import SimpleNamespace
+
+    import casadi as ca
+
+    ns: dict = {}
+    exec(compile(model_source, "model.py", "exec"), ns)
+    m = SimpleNamespace(sin=ca.sin, cos=ca.cos, sqrt=ca.sqrt, atan2=ca.atan2, fmax=ca.fmax,
+                        pi=math.pi)
+    d2, si, sj = ca.SX.sym("d2"), ca.SX.sym("si"), ca.SX.sym("sj")
+    X, F, p = ca.SX.sym("X", 4), ca.SX.sym("F", 3), ca.SX.sym("p", len(parameters.PARAM_NAMES))
+    q = ca.vertcat(*ns["igm"](X, [d2], [si], [sj], p, m))[:5]
+    c = ca.vertcat(*ns["criterion"](q, F, p, m))
+    dc = ca.gradient(c, d2)
+    ddc = ca.gradient(dc, d2)
+    args, names = [d2, X, F, p, si, sj], ["d2", "X", "F", "p", "si", "sj"]
+    cg = ca.CodeGenerator(OCP_STAGE + ".c", {"with_header": False})
+    fc = ca.Function(f"{OCP_STAGE}_c", args, [c], names, ["c"])
+    cg.add(fc)
+    # CasADi's IPOPT plugin differentiates f once for its multiplier output; with this
+    # jac_<name> in the library the external function has that derivative.
+    cg.add(fc.jacobian())
+    cg.add(ca.Function(f"{OCP_STAGE}_c_dc", args, [c, dc], names, ["c", "dc"]))
+    cg.add(ca.Function(f"{OCP_STAGE}_ddc", args, [ddc], names, ["ddc"]))
+    return f"/* {HEADER_NOTE} (CasADi {ca.__version__} code generator) */\n" + cg.dump()
+
+
 def derive(out: Path = GENERATED) -> list[Path]:
     """Derive the model and write every generated file into out; returns the paths written."""
     out.mkdir(parents=True, exist_ok=True)
     functions = model_functions()
     reduced = [eliminate(g) for g in functions]
     c_body, c_protos = c_source(functions, reduced)
+    model_py = python_source(functions, reduced)
     files = {
-        "model.py": python_source(functions, reduced),
+        "model.py": model_py,
+        f"{OCP_STAGE}.c": ocp_stage_source(model_py),
         "headscan_model.c": c_body,
         "headscan_model.h": c_protos,
         "__init__.py": f'"""{HEADER_NOTE}"""\n',

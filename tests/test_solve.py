@@ -16,7 +16,7 @@ from ocp.output import CSV_COLUMNS, read_csv
 def solved(root, tmp_path_factory):
     out = tmp_path_factory.mktemp("solve") / "out"
     args = ["solve", str(root / "environment.toml"), "--out", str(out), "--quiet",
-            "--method", "intuitive,pointwise"]
+            "--method", "intuitive,pointwise,ocp"]
     for s in SHORT:
         args += ["--set", s]
     assert cli.main(args) == 0
@@ -27,17 +27,19 @@ def test_summary_keys(solved):
     s = json.loads((solved / "summary.json").read_text())
     for key in ("samples", "dt", "duration_s"):
         assert key in s
-    for name in ("intuitive", "pointwise"):
+    for name in ("intuitive", "pointwise", "ocp"):
         m = s["methods"][name]
         for key in ("objective", "max_task_error", "d2_max_speed", "d2_max_accel",
                     "within_limits", "wall_s", "status", "branch"):
             assert key in m, (name, key)
     assert s["validation"]["perturbation"]["samples_beaten"] == 0
+    assert s["methods"]["ocp"]["within_limits"] is True
+    assert s["lower_bound"]["objective"] <= s["methods"]["ocp"]["objective"]
 
 
 def test_csv_columns_and_objective(solved):
     s = json.loads((solved / "summary.json").read_text())
-    for name in ("intuitive", "pointwise"):
+    for name in ("intuitive", "pointwise", "ocp"):
         path = solved / f"trajectory_{name}.csv"
         header = path.read_text().split("\n", 1)[0].split(",")
         assert tuple(header) == CSV_COLUMNS
@@ -49,7 +51,8 @@ def test_csv_columns_and_objective(solved):
 
 def test_figures_written(solved):
     for name in ("fig09_perturbation.png", "fig10_torques_intuitive.png", "fig11_d2.png",
-                 "fig12_static_vs_dynamic.png"):
+                 "fig12_static_vs_dynamic.png", "ocp_d2.png", "ocp_torques.png",
+                 "ocp_criterion.png"):
         data = (solved / name).read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
 

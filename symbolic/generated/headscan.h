@@ -58,6 +58,21 @@ int headscan_pointwise_trajectory(int n, const double *X, int i, const double *F
                                   const double *q0, double K, double k0, double tol,
                                   int max_iter, double *Q, int *iterations);
 
+/* The valid d2 interval around d2 on branch (i, j): the widest [lo, hi] in [d2_min, d2_max]
+ * containing d2 where the IGM exists with |c4| <= c4_max and theta3, theta4, theta5 lie in
+ * ranges = {lo3, hi3, lo4, hi4, lo5, hi5} (use -HUGE_VAL / HUGE_VAL for none). Marches outward
+ * in steps of `step` [m] and bisects the first invalid step to `tol` [m]; an invalid gap narrower
+ * than `step` can be missed. Returns 0, or 1 if d2 itself is not valid (lo, hi untouched). */
+int headscan_valid_interval(const double *X, double d2, int i, int j, const double *p,
+                            const double *ranges, double c4_max, double d2_min, double d2_max,
+                            double step, double tol, double *lo, double *hi);
+
+/* headscan_valid_interval for n samples: X (n x 4), d2 (n), lo and hi (n), ok (n: 0 or 1). */
+void headscan_valid_intervals(int n, const double *X, const double *d2, int i, int j,
+                              const double *p, const double *ranges, double c4_max,
+                              double d2_min, double d2_max, double step, double tol,
+                              double *lo, double *hi, int *ok);
+
 #ifdef __cplusplus
 }
 #endif

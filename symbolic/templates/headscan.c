@@ -119,3 +119,62 @@ int headscan_pointwise_trajectory(int n, const double *X, int i, const double *F
     }
     return failed;
 }
+
+static int pose_valid(const double *X, double d2, double si, double sj, const double *p,
+                      const double *ranges, double c4_max) {
+    double out[6];
+    int k;
+    headscan_igm_eval(X, d2, si, sj, p, out);
+    if (!(fabs(out[5]) <= c4_max)) return 0;
+    for (k = 0; k < 3; ++k)
+        if (!(out[2 + k] >= ranges[2 * k] && out[2 + k] <= ranges[2 * k + 1])) return 0;
+    return 1;
+}
+
+/* From a valid d2 towards `limit`: the last valid point before the first invalid step. */
+static double march(const double *X, double d2, double limit, double si, double sj,
+                    const double *p, const double *ranges, double c4_max, double step,
+                    double tol) {
+    double dir = limit > d2 ? 1.0 : -1.0, good = d2, bad;
+    for (;;) {
+        double next = good + dir * step;
+        if (dir * (next - limit) >= 0.0) {
+            if (pose_valid(X, limit, si, sj, p, ranges, c4_max)) return limit;
+            bad = limit;
+            break;
+        }
+        if (!pose_valid(X, next, si, sj, p, ranges, c4_max)) {
+            bad = next;
+            break;
+        }
+        good = next;
+    }
+    while (fabs(bad - good) > tol) {
+        double mid = 0.5 * (good + bad);
+        if (pose_valid(X, mid, si, sj, p, ranges, c4_max))
+            good = mid;
+        else
+            bad = mid;
+    }
+    return good;
+}
+
+int headscan_valid_interval(const double *X, double d2, int i, int j, const double *p,
+                            const double *ranges, double c4_max, double d2_min, double d2_max,
+                            double step, double tol, double *lo, double *hi) {
+    double si = i == 1 ? 1.0 : -1.0, sj = j == 1 ? 1.0 : -1.0;
+    if (d2 < d2_min || d2 > d2_max || !pose_valid(X, d2, si, sj, p, ranges, c4_max)) return 1;
+    *lo = march(X, d2, d2_min, si, sj, p, ranges, c4_max, step, tol);
+    *hi = march(X, d2, d2_max, si, sj, p, ranges, c4_max, step, tol);
+    return 0;
+}
+
+void headscan_valid_intervals(int n, const double *X, const double *d2, int i, int j,
+                              const double *p, const double *ranges, double c4_max,
+                              double d2_min, double d2_max, double step, double tol,
+                              double *lo, double *hi, int *ok) {
+    int s;
+    for (s = 0; s < n; ++s)
+        ok[s] = !headscan_valid_interval(X + 4 * s, d2[s], i, j, p, ranges, c4_max, d2_min,
+                                         d2_max, step, tol, lo + s, hi + s);
+}

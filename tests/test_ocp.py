@@ -1,0 +1,102 @@
+"""The whole-trajectory OCP: feasibility on every sample, optimality against independent bounds,
+failures reported as failures."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from conftest import SHORT
+
+from ocp import cli, optimal, pointwise, solver
+from ocp.guess import initial_guess
+from ocp.planner import plan
+from ocp.poses import criterion, global_minimum, poses
+from ocp.problem import problem
+from ocp.scenario import load
+from ocp.solution import objective, torques
+
+
+@pytest.fixture(scope="module")
+def short(short_scenario):
+    traj = plan(short_scenario)
+    return traj, optimal.solve(traj, short_scenario)
+
+
+def test_feasible_on_every_sample(short, short_scenario):
+    """Checked here from the samples, independent of the solver's own check."""
+    traj, sol = short
+    lim = short_scenario.limits
+    assert sol.ok, sol.status
+    d2 = sol.Q[1]
+    assert lim.d2[0] <= d2.min() and d2.max() <= lim.d2[1]
+    assert np.abs(np.diff(d2)).max() / traj.dt <= lim.d2_speed
+    assert np.abs(np.diff(d2, 2)).max() / traj.dt**2 <= lim.d2_accel
+    for j, (a, b) in lim.joint_ranges().items():
+        assert a <= sol.Q[j - 1].min() and sol.Q[j - 1].max() <= b
+    Q, c4 = poses(traj.X, d2, sol.branch, short_scenario.robot.params())
+    assert np.abs(c4).max() <= 1 - short_scenario.ocp.reach_margin
+    np.testing.assert_allclose(Q, sol.Q, atol=0)
+
+
+def test_between_lower_bound_and_intuitive(short, short_scenario):
+    traj, sol = short
+    p = short_scenario.robot.params()
+    J = objective(traj.t, torques(sol.Q, traj.F, p))
+    bound = np.trapezoid(global_minimum(traj.X, traj.F, short_scenario).cost, traj.t)
+    pw = pointwise.solve(traj, short_scenario)
+    J_pw = objective(traj.t, torques(pw.Q, traj.F, p))
+    assert bound <= J <= 1.05 * J_pw
+
+
+def test_loose_limits_recover_the_pointwise_optimum(root):
+    """With the rate limits out of the way and no smoothness the OCP is the per-sample problem:
+    it must find the per-sample optimum found independently by the report's iteration."""
+    sc = load(root / "environment.toml", [*SHORT, "limits.d2_speed=100.0",
+                                          "limits.d2_accel=1e6", "ocp.smoothness=0.0",
+                                          "ocp.branch=[1, 1]"])
+    traj = plan(sc)
+    sol = optimal.solve(traj, sc)
+    pw = pointwise.solve(traj, sc)
+    assert sol.ok, sol.status
+    p = sc.robot.params()
+    np.testing.assert_allclose(criterion(sol.Q, traj.F, p), criterion(pw.Q, traj.F, p),
+                               rtol=1e-6, atol=1e-6)
+
+
+def test_auto_reports_every_branch(short):
+    _, sol = short
+    assert set(sol.info["branches"]) == {"11", "12", "21", "22"}
+    best = min((v["objective"], k) for k, v in sol.info["branches"].items() if v["ok"])
+    assert best[1] == f"{sol.branch[0]}{sol.branch[1]}"
+
+
+def test_ipopt_failure_is_not_an_answer(short_scenario):
+    traj = plan(short_scenario)
+    guess = initial_guess(traj, short_scenario, (1, 1))
+    sol = solver.solve(problem(traj, short_scenario, (1, 1)), guess, {"ipopt.max_iter": 2})
+    assert not sol.ok
+    assert "Maximum_Iterations_Exceeded" in sol.status and "worst constraint" in sol.status
+
+
+def test_stroke_too_short_fails_with_exit_1(root, tmp_path, capsys):
+    out = tmp_path / "out"
+    args = ["solve", str(root / "environment.toml"), "--out", str(out), "--quiet",
+            "--no-figures", "--method", "ocp", "--set", "limits.d2=[0.0, 0.3]"]
+    assert cli.main(args) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1
+    assert "ocp: no feasible branch" in err[0] and "penetration 2" in err[0]
+    s = json.loads((out / "summary.json").read_text())
+    assert s["methods"]["ocp"]["ok"] is False
+    assert not (out / "trajectory_ocp.csv").exists()
+
+
+def test_speed_limit_too_low_is_infeasible(root):
+    """Penetrations 0 and 9 share no valid d2: the axis must travel, and at 0.1 mm/s cannot."""
+    sc = load(root / "environment.toml", ["penetrations.cx=[0.472, 1.416]",
+                                          "penetrations.cy=[0.0, 0.0]", "limits.d2_speed=1e-4"])
+    sol = optimal.solve(plan(sc), sc)
+    assert not sol.ok
+    assert "within d2_speed = 0.0001 m/s" in sol.status
