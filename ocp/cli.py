@@ -64,6 +64,17 @@ def cmd_solve(args: argparse.Namespace) -> int:
     return 0
 
 
+def _delegate(module: str) -> Callable[[argparse.Namespace], int]:
+    """A subcommand whose implementation is ``main(args)`` of another module (imported late)."""
+
+    def run(args: argparse.Namespace) -> int:
+        import importlib
+
+        return importlib.import_module(module).main(args)
+
+    return run
+
+
 def _add_env(p: argparse.ArgumentParser) -> None:
     p.add_argument("env", nargs="?", default="environment.toml",
                    help="scenario file (default: ./environment.toml)")
@@ -89,6 +100,31 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.set_defaults(run=cmd_solve)
+
+    p = sub.add_parser("bench", help="benchmarks; writes results/benchmark.json")
+    _add_env(p)
+    p.add_argument("--out", default="results/benchmark.json", help="output JSON file")
+    p.add_argument("--quick", action="store_true", help="fewer repetitions and sizes")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    p.set_defaults(run=_delegate("ocp.bench"))
+
+    p = sub.add_parser("codegen", help="copy the generated C library for your own build")
+    _add_env(p)
+    p.add_argument("--out", required=True, help="directory to write the library into")
+    p.set_defaults(run=_delegate("symbolic.export"))
+
+    p = sub.add_parser("view", help="3D pictures (and an animation) of the inspection")
+    _add_env(p)
+    p.add_argument("--out", default="results", help="output directory (default: results)")
+    p.add_argument("--times", help="comma-separated instants [s] to draw (default: a few)")
+    p.add_argument("--animate", action="store_true", help="also write an animation")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    p.set_defaults(run=_delegate("ocp.view"))
+
+    p = sub.add_parser("urdf", help="write the manipulator as URDF")
+    _add_env(p)
+    p.add_argument("--out", required=True, help="URDF file to write")
+    p.set_defaults(run=_delegate("ocp.urdf"))
 
     p = sub.add_parser("derive", help="derive the model in SymPy and regenerate symbolic/generated")
     p.add_argument("--out", help="write into this directory instead of symbolic/generated")

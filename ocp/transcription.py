@@ -139,3 +139,4 @@ def transcribe(prob: D2Problem, d2_guess: np.ndarray) -> NLP:
     p_value = np.vstack([traj.X, traj.F]).ravel(order="F")
     return NLP(x, P, f, g, lbx, ubx, lbg, ubg, p_value, groups,
                {"grad_f": grad_f, "jac_g": jac_g, "hess_lag": hess})
+
