@@ -3,8 +3,9 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
+SWEEP := --param robot.L1=1.0:1.4:9 --param robot.payload_mass=0,1.5,3
 
-.PHONY: setup run test lint derive bench clean
+.PHONY: setup run test lint derive results bench sweep notebook clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -14,15 +15,34 @@ $(STAMP): pyproject.toml
 
 setup: $(STAMP)
 
+# The main job: plan the inspection, solve it three ways, validate, write out/.
 run: setup
-	$(BIN)/headscan points environment.toml
+	$(BIN)/headscan solve environment.toml --out out
 
 test: setup
 	$(BIN)/ruff check .
 	$(BIN)/python -m pytest -q
 
+lint: setup
+	$(BIN)/ruff check .
+
+# Regenerate symbolic/generated/ from the SymPy derivation.
 derive: setup
 	$(BIN)/headscan derive
 
+# Everything committed under results/ (several minutes; bench alone about ten).
+results: setup
+	$(BIN)/headscan solve environment.toml --out results/noload --quiet
+	$(BIN)/headscan solve environment.toml --out results/payload3kg --quiet --set robot.payload_mass=3
+	$(BIN)/headscan view environment.toml --out results --animate --quiet
+	rm -rf results/sweep && $(BIN)/headscan sweep environment.toml $(SWEEP) --out results/sweep --quiet
+	$(BIN)/headscan bench environment.toml --out results/benchmark.json --quiet
+
+bench: setup
+	$(BIN)/headscan bench environment.toml --out results/benchmark.json
+
+notebook: setup
+	$(BIN)/jupytext --to ipynb notebooks/explore.py -o notebooks/explore.ipynb
+
 clean:
-	rm -rf $(VENV) build *.egg-info .pytest_cache .hypothesis
+	rm -rf $(VENV) build *.egg-info .pytest_cache .hypothesis out

@@ -8,6 +8,7 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
+from .planner import PlanningError
 from .scenario import Scenario, ScenarioError, load
 
 
@@ -126,6 +127,18 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="URDF file to write")
     p.set_defaults(run=_delegate("ocp.urdf"))
 
+    p = sub.add_parser("sweep", help="design study: solve a grid of scenario variants on Dask")
+    _add_env(p)
+    p.add_argument("--param", action="append", metavar="TABLE.KEY=START:STOP:COUNT|V1,V2,...",
+                   help="a swept key (repeat for a grid)")
+    p.add_argument("--out", default="sweep", help="output directory (default: sweep)")
+    p.add_argument("--scheduler", help="address of an existing Dask scheduler (tcp://host:port)")
+    p.add_argument("--workers", type=int, help="local workers (default: one per core)")
+    p.add_argument("--resume", action="store_true", help="continue an interrupted sweep")
+    p.add_argument("--no-pointwise", action="store_true", help="skip the pointwise comparison")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    p.set_defaults(run=_delegate("ocp.sweep"))
+
     p = sub.add_parser("derive", help="derive the model in SymPy and regenerate symbolic/generated")
     p.add_argument("--out", help="write into this directory instead of symbolic/generated")
     p.set_defaults(run=cmd_derive)
@@ -139,6 +152,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return run(args)
     except ScenarioError as exc:
+        print(f"headscan: error: {exc}", file=sys.stderr)
+        return 2
+    except PlanningError as exc:
         print(f"headscan: error: {exc}", file=sys.stderr)
         return 2
     except UserError as exc:

@@ -1,6 +1,6 @@
 """Initial guess for the OCP: dynamic programming over a d2 grid, with the speed limit.
 
-On every GUESS_STRIDE-th sample the criterion is evaluated on a grid over the stroke (invalid
+Every STAGE_SPACING seconds the criterion is evaluated on a grid over the stroke (invalid
 poses cost infinity); the cheapest path through the grid that moves at most d2_speed between
 samples is found by dynamic programming. This keeps the guess in one connected valid region over
 time, which the pointwise optimum does not (it can hop between disjoint valid d2 intervals), and
@@ -16,7 +16,7 @@ from .poses import criterion, valid
 from .scenario import Branch, Scenario
 from .transcription import InfeasibleError
 
-GUESS_STRIDE = 10   # samples between DP stages
+STAGE_SPACING = 0.1  # [s] between DP stages (at least one sample)
 MIN_GRID, MAX_GRID = 101, 801
 
 
@@ -67,8 +67,9 @@ def dp_path(cost: np.ndarray, reach: int) -> tuple[np.ndarray, int]:
 def initial_guess(traj: Trajectory, scenario: Scenario, branch: Branch) -> np.ndarray:
     """A valid, speed-limited d2 at every sample; InfeasibleError names where none exists."""
     n = traj.samples
-    k = np.unique(np.r_[np.arange(0, n, GUESS_STRIDE), n - 1])
-    dt_stage = GUESS_STRIDE * traj.dt
+    stride = max(1, round(STAGE_SPACING / traj.dt))
+    k = np.unique(np.r_[np.arange(0, n, stride), n - 1])
+    dt_stage = stride * traj.dt
     grid = _grid(scenario, dt_stage)
     cost = stage_costs(traj, scenario, branch, k, grid)
     where = f"on branch {list(branch)} in the stroke {list(scenario.limits.d2)} m"

@@ -31,7 +31,9 @@ def solve_branch(traj: Trajectory, scenario: Scenario, branch: Branch) -> Soluti
                         False, time.perf_counter() - start)
     t_guess = time.perf_counter() - start
     try:
-        sol = solver.solve(problem(traj, scenario, branch), guess)
+        sol = solver.solve(problem(traj, scenario, branch), guess,
+                           transcription=scenario.ocp.transcription,
+                           knot_spacing=scenario.ocp.knot_spacing)
     except InfeasibleError as exc:
         return Solution("ocp", branch, np.full((5, traj.samples), np.nan), f"infeasible: {exc}",
                         False, time.perf_counter() - start)

@@ -21,7 +21,8 @@ class Progress:
             return
         self.last = now
         rate = done / max(now - self.start, 1e-9)
-        msg = f"{self.label}: {done}/{self.total} {self.unit} ({rate:,.0f}/s){extra}"
+        shown = f"{rate:,.0f}" if rate >= 10 else f"{rate:.2g}"
+        msg = f"{self.label}: {done}/{self.total} {self.unit} ({shown}/s){extra}"
         end = "\r" if self.tty and done < self.total else "\n"
         print(msg.ljust(70), end=end, file=sys.stderr, flush=True)
 

@@ -146,6 +146,8 @@ class OcpSettings:
     smoothness: float
     reach_margin: float
     branch: Branch | None  # None: "auto"
+    transcription: str = "spline"  # "spline" or "samples"
+    knot_spacing: float = 0.1      # [s] between spline knots
 
 
 @dataclass(frozen=True)
@@ -341,9 +343,13 @@ def from_dict(raw: dict[str, Any], where: str = "environment.toml") -> Scenario:
     t.done()
 
     t = table("ocp")
+    transcription = t.get("transcription")
+    if transcription not in ("spline", "samples"):
+        raise t.fail("transcription", f'expected "spline" or "samples", got {transcription!r}')
     ocp = OcpSettings(
         t.number("smoothness", nonneg=True), t.number("reach_margin", nonneg=True),
-        t.branch("branch", allow_auto=True),
+        t.branch("branch", allow_auto=True), transcription,
+        t.number("knot_spacing", positive=True),
     )
     if ocp.reach_margin >= 1:
         raise t.fail("reach_margin", f"must be below 1, got {ocp.reach_margin}")

@@ -17,7 +17,17 @@ import numpy as np
 from .poses import poses
 from .problem import D2Problem
 from .solution import Solution, limit_report
-from .transcription import NLP, transcribe
+from .transcription import (
+    NLP,
+    knot_stride,
+    quasi_interpolant,
+    transcribe,
+    transcribe_spline,
+    valid_bounds,
+)
+
+NEAR_EDGE = 0.05   # [m] samples whose guess is this close to an interval edge get a row at once
+MAX_ROUNDS = 6     # active-set rounds of the spline transcription
 
 IPOPT_OPTIONS: dict[str, Any] = {
     "ipopt.print_level": 0,
@@ -89,24 +99,80 @@ def run_ipopt(nlp: NLP, x0: np.ndarray, options: dict[str, Any] | None = None) -
                    worst_constraint(nlp, x, g))
 
 
-def solve(prob: D2Problem, d2_guess: np.ndarray, options: dict[str, Any] | None = None
-          ) -> Solution:
+def solve_samples(prob: D2Problem, d2_guess: np.ndarray, options: dict[str, Any] | None
+                  ) -> tuple[np.ndarray, Outcome, dict[str, Any]]:
+    """One d2 per sample (transcription.transcribe)."""
+    t0 = time.perf_counter()
+    nlp = transcribe(prob, d2_guess)
+    t1 = time.perf_counter()
+    out = run_ipopt(nlp, d2_guess, options)
+    return out.d2, out, {"transcription": "samples", "transcribe_s": t1 - t0,
+                         "variables": int(nlp.lbx.size), "constraints": int(nlp.lbg.size)}
+
+
+def solve_spline(prob: D2Problem, d2_guess: np.ndarray, knot_spacing: float,
+                 options: dict[str, Any] | None) -> tuple[np.ndarray, Outcome, dict[str, Any]]:
+    """d2 a cubic B-spline (transcription.transcribe_spline), valid-interval rows added where
+    the samples need them until every sample is inside its interval."""
+    t0 = time.perf_counter()
+    traj = prob.traj
+    lo, hi = valid_bounds(prob, d2_guess)
+    t_int = time.perf_counter() - t0
+    stride = knot_stride(traj.dt, knot_spacing)
+    rows = np.flatnonzero(np.minimum(d2_guess - lo, hi - d2_guess) < NEAR_EDGE)
+    c0, t_nlp, build, solve_s, iters = None, 0.0, 0.0, 0.0, 0
+    rnd = 0
+    for rnd in range(1, MAX_ROUNDS + 1):  # noqa: B007 - reported after the loop
+        t1 = time.perf_counter()
+        nlp, ev = transcribe_spline(prob, stride, rows, (lo, hi))
+        if c0 is None:
+            c0 = quasi_interpolant(d2_guess, stride, ev.m)
+        t_nlp += time.perf_counter() - t1
+        out = run_ipopt(nlp, c0, options)
+        build, solve_s, iters = build + out.build_s, solve_s + out.solve_s, iters + out.iterations
+        d2 = ev.d2(out.d2)
+        if not out.success:
+            break
+        bad = np.flatnonzero((d2 < lo) | (d2 > hi))
+        if not bad.size:
+            break
+        near = (bad[:, None] + np.arange(-stride, stride + 1)[None, :]).ravel()
+        rows = np.union1d(rows, np.clip(near, 0, traj.samples - 1))
+        c0 = out.d2
+    else:
+        out = Outcome(out.d2, "interval rows still violated after active-set rounds", False,
+                      out.iterations, out.objective, out.build_s, out.solve_s,
+                      ("valid d2 interval", int(bad[0]), float(np.maximum(lo - d2, d2 - hi).max())))
+    total = Outcome(out.d2, out.status, out.success, iters, out.objective, build, solve_s,
+                    out.worst)
+    info = {"transcription": "spline", "knot_stride_samples": stride, "active_set_rounds": rnd,
+            "interval_rows": int(rows.size), "intervals_s": t_int, "transcribe_s": t_nlp,
+            "variables": int(nlp.lbx.size), "constraints": int(nlp.lbg.size)}
+    return d2, total, info
+
+
+def solve(prob: D2Problem, d2_guess: np.ndarray, options: dict[str, Any] | None = None,
+          transcription: str = "spline", knot_spacing: float = 0.1) -> Solution:
     """Solve one branch's problem from a valid guess; ``ok`` only for a verified success."""
     start = time.perf_counter()
-    nlp = transcribe(prob, d2_guess)
-    t_nlp = time.perf_counter() - start
-    out = run_ipopt(nlp, d2_guess, options)
-    Q, c4 = poses(prob.traj.X, out.d2, prob.branch, prob.params)
+    if transcription == "samples":
+        d2, out, tinfo = solve_samples(prob, d2_guess, options)
+    elif transcription == "spline":
+        d2, out, tinfo = solve_spline(prob, d2_guess, knot_spacing, options)
+    else:
+        raise ValueError(f"unknown transcription {transcription!r}")
+    Q, c4 = poses(prob.traj.X, d2, prob.branch, prob.params)
     wall = time.perf_counter() - start
     info: dict[str, Any] = {
         "ipopt_status": out.status, "ipopt_iterations": out.iterations,
-        "transcribe_s": t_nlp, "build_s": out.build_s, "solve_s": out.solve_s,
-        "nlp_objective": out.objective, "variables": int(nlp.lbx.size),
-        "constraints": int(nlp.lbg.size),
+        "build_s": out.build_s, "solve_s": out.solve_s, "nlp_objective": out.objective,
+        **tinfo,
     }
     traj = prob.traj
     if not out.success:
         name, k, v = out.worst
+        if name.endswith("(spline)"):
+            k = min(k * tinfo.get("knot_stride_samples", 1), traj.samples - 1)
         status = (f"IPOPT {out.status}; worst constraint {name} at "
                   f"{traj.describe(min(k, traj.samples - 1))}, violated by {v:.3g}")
         return Solution("ocp", prob.branch, Q, status, False, wall, info)

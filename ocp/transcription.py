@@ -48,7 +48,22 @@ def difference_matrix(n: int, order: int) -> ca.DM:
     rows = np.repeat(np.arange(m), len(coeffs))
     cols = (np.arange(m)[:, None] + np.arange(len(coeffs))[None, :]).ravel()
     vals = np.tile(coeffs, m)
-    return ca.DM(ca.Sparsity.triplet(m, n, rows.tolist(), cols.tolist()), vals.tolist())
+    return sparse(rows, cols, vals, m, n)
+
+
+def sparse(rows: np.ndarray, cols: np.ndarray, vals: np.ndarray, nrow: int, ncol: int
+           ) -> ca.DM:
+    """A CasADi DM from triplets (duplicates summed), built in NumPy: CasADi wants the nonzeros
+    in column-major order, and Python lists of millions of entries are slow to hand over."""
+    rows, cols = np.asarray(rows, np.int64).ravel(), np.asarray(cols, np.int64).ravel()
+    vals = np.asarray(vals, float).ravel()
+    key = cols * nrow + rows
+    uniq, inv = np.unique(key, return_inverse=True)
+    summed = np.bincount(inv, weights=vals, minlength=uniq.size)
+    ucol, urow = uniq // nrow, uniq % nrow
+    colind = np.searchsorted(ucol, np.arange(ncol + 1))
+    sp = ca.Sparsity(nrow, ncol, colind.tolist(), urow.tolist())
+    return ca.DM(sp, summed)
 
 
 def trapezoid_weights(t: np.ndarray) -> np.ndarray:
@@ -98,6 +113,7 @@ class NLP:
     p_value: np.ndarray
     groups: tuple[tuple[str, int, int], ...]  # (name, first row, end row) of g
     derivatives: dict[str, ca.Function] = field(default_factory=dict)
+    keep: tuple = ()  # Python callbacks the solver calls; they must outlive it
 
 
 def transcribe(prob: D2Problem, d2_guess: np.ndarray) -> NLP:
@@ -140,3 +156,233 @@ def transcribe(prob: D2Problem, d2_guess: np.ndarray) -> NLP:
     return NLP(x, P, f, g, lbx, ubx, lbg, ubg, p_value, groups,
                {"grad_f": grad_f, "jac_g": jac_g, "hess_lag": hess})
 
+
+
+# --- B-spline transcription ---------------------------------------------------------------
+#
+# d2(t) = sum_j c_j B_j(t), uniform cubic B-splines with a knot every `stride` samples, so the
+# NLP's size is set by the duration and the knot spacing, not by dt. Rates are bounded
+# everywhere by their B-spline coefficients (convex hull): |c_{j+1} - c_j| / h for the speed and
+# |c_j - 2 c_{j+1} + c_{j+2}| / h^2 for the acceleration (exact at the knots, where the
+# piecewise-linear d2ddot peaks). The differences the toolkit measures on the samples are
+# averages of these derivatives, so they hold too. The stroke bounds the coefficients (convex
+# hull again). The per-sample valid intervals enter as rows lo_k <= (B c)_k <= hi_k for the
+# samples in ``rows`` only; the solver checks every sample afterwards and adds those that need it.
+
+
+def spline_weights(n: int, stride: int) -> tuple[np.ndarray, np.ndarray, int]:
+    """Per sample: first coefficient index (span), the 4 basis values (4, n), and M."""
+    u = np.arange(n) / stride
+    spans = max(int(np.ceil(u[-1])), 1)
+    span = np.minimum(np.floor(u).astype(int), spans - 1)
+    x = u - span
+    w = np.stack([(1 - x) ** 3, 3 * x**3 - 6 * x**2 + 4, -3 * x**3 + 3 * x**2 + 3 * x + 1,
+                  x**3]) / 6.0
+    return span, w, spans + 3
+
+
+def spline_basis(t: np.ndarray, stride: int) -> ca.DM:
+    """Sparse B (N x M) with d2(t_k) = (B c)_k, uniform cubic B-splines every stride samples."""
+    u = np.arange(t.size) / stride
+    spans = max(int(np.ceil(u[-1])), 1)
+    span = np.minimum(np.floor(u).astype(int), spans - 1)
+    x = u - span
+    w = np.stack([(1 - x) ** 3, 3 * x**3 - 6 * x**2 + 4, -3 * x**3 + 3 * x**2 + 3 * x + 1,
+                  x**3]) / 6.0
+    rows = np.repeat(np.arange(t.size), 4)
+    cols = (span[:, None] + np.arange(4)[None, :]).ravel()
+    return sparse(rows, cols, w.T.ravel(), t.size, spans + 3)
+
+
+def hessian_map(spans: np.ndarray, weights: np.ndarray, m: int, G: ca.DM
+                ) -> tuple[ca.Sparsity, ca.DM, np.ndarray]:
+    """The Hessian of sum_k v_k (B c)_k^2 / 2 + c^T G c as a constant linear map of v.
+
+    Sample k's basis values weights[:, k] multiply c[spans[k] : spans[k] + 4]. Returns S, the
+    upper band (width 3) of the m x m Hessian, a sparse M with triu(B^T diag(v) B) = M v in S's
+    nonzero order, and the nonzeros of triu(2 G) in that order (G lies inside the band).
+    """
+    cols = np.arange(m)
+    first = np.maximum(cols - 3, 0)
+    colind = np.r_[0, np.cumsum(cols - first + 1)]
+    rows_sp = np.concatenate([np.arange(f, j + 1) for f, j in zip(first, cols, strict=True)])
+    S = ca.Sparsity(m, m, colind.tolist(), rows_sp.tolist())
+    a, b = np.triu_indices(4)                 # the 10 basis pairs of one sample, a <= b
+    r = spans[None, :] + a[:, None]           # Hessian row (smaller index)
+    c = spans[None, :] + b[:, None]           # Hessian column
+    pos = colind[c] + (r - first[c])          # position of (r, c) in S's nonzeros
+    vals = weights[a] * weights[b]            # (10, N)
+    k = np.broadcast_to(np.arange(spans.size), pos.shape)
+    M = sparse(pos, k, vals, S.nnz(), spans.size)
+    g2 = np.array(ca.DM(ca.project(ca.triu(2 * G), S)).nonzeros())
+    return S, M, g2
+
+
+def spline_acceleration_gram(m: int, h: float) -> ca.DM:
+    """G with c^T G c = integral of d2ddot^2 (d2ddot linear between its m - 2 knot values)."""
+    k = m - 2
+    diag = np.full(k, 2 * h / 3)
+    diag[[0, -1]] = h / 3
+    i = np.arange(k - 1)
+    rows = np.r_[np.arange(k), i, i + 1]
+    cols = np.r_[np.arange(k), i + 1, i]
+    vals = np.r_[diag, np.full(2 * (k - 1), h / 6)]
+    T = sparse(rows, cols, vals, k, k)
+    A = difference_matrix(m, 2) / h**2
+    return ca.sparsify(ca.mtimes([A.T, T, A]))
+
+
+def quasi_interpolant(d2: np.ndarray, stride: int, m: int) -> np.ndarray:
+    """Coefficients c_j = d2 at the centre of B_j (sample (j - 1) stride): an O(N) fit."""
+    centre = np.clip((np.arange(m) - 1) * stride, 0, d2.size - 1)
+    return np.interp(centre, np.arange(d2.size), d2)
+
+
+def knot_stride(dt: float, spacing: float) -> int:
+    """Samples between knots: spacing / dt rounded, at least 1."""
+    return max(1, round(spacing / dt))
+
+
+class NumpyCallback(ca.Callback):
+    """A CasADi Function evaluated by a Python function of NumPy arrays (and an optional
+    Jacobian Function), so an MX graph can call the C batch evaluator directly."""
+
+    def __init__(self, name: str, sp_in: list[ca.Sparsity], sp_out: list[ca.Sparsity],
+                 fn, jacobian=None):
+        ca.Callback.__init__(self)
+        self._sp_in, self._sp_out, self._fn, self._jacobian = sp_in, sp_out, fn, jacobian
+        self._keep: list = []
+        self.construct(name, {"enable_fd": False})
+
+    def get_n_in(self) -> int:
+        return len(self._sp_in)
+
+    def get_n_out(self) -> int:
+        return len(self._sp_out)
+
+    def get_sparsity_in(self, i: int) -> ca.Sparsity:
+        return self._sp_in[i]
+
+    def get_sparsity_out(self, i: int) -> ca.Sparsity:
+        return self._sp_out[i]
+
+    def eval(self, arg):
+        return self._fn(*[np.array(a.nonzeros()) for a in arg])
+
+    def has_jacobian(self) -> bool:
+        return self._jacobian is not None
+
+    def get_jacobian(self, name, inames, onames, opts):
+        jac = self._jacobian(name)
+        self._keep.append(jac)
+        return jac
+
+
+class SplineEvaluator:
+    """Objective, gradient and Hessian of the spline NLP in NumPy around the C batch (module
+    comment above): d2 = B c through the 4 basis values per sample, B^T v by bincount."""
+
+    def __init__(self, prob: D2Problem, stride: int):
+        traj = prob.traj
+        self.n, self.h = traj.samples, stride * traj.dt
+        self.span, self.bw, self.m = spline_weights(self.n, stride)
+        self.X = np.ascontiguousarray(traj.X.T)
+        self.F = np.ascontiguousarray(traj.F.T)
+        self.p = np.ascontiguousarray(prob.params, float)
+        self.si, self.sj = branch_signs(prob.branch)
+        self.w = trapezoid_weights(traj.t)
+        self.rho = prob.smoothness
+        k = self.m - 2
+        self.tdiag = np.full(k, 2 * self.h / 3)
+        self.tdiag[[0, -1]] = self.h / 3
+        G = spline_acceleration_gram(self.m, self.h) * self.rho
+        self.S, Mh, self.g2 = hessian_map(self.span, self.bw, self.m, G)
+        a, b = np.triu_indices(4)
+        r = self.span[None, :] + a[:, None]
+        c = self.span[None, :] + b[:, None]
+        first = np.maximum(np.arange(self.m) - 3, 0)
+        colind = np.array(self.S.colind())
+        self.hpos = (colind[c] + (r - first[c])).ravel()
+        self.hval = (self.bw[a] * self.bw[b])
+        del Mh
+
+    def d2(self, c: np.ndarray) -> np.ndarray:
+        return sum(self.bw[a] * c[self.span + a] for a in range(4))
+
+    def _bt(self, v: np.ndarray) -> np.ndarray:
+        out = np.zeros(self.m)
+        for a in range(4):
+            out += np.bincount(self.span + a, weights=self.bw[a] * v, minlength=self.m)
+        return out
+
+    def _smooth(self, c: np.ndarray) -> tuple[float, np.ndarray]:
+        acc = (c[:-2] - 2 * c[1:-1] + c[2:]) / self.h**2
+        Ta = self.tdiag * acc
+        Ta[:-1] += self.h / 6 * acc[1:]
+        Ta[1:] += self.h / 6 * acc[:-1]
+        grad = np.zeros(self.m)
+        g = 2 * self.rho * Ta / self.h**2
+        grad[:-2] += g
+        grad[1:-1] -= 2 * g
+        grad[2:] += g
+        return float(self.rho * acc @ Ta), grad
+
+    def f(self, c: np.ndarray) -> float:
+        cc, _ = clib.stage_batch(0, self.d2(c), self.X, self.F, self.p, self.si, self.sj)
+        return float(self.w @ cc) + self._smooth(c)[0]
+
+    def f_grad(self, c: np.ndarray) -> tuple[float, np.ndarray]:
+        cc, dc = clib.stage_batch(0, self.d2(c), self.X, self.F, self.p, self.si, self.sj)
+        sv, sg = self._smooth(c)
+        return float(self.w @ cc) + sv, self._bt(self.w * dc) + sg
+
+    def hessian_nonzeros(self, c: np.ndarray, lam_f: float) -> np.ndarray:
+        ddc, _ = clib.stage_batch(1, self.d2(c), self.X, self.F, self.p, self.si, self.sj)
+        v = (self.hval * (self.w * ddc)[None, :]).ravel()
+        return lam_f * (np.bincount(self.hpos, weights=v, minlength=self.S.nnz()) + self.g2)
+
+
+def transcribe_spline(prob: D2Problem, stride: int, rows: np.ndarray,
+                      bounds: tuple[np.ndarray, np.ndarray]) -> tuple[NLP, SplineEvaluator]:
+    """B-spline transcription with interval rows at ``rows``; returns the NLP and its
+    evaluator (whose ``d2(c)`` gives the samples)."""
+    lim = prob.limits
+    ev = SplineEvaluator(prob, stride)
+    m, h = ev.m, ev.h
+    dense = ca.Sparsity.dense
+    x = ca.MX.sym("c", m)
+    p = ca.MX.sym("p", 0)
+    jac_f = lambda name: NumpyCallback(  # noqa: E731
+        name, [dense(m, 1), dense(1, 1)], [dense(1, m)], lambda c, _f: [ev.f_grad(c)[1]])
+    obj = NumpyCallback("spline_f", [dense(m, 1)], [dense(1, 1)], lambda c: [ev.f(c)], jac_f)
+    grad = NumpyCallback("spline_grad", [dense(m, 1)], [dense(1, 1), dense(m, 1)],
+                         lambda c: list(ev.f_grad(c)))
+    lam_f = ca.MX.sym("lam_f")
+    hess = NumpyCallback("spline_hess", [dense(m, 1), dense(1, 1)], [ev.S],
+                         lambda c, lf: [ca.DM(ev.S, ev.hessian_nonzeros(c, float(lf[0])))])
+    D1, D2 = difference_matrix(m, 1), difference_matrix(m, 2)
+    lo, hi = bounds
+    if rows.size:
+        r = np.repeat(np.arange(rows.size), 4)
+        cols = (ev.span[rows][:, None] + np.arange(4)[None, :]).ravel()
+        Br = sparse(r, cols, ev.bw[:, rows].T.ravel(), rows.size, m)
+    else:
+        Br = ca.DM(0, m)
+    J = ca.sparsify(ca.vertcat(D1 / h, D2 / h**2, Br))
+    g = J @ x
+    f_val, f_grad = grad(x)
+    grad_f = ca.Function("nlp_grad_f", [x, p], [f_val, f_grad], ["x", "p"], ["f", "grad_f_x"])
+    jac_g = ca.Function("nlp_jac_g", [x, p], [g, J], ["x", "p"], ["g", "jac_g_x"])
+    lam_g = ca.MX.sym("lam_g", g.shape[0])
+    hess_lag = ca.Function("nlp_hess_l", [x, p, lam_f, lam_g], [hess(x, lam_f)],
+                           ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])
+    v = lim.d2_speed * (1 - RATE_TIGHTENING)
+    a = lim.d2_accel * (1 - RATE_TIGHTENING)
+    lbg = np.concatenate([np.full(m - 1, -v), np.full(m - 2, -a), lo[rows]])
+    ubg = np.concatenate([np.full(m - 1, v), np.full(m - 2, a), hi[rows]])
+    groups = (("d2_speed (spline)", 0, m - 1), ("d2_accel (spline)", m - 1, 2 * m - 3),
+              ("valid d2 interval (reach, joint ranges)", 2 * m - 3, 2 * m - 3 + rows.size))
+    nlp = NLP(x, p, obj(x), g, np.full(m, lim.d2[0]), np.full(m, lim.d2[1]), lbg, ubg,
+              np.zeros(0), groups, {"grad_f": grad_f, "jac_g": jac_g, "hess_lag": hess_lag},
+              keep=(obj, grad, hess))
+    return nlp, ev

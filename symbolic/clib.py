@@ -105,8 +105,32 @@ def library() -> ctypes.CDLL:
 @cache
 def ocp_stage_library() -> Path:
     """The CasADi-generated OCP stage functions (headscan_ocp.c), compiled, for ca.external."""
-    return build(sources=("headscan_ocp.c",), headers=(), cflags=("-O2", "-fPIC"),
-                 name="libheadscan_ocp.so")
+    return build(sources=("headscan_ocp.c", "headscan_ocp_batch.c"), headers=(),
+                 cflags=("-O2", "-fPIC"), name="libheadscan_ocp.so")
+
+
+@cache
+def ocp_stage_batch() -> ctypes.CDLL:
+    """headscan_ocp_batch from the OCP stage library, declared for ctypes."""
+    lib = ctypes.CDLL(str(ocp_stage_library()))
+    fn = lib.headscan_ocp_batch
+    fn.restype = ctypes.c_int
+    fn.argtypes = [ctypes.c_int, ctypes.c_int, _D, _D, _D, _D, ctypes.c_double, ctypes.c_double,
+                   _D, _D]
+    return lib
+
+
+def stage_batch(kind: int, d2: np.ndarray, X: np.ndarray, F: np.ndarray, p: np.ndarray,
+                si: float, sj: float) -> tuple[np.ndarray, np.ndarray]:
+    """Criterion and d/dd2 (kind 0) or d2/dd2^2 (kind 1) at n samples; X (n, 4), F (n, 3)."""
+    d2 = np.ascontiguousarray(d2, float)
+    n = d2.size
+    out0, out1 = np.empty(n), np.empty(n)
+    rc = ocp_stage_batch().headscan_ocp_batch(kind, n, ptr(d2), ptr(X), ptr(F), ptr(p), si, sj,
+                                              ptr(out0), ptr(out1))
+    if rc:
+        raise RuntimeError(f"headscan_ocp_batch failed with {rc}")
+    return out0, out1
 
 
 def ptr(a: np.ndarray) -> ctypes._Pointer:

@@ -121,6 +121,13 @@ def model_functions() -> list[Generated]:
             (("q", q), ("F", F), ("p", p)), statics.criterion_gradient(tau),
         ),
         Generated(
+            "pointwise_terms",
+            "[X (4), J (4x5 row-major), d(criterion)/dQ (5)] in one pass for eq. 26.",
+            (("q", q), ("F", F), ("p", p)),
+            sp.Matrix([*geometry.dgm(), *kinematics.jacobian(),
+                       *statics.criterion_gradient(tau)]),
+        ),
+        Generated(
             "inverse_dynamics", "tau of joints 1-5 by RNEA [N m; N for d2].",
             (("q", q), ("dq", qd), ("ddq", qdd), ("F", F), ("p", p), ("I", inertia)),
             dynamics.inverse_dynamics(),
@@ -233,8 +240,11 @@ def ocp_stage_source(model_source: str) -> str:
 
     ns: dict = {}
     exec(compile(model_source, "model.py", "exec"), ns)
-    m = SimpleNamespace(sin=ca.sin, cos=ca.cos, sqrt=ca.sqrt, atan2=ca.atan2, fmax=ca.fmax,
-                        pi=math.pi)
+    # The IGM's only fmax is s4 = sqrt(fmax(0, 1 - c4^2)). A floor of 1e-12 keeps the value and
+    # its derivatives finite where the optimiser probes an unreachable d2 (there sqrt'(0) would
+    # give NaN); where the reach margin holds, 1 - c4^2 >= 0.04 and nothing changes.
+    m = SimpleNamespace(sin=ca.sin, cos=ca.cos, sqrt=ca.sqrt, atan2=ca.atan2,
+                        fmax=lambda a, b: ca.fmax(ca.fmax(a, b), 1e-12), pi=math.pi)
     d2, si, sj = ca.SX.sym("d2"), ca.SX.sym("si"), ca.SX.sym("sj")
     X, F, p = ca.SX.sym("X", 4), ca.SX.sym("F", 3), ca.SX.sym("p", len(parameters.PARAM_NAMES))
     q = ca.vertcat(*ns["igm"](X, [d2], [si], [sj], p, m))[:5]
@@ -274,7 +284,13 @@ def derive(out: Path = GENERATED) -> list[Path]:
         written.append(path)
     if TEMPLATES.is_dir():
         for src in sorted(TEMPLATES.iterdir()):
-            if src.suffix in (".c", ".h") or src.name == "Makefile":
+            if src.suffix in (".c", ".h") or src.name in ("Makefile", "README.md"):
                 shutil.copyfile(src, out / src.name)
                 written.append(out / src.name)
+    from .export import EXAMPLE_DATA, default_example_header
+
+    example = default_example_header()  # example.c's numbers, from the repository's scenario
+    if example is not None:
+        (out / EXAMPLE_DATA).write_text(example)
+        written.append(out / EXAMPLE_DATA)
     return written

@@ -31,6 +31,7 @@ _ARGS = {
     "k_coefficients": ("q", "F", "p"),
     "criterion": ("q", "F", "p"),
     "criterion_gradient": ("q", "F", "p"),
+    "pointwise_terms": ("q", "F", "p"),
     "inverse_dynamics": ("q", "dq", "ddq", "F", "p", "I"),
     "frame_origins": ("q", "p"),
     "frame_axes": ("q", "p"),

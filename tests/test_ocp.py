@@ -50,12 +50,14 @@ def test_between_lower_bound_and_intuitive(short, short_scenario):
     assert bound <= J <= 1.05 * J_pw
 
 
+LOOSE = [*SHORT, "limits.d2_speed=100.0", "limits.d2_accel=1e6", "ocp.smoothness=0.0",
+         "ocp.branch=[1, 1]"]
+
+
 def test_loose_limits_recover_the_pointwise_optimum(root):
-    """With the rate limits out of the way and no smoothness the OCP is the per-sample problem:
-    it must find the per-sample optimum found independently by the report's iteration."""
-    sc = load(root / "environment.toml", [*SHORT, "limits.d2_speed=100.0",
-                                          "limits.d2_accel=1e6", "ocp.smoothness=0.0",
-                                          "ocp.branch=[1, 1]"])
+    """With the rate limits out of the way and no smoothness, the per-sample transcription is the
+    per-sample problem: it must find the optimum found independently by the report's iteration."""
+    sc = load(root / "environment.toml", [*LOOSE, "ocp.transcription='samples'"])
     traj = plan(sc)
     sol = optimal.solve(traj, sc)
     pw = pointwise.solve(traj, sc)
@@ -63,6 +65,35 @@ def test_loose_limits_recover_the_pointwise_optimum(root):
     p = sc.robot.params()
     np.testing.assert_allclose(criterion(sol.Q, traj.F, p), criterion(pw.Q, traj.F, p),
                                rtol=1e-6, atol=1e-6)
+
+
+def test_loose_limits_spline_is_close_to_the_pointwise_optimum(root):
+    """A spline with 0.1 s knots cannot jump within a sample as the pointwise optimum does at
+    contact switches; its objective must still be within 0.1 % of it."""
+    sc = load(root / "environment.toml", LOOSE)
+    traj = plan(sc)
+    sol = optimal.solve(traj, sc)
+    pw = pointwise.solve(traj, sc)
+    assert sol.ok, sol.status
+    p = sc.robot.params()
+    J, J_pw = (objective(traj.t, torques(s.Q, traj.F, p)) for s in (sol, pw))
+    assert J_pw <= J * (1 + 1e-9)
+    assert J <= 1.001 * J_pw
+
+
+@pytest.mark.parametrize("transcription", ["samples", "spline"])
+def test_transcriptions_agree(root, transcription):
+    """Both transcriptions of the same problem reach objectives within 0.05 %."""
+    sc = load(root / "environment.toml", [*SHORT, "ocp.branch=[1, 1]",
+                                          f"ocp.transcription='{transcription}'"])
+    traj = plan(sc)
+    sol = optimal.solve(traj, sc)
+    assert sol.ok, sol.status
+    ref = load(root / "environment.toml", [*SHORT, "ocp.branch=[1, 1]",
+                                           "ocp.transcription='samples'"])
+    J_ref = objective(traj.t, torques(optimal.solve(traj, ref).Q, traj.F, ref.robot.params()))
+    J = objective(traj.t, torques(sol.Q, traj.F, sc.robot.params()))
+    assert J == pytest.approx(J_ref, rel=5e-4)
 
 
 def test_auto_reports_every_branch(short):

@@ -86,3 +86,12 @@ def test_not_converged_is_reported_not_answered(root, tmp_path, capsys):
     s = json.loads((out / "summary.json").read_text())
     assert s["methods"]["pointwise"]["ok"] is False
     assert not (out / "trajectory_pointwise.csv").exists()
+
+
+def test_move_through_the_head_axis_is_exit_2(root, tmp_path, capsys):
+    args = ["solve", str(root / "environment.toml"), "--out", str(tmp_path / "o"), "--quiet",
+            "--set", "penetrations.cx=[0.5, -0.5]", "--set", "penetrations.cy=[0.0, 0.0]"]
+    assert cli.main(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "passes" in err[0] and "axis" in err[0]
+    assert not (tmp_path / "o").exists()

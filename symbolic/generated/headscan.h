@@ -62,12 +62,15 @@ int headscan_pointwise_trajectory(int n, const double *X, int i, const double *F
  * containing d2 where the IGM exists with |c4| <= c4_max and theta3, theta4, theta5 lie in
  * ranges = {lo3, hi3, lo4, hi4, lo5, hi5} (use -HUGE_VAL / HUGE_VAL for none). Marches outward
  * in steps of `step` [m] and bisects the first invalid step to `tol` [m]; an invalid gap narrower
- * than `step` can be missed. Returns 0, or 1 if d2 itself is not valid (lo, hi untouched). */
+ * than `step` can be missed. Returns 0, 1 if d2 itself is not valid, or -1 for bad arguments
+ * (a branch not in {1, 2}, step <= 0, tol < 0, d2_min > d2_max, or NaN among them); lo and hi
+ * are left untouched unless it returns 0. */
 int headscan_valid_interval(const double *X, double d2, int i, int j, const double *p,
                             const double *ranges, double c4_max, double d2_min, double d2_max,
                             double step, double tol, double *lo, double *hi);
 
-/* headscan_valid_interval for n samples: X (n x 4), d2 (n), lo and hi (n), ok (n: 0 or 1). */
+/* headscan_valid_interval for n samples: X (n x 4), d2 (n), lo and hi (n), ok (n: 1 where
+ * headscan_valid_interval returned 0, else 0 with lo, hi untouched). */
 void headscan_valid_intervals(int n, const double *X, const double *d2, int i, int j,
                               const double *p, const double *ranges, double c4_max,
                               double d2_min, double d2_max, double step, double tol,

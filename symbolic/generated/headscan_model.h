@@ -20,6 +20,8 @@ void headscan_k_coefficients_eval(const double *q, const double *F, const double
 void headscan_criterion_eval(const double *q, const double *F, const double *p, double *out);
 /* d(tau3^2 + tau4^2 + tau5^2)/dQ (5) = -dw/dQ (eq. 26). out: 5x1. */
 void headscan_criterion_gradient_eval(const double *q, const double *F, const double *p, double *out);
+/* [X (4), J (4x5 row-major), d(criterion)/dQ (5)] in one pass for eq. 26. out: 29x1. */
+void headscan_pointwise_terms_eval(const double *q, const double *F, const double *p, double *out);
 /* tau of joints 1-5 by RNEA [N m; N for d2]. out: 5x1. */
 void headscan_inverse_dynamics_eval(const double *q, const double *dq, const double *ddq, const double *F, const double *p, const double *I, double *out);
 /* O_0..O_5 in F0, 3x6 row-major [m]. out: 3x6. */

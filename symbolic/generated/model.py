@@ -421,6 +421,107 @@ def criterion_gradient(q, F, p, m):
         t21*t30 + t27*t30 + t31,
     ]
 
+def pointwise_terms(q, F, p, m):
+    """[X (4), J (4x5 row-major), d(criterion)/dQ (5)] in one pass for eq. 26. Shape 29x1."""
+    theta1 = q[0]
+    d2 = q[1]
+    theta3 = q[2]
+    theta4 = q[3]
+    theta5 = q[4]
+    Fx = F[0]
+    Fy = F[1]
+    Fz = F[2]
+    L1 = p[0]
+    L2 = p[1]
+    L3 = p[2]
+    L4 = p[3]
+    m3 = p[4]
+    c3x = p[5]
+    c3y = p[6]
+    m4 = p[8]
+    c4x = p[9]
+    c4y = p[10]
+    m5 = p[12]
+    c5x = p[13]
+    c5y = p[14]
+    M = p[16]
+    t0 = m.sin(theta1)
+    t1 = m.sin(theta3)
+    t2 = theta3 + theta4
+    t3 = m.sin(t2)
+    t4 = t2 + theta5
+    t5 = m.sin(t4)
+    t6 = L4*t5
+    t7 = L3*t3 + t6
+    t8 = L2*t1 + t7
+    t9 = d2 + t8
+    t10 = t0*t9
+    t11 = m.cos(theta1)
+    t12 = t11*t9
+    t13 = m.cos(theta3)
+    t14 = L2*t13
+    t15 = m.cos(t2)
+    t16 = L3*t15
+    t17 = m.cos(t4)
+    t18 = L4*t17
+    t19 = t16 + t18
+    t20 = t14 + t19
+    t21 = 9.81*m5
+    t22 = 9.81*M + t21
+    t23 = Fz*L4 - L4*t22 - c5x*t21
+    t24 = Fx*t0 - Fy*t11
+    t25 = -L4*t24 - c5y*t21
+    t26 = t17*t25 + t23*t5
+    t27 = 2*Fx*t11 + 2*Fy*t0
+    t28 = t18*t27
+    t29 = t16*t27 + t28
+    t30 = 9.81*m4
+    t31 = -L3*t24 - c4y*t30
+    t32 = t22 + t30
+    t33 = Fz*L3 - L3*t32 - c4x*t30
+    t34 = t15*t31 + t26 + t3*t33
+    t35 = 9.81*m3
+    t36 = -L2*t24 - c3y*t35
+    t37 = Fz*L2 + L2*(-t32 - t35) - c3x*t35
+    t38 = t1*t37 + t13*t36 + t34
+    t39 = -2*t17*t23 + 2*t25*t5
+    t40 = -2*t15*t33 + 2*t3*t31 + t39
+    t41 = -t39
+    t42 = t26*t41
+    t43 = -t40
+    t44 = t34*t43 + t42
+    return [
+        t10,
+        -t12,
+        L1 + t20,
+        t4,
+        t12,
+        t0,
+        t0*t20,
+        t0*t19,
+        t0*t18,
+        t10,
+        -t11,
+        -t11*t20,
+        -t11*t19,
+        -t11*t18,
+        0,
+        0,
+        -t8,
+        -t7,
+        -t6,
+        0,
+        0,
+        1,
+        1,
+        1,
+        -t26*t28 - t29*t34 + t38*(-t14*t27 - t29),
+        0,
+        t38*(-2*t1*t36 + 2*t13*t37 - t40) + t44,
+        t38*t43 + t44,
+        t34*t41 + t38*t41 + t42,
+    ]
+
 def inverse_dynamics(q, dq, ddq, F, p, I, m):
     """tau of joints 1-5 by RNEA [N m; N for d2]. Shape 5x1."""
     theta1 = q[0]
@@ -774,4 +875,4 @@ def probe_axis(q, p, m):
     ]
 
 
-SHAPES = {"dgm": (4, 1), "jacobian": (4, 5), "jacobian_derivative": (4, 5), "igm": (6, 1), "static_torques": (3, 1), "static_torques_recursion": (3, 1), "k_coefficients": (6, 1), "criterion": (1, 1), "criterion_gradient": (5, 1), "inverse_dynamics": (5, 1), "frame_origins": (3, 6), "frame_axes": (3, 6), "probe_axis": (3, 1)}
+SHAPES = {"dgm": (4, 1), "jacobian": (4, 5), "jacobian_derivative": (4, 5), "igm": (6, 1), "static_torques": (3, 1), "static_torques_recursion": (3, 1), "k_coefficients": (6, 1), "criterion": (1, 1), "criterion_gradient": (5, 1), "pointwise_terms": (29, 1), "inverse_dynamics": (5, 1), "frame_origins": (3, 6), "frame_axes": (3, 6), "probe_axis": (3, 1)}

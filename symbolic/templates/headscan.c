@@ -63,11 +63,11 @@ static void cholesky4_solve(const double L[16], double b[4]) {
 
 int headscan_pointwise_step(const double *q, const double *Xd, const double *F, const double *p,
                             double K, double k0, double *q_next) {
-    double X[4], J[20], A[16], e[4], g[5], v[5], Jv[4];
+    double terms[29], A[16], e[4], v[5], Jv[4];
+    const double *X = terms, *J = terms + 4, *g = terms + 24;
     int r, c, k;
-    headscan_dgm_eval(q, p, X);
-    headscan_jacobian_eval(q, p, J);
-    headscan_criterion_gradient_eval(q, F, p, g);
+    /* X, J and the gradient share their sines and cosines: one generated pass for all three. */
+    headscan_pointwise_terms_eval(q, F, p, terms);
     for (r = 0; r < 4; ++r)
         for (c = 0; c < 4; ++c) {
             double s = 0.0;
@@ -138,6 +138,7 @@ static double march(const double *X, double d2, double limit, double si, double 
     double dir = limit > d2 ? 1.0 : -1.0, good = d2, bad;
     for (;;) {
         double next = good + dir * step;
+        if (next == good) next = nextafter(good, limit); /* step below the resolution at d2 */
         if (dir * (next - limit) >= 0.0) {
             if (pose_valid(X, limit, si, sj, p, ranges, c4_max)) return limit;
             bad = limit;
@@ -151,6 +152,7 @@ static double march(const double *X, double d2, double limit, double si, double 
     }
     while (fabs(bad - good) > tol) {
         double mid = 0.5 * (good + bad);
+        if (mid == good || mid == bad) break; /* adjacent doubles: tol below the resolution */
         if (pose_valid(X, mid, si, sj, p, ranges, c4_max))
             good = mid;
         else
@@ -163,6 +165,9 @@ int headscan_valid_interval(const double *X, double d2, int i, int j, const doub
                             const double *ranges, double c4_max, double d2_min, double d2_max,
                             double step, double tol, double *lo, double *hi) {
     double si = i == 1 ? 1.0 : -1.0, sj = j == 1 ? 1.0 : -1.0;
+    if ((i != 1 && i != 2) || (j != 1 && j != 2) || !(step > 0.0) || !(tol >= 0.0) ||
+        !(d2_min <= d2_max))
+        return -1;
     if (d2 < d2_min || d2 > d2_max || !pose_valid(X, d2, si, sj, p, ranges, c4_max)) return 1;
     *lo = march(X, d2, d2_min, si, sj, p, ranges, c4_max, step, tol);
     *hi = march(X, d2, d2_max, si, sj, p, ranges, c4_max, step, tol);

@@ -1,0 +1,390 @@
+"""The C library as shipped by ``headscan codegen``: a warning-free build with the system cc, the
+example program against the Python model, a sanitizer run with a random-input driver, and the
+trajectory and valid-interval drivers against independent Python references.
+
+(The element-wise model functions are compared with CasADi in tests/test_generated.py.)
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import subprocess
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from ocp import cli
+from ocp.head import penetrations
+from ocp.planner import plan
+from ocp.pointwise import casadi_step, start_pose
+from ocp.poses import valid
+from ocp.scenario import load
+from symbolic import clib, export
+from symbolic.functions import function
+
+STRICT = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic"]
+SANITIZE = "-O1 -g -fsanitize=address,undefined -fno-omit-frame-pointer"
+SANITIZER_ENV = {"ASAN_OPTIONS": "detect_leaks=1:abort_on_error=1",
+                 "UBSAN_OPTIONS": "halt_on_error=1:print_stacktrace=1"}
+LIBRARY = {*export.LIBRARY_FILES, *export.OPTIONAL_FILES, export.EXAMPLE_DATA}
+PRODUCTS = {"libheadscan.a", "libheadscan.so", "example"}
+TAU_LINE = re.compile(r"^tau3 tau4 tau5 \[N m\]: (\S+) (\S+) (\S+)$", re.MULTILINE)
+
+
+def codegen(*args: str) -> int:
+    return cli.main(["codegen", *args])
+
+
+def make(directory, *args: str, cflags: str | None = None) -> subprocess.CompletedProcess:
+    cmd = ["make", "-C", str(directory), f"CC={clib.compiler()}", *args]
+    if cflags is not None:
+        cmd += [f"CFLAGS={cflags}", f"LDFLAGS={cflags}"]
+    result = subprocess.run(cmd, capture_output=True, text=True)
+    assert result.returncode == 0, f"{' '.join(cmd)} failed:\n{result.stdout}\n{result.stderr}"
+    return result
+
+
+def run(cmd: list[str], env: dict[str, str] | None = None) -> subprocess.CompletedProcess:
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=120,
+                          env={**os.environ, **(env or {})})
+
+
+def example_torques(stdout: str) -> np.ndarray:
+    m = TAU_LINE.search(stdout)
+    assert m, f"no torque line in {stdout!r}"
+    return np.array([float(v) for v in m.groups()])
+
+
+def python_torques(scenario) -> np.ndarray:
+    """IGM at the intuitive d2 on branch [1, 1], then eq. 23, through the CasADi Functions."""
+    pen = penetrations(scenario)[0]
+    p = scenario.robot.params()
+    d2 = np.hypot(pen.X[0], pen.X[1])
+    out = np.array(function("igm")(pen.X, d2, 1, 1, p)).ravel()
+    assert abs(out[5]) <= 1
+    F = -scenario.task.force * pen.axis
+    return np.array(function("static_torques")(out[:5], F, p)).ravel()
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory, root):
+    out = tmp_path_factory.mktemp("codegen") / "lib"
+    assert codegen(str(root / "environment.toml"), "--out", str(out)) == 0
+    result = make(out, "-j4")
+    return out, result
+
+
+def test_codegen_writes_the_library_and_it_builds_warning_free(built, root):
+    out, result = built
+    assert {p.name for p in out.iterdir()} == LIBRARY | PRODUCTS | {
+        "headscan.o", "headscan_model.o", "headscan.pic.o", "headscan_model.pic.o", "example.o"}
+    assert "warning" not in (result.stdout + result.stderr).lower()
+    assert all(f in result.stdout for f in STRICT)
+    for name in export.LIBRARY_FILES:  # a copy of the committed library
+        assert (out / name).read_bytes() == (root / "symbolic" / "generated" / name).read_bytes()
+    # The shared library exports the public API; the static one holds both objects.
+    lib = clib.load_library(out / "libheadscan.so")
+    assert lib.headscan_static_torques
+    members = run(["ar", "t", str(out / "libheadscan.a")]).stdout.split()
+    assert members == ["headscan.o", "headscan_model.o"]
+
+
+def test_make_clean_removes_every_build_product(built, tmp_path):
+    out, _ = built
+    copy = tmp_path / "lib"
+    shutil.copytree(out, copy)
+    make(copy, "clean")
+    assert {p.name for p in copy.iterdir()} == LIBRARY
+
+
+def test_example_prints_the_python_torques(built, scenario):
+    out, _ = built
+    result = run([str(out / "example")])
+    assert result.returncode == 0, result.stderr
+    assert len(result.stdout.splitlines()) == 1
+    np.testing.assert_allclose(example_torques(result.stdout), python_torques(scenario),
+                               rtol=1e-12, atol=0)
+
+
+def test_example_follows_scenario_overrides(tmp_path, root, payload_scenario, capsys):
+    out = tmp_path / "payload"
+    assert codegen(str(root / "environment.toml"), "--set", "robot.payload_mass=3",
+                   "--out", str(out)) == 0
+    printed = capsys.readouterr().out.split()
+    assert sorted(printed) == sorted(str(out / n) for n in LIBRARY)
+    assert "--set robot.payload_mass=3" in (out / export.EXAMPLE_DATA).read_text()
+    make(out, "example")
+    result = run([str(out / "example")])
+    assert result.returncode == 0
+    got = example_torques(result.stdout)
+    np.testing.assert_allclose(got, python_torques(payload_scenario), rtol=1e-12, atol=0)
+    assert abs(got[1] - python_torques(load(root / "environment.toml"))[1]) > 1.0
+
+
+@pytest.fixture(scope="module")
+def sanitized(tmp_path_factory, root):
+    """The library built with ASan and UBSan, and the random driver linked against it."""
+    probe_dir = tmp_path_factory.mktemp("probe")
+    (probe_dir / "probe.c").write_text("int main(void) { return 0; }\n")
+    probe = subprocess.run([clib.compiler(), *SANITIZE.split(), str(probe_dir / "probe.c"),
+                            "-o", str(probe_dir / "probe")], capture_output=True, text=True)
+    if probe.returncode != 0:
+        pytest.skip(f"{clib.compiler()} cannot link the sanitizer runtime: "
+                    f"{probe.stderr.strip().splitlines()[-1:]}")
+    out = tmp_path_factory.mktemp("sanitize") / "lib"
+    assert codegen(str(root / "environment.toml"), "--out", str(out)) == 0
+    make(out, "-j4", cflags=SANITIZE)
+    driver = out / "random_driver"
+    cmd = [clib.compiler(), *STRICT, *SANITIZE.split(), f"-I{out}",
+           str(root / "tests" / "c" / "random_driver.c"), str(out / "libheadscan.a"), "-lm",
+           "-o", str(driver)]
+    result = subprocess.run(cmd, capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    return out, driver
+
+
+def assert_clean_run(result: subprocess.CompletedProcess) -> None:
+    report = result.stderr
+    for marker in ("AddressSanitizer", "LeakSanitizer", "runtime error", "UndefinedBehavior"):
+        assert marker not in report, report[-4000:]
+    assert result.returncode == 0, f"exit {result.returncode}:\n{result.stdout}\n{report[-4000:]}"
+
+
+def test_example_is_clean_under_sanitizers(sanitized, scenario):
+    out, _ = sanitized
+    result = run([str(out / "example")], SANITIZER_ENV)
+    assert_clean_run(result)
+    np.testing.assert_allclose(example_torques(result.stdout), python_torques(scenario),
+                               rtol=1e-12, atol=0)
+
+
+@pytest.mark.parametrize("seed", ["1", "2"])
+def test_random_driver_is_clean_under_sanitizers(sanitized, seed):
+    _, driver = sanitized
+    result = run([str(driver), "3000", seed], SANITIZER_ENV)
+    assert_clean_run(result)
+    assert "failures 0" in result.stdout
+
+
+def test_sanitizer_run_would_catch_an_overflow(sanitized, tmp_path):
+    """The harness is not vacuous: an out-of-bounds read in a caller is reported and fails."""
+    out, _ = sanitized
+    src = tmp_path / "bad.c"
+    src.write_text('#include "headscan.h"\n#include <stdlib.h>\n'
+                   "int main(void) { double *q = malloc(4 * sizeof *q), p[HEADSCAN_NPARAM] = {0},"
+                   " X[4]; q[0] = q[1] = q[2] = q[3] = 0; headscan_dgm(q, p, X);"
+                   " free(q); return 0; }\n")
+    exe = tmp_path / "bad"
+    subprocess.run([clib.compiler(), *SANITIZE.split(), f"-I{out}", str(src),
+                    str(out / "libheadscan.a"), "-lm", "-o", str(exe)], check=True)
+    result = run([str(exe)], SANITIZER_ENV)
+    assert result.returncode != 0 and "heap-buffer-overflow" in result.stderr
+
+
+# --- headscan_pointwise_trajectory and headscan_valid_intervals against Python -------------
+
+
+def python_trajectory(X, i, F, p, q0, K, k0, tol, max_iter):
+    """headscan.h's contract written out: the CasADi step from a Python loop."""
+    step = casadi_step()
+    n = X.shape[0]
+    Q, its, failed = np.zeros((n, 5)), np.zeros(n, int), 0
+    q = np.array(q0, float)
+    for s in range(n):
+        Xd = X[s].copy()
+        if i == 2:
+            Xd[3] = -Xd[3]
+        it, converged = 0, False
+        while not converged and it < max_iter:
+            qn = np.array(step(q, Xd, F[s], p, K, k0)).ravel()
+            converged, q, it = bool(np.linalg.norm(qn - q) < tol), qn, it + 1
+        if not converged:
+            it, failed = max_iter + 1, failed + 1
+        Q[s], its[s] = q, it
+    return failed, Q, its
+
+
+def synthetic_trajectory(rng, p, i, n):
+    """A smooth joint path, its physical task on branch i, random forces, the start pose."""
+    q0 = rng.uniform(-2, 2, 5)
+    q0[1] = rng.uniform(0.2, 1.2)
+    q0[3] = rng.choice([-1, 1]) * rng.uniform(0.4, 2.2)
+    Q = q0[:, None] + np.outer(rng.uniform(-0.01, 0.01, 5), np.arange(n))
+    X = np.array(function("dgm").map(n)(Q, p)).T
+    if i == 2:
+        X[:, 3] = -X[:, 3]
+    F = rng.uniform(-25, 25, (n, 3))
+    return X, F, q0 + rng.normal(0, 1e-3, 5)
+
+
+def test_pointwise_trajectory_equals_a_python_loop_on_the_default_task(scenario):
+    traj = plan(scenario, penetrations(scenario)[:2])
+    st = scenario.pointwise
+    p = scenario.robot.params()
+    sl = slice(180, 420)  # the move between the first two dwells, and the start of the next
+    X, F = traj.X.T[sl].copy(), traj.F.T[sl].copy()
+    q0 = start_pose(traj, scenario, st.branch)
+    got = clib.pointwise_trajectory(X, 1, F, p, q0, st.K, st.k0, st.tolerance, st.max_iter)
+    want = python_trajectory(X, 1, F, p, q0, st.K, st.k0, st.tolerance, st.max_iter)
+    assert got[0] == want[0] == 0
+    np.testing.assert_allclose(got[1], want[1], rtol=0, atol=1e-10)
+    np.testing.assert_array_equal(got[2], want[2])
+    assert got[2].max() > 5  # the samples really iterate
+
+
+@pytest.mark.parametrize("i", [1, 2])
+def test_pointwise_trajectory_equals_a_python_loop_on_random_paths(scenario, i):
+    rng = np.random.default_rng(10 + i)
+    p0 = scenario.robot.params()
+    not_converged = 0
+    for case in range(6):
+        p = p0 * rng.uniform(0.9, 1.1, p0.size)
+        X, F, q0 = synthetic_trajectory(rng, p, i, 15)
+        max_iter = 4 if case % 2 else 200
+        got = clib.pointwise_trajectory(X, i, F, p, q0, 1.0, 1e-3, 1e-9, max_iter)
+        want = python_trajectory(X, i, F, p, q0, 1.0, 1e-3, 1e-9, max_iter)
+        assert got[0] == want[0]
+        np.testing.assert_allclose(got[1], want[1], rtol=0, atol=1e-10)
+        np.testing.assert_array_equal(got[2], want[2])
+        not_converged += got[0]
+    assert not_converged > 0  # the count of samples at max_iter + 1 is exercised
+
+
+def test_pointwise_trajectory_reports_a_singular_sample(scenario):
+    rng = np.random.default_rng(7)
+    p = scenario.robot.params()
+    X, F, q0 = synthetic_trajectory(rng, p, 1, 8)
+    X[5, 2] = np.nan
+    rc, Q, its = clib.pointwise_trajectory(X, 1, F, p, q0, 1.0, 1e-3, 1e-9, 200)
+    assert rc == -6
+    _, Q_ref, its_ref = python_trajectory(X[:5], 1, F[:5], p, q0, 1.0, 1e-3, 1e-9, 200)
+    np.testing.assert_allclose(Q[:5], Q_ref, rtol=0, atol=1e-10)
+    np.testing.assert_array_equal(its[:5], its_ref)
+
+
+def reference_interval(X, d2, branch, scenario, limits, c4_max, grid):
+    """Brute force over a d2 grid: (ok, the run of valid grid points around d2 as (below, first,
+    last, above) with None past the stroke)."""
+    pts = np.union1d(grid, [d2])
+    _, ok = valid(X[:, None], pts, branch, scenario, limits, c4_max)
+    k = int(np.searchsorted(pts, d2))
+    if not ok[k]:
+        return False, None
+    a = k
+    while a > 0 and ok[a - 1]:
+        a -= 1
+    b = k
+    while b + 1 < pts.size and ok[b + 1]:
+        b += 1
+    below = pts[a - 1] if a > 0 else None
+    above = pts[b + 1] if b + 1 < pts.size else None
+    return True, (below, pts[a], pts[b], above)
+
+
+@pytest.mark.parametrize("branch", [(1, 1), (1, 2), (2, 1)])
+@pytest.mark.parametrize("c4_max", [1.0, 0.98])
+def test_valid_intervals_equal_a_brute_force_grid(scenario, branch, c4_max):
+    rng = np.random.default_rng(sum(branch) * 10 + int(c4_max * 100))
+    traj = plan(scenario)
+    k = rng.choice(traj.samples, 40, replace=False)
+    X = traj.X[:, k].T.copy()
+    stroke = (-1.5, 1.5)  # wider than the scenario's, so that branch i = 2 has valid poses too
+    limits = replace(scenario.limits, d2=stroke)
+    d2 = rng.uniform(*stroke, k.size)
+    d2[:2] = stroke  # right on the stroke's ends
+    d2[5] = stroke[1] + 0.1  # outside
+    ranges = np.array([v for j in (3, 4, 5) for v in scenario.limits.joint_ranges()[j]])
+    tol = 1e-9
+    lo, hi, ok = clib.valid_intervals(X, d2, branch, scenario.robot.params(), ranges, c4_max,
+                                      stroke, step=0.01, tol=tol)
+    grid = np.linspace(*stroke, 3001)
+    n_ok = 0
+    for s in range(k.size):
+        ref_ok, run_ = reference_interval(X[s], d2[s], branch, scenario, limits, c4_max, grid)
+        assert ok[s] == ref_ok, s
+        if not ok[s]:
+            assert np.isnan(lo[s]) and np.isnan(hi[s])
+            continue
+        n_ok += 1
+        below, first, last, above = run_
+        # lo lies between the last invalid and the first valid grid point (and so for hi).
+        assert (below is None and lo[s] == stroke[0]) or below < lo[s] <= first
+        assert (above is None and hi[s] == stroke[1]) or last <= hi[s] < above
+        # ... and is the edge to tol: valid there, invalid just beyond.
+        edges = np.array([lo[s], hi[s]])
+        assert valid(X[s][:, None], edges, branch, scenario, limits, c4_max)[1].all()
+        beyond = np.array([lo[s] - 2 * tol, hi[s] + 2 * tol])
+        inside = np.array([lo[s] > stroke[0], hi[s] < stroke[1]])
+        bad = ~valid(X[s][:, None], beyond, branch, scenario, limits, c4_max)[1]
+        assert bad[inside].all()
+    assert n_ok >= 10
+
+
+# --- headscan codegen: errors --------------------------------------------------------------
+
+
+def test_codegen_onto_a_file_exits_2_with_one_line(tmp_path, root, capsys):
+    target = tmp_path / "taken"
+    target.write_text("keep me")
+    assert codegen(str(root / "environment.toml"), "--out", str(target)) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    assert len(captured.err.strip().splitlines()) == 1
+    assert "not a directory" in captured.err and str(target) in captured.err
+    assert target.read_text() == "keep me"
+    assert [p.name for p in tmp_path.iterdir()] == ["taken"]
+
+
+def test_codegen_failure_leaves_nothing_half_written(tmp_path, root, capsys, monkeypatch):
+    real_copy, calls = shutil.copyfile, []
+
+    def failing_copy(src, dst, *a, **kw):
+        calls.append(src)
+        if len(calls) == 3:
+            raise OSError(28, "No space left on device", str(dst))
+        return real_copy(src, dst, *a, **kw)
+
+    monkeypatch.setattr(export.shutil, "copyfile", failing_copy)
+    fresh = tmp_path / "fresh"
+    assert codegen(str(root / "environment.toml"), "--out", str(fresh)) == 2
+    assert "No space left" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []  # neither the directory nor a temporary one
+
+    existing = tmp_path / "existing"
+    existing.mkdir()
+    (existing / "headscan.c").write_text("old")
+    calls.clear()
+    assert codegen(str(root / "environment.toml"), "--out", str(existing)) == 2
+    assert [p.name for p in tmp_path.iterdir()] == ["existing"]
+    assert [p.name for p in existing.iterdir()] == ["headscan.c"]
+    assert (existing / "headscan.c").read_text() == "old"
+
+    monkeypatch.setattr(export.shutil, "copyfile", real_copy)
+    assert codegen(str(root / "environment.toml"), "--out", str(existing)) == 0
+    assert {p.name for p in existing.iterdir()} == LIBRARY
+    assert [p.name for p in tmp_path.iterdir()] == ["existing"]
+
+
+def test_codegen_with_a_bad_scenario_exits_2(tmp_path, capsys):
+    assert codegen(str(tmp_path / "missing.toml"), "--out", str(tmp_path / "lib")) == 2
+    assert len(capsys.readouterr().err.strip().splitlines()) == 1
+    assert list(tmp_path.iterdir()) == []
+
+
+# --- the benchmark driver (timings are not tested, only that it builds and reports) ---------
+
+
+def test_benchmark_driver_builds_and_reports_every_function(scenario):
+    from symbolic import cbench
+
+    poses = cbench.sample_poses(scenario, 16)
+    st = scenario.pointwise
+    out = cbench.c_timings(poses, st.K, st.k0, repeats=3, min_run_ms=0.2)
+    names = [f"headscan_{n}" for n in cbench.FUNCTIONS]
+    assert set(out) == {*names, "all_four"}
+    for v in out.values():
+        assert v["ns_per_call"] > 0 and len(v["ns_per_call_runs"]) == 3
+        assert v["ns_per_call"] == sorted(v["ns_per_call_runs"])[1]

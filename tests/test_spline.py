@@ -1,0 +1,107 @@
+"""The B-spline transcription's pieces against independent computations."""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from ocp.planner import plan
+from ocp.problem import problem
+from ocp.transcription import (
+    SplineEvaluator,
+    hessian_map,
+    quasi_interpolant,
+    spline_acceleration_gram,
+    spline_basis,
+    spline_weights,
+)
+
+
+def bspline_second_derivative(c: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """d2ddot * h^2 of the uniform cubic B-spline at parameter u, written out independently."""
+    span = np.minimum(np.floor(u).astype(int), c.size - 4)
+    x = u - span
+    return (c[span] * (1 - x) + c[span + 1] * (3 * x - 2) + c[span + 2] * (1 - 3 * x)
+            + c[span + 3] * x)
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.integers(5, 40), st.integers(1, 12), st.integers(0, 2**31))
+def test_basis_is_a_partition_of_unity_and_interpolates_constants(m_spans, stride, seed):
+    n = m_spans * stride + 1
+    t = np.arange(n) * 0.01
+    B = np.array(spline_basis(t, stride).full())
+    np.testing.assert_allclose(B.sum(axis=1), 1.0, atol=1e-14)
+    assert np.all(B >= -1e-15)
+    c = np.random.default_rng(seed).normal(size=B.shape[1])
+    span, w, m = spline_weights(n, stride)
+    assert m == B.shape[1]
+    np.testing.assert_allclose(B @ c, sum(w[a] * c[span + a] for a in range(4)), atol=1e-13)
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.integers(6, 30), st.floats(0.05, 0.5), st.integers(0, 2**31))
+def test_gram_is_the_integral_of_the_squared_acceleration(m, h, seed):
+    c = np.random.default_rng(seed).normal(size=m)
+    G = np.array(spline_acceleration_gram(m, h).full())
+    # Gauss-Legendre on every span: exact for the (quadratic) integrand.
+    xg, wg = np.polynomial.legendre.leggauss(3)
+    spans = np.arange(m - 3)
+    u = (spans[:, None] + (xg[None, :] + 1) / 2).ravel()
+    a = bspline_second_derivative(c, u) / h**2
+    integral = np.sum(np.tile(wg / 2, m - 3) * a**2) * h
+    assert np.isclose(c @ G @ c, integral, rtol=1e-10)
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.integers(6, 30), st.integers(2, 10), st.integers(0, 2**31))
+def test_rate_bounds_hold_on_the_samples(m_spans, stride, seed):
+    """Sample differences never exceed the coefficient bounds the NLP constrains."""
+    rng = np.random.default_rng(seed)
+    dt = 0.01
+    n = m_spans * stride + 1
+    B = np.array(spline_basis(np.arange(n) * dt, stride).full())
+    c = np.cumsum(rng.normal(size=B.shape[1]) * 0.01)
+    h = stride * dt
+    d2 = B @ c
+    v_bound = np.abs(np.diff(c)).max() / h
+    a_bound = np.abs(np.diff(c, 2)).max() / h**2
+    assert np.abs(np.diff(d2)).max() / dt <= v_bound * (1 + 1e-9)
+    assert np.abs(np.diff(d2, 2)).max() / dt**2 <= a_bound * (1 + 1e-9)
+
+
+def test_hessian_map_equals_dense_product():
+    rng = np.random.default_rng(3)
+    n, stride = 121, 10
+    span, w, m = spline_weights(n, stride)
+    B = np.array(spline_basis(np.arange(n) * 0.01, stride).full())
+    G = spline_acceleration_gram(m, stride * 0.01)
+    S, M, g2 = hessian_map(span, w, m, G)
+    v = rng.normal(size=n)
+    import casadi as ca
+
+    H = np.array(ca.DM(S, np.array(M @ ca.DM(v)).ravel() + g2).full())
+    expected = np.triu(B.T @ np.diag(v) @ B + 2 * np.array(G.full()))
+    np.testing.assert_allclose(H, expected, atol=1e-12)
+
+
+def test_evaluator_gradient_and_hessian_by_finite_differences(short_scenario):
+    traj = plan(short_scenario)
+    ev = SplineEvaluator(problem(traj, short_scenario, (1, 1)), 10)
+    d2 = np.full(traj.samples, 0.4)
+    c = quasi_interpolant(d2, 10, ev.m) + 0.01 * np.sin(np.arange(ev.m))
+    f, g = ev.f_grad(c)
+    assert f == ev.f(c)
+    eps = 1e-6
+    for j in (0, 7, ev.m // 2, ev.m - 1):
+        e = np.zeros(ev.m)
+        e[j] = eps
+        fd = (ev.f(c + e) - ev.f(c - e)) / (2 * eps)
+        assert np.isclose(g[j], fd, rtol=1e-6, atol=1e-6)
+        gd = (ev.f_grad(c + e)[1] - ev.f_grad(c - e)[1]) / (2 * eps)
+        import casadi as ca
+
+        H = np.array(ca.DM(ev.S, ev.hessian_nonzeros(c, 1.0)).full())
+        H = H + np.triu(H, 1).T
+        np.testing.assert_allclose(H[:, j], gd, rtol=1e-5, atol=1e-4)

@@ -1,0 +1,91 @@
+"""`headscan sweep` on Dask: equal to serial solves, resumable after a kill, clear errors."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+from conftest import SHORT
+
+from ocp import cli
+from ocp.sweep import Param, cases, parse_param, read_journal, run_sweep, solve_case
+
+BASE = tuple(SHORT)
+COMPARE = ("status", "ok", "objective", "peak_tau3", "peak_tau4", "peak_tau5", "d2_min",
+           "d2_max", "branch", "pointwise_objective")
+
+
+def test_local_cluster_equals_serial(root, tmp_path):
+    params = [Param("robot.L1", (1.2, 1.3)), Param("robot.payload_mass", (0.0, 3.0))]
+    env = str(root / "environment.toml")
+    rows = run_sweep(env, BASE, params, tmp_path / "out", workers=2, quiet=True)
+    assert len(rows) == 4
+    for row, overrides in zip(rows, cases(params), strict=True):
+        serial = solve_case(env, BASE, overrides)
+        for key in COMPARE:
+            assert row.get(key) == serial.get(key), key
+    with (tmp_path / "out" / "sweep.csv").open() as fh:
+        table = list(csv.DictReader(fh))
+    assert [r["robot.L1"] for r in table] == ["1.2", "1.2", "1.3", "1.3"]
+    assert (tmp_path / "out" / "sweep.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_failing_case_is_a_row(root, tmp_path):
+    rows = run_sweep(str(root / "environment.toml"), BASE, [Param("robot.L1", (0.6, 1.2))],
+                     tmp_path / "out", workers=1, quiet=True, with_pointwise=False)
+    assert [r["ok"] for r in rows] == [False, True]
+    assert "no feasible branch" in rows[0]["status"]
+
+
+def test_resume_after_kill(root, tmp_path):
+    out = tmp_path / "out"
+    args = [sys.executable, "-m", "ocp.cli", "sweep", str(root / "environment.toml"),
+            "--out", str(out), "--workers", "1", "--quiet", "--no-pointwise",
+            "--param", "robot.L1=1.15:1.35:8"]
+    for s in SHORT:
+        args += ["--set", s]
+    proc = subprocess.Popen(args, cwd=root, start_new_session=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    journal = out / "sweep.jsonl"
+    deadline = time.time() + 120
+    while time.time() < deadline and len(read_journal(journal)) < 2:
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    before = read_journal(journal)
+    assert 2 <= len(before) < 8, "the sweep was not interrupted half-way"
+    assert not (out / "sweep.csv").exists()
+    assert cli.main([*args[3:], "--resume"]) == 0
+    lines = [json.loads(x) for x in journal.read_text().splitlines() if x.strip()]
+    ids = [r["case"] for r in lines]
+    assert len(ids) == len(set(ids)) == 8, "a case was solved twice or lost"
+    for case, row in before.items():
+        assert next(r for r in lines if r["case"] == case)["wall_s"] == row["wall_s"]
+    with (out / "sweep.csv").open() as fh:
+        assert len(list(csv.DictReader(fh))) == 8
+
+
+@pytest.mark.parametrize("param, message", [
+    ("robot.L9=1:2:3", "unknown key robot.L9"),
+    ("robot.L1=1:2:0", "empty range"),
+    ("robot.L1=a:b:3", "must be numbers"),
+    ("robot.L1=tall", "expected a number"),
+    ("robot.L1", "expected table.key="),
+])
+def test_bad_param_exit_2(root, tmp_path, capsys, param, message):
+    code = cli.main(["sweep", str(root / "environment.toml"), "--out", str(tmp_path / "o"),
+                     "--param", param, "--quiet"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and message in err[0], err
+    assert not (tmp_path / "o" / "sweep.jsonl").exists()
+
+
+def test_parse_param():
+    assert parse_param("robot.L1=1.0:1.4:9").values[1] == 1.05
+    assert parse_param("robot.payload_mass=0,1.5,3").values == (0, 1.5, 3)
