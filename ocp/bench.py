@@ -140,9 +140,10 @@ t0 = time.perf_counter()
 traj = plan(sc)
 sol = optimal.solve(traj, sc)
 wall = time.perf_counter() - t0
+# VmHWM, not ru_maxrss: Linux keeps ru_maxrss across exec, so it would report the parent's peak.
+hwm = next(int(line.split()[1]) for line in open("/proc/self/status") if line.startswith("VmHWM"))
 print(json.dumps({"samples": traj.samples, "penetrations": len(traj.points), "wall_s": wall,
-                  "status": sol.status, "ok": sol.ok,
-                  "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
+                  "status": sol.status, "ok": sol.ok, "peak_rss_mb": hwm / 1024}))
 """
 
 
@@ -190,13 +191,37 @@ def scaling(scenario: Scenario, env: str, overrides: list[str], sizes: tuple[int
                      "ok": bool(ok) and all(r["ok"] for r in ok),
                      "peak_rss_mb": max(r["peak_rss_mb"] for r in ok) if ok else None})
     good = [r for r in rows if r["ok"]]
-    exponent = None
+    exponent, pairwise = None, []
     if len(good) >= 2:
         x = np.log([r["samples"] for r in good])
         y = np.log([r["wall_s_median"] for r in good])
         exponent = float(np.polyfit(x, y, 1)[0])
-    return {"rows": rows, "fitted_exponent": exponent,
-            "target_exponent_at_most_1_2": exponent is not None and exponent <= 1.2}
+        pairwise = [float((y[k + 1] - y[k]) / (x[k + 1] - x[k])) for k in range(len(x) - 1)]
+    # The smallest size is dominated by fixed costs, which flattens the overall fit; the largest
+    # step (the last pairwise exponent) is the honest asymptotic figure and is what is judged.
+    judged = pairwise[-1] if pairwise else None
+    return {"rows": rows, "fitted_exponent": exponent, "pairwise_exponents": pairwise,
+            "largest_step_exponent": judged,
+            "target_exponent_at_most_1_2": judged is not None and judged <= 1.2}
+
+
+def notebook_time() -> dict[str, Any]:
+    """Wall time of notebooks/explore.ipynb top to bottom, headless (issue 6 asks < 2 min)."""
+    root = Path(__file__).resolve().parents[1]
+    path = root / "notebooks" / "explore.ipynb"
+    if not path.exists():
+        return {"error": "no notebook"}
+    try:
+        import nbformat
+        from nbclient import NotebookClient
+    except ImportError:
+        return {"error": "nbclient not installed"}
+    nb = nbformat.read(path, as_version=4)
+    t0 = time.perf_counter()
+    NotebookClient(nb, timeout=600, kernel_name="python3",
+                   resources={"metadata": {"path": str(path.parent)}}).execute()
+    wall = time.perf_counter() - t0
+    return {"wall_s": wall, "target_at_most_120_s": wall <= 120}
 
 
 def machine() -> dict[str, Any]:
@@ -231,6 +256,7 @@ def run_all(env: str, overrides: list[str], quick: bool = False, quiet: bool = F
         out["c_library"] = cbench.run(scenario, repeats=3 if quick else 7, quick=quick)
     prog.update(5)
     out["peak_rss_mb_bench_process"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    out["notebook"] = notebook_time()
     return out
 
 

@@ -151,10 +151,7 @@ def main(argv: list[str] | None = None) -> int:
     run: Callable[[argparse.Namespace], int] = args.run
     try:
         return run(args)
-    except ScenarioError as exc:
-        print(f"headscan: error: {exc}", file=sys.stderr)
-        return 2
-    except PlanningError as exc:
+    except (ScenarioError, PlanningError) as exc:
         print(f"headscan: error: {exc}", file=sys.stderr)
         return 2
     except UserError as exc:

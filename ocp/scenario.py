@@ -241,6 +241,13 @@ class _Table:
             raise self.fail(key, f"min {v[0]} > max {v[1]}")
         return (v[0], v[1])
 
+    def choice(self, key: str, options: tuple[str, ...]) -> str:
+        v = self.get(key)
+        if v not in options:
+            allowed = " or ".join(f'"{o}"' for o in options)
+            raise self.fail(key, f"expected {allowed}, got {v!r}")
+        return v
+
     def branch(self, key: str, allow_auto: bool = False) -> Branch | None:
         v = self.get(key)
         if allow_auto and v == "auto":
@@ -317,12 +324,10 @@ def from_dict(raw: dict[str, Any], where: str = "environment.toml") -> Scenario:
     t.done()
 
     t = table("task")
-    axis = t.get("probe_axis")
-    if axis not in ("normal", "tangent"):
-        raise t.fail("probe_axis", f'expected "normal" or "tangent", got {axis!r}')
     task = Task(
-        axis, t.number("force", nonneg=True), t.number("v_max", positive=True),
-        t.number("a_max", positive=True), t.number("dwell", nonneg=True),
+        t.choice("probe_axis", ("normal", "tangent")), t.number("force", nonneg=True),
+        t.number("v_max", positive=True), t.number("a_max", positive=True),
+        t.number("dwell", nonneg=True),
         t.number("dt", positive=True),
     )
     t.done()
@@ -343,12 +348,9 @@ def from_dict(raw: dict[str, Any], where: str = "environment.toml") -> Scenario:
     t.done()
 
     t = table("ocp")
-    transcription = t.get("transcription")
-    if transcription not in ("spline", "samples"):
-        raise t.fail("transcription", f'expected "spline" or "samples", got {transcription!r}')
     ocp = OcpSettings(
         t.number("smoothness", nonneg=True), t.number("reach_margin", nonneg=True),
-        t.branch("branch", allow_auto=True), transcription,
+        t.branch("branch", allow_auto=True), t.choice("transcription", ("spline", "samples")),
         t.number("knot_spacing", positive=True),
     )
     if ocp.reach_margin >= 1:

@@ -26,6 +26,12 @@ from .transcription import (
     valid_bounds,
 )
 
+#: Barrier strategy per transcription, measured on the default scenario: with one d2 per sample
+#: the KKT solves dominate and monotone is faster (0.63 s against 0.96 s); with the spline the
+#: evaluations dominate and adaptive needs fewer iterations (branch [1, 1]: 0.27 s against
+#: 0.44 s; [1, 2]: 0.60 s against 0.78 s).
+BARRIER = {"samples": {"ipopt.mu_strategy": "monotone"},
+           "spline": {"ipopt.mu_strategy": "adaptive", "ipopt.mu_init": 1e-3}}
 NEAR_EDGE = 0.05   # [m] samples whose guess is this close to an interval edge get a row at once
 MAX_ROUNDS = 6     # active-set rounds of the spline transcription
 
@@ -35,10 +41,7 @@ IPOPT_OPTIONS: dict[str, Any] = {
     "print_time": False,
     "ipopt.tol": 1e-8,
     "ipopt.max_iter": 500,
-    # Measured on the default scenario: monotone needs the same iterations as adaptive without
-    # its extra solves per iteration (0.63 s against 0.96 s), and the rows are linear.
-    "ipopt.mu_strategy": "monotone",
-    "ipopt.jac_d_constant": "yes",
+    "ipopt.jac_d_constant": "yes",  # the rows are linear
     "ipopt.linear_solver": "mumps",
     # No bound relaxation: projecting a relaxed x back onto its bounds after the solve moves it
     # by ~1e-8 m, which the second difference / dt^2 amplifies past the acceleration limit.
@@ -105,7 +108,7 @@ def solve_samples(prob: D2Problem, d2_guess: np.ndarray, options: dict[str, Any]
     t0 = time.perf_counter()
     nlp = transcribe(prob, d2_guess)
     t1 = time.perf_counter()
-    out = run_ipopt(nlp, d2_guess, options)
+    out = run_ipopt(nlp, d2_guess, {**BARRIER["samples"], **(options or {})})
     return out.d2, out, {"transcription": "samples", "transcribe_s": t1 - t0,
                          "variables": int(nlp.lbx.size), "constraints": int(nlp.lbg.size)}
 
@@ -128,7 +131,7 @@ def solve_spline(prob: D2Problem, d2_guess: np.ndarray, knot_spacing: float,
         if c0 is None:
             c0 = quasi_interpolant(d2_guess, stride, ev.m)
         t_nlp += time.perf_counter() - t1
-        out = run_ipopt(nlp, c0, options)
+        out = run_ipopt(nlp, c0, {**BARRIER["spline"], **(options or {})})
         build, solve_s, iters = build + out.build_s, solve_s + out.solve_s, iters + out.iterations
         d2 = ev.d2(out.d2)
         if not out.success:

@@ -173,40 +173,55 @@ def write_csv(path: Path, rows: list[dict[str, Any]], keys: list[str]) -> None:
     os.replace(tmp, path)
 
 
+UNITS = {"robot.L1": "m", "robot.L2": "m", "robot.L3": "m", "robot.L4": "m",
+         "robot.payload_mass": "kg", "task.force": "N", "task.v_max": "m/s", "task.a_max": "m/s²",
+         "task.dwell": "s", "limits.d2_speed": "m/s", "limits.d2_accel": "m/s²"}
+
+
+def label(key: str, value: Any = None) -> str:
+    """'robot.L1 [m]' or 'robot.payload_mass = 3 kg'."""
+    unit = UNITS.get(key, "")
+    if value is None:
+        return f"{key} [{unit}]" if unit else key
+    return f"{key} = {value:g} {unit}".rstrip() if isinstance(value, int | float) else \
+        f"{key} = {value}"
+
+
 def plot(path: Path, rows: list[dict[str, Any]], params: list[Param]) -> None:
-    """OCP objective against the first parameter, one line per value of the others."""
+    """OCP objective and peak torque against the first parameter, one line per value of the
+    others; parameter values without a feasible solution are marked along the bottom."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     first, rest = params[0], params[1:]
-    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(12, 4.5))
+    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(12, 4.8))
     groups: dict[tuple, list[dict[str, Any]]] = {}
     for r in rows:
         groups.setdefault(tuple(r.get(p.key) for p in rest), []).append(r)
-    for n, (label, grp) in enumerate(sorted(groups.items(), key=lambda kv: str(kv[0]))):
+    for n, (key, grp) in enumerate(sorted(groups.items(), key=lambda kv: str(kv[0]))):
         grp = sorted(grp, key=lambda r: r[first.key])
-        x = [r[first.key] for r in grp]
-        J = [r.get("objective", np.nan) if r["ok"] else np.nan for r in grp]
-        tau = [max(r.get(f"peak_tau{i}", np.nan) for i in (3, 4, 5)) if r["ok"] else np.nan
-               for r in grp]
-        name = ", ".join(f"{p.key} = {v}" for p, v in zip(rest, label, strict=True)) or "OCP"
-        ax.plot(x, J, "o-", color=f"C{n}", label=name)
-        ax2.plot(x, tau, "o-", color=f"C{n}", label=name)
-        bad = [xx for xx, r in zip(x, grp, strict=True) if not r["ok"]]
-        if bad:
-            ax.plot(bad, [np.nanmin(J) if np.isfinite(J).any() else 0] * len(bad), "x",
-                    color=f"C{n}", ms=9, label=f"{name}: no feasible solution")
-    ax.set_xlabel(first.key)
+        ok = [r for r in grp if r["ok"]]
+        name = ", ".join(label(p.key, v) for p, v in zip(rest, key, strict=True)) or "OCP"
+        x = [r[first.key] for r in ok]
+        ax.plot(x, [r["objective"] for r in ok], "o-", color=f"C{n}", label=name)
+        ax2.plot(x, [max(r[f"peak_tau{i}"] for i in (3, 4, 5)) for r in ok], "o-",
+                 color=f"C{n}", label=name)
+        bad = [r[first.key] for r in grp if not r["ok"]]
+        for a in (ax, ax2):
+            a.plot(bad, [0.03 + 0.04 * n] * len(bad), "x", color=f"C{n}", ms=8,
+                   transform=a.get_xaxis_transform(), clip_on=False,
+                   label=f"{name}: no feasible solution" if bad and a is ax else None)
     ax.set_ylabel("OCP objective ∫ tau3²+tau4²+tau5² dt [N² m² s]")
-    ax2.set_xlabel(first.key)
     ax2.set_ylabel("largest |tau3|, |tau4|, |tau5| [N m]")
-    ax.set_title("Criterion over the whole inspection")
-    ax2.set_title("Peak IGUS joint torque")
+    ax.set_title("Criterion over the whole inspection (OCP)")
+    ax2.set_title("Peak IGUS joint torque (OCP)")
     for a in (ax, ax2):
+        a.set_xlabel(label(first.key))
         a.grid(alpha=0.3)
-        a.legend(fontsize=8)
+    ax.legend(fontsize=8)
+    ax2.legend(fontsize=8)
     fig.tight_layout()
     tmp = path.with_name(path.stem + ".tmp.png")
     fig.savefig(tmp, dpi=110)
