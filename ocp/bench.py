@@ -224,6 +224,38 @@ def notebook_time() -> dict[str, Any]:
     return {"wall_s": wall, "target_at_most_120_s": wall <= 120}
 
 
+SWEEP_PARAMS = ("robot.L1=1.15:1.5:8", "robot.payload_mass=0,1,2,3")  # 32 cases
+
+
+def sweep_speedup(env: str, overrides: list[str], quick: bool) -> dict[str, Any]:
+    """A 32-case sweep on a LocalCluster (one worker per core) against the same cases solved
+    one after another in this process; the cluster's start-up is included in its time."""
+    import tempfile
+
+    from .sweep import cases, parse_param, run_sweep, solve_case
+
+    params = [parse_param(p) for p in SWEEP_PARAMS]
+    grid = cases(params)
+    if quick:
+        params = [parse_param("robot.L1=1.15:1.5:4"), parse_param("robot.payload_mass=0")]
+        grid = cases(params)
+    base = tuple(overrides)
+    env_abs = str(Path(env).resolve())
+    t0 = time.perf_counter()
+    serial = [solve_case(env_abs, base, c) for c in grid]
+    t_serial = time.perf_counter() - t0
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        rows = run_sweep(env_abs, base, params, Path(tmp) / "sweep", quiet=True)
+        t_cluster = time.perf_counter() - t0
+    same = all(a.get("objective") == b.get("objective") and a["status"] == b["status"]
+               for a, b in zip(serial, rows, strict=True))
+    return {"cases": len(grid), "params": list(SWEEP_PARAMS) if not quick else "quick",
+            "workers": os.cpu_count(), "serial_s": t_serial, "local_cluster_s": t_cluster,
+            "speedup": t_serial / t_cluster, "same_results": same,
+            "solved": sum(1 for r in rows if r["ok"])}
+
+
 def machine() -> dict[str, Any]:
     return {"python": platform.python_version(), "machine": platform.machine(),
             "cpus": os.cpu_count(), "load_avg_1min": os.getloadavg()[0],
@@ -235,7 +267,7 @@ def run_all(env: str, overrides: list[str], quick: bool = False, quiet: bool = F
     """Every benchmark section; C-library numbers come from symbolic.cbench when present."""
     scenario = load(env, overrides)
     repeats = 2 if quick else 5
-    prog = Progress("bench", 5, unit="sections", quiet=quiet, every=0)
+    prog = Progress("bench", 6, unit="sections", quiet=quiet, every=0)
     out: dict[str, Any] = {"machine": machine(), "warm_up": warm_up(),
                            "command": "headscan bench" + (" --quick" if quick else "")}
     prog.update(1)
@@ -255,6 +287,8 @@ def run_all(env: str, overrides: list[str], quick: bool = False, quiet: bool = F
     else:
         out["c_library"] = cbench.run(scenario, repeats=3 if quick else 7, quick=quick)
     prog.update(5)
+    out["sweep"] = sweep_speedup(env, overrides, quick)
+    prog.update(6)
     out["peak_rss_mb_bench_process"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     out["notebook"] = notebook_time()
     return out
