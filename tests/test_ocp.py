@@ -103,9 +103,26 @@ def test_auto_reports_every_branch(short):
     assert best[1] == f"{sol.branch[0]}{sol.branch[1]}"
 
 
+@pytest.mark.parametrize("overrides", [[], ["robot.payload_mass=3"]])
+def test_pruning_keeps_the_best_branch(root, overrides):
+    """Solving every branch (no pruning) picks the same branch and objective as auto. Pruning is
+    safe if no branch's DP estimate lies more than the margin above its own optimum (being below
+    is the safe side); checked here with half the margin."""
+    sc = load(root / "environment.toml", [*SHORT, *overrides])
+    traj = plan(sc)
+    pruned = optimal.solve(traj, sc)
+    full = optimal.solve(traj, sc, prune_margin=np.inf)
+    assert pruned.ok and full.ok
+    assert pruned.branch == full.branch
+    np.testing.assert_array_equal(pruned.Q, full.Q)
+    for v in full.info["branches"].values():
+        if v["ok"]:
+            assert v["dp_estimate"] <= (1 + optimal.PRUNE_MARGIN / 2) * v["objective"]
+
+
 def test_ipopt_failure_is_not_an_answer(short_scenario):
     traj = plan(short_scenario)
-    guess = initial_guess(traj, short_scenario, (1, 1))
+    guess = initial_guess(traj, short_scenario, (1, 1)).d2
     sol = solver.solve(problem(traj, short_scenario, (1, 1)), guess, {"ipopt.max_iter": 2})
     assert not sol.ok
     assert "Maximum_Iterations_Exceeded" in sol.status and "worst constraint" in sol.status
