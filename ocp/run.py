@@ -169,8 +169,3 @@ def compare_figures(traj: Trajectory, sols: dict[str, Solution], scenario: Scena
                         f"without rate limits", path))
 
 
-def rate(n: int, seconds: float) -> str:
-    return f"{n / max(seconds, 1e-9):,.0f}/s"
-
-
-__all__ = ["METHODS", "comparison_table", "np", "run", "solve_all"]

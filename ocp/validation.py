@@ -9,7 +9,7 @@ import numpy as np
 
 from symbolic.functions import evaluate
 
-from .iik import arm_task, joint_rates, time_derivatives
+from .iik import joint_rates, time_derivatives
 from .planner import Trajectory
 from .poses import criterion, global_minimum, poses
 from .scenario import BRANCHES, Scenario
@@ -131,8 +131,3 @@ def switch_jumps(traj: Trajectory, sol: Solution) -> dict[str, Any]:
     return out
 
 
-def task_errors_physical(traj: Trajectory, sol: Solution, scenario: Scenario) -> float:
-    """Largest tip-position error [m] and probe-axis error (as a unit-vector distance)."""
-    p = scenario.robot.params()
-    X = evaluate("dgm", sol.Q, p)
-    return float(np.abs(X - arm_task(traj.X, sol.branch[0])).max())

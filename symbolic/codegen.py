@@ -63,10 +63,6 @@ class _CPrinter(C99CodePrinter):
         return "3.14159265358979323846"
 
 
-def _sym(name: str) -> sp.Matrix:
-    return sp.Matrix([sp.Symbol(name, real=True)])
-
-
 def model_functions() -> list[Generated]:
     """Every function the toolkit evaluates at run time, derived from the physics modules."""
     q, qd, qdd = (
