@@ -24,10 +24,10 @@ from . import optimal, pointwise
 from .cli import _scenario
 from .output import jsonable
 from .planner import plan
-from .poses import global_minimum
 from .progress import Progress
 from .scenario import Scenario, load
 from .solution import measures
+from .validation import lower_bound
 
 SCALING_SAMPLES = (1_000, 10_000, 100_000)
 
@@ -84,7 +84,7 @@ def pointwise_vs_ocp(scenario: Scenario, repeats: int) -> dict[str, Any]:
     t_fix, _ = timed(lambda: optimal.solve(traj, fixed), repeats)
     m_pw, m_ocp = measures(pw, traj, scenario), measures(ocp, traj, scenario)
     lim = scenario.limits
-    bound = float(np.trapezoid(global_minimum(traj.X, traj.F, scenario).cost, traj.t))
+    bound, _ = lower_bound(traj, scenario)
     out = {
         "samples": traj.samples, "dt": traj.dt, "penetrations": len(traj.points),
         "pointwise": {

@@ -13,7 +13,7 @@ import numpy as np
 from . import figures, intuitive, optimal, pointwise, validation
 from .output import Staging, trajectory_table, write_csv
 from .planner import Trajectory, plan
-from .poses import criterion, global_minimum
+from .poses import criterion
 from .scenario import Scenario
 from .solution import Solution, measures, torques
 
@@ -130,13 +130,11 @@ def validate_pointwise(traj: Trajectory, sols: dict[str, Solution], scenario: Sc
 
 def lower_bound(traj: Trajectory, scenario: Scenario, summary: dict[str, Any]
                 ) -> dict[str, Any]:
-    """Per-sample global minimum of the criterion over the stroke, the joint ranges and every
-    branch, with no rate limits and no smoothness: no method can be below its integral."""
-    opt = global_minimum(traj.X, traj.F, scenario)
-    J = float(np.trapezoid(opt.cost, traj.t))
+    """validation.lower_bound and how far each method is above it [%]."""
+    J, cost = validation.lower_bound(traj, scenario)
     above = {name: (m["objective"] / J - 1.0) * 100.0
              for name, m in summary["methods"].items() if "objective" in m}
-    return {"objective": J, "percent_above": above, "_cost": opt.cost}
+    return {"objective": J, "percent_above": above, "_cost": cost}
 
 
 def compare_figures(traj: Trajectory, sols: dict[str, Solution], scenario: Scenario,

@@ -183,24 +183,33 @@ def spline_weights(n: int, stride: int) -> tuple[np.ndarray, np.ndarray, int]:
 
 def spline_basis(t: np.ndarray, stride: int) -> ca.DM:
     """Sparse B (N x M) with d2(t_k) = (B c)_k, uniform cubic B-splines every stride samples."""
-    u = np.arange(t.size) / stride
-    spans = max(int(np.ceil(u[-1])), 1)
-    span = np.minimum(np.floor(u).astype(int), spans - 1)
-    x = u - span
-    w = np.stack([(1 - x) ** 3, 3 * x**3 - 6 * x**2 + 4, -3 * x**3 + 3 * x**2 + 3 * x + 1,
-                  x**3]) / 6.0
+    span, w, m = spline_weights(t.size, stride)
     rows = np.repeat(np.arange(t.size), 4)
     cols = (span[:, None] + np.arange(4)[None, :]).ravel()
-    return sparse(rows, cols, w.T.ravel(), t.size, spans + 3)
+    return sparse(rows, cols, w.T.ravel(), t.size, m)
 
 
-def hessian_map(spans: np.ndarray, weights: np.ndarray, m: int, G: ca.DM
-                ) -> tuple[ca.Sparsity, ca.DM, np.ndarray]:
+@dataclass(frozen=True)
+class HessianMap:
+    """triu(B^T diag(v) B + 2 G) as a constant linear map of v: sample k adds
+    vals[:, k] * v[k] to the nonzeros pos[:, k] of the band pattern S."""
+
+    S: ca.Sparsity
+    pos: np.ndarray   # (10, N) nonzero positions in S
+    vals: np.ndarray  # (10, N) products of two basis values
+    g2: np.ndarray    # nonzeros of triu(2 G) in S's order
+
+    def nonzeros(self, v: np.ndarray) -> np.ndarray:
+        """Nonzeros of triu(B^T diag(v) B + 2 G) in S's order."""
+        return np.bincount(self.pos.ravel(), weights=(self.vals * v[None, :]).ravel(),
+                           minlength=self.S.nnz()) + self.g2
+
+
+def hessian_map(spans: np.ndarray, weights: np.ndarray, m: int, G: ca.DM) -> HessianMap:
     """The Hessian of sum_k v_k (B c)_k^2 / 2 + c^T G c as a constant linear map of v.
 
-    Sample k's basis values weights[:, k] multiply c[spans[k] : spans[k] + 4]. Returns S, the
-    upper band (width 3) of the m x m Hessian, a sparse M with triu(B^T diag(v) B) = M v in S's
-    nonzero order, and the nonzeros of triu(2 G) in that order (G lies inside the band).
+    Sample k's basis values weights[:, k] multiply c[spans[k] : spans[k] + 4]; the pattern S is
+    the upper band (width 3) of the m x m Hessian, and G lies inside it.
     """
     cols = np.arange(m)
     first = np.maximum(cols - 3, 0)
@@ -212,10 +221,8 @@ def hessian_map(spans: np.ndarray, weights: np.ndarray, m: int, G: ca.DM
     c = spans[None, :] + b[:, None]           # Hessian column
     pos = colind[c] + (r - first[c])          # position of (r, c) in S's nonzeros
     vals = weights[a] * weights[b]            # (10, N)
-    k = np.broadcast_to(np.arange(spans.size), pos.shape)
-    M = sparse(pos, k, vals, S.nnz(), spans.size)
     g2 = np.array(ca.DM(ca.project(ca.triu(2 * G), S)).nonzeros())
-    return S, M, g2
+    return HessianMap(S, pos, vals, g2)
 
 
 def spline_acceleration_gram(m: int, h: float) -> ca.DM:
@@ -296,15 +303,8 @@ class SplineEvaluator:
         self.tdiag = np.full(k, 2 * self.h / 3)
         self.tdiag[[0, -1]] = self.h / 3
         G = spline_acceleration_gram(self.m, self.h) * self.rho
-        self.S, Mh, self.g2 = hessian_map(self.span, self.bw, self.m, G)
-        a, b = np.triu_indices(4)
-        r = self.span[None, :] + a[:, None]
-        c = self.span[None, :] + b[:, None]
-        first = np.maximum(np.arange(self.m) - 3, 0)
-        colind = np.array(self.S.colind())
-        self.hpos = (colind[c] + (r - first[c])).ravel()
-        self.hval = (self.bw[a] * self.bw[b])
-        del Mh
+        self.hmap = hessian_map(self.span, self.bw, self.m, G)
+        self.S = self.hmap.S
 
     def d2(self, c: np.ndarray) -> np.ndarray:
         return sum(self.bw[a] * c[self.span + a] for a in range(4))
@@ -338,8 +338,7 @@ class SplineEvaluator:
 
     def hessian_nonzeros(self, c: np.ndarray, lam_f: float) -> np.ndarray:
         ddc, _ = clib.stage_batch(1, self.d2(c), self.X, self.F, self.p, self.si, self.sj)
-        v = (self.hval * (self.w * ddc)[None, :]).ravel()
-        return lam_f * (np.bincount(self.hpos, weights=v, minlength=self.S.nnz()) + self.g2)
+        return lam_f * self.hmap.nonzeros(self.w * ddc)
 
 
 def transcribe_spline(prob: D2Problem, stride: int, rows: np.ndarray,

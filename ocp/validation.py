@@ -71,6 +71,14 @@ def certificate(traj: Trajectory, sol: Solution, scenario: Scenario) -> dict[str
     return out
 
 
+def lower_bound(traj: Trajectory, scenario: Scenario) -> tuple[float, np.ndarray]:
+    """Per-sample global minimum of the criterion over the stroke, the joint ranges and every
+    branch, with no rate limits and no smoothness, and its time integral: no method can be below
+    it. Returns (integral [N^2 m^2 s], per-sample minimum [N^2 m^2])."""
+    cost = global_minimum(traj.X, traj.F, scenario).cost
+    return float(np.trapezoid(cost, traj.t)), cost
+
+
 def dynamic_torques(traj: Trajectory, sol: Solution, scenario: Scenario) -> np.ndarray:
     """tau3..tau5 (3, N) from the full inverse dynamics along the solution (eq. 19-20 rates)."""
     p, inertia = scenario.robot.params(), scenario.robot.inertia_params()

@@ -77,11 +77,11 @@ def test_hessian_map_equals_dense_product():
     span, w, m = spline_weights(n, stride)
     B = np.array(spline_basis(np.arange(n) * 0.01, stride).full())
     G = spline_acceleration_gram(m, stride * 0.01)
-    S, M, g2 = hessian_map(span, w, m, G)
+    hmap = hessian_map(span, w, m, G)
     v = rng.normal(size=n)
     import casadi as ca
 
-    H = np.array(ca.DM(S, np.array(M @ ca.DM(v)).ravel() + g2).full())
+    H = np.array(ca.DM(hmap.S, hmap.nonzeros(v)).full())
     expected = np.triu(B.T @ np.diag(v) @ B + 2 * np.array(G.full()))
     np.testing.assert_allclose(H, expected, atol=1e-12)
 
