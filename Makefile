@@ -37,7 +37,7 @@ results: setup
 	$(BIN)/headscan view environment.toml --out results --animate --quiet
 	rm -rf results/sweep && $(BIN)/headscan sweep environment.toml $(SWEEP) --out results/sweep --quiet
 	$(BIN)/headscan bench environment.toml --out results/benchmark.json --quiet
-	$(BIN)/python -m ocp.report results
+	$(BIN)/python -m ocp.outputs.report results
 
 bench: setup
 	$(BIN)/headscan bench environment.toml --out results/benchmark.json

@@ -28,10 +28,12 @@ import matplotlib.pyplot as plt
 import numpy as np
 from IPython.display import Math, display
 
-from ocp import head, optimal, pointwise
-from ocp.planner import plan
-from ocp.scenario import load
-from ocp.solution import measures, torques
+from ocp.task import head
+from ocp.methods import optimal
+from ocp.methods import pointwise
+from ocp.task.planner import plan
+from ocp.base.scenario import load
+from ocp.methods.solution import measures, torques
 
 ROOT = Path.cwd() if (Path.cwd() / "environment.toml").exists() else Path.cwd().parent
 scenario = load(ROOT / "environment.toml")
@@ -74,7 +76,8 @@ plt.show()
 # %%
 import sympy as sp  # noqa: E402
 
-from symbolic import geometry, statics  # noqa: E402
+from symbolic import geometry  # noqa: E402
+from symbolic import statics  # noqa: E402
 
 X = geometry.dgm()
 display(Math(r"\mathbf{X} = " + sp.latex(X)))

@@ -8,16 +8,9 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
-from .planner import PlanningError
-from .scenario import Scenario, ScenarioError, load
-
-
-class UserError(Exception):
-    """A problem the user can fix; printed as one line, exit status ``code``."""
-
-    def __init__(self, message: str, code: int = 2):
-        super().__init__(message)
-        self.code = code
+from ocp.base.errors import UserError
+from ocp.base.scenario import Scenario, ScenarioError, load
+from ocp.task.planner import PlanningError
 
 
 def _scenario(args: argparse.Namespace) -> Scenario:
@@ -25,7 +18,7 @@ def _scenario(args: argparse.Namespace) -> Scenario:
 
 
 def cmd_points(args: argparse.Namespace) -> int:
-    from .points import format_table, penetration_report
+    from ocp.analysis.points import format_table, penetration_report
 
     report = penetration_report(_scenario(args))
     print(json.dumps(report, indent=2) if args.json else format_table(report))
@@ -42,8 +35,8 @@ def cmd_derive(args: argparse.Namespace) -> int:
 
 
 def cmd_solve(args: argparse.Namespace) -> int:
-    from .run import METHODS, comparison_table, run
-    from .solution import UnreachableError
+    from ocp.methods.solution import UnreachableError
+    from ocp.studies.solve import METHODS, comparison_table, run
 
     methods = []
     for item in args.method or list(METHODS):
@@ -107,12 +100,12 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="results/benchmark.json", help="output JSON file")
     p.add_argument("--quick", action="store_true", help="fewer repetitions and sizes")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
-    p.set_defaults(run=_delegate("ocp.bench"))
+    p.set_defaults(run=_delegate("ocp.studies.bench"))
 
     p = sub.add_parser("codegen", help="copy the generated C library for your own build")
     _add_env(p)
     p.add_argument("--out", required=True, help="directory to write the library into")
-    p.set_defaults(run=_delegate("symbolic.export"))
+    p.set_defaults(run=_delegate("ocp.outputs.export"))
 
     p = sub.add_parser("view", help="3D pictures (and an animation) of the inspection")
     _add_env(p)
@@ -120,12 +113,12 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--times", help="comma-separated instants [s] to draw (default: a few)")
     p.add_argument("--animate", action="store_true", help="also write an animation")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
-    p.set_defaults(run=_delegate("ocp.view"))
+    p.set_defaults(run=_delegate("ocp.outputs.view"))
 
     p = sub.add_parser("urdf", help="write the manipulator as URDF")
     _add_env(p)
     p.add_argument("--out", required=True, help="URDF file to write")
-    p.set_defaults(run=_delegate("ocp.urdf"))
+    p.set_defaults(run=_delegate("ocp.outputs.urdf"))
 
     p = sub.add_parser("sweep", help="design study: solve a grid of scenario variants on Dask")
     _add_env(p)
@@ -137,7 +130,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", action="store_true", help="continue an interrupted sweep")
     p.add_argument("--no-pointwise", action="store_true", help="skip the pointwise comparison")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
-    p.set_defaults(run=_delegate("ocp.sweep"))
+    p.set_defaults(run=_delegate("ocp.studies.sweep"))
 
     p = sub.add_parser("derive", help="derive the model in SymPy and regenerate symbolic/generated")
     p.add_argument("--out", help="write into this directory instead of symbolic/generated")

@@ -10,7 +10,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).parent))
 
-from ocp.scenario import Scenario, load  # noqa: E402
+from ocp.base.scenario import Scenario, load  # noqa: E402
 
 
 @pytest.fixture(scope="session")

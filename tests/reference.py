@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from ocp.scenario import Robot
+from ocp.base.scenario import Robot
 
 G = 9.81
 

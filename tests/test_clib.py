@@ -17,19 +17,20 @@ import numpy as np
 import pytest
 
 from ocp import cli
-from ocp.head import penetrations
-from ocp.planner import plan
-from ocp.pointwise import casadi_step, start_pose
-from ocp.poses import valid
-from ocp.scenario import load
-from symbolic import clib, export
-from symbolic.functions import function
+from ocp.base.scenario import load
+from ocp.methods.pointwise import casadi_step, start_pose
+from ocp.model import clib
+from ocp.model.functions import function
+from ocp.model.poses import valid
+from ocp.outputs import export
+from ocp.task.head import penetrations
+from ocp.task.planner import plan
 
 STRICT = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic"]
 SANITIZE = "-O1 -g -fsanitize=address,undefined -fno-omit-frame-pointer"
 SANITIZER_ENV = {"ASAN_OPTIONS": "detect_leaks=1:abort_on_error=1",
                  "UBSAN_OPTIONS": "halt_on_error=1:print_stacktrace=1"}
-LIBRARY = {*export.LIBRARY_FILES, *export.OPTIONAL_FILES, export.EXAMPLE_DATA}
+LIBRARY = set(export.LIBRARY_NAMES)
 PRODUCTS = {"libheadscan.a", "libheadscan.so", "example"}
 TAU_LINE = re.compile(r"^tau3 tau4 tau5 \[N m\]: (\S+) (\S+) (\S+)$", re.MULTILINE)
 
@@ -83,8 +84,9 @@ def test_codegen_writes_the_library_and_it_builds_warning_free(built, root):
         "headscan.o", "headscan_model.o", "headscan.pic.o", "headscan_model.pic.o", "example.o"}
     assert "warning" not in (result.stdout + result.stderr).lower()
     assert all(f in result.stdout for f in STRICT)
-    for name in export.LIBRARY_FILES:  # a copy of the committed library
-        assert (out / name).read_bytes() == (root / "symbolic" / "generated" / name).read_bytes()
+    for home, name in export.LIBRARY_FILES:  # a copy of the committed library
+        if home is not None:
+            assert (out / name).read_bytes() == (home / name).read_bytes()
     # The shared library exports the public API; the static one holds both objects.
     lib = clib.load_library(out / "libheadscan.so")
     assert lib.headscan_static_torques
@@ -378,7 +380,7 @@ def test_codegen_with_a_bad_scenario_exits_2(tmp_path, capsys):
 
 
 def test_benchmark_driver_builds_and_reports_every_function(scenario):
-    from symbolic import cbench
+    from ocp.studies import cbench
 
     poses = cbench.sample_poses(scenario, 16)
     st = scenario.pointwise

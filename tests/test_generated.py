@@ -7,10 +7,10 @@ import ctypes
 import numpy as np
 import pytest
 
-from ocp.scenario import BRANCHES
-from symbolic import clib
+from ocp.base.scenario import BRANCHES
+from ocp.model import clib
+from ocp.model.functions import function
 from symbolic.codegen import GENERATED, derive
-from symbolic.functions import function
 
 
 def test_regenerating_gives_the_committed_files(tmp_path):

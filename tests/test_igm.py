@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ocp.poses import poses
-from ocp.scenario import BRANCHES
-from symbolic.functions import evaluate
+from ocp.base.scenario import BRANCHES
+from ocp.model.functions import evaluate
+from ocp.model.poses import poses
 
 N = 5000
 

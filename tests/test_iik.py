@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ocp.iik import arm_task, joint_rates, pseudo_inverse_rates
-from ocp.planner import plan
-from ocp.poses import poses
-from ocp.scenario import load
+from ocp.base.scenario import load
+from ocp.model.iik import arm_task, joint_rates, pseudo_inverse_rates
+from ocp.model.poses import poses
+from ocp.task.planner import plan
 
 
 @pytest.fixture(scope="module")

@@ -10,8 +10,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from reference import central_difference, rnea, tip_pose
 
+from ocp.model.functions import evaluate, function
 from symbolic import geometry, parameters
-from symbolic.functions import evaluate, function
 
 angles = st.floats(-np.pi, np.pi)
 joint_vectors = st.tuples(angles, st.floats(-0.5, 2.0), angles, angles, angles).map(np.array)

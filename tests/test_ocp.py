@@ -9,13 +9,16 @@ import numpy as np
 import pytest
 from conftest import SHORT
 
-from ocp import cli, optimal, pointwise, solver
-from ocp.guess import initial_guess
-from ocp.planner import plan
-from ocp.poses import criterion, global_minimum, poses
-from ocp.problem import problem
-from ocp.scenario import load
-from ocp.solution import objective, torques
+from ocp import cli
+from ocp.base.scenario import load
+from ocp.methods import optimal, pointwise
+from ocp.methods.optimal import branches
+from ocp.methods.optimal import ipopt as solver
+from ocp.methods.optimal.guess import initial_guess
+from ocp.methods.optimal.problem import problem
+from ocp.methods.solution import objective, torques
+from ocp.model.poses import criterion, global_minimum, poses
+from ocp.task.planner import plan
 
 
 @pytest.fixture(scope="module")
@@ -117,7 +120,7 @@ def test_pruning_keeps_the_best_branch(root, overrides):
     np.testing.assert_array_equal(pruned.Q, full.Q)
     for v in full.info["branches"].values():
         if v["ok"]:
-            assert v["dp_estimate"] <= (1 + optimal.PRUNE_MARGIN / 2) * v["objective"]
+            assert v["dp_estimate"] <= (1 + branches.PRUNE_MARGIN / 2) * v["objective"]
 
 
 def test_ipopt_failure_is_not_an_answer(short_scenario):

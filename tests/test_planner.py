@@ -7,9 +7,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ocp.head import penetrations, sector_points
-from ocp.planner import plan, trapezoid
-from ocp.scenario import load
+from ocp.base.scenario import load
+from ocp.task.head import penetrations, sector_points
+from ocp.task.planner import plan, trapezoid
 
 
 @pytest.fixture(scope="module")

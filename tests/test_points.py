@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from ocp import cli
-from ocp.scenario import BRANCHES
-from symbolic.functions import function
+from ocp.base.scenario import BRANCHES
+from ocp.model.functions import function
 
 
 @pytest.fixture(scope="module")
@@ -75,7 +75,7 @@ def test_optimum_is_global(report, scenario):
 
 
 def test_reachable_intervals_are_tight(report, scenario):
-    from ocp.poses import valid
+    from ocp.model.poses import valid
 
     for r in report:
         X = np.array([*r["C"], r["alpha"]])

@@ -5,10 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ocp import intuitive, pointwise, validation
-from ocp.planner import plan
-from ocp.poses import criterion
-from ocp.solution import measures, task_error
+from ocp.analysis import validation
+from ocp.methods import intuitive, pointwise
+from ocp.methods.solution import measures, task_error
+from ocp.model.poses import criterion
+from ocp.task.planner import plan
 
 
 @pytest.fixture(scope="module")
@@ -42,7 +43,7 @@ def test_c_and_python_driven_engines_agree(short_scenario):
 def test_each_sample_is_a_stationary_point(default, scenario):
     """At convergence the criterion's derivative along the self-motion (d2) vanishes: checked by
     central differences through the IGM, independent of the iteration's gradient."""
-    from ocp.poses import poses
+    from ocp.model.poses import poses
 
     traj, sol = default
     p = scenario.robot.params()
@@ -66,7 +67,7 @@ def test_perturbation_detects_a_non_optimum(default, scenario):
     traj, sol = default
     from dataclasses import replace
 
-    from ocp.poses import poses
+    from ocp.model.poses import poses
 
     shifted = poses(traj.X, sol.d2 + 0.02, sol.branch, scenario.robot.params())[0]
     res = validation.perturbation(traj, replace(sol, Q=shifted), scenario)

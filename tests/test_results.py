@@ -8,7 +8,7 @@ import re
 
 import pytest
 
-from ocp.report import render
+from ocp.outputs.report import render
 
 
 @pytest.fixture(scope="module")

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from ocp import cli
-from ocp.scenario import ScenarioError, load
+from ocp.base.scenario import ScenarioError, load
 
 
 def test_defaults_are_the_report_data(scenario):

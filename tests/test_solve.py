@@ -9,7 +9,7 @@ import pytest
 from conftest import SHORT
 
 from ocp import cli
-from ocp.output import CSV_COLUMNS, read_csv
+from ocp.outputs.tables import CSV_COLUMNS, read_csv
 
 
 @pytest.fixture(scope="module")

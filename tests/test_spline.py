@@ -6,9 +6,8 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ocp.planner import plan
-from ocp.problem import problem
-from ocp.transcription import (
+from ocp.methods.optimal.problem import problem
+from ocp.methods.optimal.transcription import (
     SplineEvaluator,
     hessian_map,
     quasi_interpolant,
@@ -16,6 +15,7 @@ from ocp.transcription import (
     spline_basis,
     spline_weights,
 )
+from ocp.task.planner import plan
 
 
 def bspline_second_derivative(c: np.ndarray, u: np.ndarray) -> np.ndarray:

@@ -14,7 +14,7 @@ import pytest
 from conftest import SHORT
 
 from ocp import cli
-from ocp.sweep import Param, cases, parse_param, read_journal, run_sweep, solve_case
+from ocp.studies.sweep import Param, cases, parse_param, read_journal, run_sweep, solve_case
 
 BASE = tuple(SHORT)
 COMPARE = ("status", "ok", "objective", "peak_tau3", "peak_tau4", "peak_tau5", "d2_min",

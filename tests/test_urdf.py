@@ -14,9 +14,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from ocp import cli
-from ocp.scenario import Scenario
-from ocp.urdf import PLACEHOLDER_EFFORT, PLACEHOLDER_SPEED, urdf_text
-from symbolic.functions import evaluate
+from ocp.base.scenario import Scenario
+from ocp.model.functions import evaluate
+from ocp.outputs.urdf import PLACEHOLDER_EFFORT, PLACEHOLDER_SPEED, urdf_text
 
 angles = st.floats(-np.pi, np.pi)
 joint_vectors = st.tuples(angles, st.floats(-0.5, 2.0), angles, angles, angles).map(np.array)

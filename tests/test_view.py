@@ -14,10 +14,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from PIL import Image
 
-from ocp import cli, optimal
-from ocp.planner import plan
-from ocp.solution import Solution
-from ocp.view import (
+from ocp import cli
+from ocp.methods import optimal
+from ocp.methods.solution import Solution
+from ocp.model.functions import evaluate
+from ocp.outputs.view import (
     arm_polyline,
     default_times,
     draw_instants,
@@ -25,7 +26,7 @@ from ocp.view import (
     machine_geometry,
     sample_indices,
 )
-from symbolic.functions import evaluate
+from ocp.task.planner import plan
 
 angles = st.floats(-np.pi, np.pi)
 joint_vectors = st.tuples(angles, st.floats(0.0, 1.5), angles, angles, angles).map(np.array)
@@ -101,7 +102,7 @@ def test_drawn_tips_equal_the_dgm(short_scenario, solved):
 
 
 def test_animation_frames_draw_the_dgm(tmp_path, short_scenario, solved):
-    from ocp.view import animate
+    from ocp.outputs.view import animate
 
     traj, sol = solved
     p = short_scenario.robot.params()

@@ -843,6 +843,40 @@ void headscan_frame_axes_eval(const double *q, const double *p, double *out) {
     out[17] = 0;
 }
 
+/* Rows (d_i, theta_i, a_i, alpha_i) of Table 1 at q, 5x4 row-major. */
+void headscan_dh_table_eval(const double *q, const double *p, double *out) {
+    const double theta1 = q[0];
+    const double d2 = q[1];
+    const double theta3 = q[2];
+    const double theta4 = q[3];
+    const double theta5 = q[4];
+    const double L1 = p[0];
+    const double L2 = p[1];
+    const double L3 = p[2];
+    const double L4 = p[3];
+    const double t0 = (1.0/2.0)*3.14159265358979323846;
+    out[0] = 0;
+    out[1] = theta1;
+    out[2] = 0;
+    out[3] = t0;
+    out[4] = d2;
+    out[5] = t0;
+    out[6] = L1;
+    out[7] = t0;
+    out[8] = 0;
+    out[9] = theta3;
+    out[10] = L2;
+    out[11] = 0;
+    out[12] = 0;
+    out[13] = theta4;
+    out[14] = L3;
+    out[15] = 0;
+    out[16] = 0;
+    out[17] = theta5;
+    out[18] = L4;
+    out[19] = 0;
+}
+
 /* x5 in F0: direction of the last link. */
 void headscan_probe_axis_eval(const double *q, const double *p, double *out) {
     const double theta1 = q[0];

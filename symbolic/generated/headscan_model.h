@@ -28,6 +28,8 @@ void headscan_inverse_dynamics_eval(const double *q, const double *dq, const dou
 void headscan_frame_origins_eval(const double *q, const double *p, double *out);
 /* z_0..z_5 in F0, 3x6 row-major. out: 3x6. */
 void headscan_frame_axes_eval(const double *q, const double *p, double *out);
+/* Rows (d_i, theta_i, a_i, alpha_i) of Table 1 at q, 5x4 row-major. out: 5x4. */
+void headscan_dh_table_eval(const double *q, const double *p, double *out);
 /* x5 in F0: direction of the last link. out: 3x1. */
 void headscan_probe_axis_eval(const double *q, const double *p, double *out);
 

@@ -860,6 +860,41 @@ def frame_axes(q, p, m):
         0,
     ]
 
+def dh_table(q, p, m):
+    """Rows (d_i, theta_i, a_i, alpha_i) of Table 1 at q, 5x4 row-major. Shape 5x4."""
+    theta1 = q[0]
+    d2 = q[1]
+    theta3 = q[2]
+    theta4 = q[3]
+    theta5 = q[4]
+    L1 = p[0]
+    L2 = p[1]
+    L3 = p[2]
+    L4 = p[3]
+    t0 = (1/2)*m.pi
+    return [
+        0,
+        theta1,
+        0,
+        t0,
+        d2,
+        t0,
+        L1,
+        t0,
+        0,
+        theta3,
+        L2,
+        0,
+        0,
+        theta4,
+        L3,
+        0,
+        0,
+        theta5,
+        L4,
+        0,
+    ]
+
 def probe_axis(q, p, m):
     """x5 in F0: direction of the last link. Shape 3x1."""
     theta1 = q[0]
@@ -875,4 +910,4 @@ def probe_axis(q, p, m):
     ]
 
 
-SHAPES = {"dgm": (4, 1), "jacobian": (4, 5), "jacobian_derivative": (4, 5), "igm": (6, 1), "static_torques": (3, 1), "static_torques_recursion": (3, 1), "k_coefficients": (6, 1), "criterion": (1, 1), "criterion_gradient": (5, 1), "pointwise_terms": (29, 1), "inverse_dynamics": (5, 1), "frame_origins": (3, 6), "frame_axes": (3, 6), "probe_axis": (3, 1)}
+SHAPES = {"dgm": (4, 1), "jacobian": (4, 5), "jacobian_derivative": (4, 5), "igm": (6, 1), "static_torques": (3, 1), "static_torques_recursion": (3, 1), "k_coefficients": (6, 1), "criterion": (1, 1), "criterion_gradient": (5, 1), "pointwise_terms": (29, 1), "inverse_dynamics": (5, 1), "frame_origins": (3, 6), "frame_axes": (3, 6), "dh_table": (5, 4), "probe_axis": (3, 1)}

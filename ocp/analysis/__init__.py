@@ -1,0 +1,1 @@
+"""Analysis of solutions: the report's validation (eq. 28), certificates, per-penetration points."""

@@ -1,0 +1,182 @@
+"""Writing files so that a reader never sees half of one: the one home of atomic output.
+
+A single file is written next to its destination and renamed over it. A run's output folder is
+built aside and swapped in whole (``Staging``), so it always holds exactly one run: a kill
+leaves either the old folder or the new one, and the staging folders that killed runs leave
+behind are removed by the next run.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import json
+import math
+import os
+import shutil
+import tempfile
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ocp.base.errors import UserError
+
+#: Marks a folder as a headscan output folder, so a swap never replaces anything else.
+MARKER = ".headscan-output"
+
+
+def jsonable(obj: Any) -> Any:
+    """Plain, strict JSON types: keys starting with '_' (internal arrays) are dropped and
+    non-finite floats become None."""
+    if isinstance(obj, dict):
+        return {str(k): jsonable(v) for k, v in obj.items() if not str(k).startswith("_")}
+    if isinstance(obj, list | tuple):
+        return [jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return jsonable(obj.tolist())
+    if isinstance(obj, bool | np.bool_):
+        return bool(obj)
+    if isinstance(obj, int | np.integer):
+        return int(obj)
+    if isinstance(obj, float | np.floating):
+        return float(obj) if math.isfinite(obj) else None
+    return obj
+
+
+def json_text(data: Any) -> str:
+    """data as strict JSON (no NaN or Infinity), indented, with a final newline."""
+    return json.dumps(jsonable(data), indent=2, allow_nan=False) + "\n"
+
+
+@contextlib.contextmanager
+def atomic_path(path: Path, mode: int = 0o644) -> Iterator[Path]:
+    """A temporary path next to ``path``; renamed over ``path`` when the block succeeds and
+    removed when it fails."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}-", suffix=path.suffix, dir=path.parent)
+    os.close(fd)
+    try:
+        yield Path(tmp)
+        os.chmod(tmp, mode)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def write_text(path: Path, text: str | bytes) -> None:
+    """Write text (or bytes) to ``path`` atomically."""
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(text.encode() if isinstance(text, str) else text)
+
+
+def write_json(path: Path, data: Any) -> None:
+    """Write data as strict JSON to ``path`` atomically."""
+    write_text(path, json_text(data))
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _exchange(a: Path, b: Path) -> bool:
+    """Swap two directories in one step (Linux renameat2 RENAME_EXCHANGE); False if unsupported."""
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        renameat2 = libc.renameat2
+    except (OSError, AttributeError):
+        return False
+    at_fdcwd, rename_exchange = -100, 2
+    rc = renameat2(at_fdcwd, os.fsencode(a), at_fdcwd, os.fsencode(b), rename_exchange)
+    return rc == 0
+
+
+class Staging:
+    """A run's output folder, built in a hidden sibling and committed whole.
+
+    ``commit()`` swaps the staged folder in for ``out`` (one atomic exchange where the system
+    has it, else two renames with a staged copy that the next run cleans up). ``merge=True``
+    moves the files in one by one instead, for folders that hold other things too (results/).
+    """
+
+    def __init__(self, out: Path, merge: bool = False):
+        self.out, self.merge = Path(out), merge
+        if self.out.exists() and not self.out.is_dir():
+            raise UserError(f"--out {self.out}: exists and is not a directory")
+        if not merge and self.out.is_dir() and any(self.out.iterdir()) \
+                and not (self.out / MARKER).exists():
+            raise UserError(f"--out {self.out}: exists and is not a headscan output folder "
+                            f"(no {MARKER}); choose a new or empty folder")
+        try:
+            self.out.parent.mkdir(parents=True, exist_ok=True)
+            clean_stale(self.out)
+            self.dir = Path(tempfile.mkdtemp(prefix=f".{self.out.name}.staging.{os.getpid()}.",
+                                             dir=self.out.parent))
+        except OSError as exc:
+            raise UserError(f"--out {self.out}: cannot write: {exc.strerror}") from None
+        self.names: list[str] = []
+
+    def path(self, name: str) -> Path:
+        """Where to write ``name`` inside the staged folder."""
+        self.names.append(name)
+        return self.dir / name
+
+    def write(self, name: str, writer: Callable[[Path], Any]) -> None:
+        writer(self.path(name))
+
+    def json(self, name: str, data: Any) -> None:
+        self.path(name).write_text(json_text(data))
+
+    def commit(self) -> list[Path]:
+        """Put the staged files in place; returns their final paths."""
+        if self.merge:
+            self.out.mkdir(parents=True, exist_ok=True)
+            for name in self.names:
+                os.replace(self.dir / name, self.out / name)
+            self.discard()
+            return [self.out / n for n in self.names]
+        (self.dir / MARKER).write_text("written by headscan; the folder is replaced whole\n")
+        os.chmod(self.dir, 0o777 & ~_umask())
+        if not self.out.exists():
+            os.rename(self.dir, self.out)
+        elif _exchange(self.dir, self.out):
+            self.discard()          # self.dir now holds the previous run
+        else:
+            old = self.dir.with_name(self.dir.name.replace(".staging.", ".old.", 1))
+            os.rename(self.out, old)
+            os.rename(self.dir, self.out)
+            shutil.rmtree(old, ignore_errors=True)
+        return [self.out / n for n in self.names]
+
+    def discard(self) -> None:
+        shutil.rmtree(self.dir, ignore_errors=True)
+
+    def __enter__(self) -> Staging:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self.dir.exists():
+            self.discard()
+
+
+def clean_stale(out: Path) -> None:
+    """Remove the staging folders of ``out`` left by runs that no longer exist."""
+    for kind in ("staging", "old"):
+        for d in out.parent.glob(f".{out.name}.{kind}.*"):
+            pid = d.name.split(".")[-2]
+            if pid.isdigit() and not _alive(int(pid)):
+                shutil.rmtree(d, ignore_errors=True)
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask

@@ -1,0 +1,1 @@
+"""The redundancy-resolution methods, one signature solve(traj, scenario, quiet) -> Solution."""

@@ -1,0 +1,47 @@
+"""The report's intuitive choice (eq. 29): d2 = sqrt(x^2 + y^2), the IGUS base under the tip."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ocp.analysis.points import intuitive_d2
+from ocp.base.scenario import BRANCHES, Branch, Scenario
+from ocp.methods.solution import Solution, UnreachableError, objective, torques
+from ocp.model.poses import poses
+from ocp.task.planner import Trajectory
+
+
+def on_branch(traj: Trajectory, scenario: Scenario, branch: Branch) -> Solution:
+    """Q = IGM(X, d2 = r, branch) along the trajectory; raises UnreachableError at a bad sample."""
+    start = time.perf_counter()
+    Q, c4 = poses(traj.X, intuitive_d2(traj.X), branch, scenario.robot.params())
+    bad = np.flatnonzero(np.abs(c4) > 1)
+    if bad.size:
+        k = int(bad[0])
+        raise UnreachableError(
+            f"intuitive d2 = {Q[1, k]:.4f} m at {traj.describe(k)}: not reachable on branch "
+            f"{list(branch)} (|c4| = {abs(c4[k]):.3f} > 1)")
+    return Solution("intuitive", branch, Q, "ok", True, time.perf_counter() - start)
+
+
+def solve(traj: Trajectory, scenario: Scenario, branches: tuple[Branch, ...] = BRANCHES
+          ) -> Solution:
+    """Eq. 29 on the fixed branch with the lowest objective among those reaching every sample."""
+    start = time.perf_counter()
+    best, reasons = None, []
+    p = scenario.robot.params()
+    for b in branches:
+        try:
+            sol = on_branch(traj, scenario, b)
+        except UnreachableError as exc:
+            reasons.append(str(exc))
+            continue
+        J = objective(traj.t, torques(sol.Q, traj.F, p))
+        if best is None or J < best[0]:
+            best = (J, sol)
+    if best is None:
+        raise UnreachableError(reasons[0])
+    sol = best[1]
+    return Solution(sol.method, sol.branch, sol.Q, sol.status, True, time.perf_counter() - start)

@@ -1,0 +1,100 @@
+"""The whole-trajectory method (`ocp`): the d2 problem on each branch, the best feasible kept.
+
+Per branch: a dynamic-programming initial guess (ocp.guess), the transcription around it
+(ocp.transcription) and IPOPT (ocp.solver). "auto" tries every branch and keeps the feasible one
+with the lowest objective; every branch's outcome is reported.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from typing import Any
+
+import numpy as np
+
+from ocp.base.scenario import BRANCHES, Branch, Scenario
+from ocp.methods.optimal import ipopt as solver
+from ocp.methods.optimal.guess import Guess, initial_guess
+from ocp.methods.optimal.problem import problem
+from ocp.methods.optimal.transcription import InfeasibleError
+from ocp.methods.solution import Solution, objective, torques
+from ocp.task.planner import Trajectory
+
+#: A branch whose DP estimate exceeds the best solved objective by more than this fraction is
+#: not solved. Safe as long as no estimate lies more than this above its own branch's optimum;
+#: measured at most +0.6 % (ocp.guess.Guess, tests/test_ocp.py::test_pruning_keeps_the_best_branch).
+PRUNE_MARGIN = 0.05
+
+
+def _failed(branch: Branch, traj: Trajectory, status: str, start: float) -> Solution:
+    return Solution("ocp", branch, np.full((5, traj.samples), np.nan), status, False,
+                    time.perf_counter() - start)
+
+
+def solve_branch(traj: Trajectory, scenario: Scenario, branch: Branch,
+                 guess: Guess | None = None) -> Solution:
+    """The OCP on one branch; a failure (infeasible, IPOPT, check) is a Solution with ok False."""
+    start = time.perf_counter()
+    try:
+        guess = guess or initial_guess(traj, scenario, branch)
+    except InfeasibleError as exc:
+        return _failed(branch, traj, f"infeasible: {exc}", start)
+    t_guess = time.perf_counter() - start
+    try:
+        sol = solver.solve(problem(traj, scenario, branch), guess.d2,
+                           transcription=scenario.ocp.transcription,
+                           knot_spacing=scenario.ocp.knot_spacing)
+    except InfeasibleError as exc:
+        return _failed(branch, traj, f"infeasible: {exc}", start)
+    info = {**sol.info, "guess_s": t_guess, "dp_estimate": guess.estimate}
+    return Solution(sol.method, sol.branch, sol.Q, sol.status, sol.ok,
+                    time.perf_counter() - start, info)
+
+
+def solve(traj: Trajectory, scenario: Scenario, quiet: bool = True,
+          prune_margin: float = PRUNE_MARGIN) -> Solution:
+    """The OCP on the configured branch, or ("auto") on every branch that can win: branches are
+    ranked by their DP estimate and solved best first; one whose estimate exceeds the best
+    objective so far by more than prune_margin is reported as pruned, not solved."""
+    start = time.perf_counter()
+    branches = (scenario.ocp.branch,) if scenario.ocp.branch else BRANCHES
+    p = scenario.robot.params()
+    tried: dict[str, dict[str, Any]] = {}
+    guesses: dict[Branch, Guess] = {}
+    for b in branches:
+        t0 = time.perf_counter()
+        try:
+            guesses[b] = initial_guess(traj, scenario, b)
+        except InfeasibleError as exc:
+            tried[f"{b[0]}{b[1]}"] = {"status": f"infeasible: {exc}", "ok": False,
+                                      "wall_s": time.perf_counter() - t0}
+    best: Solution | None = None
+    best_J = np.inf
+    for b in sorted(guesses, key=lambda b: guesses[b].estimate):
+        key, g = f"{b[0]}{b[1]}", guesses[b]
+        if g.estimate > (1 + prune_margin) * best_J:
+            tried[key] = {"status": f"pruned: DP estimate {g.estimate:.1f} exceeds the best "
+                                    f"objective {best_J:.1f} by more than {prune_margin:.0%}",
+                          "ok": False, "wall_s": 0.0, "dp_estimate": g.estimate}
+            continue
+        sol = solve_branch(traj, scenario, b, g)
+        entry: dict[str, Any] = {"status": sol.status, "ok": sol.ok, "wall_s": sol.wall_s,
+                                 "dp_estimate": g.estimate}
+        if sol.ok:
+            J = objective(traj.t, torques(sol.Q, traj.F, p))
+            entry["objective"] = J
+            if J < best_J:
+                best, best_J = sol, J
+        tried[key] = entry
+        if not quiet:
+            print(f"ocp: branch {list(b)}: {sol.status} ({sol.wall_s:.2f} s)", flush=True,
+                  file=sys.stderr)
+    tried = {f"{b[0]}{b[1]}": tried[f"{b[0]}{b[1]}"] for b in branches}
+    wall = time.perf_counter() - start
+    if best is None:
+        reasons = "; ".join(f"branch {k}: {v['status']}" for k, v in tried.items())
+        return Solution("ocp", branches[0], np.full((5, traj.samples), np.nan),
+                        f"no feasible branch ({reasons})", False, wall, {"branches": tried})
+    return Solution("ocp", best.branch, best.Q, best.status, True, wall,
+                    {**best.info, "branches": tried, "branch_wall_s": best.wall_s})

@@ -1,0 +1,124 @@
+"""Initial guess for the OCP: dynamic programming over a d2 grid, with the speed limit.
+
+Every STAGE_SPACING seconds the criterion is evaluated on a grid over the stroke (invalid
+poses cost infinity); the cheapest path through the grid that moves at most d2_speed between
+samples is found by dynamic programming. This keeps the guess in one connected valid region over
+time, which the pointwise optimum does not (it can hop between disjoint valid d2 intervals), and
+proves infeasibility when no rate-limited path exists. The acceleration limit is left to IPOPT.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ocp.base.scenario import Branch, Scenario
+from ocp.methods.optimal.transcription import InfeasibleError
+from ocp.model.poses import criterion, valid
+from ocp.task.planner import Trajectory
+
+STAGE_SPACING = 0.1  # [s] between DP stages (at least one sample)
+MIN_GRID, MAX_GRID = 101, 801
+
+
+def _grid(scenario: Scenario, dt_stage: float) -> np.ndarray:
+    lo, hi = scenario.limits.d2
+    move = scenario.limits.d2_speed * dt_stage
+    n = int(np.clip(np.ceil(2 * (hi - lo) / move) + 1, MIN_GRID, MAX_GRID)) if hi > lo else 1
+    return np.linspace(lo, hi, n)
+
+
+def stage_costs(traj: Trajectory, scenario: Scenario, branch: Branch, k: np.ndarray,
+                grid: np.ndarray) -> np.ndarray:
+    """Criterion (S, G) at samples k and grid d2; inf where the pose is not valid."""
+    c4_max = 1.0 - scenario.ocp.reach_margin
+    X, F = traj.X[:, k, None], traj.F[:, k, None]
+    d2 = np.broadcast_to(grid, (k.size, grid.size))
+    Q, ok = valid(X, d2, branch, scenario, c4_max=c4_max)
+    return np.where(ok, criterion(Q, F, scenario.robot.params()), np.inf)
+
+
+def dp_path(cost: np.ndarray, reach: int) -> tuple[np.ndarray, int]:
+    """Grid indices of the cheapest path with |step| <= reach; (-1, stage) if there is none."""
+    S, G = cost.shape
+    V = cost[0].copy()
+    back = np.zeros((S, G), dtype=np.int32)
+    for s in range(1, S):
+        best = np.full(G, np.inf)
+        arg = np.zeros(G, dtype=np.int32)
+        for d in range(-reach, reach + 1):
+            shifted = np.full(G, np.inf)
+            src = np.arange(G) - d
+            ok = (src >= 0) & (src < G)
+            shifted[ok] = V[src[ok]]
+            better = shifted < best
+            best[better] = shifted[better]
+            arg[better] = src[better]
+        V = cost[s] + best
+        back[s] = arg
+        if not np.isfinite(V).any():
+            return np.array([-1]), s
+    path = np.zeros(S, dtype=np.int64)
+    path[-1] = int(np.argmin(V))
+    for s in range(S - 1, 0, -1):
+        path[s - 1] = back[s, path[s]]
+    return path, -1
+
+
+@dataclass(frozen=True)
+class Guess:
+    """The DP path at every sample, and its cost: the integral of the criterion along it, the
+    optimum of a relaxation of the branch's OCP (speed limit only, on a grid, integrated on the
+    0.1 s stages). Against the OCP's optimum it measured -0.4 % to +0.6 % on the default, 3 kg,
+    full-head and other L1 cases and -1.9 % on a 15 s three-penetration trajectory: close enough
+    to rank branches and to prune those more than 5 % above the best (ocp.optimal)."""
+
+    d2: np.ndarray
+    estimate: float
+
+
+def initial_guess(traj: Trajectory, scenario: Scenario, branch: Branch) -> Guess:
+    """A valid, speed-limited d2 at every sample; InfeasibleError names where none exists."""
+    n = traj.samples
+    stride = max(1, round(STAGE_SPACING / traj.dt))
+    k = np.unique(np.r_[np.arange(0, n, stride), n - 1])
+    dt_stage = stride * traj.dt
+    grid = _grid(scenario, dt_stage)
+    cost = stage_costs(traj, scenario, branch, k, grid)
+    where = f"on branch {list(branch)} in the stroke {list(scenario.limits.d2)} m"
+    dead = np.flatnonzero(~np.isfinite(cost).any(axis=1))
+    if dead.size:
+        raise InfeasibleError(f"no valid d2 {where} at {traj.describe(int(k[dead[0]]))} "
+                              f"(reach margin and joint ranges applied)")
+    h = grid[1] - grid[0] if grid.size > 1 else 1.0
+    reach = max(1, int(np.floor(scenario.limits.d2_speed * dt_stage / h + 1e-9)))
+    path, stuck = dp_path(cost, reach)
+    if stuck >= 0:
+        raise InfeasibleError(
+            f"no d2 path {where} within d2_speed = {scenario.limits.d2_speed} m/s reaches "
+            f"{traj.describe(int(k[stuck]))}")
+    guess = np.interp(np.arange(n), k, grid[path])
+    estimate = float(np.trapezoid(cost[np.arange(k.size), path], traj.t[k]))
+    return Guess(repair(traj, scenario, branch, guess, h, where), estimate)
+
+
+def repair(traj: Trajectory, scenario: Scenario, branch: Branch, guess: np.ndarray, h: float,
+           where: str) -> np.ndarray:
+    """Move samples between DP stages that fell outside the valid set to the nearest valid d2."""
+    c4_max = 1.0 - scenario.ocp.reach_margin
+    _, ok = valid(traj.X, guess, branch, scenario, c4_max=c4_max)
+    bad = np.flatnonzero(~ok)
+    if not bad.size:
+        return guess
+    offsets = np.linspace(-2 * h, 2 * h, 81)
+    offsets = offsets[np.argsort(np.abs(offsets))]
+    lo, hi = scenario.limits.d2
+    cand = np.clip(guess[bad, None] + offsets[None, :], lo, hi)
+    _, okc = valid(traj.X[:, bad, None], cand, branch, scenario, c4_max=c4_max)
+    if not okc.any(axis=1).all():
+        s = int(bad[np.flatnonzero(~okc.any(axis=1))[0]])
+        raise InfeasibleError(f"no valid d2 near the DP path {where} at {traj.describe(s)}")
+    out = guess.copy()
+    out[bad] = cand[np.arange(bad.size), np.argmax(okc, axis=1)]
+    return out

@@ -1,0 +1,1 @@
+"""What a person reads: CSV tables, figures, the 3D view, the results page, URDF, the C export."""

@@ -1,0 +1,141 @@
+"""Figures named after the report's (Figs. 9-12) and the OCP comparison, as PNG."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+
+from ocp.base.scenario import Scenario
+from ocp.task.planner import Trajectory
+
+STYLE = {"pointwise": ("C0", "-"), "intuitive": ("C3", "--"), "ocp": ("C2", "-"),
+         "lower bound": ("k", ":")}
+DPI = 110
+
+
+def shade_contact(ax: plt.Axes, traj: Trajectory) -> None:
+    """Grey bands where the probe is pressed on the head."""
+    for n, (on, off, _) in enumerate(traj.dwells):
+        ax.axvspan(on, off, color="0.88", lw=0, zorder=0, label="contact" if n == 0 else None)
+
+
+def _torque_axes(title: str, rows: int = 4) -> tuple[plt.Figure, np.ndarray]:
+    fig, axes = plt.subplots(rows, 1, figsize=(11, 2.1 * rows + 0.6), sharex=True)
+    fig.suptitle(title)
+    return fig, axes
+
+
+def _label_torques(axes: np.ndarray) -> None:
+    for ax, name in zip(axes[:3], ("tau3", "tau4", "tau5"), strict=True):
+        ax.set_ylabel(f"{name} [N m]")
+    axes[3].set_ylabel("tau3²+tau4²+tau5²\n[N² m²]")
+    axes[-1].set_xlabel("time t [s]")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    axes[0].legend(loc="upper right", ncol=4, fontsize=8)
+
+
+def _save(fig: plt.Figure, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=DPI)
+    plt.close(fig)
+    return path
+
+
+def fig09_perturbation(traj: Trajectory, criterion: np.ndarray, perturbed: np.ndarray,
+                       case: str, beaten: int, path: Path, stride: int = 10) -> Path:
+    """Criterion of the optimum and of the perturbed d2 (eq. 28) over time."""
+    fig, ax = plt.subplots(figsize=(11, 4.2))
+    shade_contact(ax, traj)
+    k = np.arange(0, traj.samples, stride)
+    tt = np.repeat(traj.t[k], perturbed.shape[1])
+    ax.scatter(tt, perturbed[k].ravel(), s=1.5, color="C3", alpha=0.25, rasterized=True,
+               label=f"perturbed d2* + 0.1 (rand - 0.5), {perturbed.shape[1]} per sample"
+                     f" (every {stride}th sample shown)")
+    ax.plot(traj.t, criterion, color="C0", lw=1.4, label="pointwise optimum d2*")
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel("tau3²+tau4²+tau5² [N² m²]")
+    ax.set_title(f"Fig. 9 — random perturbation of the optimum ({case}): "
+                 f"{beaten} samples where a perturbation is better")
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=3, fontsize=8)
+    ax.grid(alpha=0.3)
+    return _save(fig, path)
+
+
+def fig_torques(traj: Trajectory, curves: dict[str, np.ndarray], title: str, path: Path,
+                styles: dict[str, tuple[str, str]] | None = None) -> Path:
+    """tau3..tau5 and the criterion of several methods (each curve (3, N) torques)."""
+    fig, axes = _torque_axes(title)
+    for ax in axes:
+        shade_contact(ax, traj)
+    for name, tau in curves.items():
+        color, ls = (styles or STYLE).get(name, ("C4", "-"))
+        for r in range(3):
+            axes[r].plot(traj.t, tau[r], color=color, ls=ls, lw=1.1, label=name)
+        axes[3].plot(traj.t, np.sum(tau**2, axis=0), color=color, ls=ls, lw=1.1, label=name)
+    _label_torques(axes)
+    return _save(fig, path)
+
+
+def fig_d2(traj: Trajectory, sols: dict[str, np.ndarray], scenario: Scenario, title: str,
+           path: Path) -> Path:
+    """d2(t) of several methods with the stroke drawn, and d2's speed against its limit."""
+    fig, (ax, av) = plt.subplots(2, 1, figsize=(11, 6.2), sharex=True,
+                                 gridspec_kw={"height_ratios": [2, 1]})
+    for a in (ax, av):
+        shade_contact(a, traj)
+    lo, hi = scenario.limits.d2
+    for y in (lo, hi):
+        ax.axhline(y, color="k", lw=0.8, ls="-.")
+    ax.text(traj.t[-1], hi, "stroke limit ", va="bottom", ha="right", fontsize=8)
+    vlim = scenario.limits.d2_speed
+    for y in (-vlim, vlim):
+        av.axhline(y, color="k", lw=0.8, ls="-.")
+    for name, d2 in sols.items():
+        color, ls = STYLE.get(name, ("C4", "-"))
+        ax.plot(traj.t, d2, color=color, ls=ls, lw=1.3, label=name)
+        av.plot(traj.t[:-1], np.diff(d2) / traj.dt, color=color, ls=ls, lw=1.0, label=name)
+    ax.set_ylabel("d2 [m]")
+    av.set_ylabel("d2 speed [m/s]")
+    av.set_ylim(-4 * vlim, 4 * vlim)
+    av.set_xlabel("time t [s]")
+    av.text(traj.t[-1], vlim, "speed limit (view clipped at 4x) ", va="bottom", ha="right",
+            fontsize=8)
+    ax.set_title(title)
+    ax.legend(loc="lower right", fontsize=8)
+    for a in (ax, av):
+        a.grid(alpha=0.3)
+    return _save(fig, path)
+
+
+def fig12_static_vs_dynamic(traj: Trajectory, static: np.ndarray, dynamic: np.ndarray,
+                            case: str, summary: dict, path: Path) -> Path:
+    """Static against full inverse-dynamics torques along the solution (report Fig. 12)."""
+    title = (f"Fig. 12 — static vs full inverse dynamics along the pointwise optimum ({case}, "
+             f"v_max = {summary['v_max']} m/s, a_max = {summary['a_max']} m/s²)\nlargest "
+             f"difference {summary['largest_difference_Nm']:.3f} N m (at the d2 jumps of the "
+             f"contact switches), {summary['largest_difference_away_from_switches_Nm']:.3f} N m "
+             f"more than {summary['away_from_switches_window_s']} s away from them")
+    styles = {"static": ("C0", "-"), "full dynamics": ("C1", "--")}
+    return fig_torques(traj, {"static": static, "full dynamics": dynamic}, title, path, styles)
+
+
+def fig_criterion(traj: Trajectory, curves: dict[str, np.ndarray], title: str, path: Path
+                  ) -> Path:
+    """tau3² + tau4² + tau5² over time for several methods."""
+    fig, ax = plt.subplots(figsize=(11, 4.2))
+    shade_contact(ax, traj)
+    for name, c in curves.items():
+        color, ls = STYLE.get(name, ("C4", "-"))
+        ax.plot(traj.t, c, color=color, ls=ls, lw=1.2, label=name)
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel("tau3²+tau4²+tau5² [N² m²]")
+    ax.set_title(title)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=5, fontsize=8)
+    ax.grid(alpha=0.3)
+    return _save(fig, path)

@@ -1,0 +1,29 @@
+"""The trajectory CSV: one row per sample, the columns named in CSV_COLUMNS."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+CSV_COLUMNS = ("t", "x", "y", "z", "alpha", "theta1", "d2", "theta3", "theta4", "theta5",
+               "tau3", "tau4", "tau5", "fx", "fy", "fz")
+
+
+def trajectory_table(t: np.ndarray, X: np.ndarray, Q: np.ndarray, tau: np.ndarray,
+                     F: np.ndarray) -> np.ndarray:
+    """Rows of the trajectory CSV, columns CSV_COLUMNS."""
+    return np.column_stack([t, X.T, Q.T, tau.T, F.T])
+
+
+def write_csv(path: Path, table: np.ndarray) -> None:
+    """The table with its header, every value to 15 significant digits."""
+    np.savetxt(path, table, delimiter=",", header=",".join(CSV_COLUMNS), comments="",
+               fmt="%.15g")
+
+
+def read_csv(path: Path) -> dict[str, np.ndarray]:
+    """Columns of a trajectory CSV by name."""
+    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    header = Path(path).read_text().split("\n", 1)[0].split(",")
+    return {name: data[:, k] for k, name in enumerate(header)}

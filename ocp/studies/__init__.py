@@ -1,0 +1,1 @@
+"""Runs that combine everything: headscan solve, design sweeps on Dask, benchmarks."""

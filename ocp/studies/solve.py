@@ -1,0 +1,172 @@
+"""`headscan solve`: plan, solve with each method, validate, write summary, CSVs and figures."""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ocp.analysis import validation
+from ocp.base.files import Staging
+from ocp.base.scenario import Scenario
+from ocp.methods import intuitive, optimal, pointwise
+from ocp.methods.solution import Solution, measures, torques
+from ocp.model.poses import criterion
+from ocp.outputs import figures
+from ocp.outputs.tables import trajectory_table, write_csv
+from ocp.task.planner import Trajectory, plan
+
+Method = Callable[[Trajectory, Scenario, bool], Solution]
+METHODS: dict[str, Method] = {
+    "intuitive": lambda traj, sc, quiet: intuitive.solve(traj, sc),
+    "pointwise": lambda traj, sc, quiet: pointwise.solve(traj, sc, quiet=quiet),
+    "ocp": lambda traj, sc, quiet: optimal.solve(traj, sc, quiet=quiet),
+}
+
+
+def case_label(scenario: Scenario) -> str:
+    m = scenario.robot.payload_mass
+    return "no load" if m == 0 else f"payload {m:g} kg"
+
+
+def solve_all(scenario: Scenario, methods: list[str], quiet: bool = False
+              ) -> tuple[Trajectory, dict[str, Solution]]:
+    """Plan the trajectory and run each method on it."""
+    traj = plan(scenario)
+    sols = {}
+    for name in methods:
+        sols[name] = METHODS[name](traj, scenario, quiet)
+    return traj, sols
+
+
+def comparison_table(summary: dict[str, Any], scenario: Scenario) -> str:
+    """Methods side by side: objective, task error, d2 rates against the limits, wall time."""
+    lim = scenario.limits
+    rows = [f"{'method':<10} {'objective':>12} {'task error':>11} {'d2 speed':>10} "
+            f"{'d2 accel':>10} {'limits':>7} {'wall':>9}  status",
+            f"{'':<10} {'[N2 m2 s]':>12} {'[m|rad]':>11} {'[m/s]':>10} {'[m/s2]':>10} "
+            f"{'':>7} {'[s]':>9}",
+            f"{'(limit)':<10} {'':>12} {'':>11} {lim.d2_speed:>10.3g} {lim.d2_accel:>10.3g}"]
+    for name, m in summary["methods"].items():
+        if "objective" not in m:
+            rows.append(f"{name:<10} {'-':>12} {'-':>11} {'-':>10} {'-':>10} {'-':>7} "
+                        f"{m['wall_s']:>9.3f}  {m['status']}")
+            continue
+        rows.append(f"{name:<10} {m['objective']:>12.2f} {m['max_task_error']:>11.2e} "
+                    f"{m['d2_max_speed']:>10.4g} {m['d2_max_accel']:>10.4g} "
+                    f"{'yes' if m['within_limits'] else 'NO':>7} {m['wall_s']:>9.3f}  "
+                    f"{m['status']}")
+    return "\n".join(rows)
+
+
+def run(scenario: Scenario, out: Path, methods: list[str], quiet: bool = False,
+        make_figures: bool = True) -> tuple[dict[str, Any], list[str]]:
+    """Solve, validate and write everything into ``out`` atomically; returns (summary, failures)."""
+    started = time.perf_counter()
+    traj, sols = solve_all(scenario, methods, quiet)
+    p = scenario.robot.params()
+    summary: dict[str, Any] = {
+        "scenario": scenario.source,
+        "case": case_label(scenario),
+        "samples": traj.samples,
+        "dt": traj.dt,
+        "duration_s": traj.duration,
+        "penetrations": len(traj.points),
+        "contact_fraction": float(traj.contact.mean()),
+        "limits": {"d2": list(scenario.limits.d2), "d2_speed": scenario.limits.d2_speed,
+                   "d2_accel": scenario.limits.d2_accel},
+        "methods": {},
+    }
+    failures = []
+    for name, sol in sols.items():
+        summary["methods"][name] = measures(sol, traj, scenario)
+        if not sol.ok:
+            failures.append(f"{name}: {sol.status}")
+    case = case_label(scenario)
+    with Staging(out) as stage:
+        for name, sol in sols.items():
+            if sol.ok:
+                tau = torques(sol.Q, traj.F, p)
+                stage.write(f"trajectory_{name}.csv", lambda path, s=sol, t=tau: write_csv(
+                    path, trajectory_table(traj.t, traj.X, s.Q, t, traj.F)))
+        if "pointwise" in sols and sols["pointwise"].ok:
+            summary["validation"] = validate_pointwise(traj, sols, scenario, stage, case,
+                                                       make_figures, quiet)
+        if "ocp" in sols:
+            summary["lower_bound"] = lower_bound(traj, scenario, summary)
+        if make_figures:
+            compare_figures(traj, sols, scenario, stage, case, summary.get("lower_bound"))
+        summary["total_wall_s"] = time.perf_counter() - started
+        stage.json("summary.json", summary)
+        stage.commit()
+    return summary, failures
+
+
+def validate_pointwise(traj: Trajectory, sols: dict[str, Solution], scenario: Scenario,
+                       stage: Staging, case: str, make_figures: bool, quiet: bool
+                       ) -> dict[str, Any]:
+    """The report's validation of the pointwise optimum (Figs. 9-12) and the certificates."""
+    sol = sols["pointwise"]
+    p = scenario.robot.params()
+    pert = validation.perturbation(traj, sol, scenario)
+    if not quiet:
+        print(f"perturbation (eq. 28): {pert['samples_beaten']} of {pert['samples']} samples "
+              f"where one of {pert['draws_per_sample']} perturbed d2 beats the optimum",
+              file=sys.stderr)
+    cert = validation.certificate(traj, sol, scenario)
+    dyn = validation.static_vs_dynamic(traj, sol, scenario)
+    out = {"perturbation": pert, "certificate": cert, "static_vs_dynamic": dyn,
+           "contact_switches": validation.switch_jumps(traj, sol)}
+    if make_figures:
+        crit = criterion(sol.Q, traj.F, p)
+        stage.write("fig09_perturbation.png", lambda path: figures.fig09_perturbation(
+            traj, crit, pert["_cost"], case, pert["samples_beaten"], path))
+        static = torques(sol.Q, traj.F, p)
+        stage.write("fig12_static_vs_dynamic.png", lambda path: figures.fig12_static_vs_dynamic(
+            traj, static, dyn["_dynamic"], case, dyn, path))
+    return out
+
+
+def lower_bound(traj: Trajectory, scenario: Scenario, summary: dict[str, Any]
+                ) -> dict[str, Any]:
+    """validation.lower_bound and how far each method is above it [%]."""
+    J, cost = validation.lower_bound(traj, scenario)
+    above = {name: (m["objective"] / J - 1.0) * 100.0
+             for name, m in summary["methods"].items() if "objective" in m}
+    return {"objective": J, "percent_above": above, "_cost": cost}
+
+
+def compare_figures(traj: Trajectory, sols: dict[str, Solution], scenario: Scenario,
+                    stage: Staging, case: str, bound: dict[str, Any] | None = None) -> None:
+    """Figs. 10-11 (pointwise against intuitive) and, with the OCP, the three-way comparison."""
+    p = scenario.robot.params()
+    ok = {n: s for n, s in sols.items() if s.ok}
+    tau = {n: torques(s.Q, traj.F, p) for n, s in ok.items()}
+    pair = [n for n in ("pointwise", "intuitive") if n in ok]
+    if pair:
+        stage.write("fig10_torques_intuitive.png", lambda path: figures.fig_torques(
+            traj, {n: tau[n] for n in pair},
+            f"Fig. 10 — torques and criterion, pointwise optimum vs intuitive d2 ({case})", path))
+        stage.write("fig11_d2.png", lambda path: figures.fig_d2(
+            traj, {n: ok[n].d2 for n in pair}, scenario,
+            f"Fig. 11 — linear-axis position d2, pointwise optimum vs intuitive ({case})", path))
+    if "ocp" in ok:
+        names = [n for n in ("intuitive", "pointwise", "ocp") if n in ok]
+        stage.write("ocp_d2.png", lambda path: figures.fig_d2(
+            traj, {n: ok[n].d2 for n in names}, scenario,
+            f"d2(t) of the three methods with the limits ({case})", path))
+        stage.write("ocp_torques.png", lambda path: figures.fig_torques(
+            traj, {n: tau[n] for n in names},
+            f"Torques and criterion of the three methods ({case})", path))
+        crit = {n: np.sum(tau[n] ** 2, axis=0) for n in names}
+        if bound is not None:
+            crit["lower bound"] = bound["_cost"]
+        stage.write("ocp_criterion.png", lambda path: figures.fig_criterion(
+            traj, crit, f"Criterion over time ({case}); lower bound: per-sample global minimum "
+                        f"without rate limits", path))
+
+
