@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 SWEEP := --param robot.L1=1.0:1.4:9 --param robot.payload_mass=0,1.5,3
 
-.PHONY: setup run test lint derive results bench sweep notebook clean
+.PHONY: setup run test test-fast lint derive results bench sweep notebook clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -22,6 +22,11 @@ run: setup
 test: setup
 	$(BIN)/ruff check .
 	$(BIN)/python -m pytest -q
+
+# The same without the slow tests (notebook, sweep, animation, derive, sanitizers, brute force).
+test-fast: setup
+	$(BIN)/ruff check .
+	$(BIN)/python -m pytest -q -m "not slow"
 
 lint: setup
 	$(BIN)/ruff check .

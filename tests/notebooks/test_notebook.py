@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import jupytext
 import nbformat
+import pytest
 from nbclient import NotebookClient
 
 
+@pytest.mark.slow
 def test_notebook_executes(root):
     nb = nbformat.read(root / "notebooks" / "explore.ipynb", as_version=4)
     NotebookClient(nb, timeout=300, kernel_name="python3",

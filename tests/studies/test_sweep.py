@@ -16,6 +16,7 @@ from conftest import SHORT
 from ocp import cli
 from ocp.studies.sweep import Param, cases, parse_param, read_journal, run_sweep, solve_case
 
+pytestmark = pytest.mark.slow
 BASE = tuple(SHORT)
 COMPARE = ("status", "ok", "objective", "peak_tau3", "peak_tau4", "peak_tau5", "d2_min",
            "d2_max", "branch", "pointwise_objective")

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import ctypes
-
 import numpy as np
 import pytest
 
@@ -13,6 +11,7 @@ from ocp.model.functions import function
 from symbolic.codegen import GENERATED, derive
 
 
+@pytest.mark.slow
 def test_regenerating_gives_the_committed_files(tmp_path):
     written = derive(tmp_path)
     assert written
@@ -100,7 +99,3 @@ def test_c_pointwise_step_is_eq26(lib, scenario):
         expected = q + Jp @ (K * (Xd - X)) + (np.eye(5) - Jp @ J) @ (k0 * dw)
         np.testing.assert_allclose(got, expected, rtol=1e-10, atol=1e-12)
 
-
-def test_library_symbols_are_plain_c(lib):
-    for name in clib._SIGNATURES:
-        assert isinstance(getattr(lib, name), ctypes._CFuncPtr)

@@ -101,6 +101,7 @@ def test_drawn_tips_equal_the_dgm(short_scenario, solved):
         plt.close(fig)
 
 
+@pytest.mark.slow
 def test_animation_frames_draw_the_dgm(tmp_path, short_scenario, solved):
     from ocp.outputs.view import animate
 
@@ -117,6 +118,7 @@ def test_animation_frames_draw_the_dgm(tmp_path, short_scenario, solved):
     assert np.all(np.diff(ks) > 0) and ks[-1] == traj.samples - 1
 
 
+@pytest.mark.slow
 def test_view_writes_png_and_gif(tmp_path, root, capsys):
     out = tmp_path / "pictures"
     assert cli.main(short_args(root, out, "--animate", "--quiet")) == 0

@@ -155,6 +155,7 @@ def assert_clean_run(result: subprocess.CompletedProcess) -> None:
     assert result.returncode == 0, f"exit {result.returncode}:\n{result.stdout}\n{report[-4000:]}"
 
 
+@pytest.mark.slow
 def test_example_is_clean_under_sanitizers(sanitized, scenario):
     out, _ = sanitized
     result = run([str(out / "example")], SANITIZER_ENV)
@@ -163,6 +164,7 @@ def test_example_is_clean_under_sanitizers(sanitized, scenario):
                                rtol=1e-12, atol=0)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", ["1", "2"])
 def test_random_driver_is_clean_under_sanitizers(sanitized, seed):
     _, driver = sanitized
@@ -171,6 +173,7 @@ def test_random_driver_is_clean_under_sanitizers(sanitized, seed):
     assert "failures 0" in result.stdout
 
 
+@pytest.mark.slow
 def test_sanitizer_run_would_catch_an_overflow(sanitized, tmp_path):
     """The harness is not vacuous: an out-of-bounds read in a caller is reported and fails."""
     out, _ = sanitized
@@ -286,6 +289,7 @@ def reference_interval(X, d2, branch, scenario, limits, c4_max, grid):
     return True, (below, pts[a], pts[b], above)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("branch", [(1, 1), (1, 2), (2, 1)])
 @pytest.mark.parametrize("c4_max", [1.0, 0.98])
 def test_valid_intervals_equal_a_brute_force_grid(scenario, branch, c4_max):
@@ -379,6 +383,7 @@ def test_codegen_with_a_bad_scenario_exits_2(tmp_path, capsys):
 # --- the benchmark driver (timings are not tested, only that it builds and reports) ---------
 
 
+@pytest.mark.slow
 def test_benchmark_driver_builds_and_reports_every_function(scenario):
     from ocp.studies import cbench
 
