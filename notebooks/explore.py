@@ -28,12 +28,12 @@ import matplotlib.pyplot as plt
 import numpy as np
 from IPython.display import Math, display
 
-from ocp.task import head
-from ocp.methods import optimal
-from ocp.methods import pointwise
-from ocp.task.planner import plan
 from ocp.base.scenario import load
-from ocp.methods.solution import measures, torques
+from ocp.methods import optimal, pointwise
+from ocp.methods.solution import measures
+from ocp.model.poses import torques
+from ocp.task import head
+from ocp.task.planner import plan
 
 ROOT = Path.cwd() if (Path.cwd() / "environment.toml").exists() else Path.cwd().parent
 scenario = load(ROOT / "environment.toml")

@@ -85,3 +85,25 @@ def central_difference(f, x: np.ndarray, h: float = 1e-6) -> np.ndarray:
         e[k] = h
         cols.append((np.asarray(f(x + e)) - np.asarray(f(x - e))) / (2 * h))
     return np.stack(cols, axis=-1)
+
+
+
+def valid_pose(X: np.ndarray, d2: np.ndarray, branch: tuple[int, int], p: np.ndarray, limits,
+               c4_max: float) -> tuple[np.ndarray, np.ndarray]:
+    """(Q, ok) written out here, not from the generated residuals: the IGM pose exists with
+    |c4| <= c4_max, d2 is in limits.d2 and theta1 (modulo 2 pi), theta3..5 in their ranges."""
+    from ocp.model.poses import poses
+
+    Q, c4 = poses(X, d2, branch, p)
+    lo, hi = limits.d2
+    ok = (np.abs(c4) <= c4_max) & (Q[1] >= lo) & (Q[1] <= hi)
+    for j in (1, 3, 4, 5):
+        rng = getattr(limits, f"theta{j}")
+        if rng is None:
+            continue
+        th = Q[j - 1]
+        if j == 1:
+            shifted = rng[0] + np.mod(th - rng[0], 2 * np.pi)
+            th = np.where(shifted <= rng[1], shifted, th)
+        ok &= (th >= rng[0]) & (th <= rng[1])
+    return Q, ok

@@ -6,39 +6,28 @@ from typing import Any
 
 import numpy as np
 
+from ocp.analysis.optimum import bound_constraints, cost, global_minimum
 from ocp.base.scenario import BRANCHES, Scenario
-from ocp.model import poses
+from ocp.methods.intuitive import intuitive_d2
 from ocp.task import head
-
-
-def contact_force(scenario: Scenario, axis: np.ndarray) -> np.ndarray:
-    """F = -f_reac v (eq. 16): force ON the end effector BY the head while in contact [N]."""
-    return -scenario.task.force * np.asarray(axis)
-
-
-def intuitive_d2(X: np.ndarray) -> np.ndarray:
-    """d2 = sqrt(x^2 + y^2) (eq. 29): the IGUS base right under the tip."""
-    return np.hypot(X[0], X[1])
+from ocp.task.head import contact_force
 
 
 def penetration_report(scenario: Scenario) -> list[dict[str, Any]]:
     """One JSON-ready object per penetration, in visiting order."""
     pens = head.penetrations(scenario)
     X = np.array([p.X for p in pens]).T
-    F = np.array([contact_force(scenario, p.axis) for p in pens]).T
-    best = poses.global_minimum(X, F, scenario)
-    p = scenario.robot.params()
+    F = np.array([contact_force(scenario.task.force, p.axis) for p in pens]).T
+    limits = bound_constraints(scenario)
+    best = global_minimum(limits, X, F)
     d2_int = intuitive_d2(X)
-    intuitive_cost = {}
-    for b in BRANCHES:
-        Q, ok = poses.valid(X, d2_int, b, scenario)
-        intuitive_cost[b] = np.where(ok, poses.criterion(Q, F, p), np.inf)
+    intuitive_cost = {b: cost(limits[b], X, F, d2_int) for b in BRANCHES}
     out = []
     for k, pen in enumerate(pens):
         reach = [
             {"branch": list(b), "d2": [lo, hi]}
             for b in BRANCHES
-            for lo, hi in poses.reachable_intervals(pen.X, b, scenario)
+            for lo, hi in limits[b].intervals(pen.X, F[:, k])
         ]
         costs = {b: float(intuitive_cost[b][k]) for b in BRANCHES}
         b_int = min(costs, key=costs.get)

@@ -2,16 +2,16 @@
 
 from __future__ import annotations
 
-from dataclasses import replace
 from typing import Any
 
 import numpy as np
 
+from ocp.analysis.optimum import bound_constraints, global_minimum, reach_only
 from ocp.base.scenario import BRANCHES, Scenario
-from ocp.methods.solution import Solution, torques
+from ocp.methods.solution import Solution
 from ocp.model.functions import evaluate
 from ocp.model.iik import joint_rates, time_derivatives
-from ocp.model.poses import criterion, global_minimum, poses
+from ocp.model.poses import criterion, poses, torques
 from ocp.task.planner import Trajectory
 
 BEAT_TOL = 1e-9  # relative: a perturbation "beats" the optimum only by more than this
@@ -49,14 +49,13 @@ def certificate(traj: Trajectory, sol: Solution, scenario: Scenario) -> dict[str
     """Per-sample global minimum on the feasible set the iteration sees (reachability only, d2
     within 1 m of the stroke) on the solution's branch and on all branches; where the solution is
     above it the iteration found a local optimum only."""
-    lim = scenario.limits
-    wide = replace(lim, d2=(lim.d2[0] - 1.0, lim.d2[1] + 1.0), theta1=None, theta3=None,
-                   theta4=None, theta5=None)
+    lo, hi = scenario.limits.d2
     p = scenario.robot.params()
     mine = criterion(sol.Q, traj.F, p)
     out: dict[str, Any] = {"feasible_set": "|c4| <= 1, d2 in stroke +- 1 m, no joint ranges"}
     for name, branches in (("same_branch", (sol.branch,)), ("all_branches", BRANCHES)):
-        opt = global_minimum(traj.X, traj.F, scenario, branches, wide)
+        opt = global_minimum(reach_only(scenario, branches, (lo - 1.0, hi + 1.0)), traj.X,
+                             traj.F)
         gap = mine - opt.cost
         local = gap > 1e-6 * np.maximum(1.0, opt.cost)
         k = int(np.argmax(gap))
@@ -74,7 +73,7 @@ def lower_bound(traj: Trajectory, scenario: Scenario) -> tuple[float, np.ndarray
     """Per-sample global minimum of the criterion over the stroke, the joint ranges and every
     branch, with no rate limits and no smoothness, and its time integral: no method can be below
     it. Returns (integral [N^2 m^2 s], per-sample minimum [N^2 m^2])."""
-    cost = global_minimum(traj.X, traj.F, scenario).cost
+    cost = global_minimum(bound_constraints(scenario), traj.X, traj.F).cost
     return float(np.trapezoid(cost, traj.t)), cost
 
 

@@ -6,11 +6,15 @@ import time
 
 import numpy as np
 
-from ocp.analysis.points import intuitive_d2
 from ocp.base.scenario import BRANCHES, Branch, Scenario
-from ocp.methods.solution import Solution, UnreachableError, objective, torques
-from ocp.model.poses import poses
+from ocp.methods.solution import Solution, UnreachableError, objective
+from ocp.model.poses import poses, torques
 from ocp.task.planner import Trajectory
+
+
+def intuitive_d2(X: np.ndarray) -> np.ndarray:
+    """d2 = sqrt(x^2 + y^2) (eq. 29): the IGUS base right under the tip."""
+    return np.hypot(X[0], X[1])
 
 
 def on_branch(traj: Trajectory, scenario: Scenario, branch: Branch) -> Solution:

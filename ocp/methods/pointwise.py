@@ -15,14 +15,15 @@ from functools import cache
 import casadi as ca
 import numpy as np
 
-from ocp.analysis.points import intuitive_d2
 from ocp.base.progress import Progress
 from ocp.base.scenario import Branch, Scenario
+from ocp.methods.intuitive import intuitive_d2
+from ocp.methods.problem import sample_constraints
 from ocp.methods.solution import Solution, UnreachableError
 from ocp.model import clib
 from ocp.model.functions import expression, symbols
 from ocp.model.iik import arm_task
-from ocp.model.poses import poses, reachable_intervals
+from ocp.model.poses import poses
 from ocp.task.planner import Trajectory
 
 CHUNK = 1000  # samples per call into C, so progress can be shown between calls
@@ -36,7 +37,7 @@ def start_pose(traj: Trajectory, scenario: Scenario, branch: Branch) -> np.ndarr
     Q, c4 = poses(X0, np.array(d2), branch, p)
     if abs(c4) <= 1:
         return Q
-    intervals = reachable_intervals(X0, branch, scenario)
+    intervals = sample_constraints(scenario, branch, reach_margin=0.0).intervals(X0, traj.F[:, 0])
     if not intervals:
         raise UnreachableError(f"{traj.describe(0)}: no d2 in the stroke reaches it on branch "
                           f"{list(branch)}")

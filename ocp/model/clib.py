@@ -92,8 +92,8 @@ _SIGNATURES = {
                                                _D]),
     "headscan_valid_intervals": (
         None,
-        [ctypes.c_int, _D, _D, ctypes.c_int, ctypes.c_int, _D, _D, ctypes.c_double,
-         ctypes.c_double, ctypes.c_double, ctypes.c_double, ctypes.c_double, _D, _D, _I],
+        [ctypes.c_int, _D, _D, _D, ctypes.c_int, ctypes.c_int, _D, _D, ctypes.c_double,
+         ctypes.c_double, ctypes.c_double, ctypes.c_double, _D, _D, _I],
     ),
     "headscan_pointwise_trajectory": (
         ctypes.c_int,
@@ -172,18 +172,19 @@ def pointwise_trajectory(X: np.ndarray, branch_i: int, F: np.ndarray, p: np.ndar
     return status, Q, its
 
 
-def valid_intervals(X: np.ndarray, d2: np.ndarray, branch: tuple[int, int], p: np.ndarray,
-                    ranges: np.ndarray, c4_max: float, stroke: tuple[float, float],
+def valid_intervals(X: np.ndarray, F: np.ndarray, d2: np.ndarray, branch: tuple[int, int],
+                    p: np.ndarray, b: np.ndarray, stroke: tuple[float, float],
                     step: float = 0.01, tol: float = 1e-9
                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """headscan_valid_intervals: (lo, hi, ok) per sample for X (N, 4) and d2 (N,)."""
-    X = np.ascontiguousarray(X, float)
+    """headscan_valid_intervals: (lo, hi, ok) per sample for X (N, 4), F (N, 3), d2 (N,) and the
+    bound vector b of the per-sample constraints."""
+    X, F = np.ascontiguousarray(X, float), np.ascontiguousarray(F, float)
     d2 = np.ascontiguousarray(d2, float)
     n = d2.size
     lo, hi = np.full(n, np.nan), np.full(n, np.nan)
     ok = np.zeros(n, dtype=np.intc)
     library().headscan_valid_intervals(
-        n, ptr(X), ptr(d2), branch[0], branch[1], ptr(np.ascontiguousarray(p, float)),
-        ptr(np.ascontiguousarray(ranges, float)), c4_max, stroke[0], stroke[1], step, tol,
-        ptr(lo), ptr(hi), ok.ctypes.data_as(_I))
+        n, ptr(X), ptr(F), ptr(d2), branch[0], branch[1], ptr(np.ascontiguousarray(p, float)),
+        ptr(np.ascontiguousarray(b, float)), stroke[0], stroke[1], step, tol, ptr(lo), ptr(hi),
+        ok.ctypes.data_as(_I))
     return lo, hi, ok.astype(bool)

@@ -15,17 +15,19 @@ from types import SimpleNamespace
 import casadi as ca
 import numpy as np
 
-from symbolic.generated import model
+from symbolic.generated import BOUND_NAMES, PARAM_NAMES, model
 
-NPARAM = 17
+NPARAM = len(PARAM_NAMES)
 NINERTIA = 18
-_SIZES = {"q": 5, "dq": 5, "ddq": 5, "X": 4, "d2": 1, "si": 1, "sj": 1, "F": 3, "p": NPARAM,
-          "I": NINERTIA}
-_ARGS = {
+SIZES = {"q": 5, "dq": 5, "ddq": 5, "X": 4, "d2": 1, "si": 1, "sj": 1, "F": 3, "p": NPARAM,
+         "I": NINERTIA, "b": len(BOUND_NAMES)}
+ARGS = {
     "dgm": ("q", "p"),
     "jacobian": ("q", "p"),
     "jacobian_derivative": ("q", "dq", "p"),
     "igm": ("X", "d2", "si", "sj", "p"),
+    "path_residuals": ("X", "F", "d2", "si", "sj", "p", "b"),
+    "dh_table": ("q", "p"),
     "static_torques": ("q", "F", "p"),
     "static_torques_recursion": ("q", "F", "p"),
     "k_coefficients": ("q", "F", "p"),
@@ -40,17 +42,19 @@ _ARGS = {
 
 #: Math namespace that makes the generated code build CasADi SX graphs.
 CASADI_MATH = SimpleNamespace(
-    sin=ca.sin, cos=ca.cos, sqrt=ca.sqrt, atan2=ca.atan2, fmax=ca.fmax, pi=math.pi
+    sin=ca.sin, cos=ca.cos, sqrt=ca.sqrt, atan2=ca.atan2, fmax=ca.fmax, abs=ca.fabs,
+    floor=ca.floor, pi=math.pi
 )
 #: Math namespace that makes the generated code evaluate NumPy arrays elementwise.
 NUMPY_MATH = SimpleNamespace(
-    sin=np.sin, cos=np.cos, sqrt=np.sqrt, atan2=np.arctan2, fmax=np.fmax, pi=math.pi
+    sin=np.sin, cos=np.cos, sqrt=np.sqrt, atan2=np.arctan2, fmax=np.fmax, abs=np.abs,
+    floor=np.floor, pi=math.pi
 )
 
 
 def symbols(name: str) -> list[ca.SX]:
     """Fresh SX input symbols for the generated function ``name``."""
-    return [ca.SX.sym(a, _SIZES[a]) for a in _ARGS[name]]
+    return [ca.SX.sym(a, SIZES[a]) for a in ARGS[name]]
 
 
 def expression(name: str, *args: ca.SX) -> ca.SX:
@@ -64,7 +68,7 @@ def expression(name: str, *args: ca.SX) -> ca.SX:
 def function(name: str) -> ca.Function:
     """CasADi Function for the generated model function ``name`` (built once per process)."""
     args = symbols(name)
-    return ca.Function(name, args, [expression(name, *args)], list(_ARGS[name]), [name])
+    return ca.Function(name, args, [expression(name, *args)], list(ARGS[name]), [name])
 
 
 def evaluate(name: str, *args: np.ndarray) -> np.ndarray:

@@ -51,13 +51,14 @@ def _array(name: str, size: str, values: Sequence[float], comments: Sequence[str
 
 def example_header(scenario: Scenario, overrides: Sequence[str] = ()) -> str:
     """example_data.h: p, X of penetration 0, the intuitive d2 (eq. 29) and F, for example.c."""
-    from ocp.task.head import penetrations
+    from ocp.methods.intuitive import intuitive_d2
+    from ocp.task.head import contact_force, penetrations
 
     pen = penetrations(scenario)[0]
     p = scenario.robot.params()
-    F = -scenario.task.force * pen.axis
+    F = contact_force(scenario.task.force, pen.axis)
     X = pen.X
-    d2 = math.hypot(X[0], X[1])
+    d2 = float(intuitive_d2(X))
     source = Path(scenario.source).name
     if overrides:
         source += " with " + ", ".join(f"--set {o}" for o in overrides)

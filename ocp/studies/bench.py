@@ -44,14 +44,13 @@ def timed(fn, repeats: int) -> tuple[list[float], Any]:
 def warm_up() -> dict[str, float]:
     """Build the compiled libraries (once per source version) and time that."""
     from ocp.model import clib
-    from ocp.model.functions import _ARGS as names  # noqa: N811
-    from ocp.model.functions import function
+    from ocp.model.functions import ARGS, function
 
     t0 = time.perf_counter()
     clib.library()
     clib.ocp_stage_library()
     t1 = time.perf_counter()
-    for name in names:
+    for name in ARGS:
         function(name)
     return {"compile_c_libraries_s": t1 - t0, "build_casadi_functions_s": time.perf_counter() - t1}
 

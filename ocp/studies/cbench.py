@@ -67,7 +67,7 @@ def sample_poses(scenario: Scenario, n: int = POSES, seed: int = 0) -> dict[str,
     """Random reachable poses near the scenario's trajectory: q (n, 5) on branch [1, 1] at the
     intuitive d2 shifted by up to 5 cm, the step's target Xd (n, 4, alpha_arm) a little off
     DGM(q), the trajectory's contact force F (n, 3)."""
-    from ocp.analysis.points import intuitive_d2
+    from ocp.methods.intuitive import intuitive_d2
     from ocp.model.functions import evaluate
     from ocp.model.poses import poses
     from ocp.task.planner import plan

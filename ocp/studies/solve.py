@@ -14,8 +14,8 @@ from ocp.analysis import validation
 from ocp.base.files import Staging
 from ocp.base.scenario import Scenario
 from ocp.methods import intuitive, optimal, pointwise
-from ocp.methods.solution import Solution, measures, torques
-from ocp.model.poses import criterion
+from ocp.methods.solution import Solution, measures
+from ocp.model.poses import criterion, torques
 from ocp.outputs import figures
 from ocp.outputs.tables import trajectory_table, write_csv
 from ocp.task.planner import Trajectory, plan

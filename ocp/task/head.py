@@ -98,3 +98,9 @@ def penetrations(scenario: Scenario) -> list[Penetration]:
     v = n if scenario.task.probe_axis == "normal" else meridian_tangent(scenario.head, C)
     alpha = probe_alpha(v)
     return [Penetration(k, C[k], n[k], v[k], float(alpha[k])) for k in range(len(C))]
+
+
+def contact_force(force: float, axis: np.ndarray) -> np.ndarray:
+    """F = -f_reac v (eq. 16): the force ON the end effector BY the head while the probe is
+    pressed along ``axis`` with ``force`` [N], in F0."""
+    return -force * np.asarray(axis)

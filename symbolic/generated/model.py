@@ -860,6 +860,116 @@ def frame_axes(q, p, m):
         0,
     ]
 
+def path_residuals(X, F, d2, si, sj, p, b, m):
+    """Per-sample constraint rows at the IGM pose of d2, feasible where <= 0 (symbolic/constraints.py). Shape 12x1."""
+    x = X[0]
+    y = X[1]
+    z = X[2]
+    alpha = X[3]
+    Fx = F[0]
+    Fy = F[1]
+    Fz = F[2]
+    d2 = d2[0]
+    si = si[0]
+    sj = sj[0]
+    L1 = p[0]
+    L2 = p[1]
+    L3 = p[2]
+    L4 = p[3]
+    m3 = p[4]
+    c3x = p[5]
+    c3y = p[6]
+    m4 = p[8]
+    c4x = p[9]
+    c4y = p[10]
+    m5 = p[12]
+    c5x = p[13]
+    c5y = p[14]
+    M = p[16]
+    c4_max = b[0]
+    theta1_min = b[1]
+    theta1_max = b[2]
+    theta3_min = b[3]
+    theta3_max = b[4]
+    theta4_min = b[5]
+    theta4_max = b[6]
+    theta5_min = b[7]
+    theta5_max = b[8]
+    tau3_max = b[9]
+    tau4_max = b[10]
+    tau5_max = b[11]
+    t0 = alpha*si
+    t1 = m.cos(t0)
+    t2 = L1 + L4*t1 - z
+    t3 = t2**2
+    t4 = m.sin(t0)
+    t5 = L4*t4 + d2 - si*m.sqrt(x**2 + y**2)
+    t6 = t5**2
+    t7 = L2**2
+    t8 = L3**2
+    t9 = t7 + t8
+    t10 = -t3 - t6 + t9
+    t11 = 1/L2
+    t12 = t11/L3
+    t13 = t10*t12
+    t14 = m.atan2(x, -y)
+    t15 = -t14
+    t16 = si - 1
+    t17 = (1/2)*m.pi
+    t18 = -t16*t17
+    t19 = t15 - t18 + 2*m.pi*m.floor((1/2)*(t14 + t18 - theta1_min)/m.pi)
+    t20 = -t2
+    t21 = t20**2
+    t22 = -t5
+    t23 = t22**2
+    t24 = 1/(t21 + t23)
+    t25 = t21 + t23 - t9
+    t26 = (1/2)*t25
+    t27 = t11*t26
+    t28 = (1/4)/(t7*t8)
+    t29 = sj*m.sqrt(m.fmax(0, -t25**2*t28 + 1))
+    t30 = L3*t29
+    t31 = m.atan2(t24*(L2*t22 - t20*t30 + t22*t27), t24*(L2*t20 + t20*t27 + t22*t30))
+    t32 = -t31
+    t33 = m.atan2(t29, t12*t26)
+    t34 = -t33
+    t35 = -t0 + t31 + t33
+    t36 = t3 + t6
+    t37 = t36**(-2)
+    t38 = (1/2)*t10*t11
+    t39 = sj*m.sqrt(m.fmax(0, -t10**2*t28 + 1))
+    t40 = L3*t39
+    t41 = L2*t2 - t2*t38 + t40*t5
+    t42 = -L2*t5 + t2*t40 + t38*t5
+    t43 = 1/m.sqrt(t37*t41**2 + t37*t42**2)
+    t44 = 9.81*m3
+    t45 = 9.81*m4
+    t46 = 9.81*m5
+    t47 = 9.81*M + t46
+    t48 = t45 + t47
+    t49 = 1/t36
+    t50 = t42*t49
+    t51 = t15 + t16*t17
+    t52 = Fx*m.sin(t51) + Fy*m.cos(t51)
+    t53 = t41*t49
+    t54 = m.atan2(t39, -1/2*t13) + m.atan2(t50, -t53)
+    t55 = t1*(-L4*t52 + 9.81*c5y*m5) + t4*(-Fz*L4 + L4*t47 + c5x*t46)
+    t56 = t55 + (-L3*t52 + 9.81*c4y*m4)*m.cos(t54) + (-Fz*L3 + L3*t48 + c4x*t45)*m.sin(t54)
+    return [
+        -c4_max + (1/2)*m.abs(t13),
+        t19 + theta1_min,
+        -t19 - theta1_max,
+        t32 + theta3_min,
+        -t32 - theta3_max,
+        t34 + theta4_min,
+        -t34 - theta4_max,
+        t35 + theta5_min,
+        -t35 - theta5_max,
+        -tau3_max + m.abs(t43*t50*(-Fz*L2 + L2*(t44 + t48) + c3x*t44) - t43*t53*(-L2*t52 + 9.81*c3y*m3) + t56),
+        -tau4_max + m.abs(t56),
+        -tau5_max + m.abs(t55),
+    ]
+
 def dh_table(q, p, m):
     """Rows (d_i, theta_i, a_i, alpha_i) of Table 1 at q, 5x4 row-major. Shape 5x4."""
     theta1 = q[0]
@@ -910,4 +1020,4 @@ def probe_axis(q, p, m):
     ]
 
 
-SHAPES = {"dgm": (4, 1), "jacobian": (4, 5), "jacobian_derivative": (4, 5), "igm": (6, 1), "static_torques": (3, 1), "static_torques_recursion": (3, 1), "k_coefficients": (6, 1), "criterion": (1, 1), "criterion_gradient": (5, 1), "pointwise_terms": (29, 1), "inverse_dynamics": (5, 1), "frame_origins": (3, 6), "frame_axes": (3, 6), "dh_table": (5, 4), "probe_axis": (3, 1)}
+SHAPES = {"dgm": (4, 1), "jacobian": (4, 5), "jacobian_derivative": (4, 5), "igm": (6, 1), "static_torques": (3, 1), "static_torques_recursion": (3, 1), "k_coefficients": (6, 1), "criterion": (1, 1), "criterion_gradient": (5, 1), "pointwise_terms": (29, 1), "inverse_dynamics": (5, 1), "frame_origins": (3, 6), "frame_axes": (3, 6), "path_residuals": (12, 1), "dh_table": (5, 4), "probe_axis": (3, 1)}

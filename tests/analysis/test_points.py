@@ -6,6 +6,7 @@ import json
 
 import numpy as np
 import pytest
+from reference import valid_pose
 
 from ocp import cli
 from ocp.base.scenario import BRANCHES
@@ -75,18 +76,18 @@ def test_optimum_is_global(report, scenario):
 
 
 def test_reachable_intervals_are_tight(report, scenario):
-    from ocp.model.poses import valid
-
+    p = scenario.robot.params()
     for r in report:
         X = np.array([*r["C"], r["alpha"]])
         for e in r["reachable"]:
             lo, hi = e["d2"]
             b = tuple(e["branch"])
             inside = np.linspace(lo, hi, 50)
-            assert valid(X[:, None], inside, b, scenario)[1].all()
+            assert valid_pose(X[:, None], inside, b, p, scenario.limits, 1.0)[1].all()
             for edge, step in ((lo, -1e-6), (hi, 1e-6)):
                 if scenario.limits.d2[0] < edge + step < scenario.limits.d2[1]:
-                    assert not valid(X, np.array(edge + step), b, scenario)[1]
+                    assert not valid_pose(X, np.array(edge + step), b, p, scenario.limits,
+                                          1.0)[1]
 
 
 def test_tangent_axis_makes_the_first_penetrations_unreachable(root, capsys):

@@ -10,14 +10,15 @@ import pytest
 from conftest import SHORT
 
 from ocp import cli
+from ocp.analysis.optimum import bound_constraints, global_minimum
 from ocp.base.scenario import load
 from ocp.methods import optimal, pointwise
 from ocp.methods.optimal import branches
 from ocp.methods.optimal import ipopt as solver
 from ocp.methods.optimal.guess import initial_guess
-from ocp.methods.optimal.problem import problem
-from ocp.methods.solution import objective, torques
-from ocp.model.poses import criterion, global_minimum, poses
+from ocp.methods.problem import statement
+from ocp.methods.solution import objective
+from ocp.model.poses import criterion, poses, torques
 from ocp.task.planner import plan
 
 
@@ -47,7 +48,8 @@ def test_between_lower_bound_and_intuitive(short, short_scenario):
     traj, sol = short
     p = short_scenario.robot.params()
     J = objective(traj.t, torques(sol.Q, traj.F, p))
-    bound = np.trapezoid(global_minimum(traj.X, traj.F, short_scenario).cost, traj.t)
+    opt = global_minimum(bound_constraints(short_scenario), traj.X, traj.F)
+    bound = np.trapezoid(opt.cost, traj.t)
     pw = pointwise.solve(traj, short_scenario)
     J_pw = objective(traj.t, torques(pw.Q, traj.F, p))
     assert bound <= J <= 1.05 * J_pw
@@ -125,8 +127,8 @@ def test_pruning_keeps_the_best_branch(root, overrides):
 
 def test_ipopt_failure_is_not_an_answer(short_scenario):
     traj = plan(short_scenario)
-    guess = initial_guess(traj, short_scenario, (1, 1)).d2
-    sol = solver.solve(problem(traj, short_scenario, (1, 1)), guess, {"ipopt.max_iter": 2})
+    prob = statement(traj, short_scenario, (1, 1))
+    sol = solver.solve(prob, initial_guess(prob).d2, {"ipopt.max_iter": 2})
     assert not sol.ok
     assert "Maximum_Iterations_Exceeded" in sol.status and "worst constraint" in sol.status
 

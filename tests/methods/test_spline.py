@@ -6,8 +6,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ocp.methods.optimal.problem import problem
-from ocp.methods.optimal.transcription import (
+from ocp.methods.optimal.spline import (
     SplineEvaluator,
     hessian_map,
     quasi_interpolant,
@@ -15,6 +14,7 @@ from ocp.methods.optimal.transcription import (
     spline_basis,
     spline_weights,
 )
+from ocp.methods.problem import statement
 from ocp.task.planner import plan
 
 
@@ -88,7 +88,7 @@ def test_hessian_map_equals_dense_product():
 
 def test_evaluator_gradient_and_hessian_by_finite_differences(short_scenario):
     traj = plan(short_scenario)
-    ev = SplineEvaluator(problem(traj, short_scenario, (1, 1)), 10)
+    ev = SplineEvaluator(statement(traj, short_scenario, (1, 1)), 10)
     d2 = np.full(traj.samples, 0.4)
     c = quasi_interpolant(d2, 10, ev.m) + 0.01 * np.sin(np.arange(ev.m))
     f, g = ev.f_grad(c)

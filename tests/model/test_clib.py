@@ -15,13 +15,14 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from reference import valid_pose
 
 from ocp import cli
 from ocp.base.scenario import load
 from ocp.methods.pointwise import casadi_step, start_pose
+from ocp.methods.problem import bound_vector
 from ocp.model import clib
 from ocp.model.functions import function
-from ocp.model.poses import valid
 from ocp.outputs import export
 from ocp.task.head import penetrations
 from ocp.task.planner import plan
@@ -274,7 +275,7 @@ def reference_interval(X, d2, branch, scenario, limits, c4_max, grid):
     """Brute force over a d2 grid: (ok, the run of valid grid points around d2 as (below, first,
     last, above) with None past the stroke)."""
     pts = np.union1d(grid, [d2])
-    _, ok = valid(X[:, None], pts, branch, scenario, limits, c4_max)
+    _, ok = valid_pose(X[:, None], pts, branch, scenario.robot.params(), limits, c4_max)
     k = int(np.searchsorted(pts, d2))
     if not ok[k]:
         return False, None
@@ -302,10 +303,11 @@ def test_valid_intervals_equal_a_brute_force_grid(scenario, branch, c4_max):
     d2 = rng.uniform(*stroke, k.size)
     d2[:2] = stroke  # right on the stroke's ends
     d2[5] = stroke[1] + 0.1  # outside
-    ranges = np.array([v for j in (3, 4, 5) for v in scenario.limits.joint_ranges()[j]])
+    b = bound_vector(scenario, reach_margin=1.0 - c4_max)
+    F = traj.F[:, k].T.copy()
     tol = 1e-9
-    lo, hi, ok = clib.valid_intervals(X, d2, branch, scenario.robot.params(), ranges, c4_max,
-                                      stroke, step=0.01, tol=tol)
+    lo, hi, ok = clib.valid_intervals(X, F, d2, branch, scenario.robot.params(), b, stroke,
+                                      step=0.01, tol=tol)
     grid = np.linspace(*stroke, 3001)
     n_ok = 0
     for s in range(k.size):
@@ -321,10 +323,11 @@ def test_valid_intervals_equal_a_brute_force_grid(scenario, branch, c4_max):
         assert (above is None and hi[s] == stroke[1]) or last <= hi[s] < above
         # ... and is the edge to tol: valid there, invalid just beyond.
         edges = np.array([lo[s], hi[s]])
-        assert valid(X[s][:, None], edges, branch, scenario, limits, c4_max)[1].all()
+        p = scenario.robot.params()
+        assert valid_pose(X[s][:, None], edges, branch, p, limits, c4_max)[1].all()
         beyond = np.array([lo[s] - 2 * tol, hi[s] + 2 * tol])
         inside = np.array([lo[s] > stroke[0], hi[s] < stroke[1]])
-        bad = ~valid(X[s][:, None], beyond, branch, scenario, limits, c4_max)[1]
+        bad = ~valid_pose(X[s][:, None], beyond, branch, p, limits, c4_max)[1]
         assert bad[inside].all()
     assert n_ok >= 10
 

@@ -1,8 +1,9 @@
-"""The whole-trajectory method (`ocp`): the d2 problem on each branch, the best feasible kept.
+"""The whole-trajectory method (`ocp`): the statement on each branch, the best feasible kept.
 
-Per branch: a dynamic-programming initial guess (ocp.guess), the transcription around it
-(ocp.transcription) and IPOPT (ocp.solver). "auto" tries every branch and keeps the feasible one
-with the lowest objective; every branch's outcome is reported.
+Per branch: the statement (ocp.methods.problem), a dynamic-programming initial guess (guess),
+the transcription chosen in the scenario around it and IPOPT (ipopt). "auto" ranks the branches
+by their guess and keeps the feasible one with the lowest objective; every branch's outcome is
+reported.
 """
 
 from __future__ import annotations
@@ -14,16 +15,17 @@ from typing import Any
 import numpy as np
 
 from ocp.base.scenario import BRANCHES, Branch, Scenario
-from ocp.methods.optimal import ipopt as solver
+from ocp.methods.optimal import ipopt
 from ocp.methods.optimal.guess import Guess, initial_guess
-from ocp.methods.optimal.problem import problem
-from ocp.methods.optimal.transcription import InfeasibleError
-from ocp.methods.solution import Solution, objective, torques
+from ocp.methods.problem import InfeasibleError, statement
+from ocp.methods.solution import Solution, objective
+from ocp.model.poses import torques
 from ocp.task.planner import Trajectory
 
 #: A branch whose DP estimate exceeds the best solved objective by more than this fraction is
 #: not solved. Safe as long as no estimate lies more than this above its own branch's optimum;
-#: measured at most +0.6 % (ocp.guess.Guess, tests/test_ocp.py::test_pruning_keeps_the_best_branch).
+#: measured at most +0.6 % (guess.Guess;
+#: tests/methods/test_ocp.py::test_pruning_keeps_the_best_branch).
 PRUNE_MARGIN = 0.05
 
 
@@ -36,15 +38,15 @@ def solve_branch(traj: Trajectory, scenario: Scenario, branch: Branch,
                  guess: Guess | None = None) -> Solution:
     """The OCP on one branch; a failure (infeasible, IPOPT, check) is a Solution with ok False."""
     start = time.perf_counter()
+    prob = statement(traj, scenario, branch)
     try:
-        guess = guess or initial_guess(traj, scenario, branch)
+        guess = guess or initial_guess(prob)
     except InfeasibleError as exc:
         return _failed(branch, traj, f"infeasible: {exc}", start)
     t_guess = time.perf_counter() - start
     try:
-        sol = solver.solve(problem(traj, scenario, branch), guess.d2,
-                           transcription=scenario.ocp.transcription,
-                           knot_spacing=scenario.ocp.knot_spacing)
+        sol = ipopt.solve(prob, guess.d2, transcription=scenario.ocp.transcription,
+                          knot_spacing=scenario.ocp.knot_spacing)
     except InfeasibleError as exc:
         return _failed(branch, traj, f"infeasible: {exc}", start)
     info = {**sol.info, "guess_s": t_guess, "dp_estimate": guess.estimate}
@@ -65,7 +67,7 @@ def solve(traj: Trajectory, scenario: Scenario, quiet: bool = True,
     for b in branches:
         t0 = time.perf_counter()
         try:
-            guesses[b] = initial_guess(traj, scenario, b)
+            guesses[b] = initial_guess(statement(traj, scenario, b))
         except InfeasibleError as exc:
             tried[f"{b[0]}{b[1]}"] = {"status": f"infeasible: {exc}", "ok": False,
                                       "wall_s": time.perf_counter() - t0}

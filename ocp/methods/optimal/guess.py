@@ -1,10 +1,11 @@
 """Initial guess for the OCP: dynamic programming over a d2 grid, with the speed limit.
 
-Every STAGE_SPACING seconds the criterion is evaluated on a grid over the stroke (invalid
-poses cost infinity); the cheapest path through the grid that moves at most d2_speed between
-samples is found by dynamic programming. This keeps the guess in one connected valid region over
-time, which the pointwise optimum does not (it can hop between disjoint valid d2 intervals), and
-proves infeasibility when no rate-limited path exists. The acceleration limit is left to IPOPT.
+Every STAGE_SPACING seconds the criterion is evaluated on a grid over the stroke (d2 outside
+the statement's per-sample constraints costs infinity); the cheapest path through the grid that
+moves at most d2_speed between samples is found by dynamic programming. This keeps the guess in
+one connected valid region over time, which the pointwise optimum does not (it can hop between
+disjoint valid d2 intervals), and proves infeasibility when no rate-limited path exists. The
+acceleration limit is left to IPOPT.
 """
 
 from __future__ import annotations
@@ -13,30 +14,32 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ocp.base.scenario import Branch, Scenario
-from ocp.methods.optimal.transcription import InfeasibleError
-from ocp.model.poses import criterion, valid
-from ocp.task.planner import Trajectory
+from ocp.methods.problem import InfeasibleError, Problem
+from ocp.model.poses import criterion, poses
 
 STAGE_SPACING = 0.1  # [s] between DP stages (at least one sample)
 MIN_GRID, MAX_GRID = 101, 801
 
 
-def _grid(scenario: Scenario, dt_stage: float) -> np.ndarray:
-    lo, hi = scenario.limits.d2
-    move = scenario.limits.d2_speed * dt_stage
+def speed_limit(prob: Problem) -> float:
+    """The statement's bound on |d2dot| [m/s] (infinite without one)."""
+    return min((r.bound for r in prob.rates if r.order == 1), default=np.inf)
+
+
+def _grid(prob: Problem, dt_stage: float) -> np.ndarray:
+    lo, hi = prob.stroke
+    move = speed_limit(prob) * dt_stage
     n = int(np.clip(np.ceil(2 * (hi - lo) / move) + 1, MIN_GRID, MAX_GRID)) if hi > lo else 1
     return np.linspace(lo, hi, n)
 
 
-def stage_costs(traj: Trajectory, scenario: Scenario, branch: Branch, k: np.ndarray,
-                grid: np.ndarray) -> np.ndarray:
-    """Criterion (S, G) at samples k and grid d2; inf where the pose is not valid."""
-    c4_max = 1.0 - scenario.ocp.reach_margin
+def stage_costs(prob: Problem, k: np.ndarray, grid: np.ndarray) -> np.ndarray:
+    """Criterion (S, G) at samples k and grid d2; inf where d2 is not valid."""
+    traj = prob.traj
     X, F = traj.X[:, k, None], traj.F[:, k, None]
     d2 = np.broadcast_to(grid, (k.size, grid.size))
-    Q, ok = valid(X, d2, branch, scenario, c4_max=c4_max)
-    return np.where(ok, criterion(Q, F, scenario.robot.params()), np.inf)
+    Q, _ = poses(X, d2, prob.branch, prob.params)
+    return np.where(prob.valid(X, F, d2), criterion(Q, F, prob.params), np.inf)
 
 
 def dp_path(cost: np.ndarray, reach: int) -> tuple[np.ndarray, int]:
@@ -78,44 +81,44 @@ class Guess:
     estimate: float
 
 
-def initial_guess(traj: Trajectory, scenario: Scenario, branch: Branch) -> Guess:
+def initial_guess(prob: Problem) -> Guess:
     """A valid, speed-limited d2 at every sample; InfeasibleError names where none exists."""
+    traj = prob.traj
     n = traj.samples
     stride = max(1, round(STAGE_SPACING / traj.dt))
     k = np.unique(np.r_[np.arange(0, n, stride), n - 1])
     dt_stage = stride * traj.dt
-    grid = _grid(scenario, dt_stage)
-    cost = stage_costs(traj, scenario, branch, k, grid)
-    where = f"on branch {list(branch)} in the stroke {list(scenario.limits.d2)} m"
+    grid = _grid(prob, dt_stage)
+    cost = stage_costs(prob, k, grid)
+    where = f"on branch {list(prob.branch)} in the stroke {list(prob.stroke)} m"
     dead = np.flatnonzero(~np.isfinite(cost).any(axis=1))
     if dead.size:
+        groups = ", ".join(g.name for g in prob.per_sample.groups)
         raise InfeasibleError(f"no valid d2 {where} at {traj.describe(int(k[dead[0]]))} "
-                              f"(reach margin and joint ranges applied)")
+                              f"({groups} applied)")
     h = grid[1] - grid[0] if grid.size > 1 else 1.0
-    reach = max(1, int(np.floor(scenario.limits.d2_speed * dt_stage / h + 1e-9)))
+    vmax = speed_limit(prob)
+    reach = max(1, int(np.floor(min(vmax * dt_stage / h, grid.size) + 1e-9)))
     path, stuck = dp_path(cost, reach)
     if stuck >= 0:
-        raise InfeasibleError(
-            f"no d2 path {where} within d2_speed = {scenario.limits.d2_speed} m/s reaches "
-            f"{traj.describe(int(k[stuck]))}")
+        raise InfeasibleError(f"no d2 path {where} within d2_speed = {vmax} m/s reaches "
+                              f"{traj.describe(int(k[stuck]))}")
     guess = np.interp(np.arange(n), k, grid[path])
     estimate = float(np.trapezoid(cost[np.arange(k.size), path], traj.t[k]))
-    return Guess(repair(traj, scenario, branch, guess, h, where), estimate)
+    return Guess(repair(prob, guess, h, where), estimate)
 
 
-def repair(traj: Trajectory, scenario: Scenario, branch: Branch, guess: np.ndarray, h: float,
-           where: str) -> np.ndarray:
+def repair(prob: Problem, guess: np.ndarray, h: float, where: str) -> np.ndarray:
     """Move samples between DP stages that fell outside the valid set to the nearest valid d2."""
-    c4_max = 1.0 - scenario.ocp.reach_margin
-    _, ok = valid(traj.X, guess, branch, scenario, c4_max=c4_max)
-    bad = np.flatnonzero(~ok)
+    traj = prob.traj
+    bad = np.flatnonzero(~prob.valid(traj.X, traj.F, guess))
     if not bad.size:
         return guess
     offsets = np.linspace(-2 * h, 2 * h, 81)
     offsets = offsets[np.argsort(np.abs(offsets))]
-    lo, hi = scenario.limits.d2
+    lo, hi = prob.stroke
     cand = np.clip(guess[bad, None] + offsets[None, :], lo, hi)
-    _, okc = valid(traj.X[:, bad, None], cand, branch, scenario, c4_max=c4_max)
+    okc = prob.valid(traj.X[:, bad, None], traj.F[:, bad, None], cand)
     if not okc.any(axis=1).all():
         s = int(bad[np.flatnonzero(~okc.any(axis=1))[0]])
         raise InfeasibleError(f"no valid d2 near the DP path {where} at {traj.describe(s)}")

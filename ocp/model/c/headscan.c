@@ -120,31 +120,30 @@ int headscan_pointwise_trajectory(int n, const double *X, int i, const double *F
     return failed;
 }
 
-static int pose_valid(const double *X, double d2, double si, double sj, const double *p,
-                      const double *ranges, double c4_max) {
-    double out[6];
+/* 1 where every per-sample constraint row (headscan_path_residuals_eval) is <= 0. */
+static int pose_valid(const double *X, const double *F, double d2, double si, double sj,
+                      const double *p, const double *b) {
+    double r[HEADSCAN_NRESIDUAL];
     int k;
-    headscan_igm_eval(X, d2, si, sj, p, out);
-    if (!(fabs(out[5]) <= c4_max)) return 0;
-    for (k = 0; k < 3; ++k)
-        if (!(out[2 + k] >= ranges[2 * k] && out[2 + k] <= ranges[2 * k + 1])) return 0;
+    headscan_path_residuals_eval(X, F, d2, si, sj, p, b, r);
+    for (k = 0; k < HEADSCAN_NRESIDUAL; ++k)
+        if (!(r[k] <= 0.0)) return 0;
     return 1;
 }
 
 /* From a valid d2 towards `limit`: the last valid point before the first invalid step. */
-static double march(const double *X, double d2, double limit, double si, double sj,
-                    const double *p, const double *ranges, double c4_max, double step,
-                    double tol) {
+static double march(const double *X, const double *F, double d2, double limit, double si,
+                    double sj, const double *p, const double *b, double step, double tol) {
     double dir = limit > d2 ? 1.0 : -1.0, good = d2, bad;
     for (;;) {
         double next = good + dir * step;
         if (next == good) next = nextafter(good, limit); /* step below the resolution at d2 */
         if (dir * (next - limit) >= 0.0) {
-            if (pose_valid(X, limit, si, sj, p, ranges, c4_max)) return limit;
+            if (pose_valid(X, F, limit, si, sj, p, b)) return limit;
             bad = limit;
             break;
         }
-        if (!pose_valid(X, next, si, sj, p, ranges, c4_max)) {
+        if (!pose_valid(X, F, next, si, sj, p, b)) {
             bad = next;
             break;
         }
@@ -153,7 +152,7 @@ static double march(const double *X, double d2, double limit, double si, double 
     while (fabs(bad - good) > tol) {
         double mid = 0.5 * (good + bad);
         if (mid == good || mid == bad) break; /* adjacent doubles: tol below the resolution */
-        if (pose_valid(X, mid, si, sj, p, ranges, c4_max))
+        if (pose_valid(X, F, mid, si, sj, p, b))
             good = mid;
         else
             bad = mid;
@@ -161,25 +160,25 @@ static double march(const double *X, double d2, double limit, double si, double 
     return good;
 }
 
-int headscan_valid_interval(const double *X, double d2, int i, int j, const double *p,
-                            const double *ranges, double c4_max, double d2_min, double d2_max,
+int headscan_valid_interval(const double *X, const double *F, double d2, int i, int j,
+                            const double *p, const double *b, double d2_min, double d2_max,
                             double step, double tol, double *lo, double *hi) {
     double si = i == 1 ? 1.0 : -1.0, sj = j == 1 ? 1.0 : -1.0;
     if ((i != 1 && i != 2) || (j != 1 && j != 2) || !(step > 0.0) || !(tol >= 0.0) ||
         !(d2_min <= d2_max))
         return -1;
-    if (d2 < d2_min || d2 > d2_max || !pose_valid(X, d2, si, sj, p, ranges, c4_max)) return 1;
-    *lo = march(X, d2, d2_min, si, sj, p, ranges, c4_max, step, tol);
-    *hi = march(X, d2, d2_max, si, sj, p, ranges, c4_max, step, tol);
+    if (d2 < d2_min || d2 > d2_max || !pose_valid(X, F, d2, si, sj, p, b)) return 1;
+    *lo = march(X, F, d2, d2_min, si, sj, p, b, step, tol);
+    *hi = march(X, F, d2, d2_max, si, sj, p, b, step, tol);
     return 0;
 }
 
-void headscan_valid_intervals(int n, const double *X, const double *d2, int i, int j,
-                              const double *p, const double *ranges, double c4_max,
-                              double d2_min, double d2_max, double step, double tol,
-                              double *lo, double *hi, int *ok) {
+void headscan_valid_intervals(int n, const double *X, const double *F, const double *d2, int i,
+                              int j, const double *p, const double *b, double d2_min,
+                              double d2_max, double step, double tol, double *lo, double *hi,
+                              int *ok) {
     int s;
     for (s = 0; s < n; ++s)
-        ok[s] = !headscan_valid_interval(X + 4 * s, d2[s], i, j, p, ranges, c4_max, d2_min,
+        ok[s] = !headscan_valid_interval(X + 4 * s, F + 3 * s, d2[s], i, j, p, b, d2_min,
                                          d2_max, step, tol, lo + s, hi + s);
 }

@@ -25,7 +25,9 @@
 extern "C" {
 #endif
 
-#define HEADSCAN_NPARAM 17
+/* HEADSCAN_NPARAM (entries of p), HEADSCAN_NBOUND (entries of b) and HEADSCAN_NRESIDUAL come
+ * from the generated header, so they always match the derivation. */
+#include "headscan_model.h"
 
 /* Direct geometric model (eq. 5): X = [x, y, z, alpha_arm]. */
 void headscan_dgm(const double *q, const double *p, double *X);
@@ -58,23 +60,28 @@ int headscan_pointwise_trajectory(int n, const double *X, int i, const double *F
                                   const double *q0, double K, double k0, double tol,
                                   int max_iter, double *Q, int *iterations);
 
-/* The valid d2 interval around d2 on branch (i, j): the widest [lo, hi] in [d2_min, d2_max]
- * containing d2 where the IGM exists with |c4| <= c4_max and theta3, theta4, theta5 lie in
- * ranges = {lo3, hi3, lo4, hi4, lo5, hi5} (use -HUGE_VAL / HUGE_VAL for none). Marches outward
- * in steps of `step` [m] and bisects the first invalid step to `tol` [m]; an invalid gap narrower
- * than `step` can be missed. Returns 0, 1 if d2 itself is not valid, or -1 for bad arguments
- * (a branch not in {1, 2}, step <= 0, tol < 0, d2_min > d2_max, or NaN among them); lo and hi
- * are left untouched unless it returns 0. */
-int headscan_valid_interval(const double *X, double d2, int i, int j, const double *p,
-                            const double *ranges, double c4_max, double d2_min, double d2_max,
+/* The valid d2 interval around d2 on branch (i, j) for the task X (4) and contact force F (3)
+ * of one sample: the widest [lo, hi] in [d2_min, d2_max] containing d2 where every per-sample
+ * constraint holds. The constraints are the rows of the generated path residuals
+ * (symbolic/constraints.py), bounded by b (HEADSCAN_NBOUND entries, in this order):
+ *   c4_max                           reach, |c4| <= c4_max
+ *   theta1_min, theta1_max           table angle, modulo 2 pi (a range 2 pi wide or more: none)
+ *   theta3_min, theta3_max, ... theta5_min, theta5_max    [rad] (-HUGE_VAL / HUGE_VAL: none)
+ *   tau3_max, tau4_max, tau5_max     torque ratings [N m] (HUGE_VAL: none)
+ * Marches outward in steps of `step` [m] and bisects the first invalid step to `tol` [m]; an
+ * invalid gap narrower than `step` can be missed. Returns 0, 1 if d2 itself is not valid, or -1
+ * for bad arguments (a branch not in {1, 2}, step <= 0, tol < 0, d2_min > d2_max, or NaN among
+ * them); lo and hi are left untouched unless it returns 0. */
+int headscan_valid_interval(const double *X, const double *F, double d2, int i, int j,
+                            const double *p, const double *b, double d2_min, double d2_max,
                             double step, double tol, double *lo, double *hi);
 
-/* headscan_valid_interval for n samples: X (n x 4), d2 (n), lo and hi (n), ok (n: 1 where
- * headscan_valid_interval returned 0, else 0 with lo, hi untouched). */
-void headscan_valid_intervals(int n, const double *X, const double *d2, int i, int j,
-                              const double *p, const double *ranges, double c4_max,
-                              double d2_min, double d2_max, double step, double tol,
-                              double *lo, double *hi, int *ok);
+/* headscan_valid_interval for n samples: X (n x 4), F (n x 3), d2 (n), lo and hi (n), ok (n: 1
+ * where headscan_valid_interval returned 0, else 0 with lo, hi untouched). */
+void headscan_valid_intervals(int n, const double *X, const double *F, const double *d2, int i,
+                              int j, const double *p, const double *b, double d2_min,
+                              double d2_max, double step, double tol, double *lo, double *hi,
+                              int *ok);
 
 #ifdef __cplusplus
 }

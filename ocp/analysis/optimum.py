@@ -1,0 +1,100 @@
+"""The per-sample global minimum of the criterion over d2: the lower bound no trajectory can
+beat, and the certificate of the pointwise optimum."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from ocp.base.scenario import BRANCHES, Branch, Scenario
+from ocp.methods.problem import SampleConstraints, sample_constraints
+from ocp.model.poses import criterion, poses
+
+GRID = 241          # d2 grid points over the stroke for the global search
+GOLDEN_STEPS = 48   # golden-section refinements of the best grid cell (shrinks it by 1e-10)
+
+
+@dataclass(frozen=True)
+class Optimum:
+    """Per-sample global minimum of the criterion over d2 on the best valid branch."""
+
+    d2: np.ndarray       # (S,) [m], NaN where nothing is valid
+    branch: np.ndarray   # (S, 2) branch [i, j] of the minimum, 0 where nothing is valid
+    cost: np.ndarray     # (S,) [N^2 m^2], inf where nothing is valid
+    per_branch: dict[Branch, tuple[np.ndarray, np.ndarray]]  # branch -> (d2, cost)
+
+
+def cost(sc: SampleConstraints, X: np.ndarray, F: np.ndarray, d2: np.ndarray) -> np.ndarray:
+    """The criterion where d2 is valid, inf elsewhere."""
+    Q, _ = poses(X, d2, sc.branch, sc.params)
+    return np.where(sc.valid(X, F, d2), criterion(Q, F, sc.params), np.inf)
+
+
+def branch_minimum(sc: SampleConstraints, X: np.ndarray, F: np.ndarray, grid: int = GRID
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """Global minimum over the stroke on one branch for samples X (4, S), F (3, S): (d2, cost).
+
+    A grid over the whole stroke finds the best cell; golden-section search refines it. Cells
+    next to an invalid grid point are refined too, so an optimum on a range edge is found.
+    """
+    lo, hi = sc.stroke
+    S = X.shape[1]
+    g = np.linspace(lo, hi, grid)
+    Xs, Fs = X[:, :, None], F[:, :, None]
+    c = cost(sc, Xs, Fs, np.broadcast_to(g, (S, grid)))
+    k = np.argmin(c, axis=1)
+    best = c[np.arange(S), k]
+    a = g[np.clip(k - 1, 0, grid - 1)]
+    b = g[np.clip(k + 1, 0, grid - 1)]
+    ratio = (np.sqrt(5) - 1) / 2
+    x1, x2 = b - ratio * (b - a), a + ratio * (b - a)
+    f1 = cost(sc, X, F, x1)
+    f2 = cost(sc, X, F, x2)
+    for _ in range(GOLDEN_STEPS):
+        left = f1 < f2
+        b = np.where(left, x2, b)
+        a = np.where(left, a, x1)
+        x2n = np.where(left, x1, a + ratio * (b - a))
+        x1n = np.where(left, b - ratio * (b - a), x2)
+        f_new = cost(sc, X, F, np.where(left, x1n, x2n))
+        f1, f2 = np.where(left, f_new, f2), np.where(left, f1, f_new)
+        x1, x2 = x1n, x2n
+    xm = np.where(f1 < f2, x1, x2)
+    fm = np.minimum(f1, f2)
+    better = fm < best
+    d2 = np.where(better, xm, g[k])
+    c = np.where(better, fm, best)
+    return np.where(np.isfinite(c), d2, np.nan), c
+
+
+def global_minimum(per_sample: dict[Branch, SampleConstraints], X: np.ndarray, F: np.ndarray
+                   ) -> Optimum:
+    """Per-sample global minimum over the given branches' valid sets (no rates, no smoothness)."""
+    branches = tuple(per_sample)
+    per = {b: branch_minimum(per_sample[b], X, F) for b in branches}
+    costs = np.stack([per[b][1] for b in branches])
+    k = np.argmin(costs, axis=0)
+    S = X.shape[1]
+    c = costs[k, np.arange(S)]
+    d2 = np.stack([per[b][0] for b in branches])[k, np.arange(S)]
+    br = np.array(branches)[k]
+    br[~np.isfinite(c)] = 0
+    return Optimum(np.where(np.isfinite(c), d2, np.nan), br, c, per)
+
+
+def bound_constraints(scenario: Scenario, branches: tuple[Branch, ...] = BRANCHES
+                      ) -> dict[Branch, SampleConstraints]:
+    """The statement's per-sample constraints with the reach relaxed to |c4| <= 1: what no
+    method can beat (no reach margin, no rates)."""
+    return {b: sample_constraints(scenario, b, reach_margin=0.0) for b in branches}
+
+
+def reach_only(scenario: Scenario, branches: tuple[Branch, ...], stroke: tuple[float, float]
+               ) -> dict[Branch, SampleConstraints]:
+    """Reachability |c4| <= 1 alone, over ``stroke``: the feasible set the pointwise iteration
+    sees."""
+    free = replace(scenario.limits, theta1=None, theta3=None, theta4=None, theta5=None,
+                   tau3_max=None, tau4_max=None, tau5_max=None)
+    sc = replace(scenario, limits=free)
+    return {b: sample_constraints(sc, b, reach_margin=0.0, stroke=stroke) for b in branches}

@@ -1,0 +1,258 @@
+"""Transcription with d2 a uniform cubic B-spline: the NLP's size is set by the duration.
+
+d2(t) = sum_j c_j B_j(t), with a knot every ``stride`` samples. The rate groups are bounded
+everywhere by their B-spline coefficients (convex hull): |c_{j+1} - c_j| / h for the speed and
+|c_j - 2 c_{j+1} + c_{j+2}| / h^2 for the acceleration (exact at the knots, where the
+piecewise-linear d2ddot peaks); the differences the check takes on the samples are averages of
+these derivatives, so they hold too. The stroke bounds the coefficients (convex hull again).
+The per-sample groups enter as rows lo_k <= (B c)_k <= hi_k of the valid d2 interval, for the
+samples in an active set only: those whose guess is near an edge at first, then (``refine``)
+those a solve put outside, with their neighbours. The criterion and its derivatives come from
+the C batch evaluation of the per-sample functions over all samples in one call.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import casadi as ca
+import numpy as np
+
+from ocp.methods.optimal.nlp import (
+    NLP,
+    NumpyCallback,
+    difference_matrix,
+    rate_rows,
+    row_groups,
+    sparse,
+    trapezoid_weights,
+)
+from ocp.methods.problem import Problem
+from ocp.model import clib
+from ocp.model.poses import branch_signs
+
+#: [m] samples whose guess is this close to an interval edge get a row at once.
+NEAR_EDGE = 0.05
+
+
+def spline_weights(n: int, stride: int) -> tuple[np.ndarray, np.ndarray, int]:
+    """Per sample: first coefficient index (span), the 4 basis values (4, n), and M."""
+    u = np.arange(n) / stride
+    spans = max(int(np.ceil(u[-1])), 1)
+    span = np.minimum(np.floor(u).astype(int), spans - 1)
+    x = u - span
+    w = np.stack([(1 - x) ** 3, 3 * x**3 - 6 * x**2 + 4, -3 * x**3 + 3 * x**2 + 3 * x + 1,
+                  x**3]) / 6.0
+    return span, w, spans + 3
+
+
+def spline_basis(t: np.ndarray, stride: int) -> ca.DM:
+    """Sparse B (N x M) with d2(t_k) = (B c)_k, uniform cubic B-splines every stride samples."""
+    span, w, m = spline_weights(t.size, stride)
+    rows = np.repeat(np.arange(t.size), 4)
+    cols = (span[:, None] + np.arange(4)[None, :]).ravel()
+    return sparse(rows, cols, w.T.ravel(), t.size, m)
+
+
+@dataclass(frozen=True)
+class HessianMap:
+    """triu(B^T diag(v) B + 2 G) as a constant linear map of v: sample k adds
+    vals[:, k] * v[k] to the nonzeros pos[:, k] of the band pattern S."""
+
+    S: ca.Sparsity
+    pos: np.ndarray   # (10, N) nonzero positions in S
+    vals: np.ndarray  # (10, N) products of two basis values
+    g2: np.ndarray    # nonzeros of triu(2 G) in S's order
+
+    def nonzeros(self, v: np.ndarray) -> np.ndarray:
+        """Nonzeros of triu(B^T diag(v) B + 2 G) in S's order."""
+        return np.bincount(self.pos.ravel(), weights=(self.vals * v[None, :]).ravel(),
+                           minlength=self.S.nnz()) + self.g2
+
+
+def hessian_map(spans: np.ndarray, weights: np.ndarray, m: int, G: ca.DM) -> HessianMap:
+    """The Hessian of sum_k v_k (B c)_k^2 / 2 + c^T G c as a constant linear map of v.
+
+    Sample k's basis values weights[:, k] multiply c[spans[k] : spans[k] + 4]; the pattern S is
+    the upper band (width 3) of the m x m Hessian, and G lies inside it.
+    """
+    cols = np.arange(m)
+    first = np.maximum(cols - 3, 0)
+    colind = np.r_[0, np.cumsum(cols - first + 1)]
+    rows_sp = np.concatenate([np.arange(f, j + 1) for f, j in zip(first, cols, strict=True)])
+    S = ca.Sparsity(m, m, colind.tolist(), rows_sp.tolist())
+    a, b = np.triu_indices(4)                 # the 10 basis pairs of one sample, a <= b
+    r = spans[None, :] + a[:, None]           # Hessian row (smaller index)
+    c = spans[None, :] + b[:, None]           # Hessian column
+    pos = colind[c] + (r - first[c])          # position of (r, c) in S's nonzeros
+    vals = weights[a] * weights[b]            # (10, N)
+    g2 = np.array(ca.DM(ca.project(ca.triu(2 * G), S)).nonzeros())
+    return HessianMap(S, pos, vals, g2)
+
+
+def spline_acceleration_gram(m: int, h: float) -> ca.DM:
+    """G with c^T G c = integral of d2ddot^2 (d2ddot linear between its m - 2 knot values)."""
+    k = m - 2
+    diag = np.full(k, 2 * h / 3)
+    diag[[0, -1]] = h / 3
+    i = np.arange(k - 1)
+    rows = np.r_[np.arange(k), i, i + 1]
+    cols = np.r_[np.arange(k), i + 1, i]
+    vals = np.r_[diag, np.full(2 * (k - 1), h / 6)]
+    T = sparse(rows, cols, vals, k, k)
+    A = difference_matrix(m, 2) / h**2
+    return ca.sparsify(ca.mtimes([A.T, T, A]))
+
+
+def quasi_interpolant(d2: np.ndarray, stride: int, m: int) -> np.ndarray:
+    """Coefficients c_j = d2 at the centre of B_j (sample (j - 1) stride): an O(N) fit."""
+    centre = np.clip((np.arange(m) - 1) * stride, 0, d2.size - 1)
+    return np.interp(centre, np.arange(d2.size), d2)
+
+
+def knot_stride(dt: float, spacing: float) -> int:
+    """Samples between knots: spacing / dt rounded, at least 1."""
+    return max(1, round(spacing / dt))
+
+
+class SplineEvaluator:
+    """Objective, gradient and Hessian of the spline NLP in NumPy around the C batch (module
+    comment above): d2 = B c through the 4 basis values per sample, B^T v by bincount."""
+
+    def __init__(self, prob: Problem, stride: int):
+        traj = prob.traj
+        self.n, self.h = traj.samples, stride * traj.dt
+        self.span, self.bw, self.m = spline_weights(self.n, stride)
+        self.X = np.ascontiguousarray(traj.X.T)
+        self.F = np.ascontiguousarray(traj.F.T)
+        self.p = np.ascontiguousarray(prob.params, float)
+        self.si, self.sj = branch_signs(prob.branch)
+        self.w = trapezoid_weights(traj.t) * prob.weight("criterion")
+        self.rho = prob.weight("smoothness")
+        k = self.m - 2
+        self.tdiag = np.full(k, 2 * self.h / 3)
+        self.tdiag[[0, -1]] = self.h / 3
+        G = spline_acceleration_gram(self.m, self.h) * self.rho
+        self.hmap = hessian_map(self.span, self.bw, self.m, G)
+        self.S = self.hmap.S
+
+    def d2(self, c: np.ndarray) -> np.ndarray:
+        return sum(self.bw[a] * c[self.span + a] for a in range(4))
+
+    def _bt(self, v: np.ndarray) -> np.ndarray:
+        out = np.zeros(self.m)
+        for a in range(4):
+            out += np.bincount(self.span + a, weights=self.bw[a] * v, minlength=self.m)
+        return out
+
+    def _smooth(self, c: np.ndarray) -> tuple[float, np.ndarray]:
+        acc = (c[:-2] - 2 * c[1:-1] + c[2:]) / self.h**2
+        Ta = self.tdiag * acc
+        Ta[:-1] += self.h / 6 * acc[1:]
+        Ta[1:] += self.h / 6 * acc[:-1]
+        grad = np.zeros(self.m)
+        g = 2 * self.rho * Ta / self.h**2
+        grad[:-2] += g
+        grad[1:-1] -= 2 * g
+        grad[2:] += g
+        return float(self.rho * acc @ Ta), grad
+
+    def f(self, c: np.ndarray) -> float:
+        cc, _ = clib.stage_batch(0, self.d2(c), self.X, self.F, self.p, self.si, self.sj)
+        return float(self.w @ cc) + self._smooth(c)[0]
+
+    def f_grad(self, c: np.ndarray) -> tuple[float, np.ndarray]:
+        cc, dc = clib.stage_batch(0, self.d2(c), self.X, self.F, self.p, self.si, self.sj)
+        sv, sg = self._smooth(c)
+        return float(self.w @ cc) + sv, self._bt(self.w * dc) + sg
+
+    def hessian_nonzeros(self, c: np.ndarray, lam_f: float) -> np.ndarray:
+        ddc, _ = clib.stage_batch(1, self.d2(c), self.X, self.F, self.p, self.si, self.sj)
+        return lam_f * self.hmap.nonzeros(self.w * ddc)
+
+
+class Spline:
+    """The statement with d2 a cubic B-spline and an active set of interval rows."""
+
+    name = "spline"
+    #: Measured: with the spline the evaluations dominate and adaptive needs fewer iterations.
+    options: ClassVar[dict[str, Any]] = {"ipopt.mu_strategy": "adaptive", "ipopt.mu_init": 1e-3}
+
+    def __init__(self, prob: Problem, d2_guess: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                 knot_spacing: float = 0.1):
+        self.prob, self.lo, self.hi = prob, lo, hi
+        self.stride = knot_stride(prob.traj.dt, knot_spacing)
+        self.ev = SplineEvaluator(prob, self.stride)
+        self.rows = np.flatnonzero(np.minimum(d2_guess - lo, hi - d2_guess) < NEAR_EDGE)
+        self.c0 = quasi_interpolant(d2_guess, self.stride, self.ev.m)
+        self.rounds = 1
+        self.nlp = transcribe(prob, self.ev, self.rows, (lo, hi))
+
+    def x0(self) -> np.ndarray:
+        return self.c0
+
+    def samples(self, x: np.ndarray) -> np.ndarray:
+        return self.ev.d2(x)
+
+    def sample_of(self, group: str, row: int) -> int:
+        if group == INTERVAL_GROUP:
+            return int(self.rows[row])
+        return min(row * self.stride, self.prob.traj.samples - 1)
+
+    def refine(self, d2: np.ndarray) -> bool:
+        bad = np.flatnonzero((d2 < self.lo) | (d2 > self.hi))
+        if not bad.size:
+            return False
+        near = (bad[:, None] + np.arange(-self.stride, self.stride + 1)[None, :]).ravel()
+        self.rows = np.union1d(self.rows, np.clip(near, 0, self.prob.traj.samples - 1))
+        self.nlp = transcribe(self.prob, self.ev, self.rows, (self.lo, self.hi))
+        self.rounds += 1
+        return True
+
+    def info(self) -> dict[str, object]:
+        return {"knot_stride_samples": self.stride, "active_set_rounds": self.rounds,
+                "interval_rows": int(self.rows.size), "variables": int(self.nlp.lbx.size),
+                "constraints": int(self.nlp.lbg.size)}
+
+
+INTERVAL_GROUP = "valid d2 interval (per-sample groups)"
+
+
+def transcribe(prob: Problem, ev: SplineEvaluator, rows: np.ndarray,
+               bounds: tuple[np.ndarray, np.ndarray]) -> NLP:
+    """The B-spline NLP with interval rows at the samples ``rows``."""
+    m, h = ev.m, ev.h
+    dense = ca.Sparsity.dense
+    x = ca.MX.sym("c", m)
+    p = ca.MX.sym("p", 0)
+    jac_f = lambda name: NumpyCallback(  # noqa: E731
+        name, [dense(m, 1), dense(1, 1)], [dense(1, m)], lambda c, _f: [ev.f_grad(c)[1]])
+    obj = NumpyCallback("spline_f", [dense(m, 1)], [dense(1, 1)], lambda c: [ev.f(c)], jac_f)
+    grad = NumpyCallback("spline_grad", [dense(m, 1)], [dense(1, 1), dense(m, 1)],
+                         lambda c: list(ev.f_grad(c)))
+    lam_f = ca.MX.sym("lam_f")
+    hess = NumpyCallback("spline_hess", [dense(m, 1), dense(1, 1)], [ev.S],
+                         lambda c, lf: [ca.DM(ev.S, ev.hessian_nonzeros(c, float(lf[0])))])
+    lo, hi = bounds
+    if rows.size:
+        r = np.repeat(np.arange(rows.size), 4)
+        cols = (ev.span[rows][:, None] + np.arange(4)[None, :]).ravel()
+        Br = sparse(r, cols, ev.bw[:, rows].T.ravel(), rows.size, m)
+    else:
+        Br = ca.DM(0, m)
+    mats, ubs, sizes = rate_rows(prob, m, h)
+    J = ca.sparsify(ca.vertcat(*mats, Br))
+    g = J @ x
+    f_val, f_grad = grad(x)
+    grad_f = ca.Function("nlp_grad_f", [x, p], [f_val, f_grad], ["x", "p"], ["f", "grad_f_x"])
+    jac_g = ca.Function("nlp_jac_g", [x, p], [g, J], ["x", "p"], ["g", "jac_g_x"])
+    lam_g = ca.MX.sym("lam_g", g.shape[0])
+    hess_lag = ca.Function("nlp_hess_l", [x, p, lam_f, lam_g], [hess(x, lam_f)],
+                           ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])
+    ub = np.concatenate(ubs)
+    groups = row_groups([*sizes, (INTERVAL_GROUP, rows.size)])
+    return NLP(x, p, obj(x), g, np.full(m, prob.stroke[0]), np.full(m, prob.stroke[1]),
+               np.concatenate([-ub, lo[rows]]), np.concatenate([ub, hi[rows]]), np.zeros(0),
+               groups, {"grad_f": grad_f, "jac_g": jac_g, "hess_lag": hess_lag},
+               keep=(obj, grad, hess))

@@ -1,0 +1,252 @@
+"""The d2 problem, stated once: named objective terms and named constraint groups.
+
+    minimise over d2(t):  ∫ (tau3² + tau4² + tau5²) dt  +  rho ∫ d2ddot² dt      terms
+    subject to            Q(t) = IGM(X(t), d2(t), branch)       the task, exactly (eq. 11)
+                          d2_min <= d2(t) <= d2_max              stroke
+                          |d2dot| <= d2_speed, |d2ddot| <= d2_accel           rates
+                          r_g(d2(t); X(t), F(t)) <= 0            per-sample groups g
+
+tau are the static holding torques with the contact force (eq. 23). The per-sample groups are
+rows of the generated ``path_residuals`` (symbolic/constraints.py): reach (|c4| <= 1 - margin),
+the theta1 range, the IGUS joint ranges and torque ratings. A group whose bounds are all absent
+cannot bind and is left out. Every method's answer is judged by ``check`` on this statement;
+the DP guess searches its valid set; each transcription (ocp.methods.optimal) turns it into an
+NLP. A new per-sample limit is a row in symbolic/constraints.py and a group here.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ocp.base.scenario import Branch, Range, Scenario
+from ocp.model import clib
+from ocp.model.functions import evaluate
+from ocp.model.poses import branch_signs
+from ocp.task.planner import Trajectory
+from symbolic.generated import BOUND_NAMES, RESIDUAL_GROUPS
+
+#: Slack when judging a solution: stroke and residual rows absolute [their unit], rates relative.
+CHECK_TOL = 1e-9
+#: A theta1 range at least 2 pi wide cannot bind (the angle is taken modulo 2 pi).
+NO_THETA1_RANGE = (-2 * np.pi, 2 * np.pi)
+
+
+#: March step of the valid-interval search [m] (then bisected to 1e-9 m).
+INTERVAL_STEP = 0.02
+#: Interval bounds are moved this far inside [m]: IPOPT relaxes bounds by about 1e-8.
+BOUND_INSET = 1e-7
+
+
+class InfeasibleError(RuntimeError):
+    """No valid d2 at some sample on the branch, before any solver runs."""
+
+
+@dataclass(frozen=True)
+class Term:
+    """One objective term: ``weight`` times its integral over the trajectory."""
+
+    name: str      # "criterion": tau3² + tau4² + tau5² [N² m²]; "smoothness": d2ddot² [m²/s⁴]
+    weight: float  # 1, or rho [N² s⁴]
+
+
+@dataclass(frozen=True)
+class Rate:
+    """|d^order d2 / dt^order| <= bound, measured on the samples by differences."""
+
+    name: str
+    order: int
+    bound: float
+    unit: str
+
+    def measure(self, d2: np.ndarray, dt: float) -> np.ndarray:
+        """Forward (order 1) or central second (order 2) differences of d2 on the samples."""
+        return np.diff(d2, self.order) / dt**self.order
+
+
+@dataclass(frozen=True)
+class SampleGroup:
+    """Per-sample constraint rows first..end of the generated path residuals, feasible <= 0."""
+
+    name: str
+    rows: tuple[int, int]
+    unit: str
+
+
+@dataclass(frozen=True)
+class Violation:
+    """The worst excess of one constraint group, and where (sample index)."""
+
+    group: str
+    excess: float
+    sample: int
+
+
+@dataclass(frozen=True)
+class SampleConstraints:
+    """Where the pose of one sample may be, on one branch: the stroke and the per-sample
+    groups. A function of d2 alone once the sample's X and F are given."""
+
+    branch: Branch
+    params: np.ndarray
+    stroke: Range
+    bounds: np.ndarray          # b of path_residuals (symbolic.generated.BOUND_NAMES)
+    groups: tuple[SampleGroup, ...]
+
+    def residuals(self, X: np.ndarray, F: np.ndarray, d2: np.ndarray) -> np.ndarray:
+        """Path residual rows (R, ...) at tasks X (4, ...), forces F (3, ...) and d2 (...)."""
+        si, sj = branch_signs(self.branch)
+        return evaluate("path_residuals", X, F, np.asarray(d2, float)[None], np.array([si]),
+                        np.array([sj]), self.params, self.bounds)
+
+    def valid(self, X: np.ndarray, F: np.ndarray, d2: np.ndarray) -> np.ndarray:
+        """True where d2 is in the stroke and every group's rows are <= 0."""
+        lo, hi = self.stroke
+        ok = (d2 >= lo) & (d2 <= hi)
+        r = self.residuals(X, F, d2)
+        for g in self.groups:
+            ok &= (r[g.rows[0]:g.rows[1]] <= 0).all(axis=0)
+        return ok
+
+    def intervals_around(self, X: np.ndarray, F: np.ndarray, d2: np.ndarray,
+                         step: float = INTERVAL_STEP) -> tuple[np.ndarray, np.ndarray,
+                                                               np.ndarray]:
+        """(lo, hi, ok) per sample: the valid interval containing d2, found in C by marching
+        in ``step`` and bisecting to 1e-9 m; X (4, N), F (3, N), d2 (N,)."""
+        return clib.valid_intervals(X.T, F.T, d2, self.branch, self.params, self.bounds,
+                                    self.stroke, step)
+
+    def intervals(self, X: np.ndarray, F: np.ndarray, grid: int = 1501
+                  ) -> list[tuple[float, float]]:
+        """Every maximal valid d2 interval of one sample (X (4,), F (3,)) in the stroke; a gap
+        narrower than the grid spacing can be missed."""
+        lo, hi = self.stroke
+        d2 = np.linspace(lo, hi, grid)
+        ok = self.valid(X[:, None], F[:, None], d2)
+        starts = np.flatnonzero(ok & ~np.r_[False, ok[:-1]])
+        if not starts.size:
+            return []
+        n = starts.size
+        step = (hi - lo) / max(grid - 1, 1) or INTERVAL_STEP
+        a, b, _ = self.intervals_around(np.repeat(X[:, None], n, 1), np.repeat(F[:, None], n, 1),
+                                        d2[starts], step)
+        return [(float(x), float(y)) for x, y in zip(a, b, strict=True)]
+
+
+@dataclass(frozen=True)
+class Problem:
+    """The statement on one trajectory and IGM branch (see the module docstring)."""
+
+    traj: Trajectory
+    per_sample: SampleConstraints
+    terms: tuple[Term, ...]
+    rates: tuple[Rate, ...]
+
+    @property
+    def branch(self) -> Branch:
+        return self.per_sample.branch
+
+    @property
+    def params(self) -> np.ndarray:
+        return self.per_sample.params
+
+    @property
+    def stroke(self) -> Range:
+        return self.per_sample.stroke
+
+    def weight(self, term: str) -> float:
+        """The weight of a term, 0 where the statement has none."""
+        return sum(t.weight for t in self.terms if t.name == term)
+
+    def valid(self, X: np.ndarray, F: np.ndarray, d2: np.ndarray) -> np.ndarray:
+        """SampleConstraints.valid of the statement."""
+        return self.per_sample.valid(X, F, d2)
+
+    def check(self, d2: np.ndarray) -> list[Violation]:
+        """Every constraint of the statement on every sample; the groups that fail."""
+        traj = self.traj
+        out = []
+        lo, hi = self.stroke
+        excess = np.maximum(lo - d2, d2 - hi)
+        if excess.max() > CHECK_TOL:
+            out.append(Violation("stroke", float(excess.max()), int(np.argmax(excess))))
+        for rate in self.rates:
+            v = np.abs(rate.measure(d2, traj.dt))
+            if v.size and v.max() > rate.bound * (1 + CHECK_TOL):
+                out.append(Violation(rate.name, float(v.max() - rate.bound), int(np.argmax(v))))
+        r = self.per_sample.residuals(traj.X, traj.F, d2)
+        for g in self.per_sample.groups:
+            worst = r[g.rows[0]:g.rows[1]].max(axis=0)
+            if worst.max() > CHECK_TOL:
+                out.append(Violation(g.name, float(worst.max()), int(np.argmax(worst))))
+        return out
+
+    def valid_intervals(self, d2_guess: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Per-sample valid d2 interval around the guess (which must be valid at every sample),
+        moved BOUND_INSET inside."""
+        traj = self.traj
+        lo, hi, ok = self.per_sample.intervals_around(traj.X, traj.F, d2_guess)
+        if not ok.all():
+            k = int(np.flatnonzero(~ok)[0])
+            raise InfeasibleError(f"the initial guess d2 = {d2_guess[k]:.4f} m is not valid at "
+                                  f"{traj.describe(k)} on branch {list(self.branch)}")
+        mid = 0.5 * (lo + hi)
+        return np.minimum(lo + BOUND_INSET, mid), np.maximum(hi - BOUND_INSET, mid)
+
+    def describe(self, v: Violation) -> str:
+        """'joint ranges exceeded by 0.012 rad at t = ... (penetration ...)'."""
+        unit = {r.name: r.unit for r in self.rates} | {g.name: g.unit
+                                                       for g in self.per_sample.groups}
+        return (f"{v.group} exceeded by {v.excess:.3g} {unit.get(v.group, 'm')} at "
+                f"{self.traj.describe(min(v.sample, self.traj.samples - 1))}")
+
+
+def bound_vector(scenario: Scenario, reach_margin: float | None = None) -> np.ndarray:
+    """b of path_residuals from the scenario's limits and reach margin (absent: no bound)."""
+    lim = scenario.limits
+    margin = scenario.ocp.reach_margin if reach_margin is None else reach_margin
+    given = {
+        "c4_max": 1.0 - margin,
+        **dict(zip(("theta1_min", "theta1_max"), lim.theta1 or NO_THETA1_RANGE, strict=True)),
+    }
+    for j in (3, 4, 5):
+        rng = getattr(lim, f"theta{j}") or (-np.inf, np.inf)
+        given |= {f"theta{j}_min": rng[0], f"theta{j}_max": rng[1]}
+        given[f"tau{j}_max"] = getattr(lim, f"tau{j}_max") or np.inf
+    return np.array([given[name] for name in BOUND_NAMES], float)
+
+
+def sample_groups(b: np.ndarray) -> tuple[SampleGroup, ...]:
+    """The groups of path residual rows that can bind under the bounds b."""
+    named = dict(zip(BOUND_NAMES, b, strict=True))
+    can_bind = {
+        "reach": True,
+        "theta1 range": named["theta1_max"] - named["theta1_min"] < 2 * np.pi,
+        "joint ranges": any(np.isfinite(named[f"theta{j}_{s}"]) for j in (3, 4, 5)
+                            for s in ("min", "max")),
+        "torque ratings": any(np.isfinite(named[f"tau{j}_max"]) for j in (3, 4, 5)),
+    }
+    units = {"reach": "", "theta1 range": "rad", "joint ranges": "rad", "torque ratings": "N m"}
+    return tuple(SampleGroup(name, rows, units[name]) for name, rows in RESIDUAL_GROUPS.items()
+                 if can_bind[name])
+
+
+def sample_constraints(scenario: Scenario, branch: Branch, reach_margin: float | None = None,
+                       stroke: Range | None = None) -> SampleConstraints:
+    """The per-sample constraints of ``scenario`` on ``branch`` (reach margin and stroke of the
+    scenario unless given)."""
+    b = bound_vector(scenario, reach_margin)
+    return SampleConstraints(branch, scenario.robot.params(), stroke or scenario.limits.d2, b,
+                             sample_groups(b))
+
+
+def statement(traj: Trajectory, scenario: Scenario, branch: Branch) -> Problem:
+    """The d2 problem of ``scenario`` along ``traj`` on one IGM branch."""
+    lim = scenario.limits
+    return Problem(
+        traj=traj, per_sample=sample_constraints(scenario, branch),
+        terms=(Term("criterion", 1.0), Term("smoothness", scenario.ocp.smoothness)),
+        rates=(Rate("d2_speed", 1, lim.d2_speed, "m/s"),
+               Rate("d2_accel", 2, lim.d2_accel, "m/s^2")),
+    )
