@@ -69,72 +69,74 @@ def _delegate(module: str) -> Callable[[argparse.Namespace], int]:
     return run
 
 
-def _add_env(p: argparse.ArgumentParser) -> None:
-    p.add_argument("env", nargs="?", default="environment.toml",
-                   help="scenario file (default: ./environment.toml)")
-    p.add_argument("--set", action="append", metavar="TABLE.KEY=VALUE",
-                   help="override one scenario value, e.g. --set robot.payload_mass=3")
+ENV = "env"          # the scenario file and --set overrides
+QUIET = ("--quiet", {"action": "store_true", "help": "no progress on stderr"})
+
+
+def _out(default: str | None, what: str) -> tuple[str, dict]:
+    if default is None:
+        return "--out", {"required": True, "help": what}
+    return "--out", {"default": default, "help": f"{what} (default: {default})"}
+
+
+#: Every subcommand: help, its arguments (ENV adds the scenario and --set), what runs it.
+COMMANDS: dict[str, tuple[str, list, Callable[[argparse.Namespace], int]]] = {
+    "points": ("penetrations: surface points, reachability, optimum d2", [
+        ENV, ("--json", {"action": "store_true", "help": "print JSON instead of a table"}),
+    ], cmd_points),
+    "solve": ("plan the inspection and solve the d2 trajectory", [
+        ENV, _out("out", "output directory"),
+        ("--method", {"action": "append",
+                      "help": "method(s), comma-separated or repeated (default: all)"}),
+        QUIET, ("--no-figures", {"action": "store_true", "help": "skip the PNG figures"}),
+    ], cmd_solve),
+    "bench": ("benchmarks; writes results/benchmark.json", [
+        ENV, _out("results/benchmark.json", "output JSON file"),
+        ("--quick", {"action": "store_true", "help": "fewer repetitions and sizes"}), QUIET,
+    ], _delegate("ocp.studies.bench")),
+    "codegen": ("copy the generated C library for your own build", [
+        ENV, _out(None, "directory to write the library into"),
+    ], _delegate("ocp.outputs.export")),
+    "view": ("3D pictures (and an animation) of the inspection", [
+        ENV, _out("results", "output directory"),
+        ("--times", {"help": "comma-separated instants [s] to draw (default: a few)"}),
+        ("--animate", {"action": "store_true", "help": "also write an animation"}), QUIET,
+    ], _delegate("ocp.outputs.view")),
+    "urdf": ("write the manipulator as URDF", [
+        ENV, _out(None, "URDF file to write"),
+    ], _delegate("ocp.outputs.urdf")),
+    "sweep": ("design study: solve a grid of scenario variants on Dask", [
+        ENV, ("--param", {"action": "append", "metavar": "TABLE.KEY=START:STOP:COUNT|V1,V2,...",
+                          "help": "a swept key (repeat for a grid)"}),
+        _out("sweep", "output directory"),
+        ("--scheduler", {"help": "address of an existing Dask scheduler (tcp://host:port)"}),
+        ("--workers", {"type": int, "help": "local workers (default: one per core)"}),
+        ("--resume", {"action": "store_true", "help": "continue an interrupted sweep"}),
+        ("--no-pointwise", {"action": "store_true", "help": "skip the pointwise comparison"}),
+        QUIET,
+    ], _delegate("ocp.studies.sweep")),
+    "derive": ("derive the model in SymPy and regenerate symbolic/generated", [
+        ("--out", {"help": "write into this directory instead of symbolic/generated"}),
+    ], cmd_derive),
+}
 
 
 def parser() -> argparse.ArgumentParser:
-    """The argument parser with every subcommand."""
+    """The argument parser with every subcommand of COMMANDS."""
     ap = argparse.ArgumentParser(prog="headscan", description=__doc__)
     sub = ap.add_subparsers(dest="command", required=True)
-
-    p = sub.add_parser("points", help="penetrations: surface points, reachability, optimum d2")
-    _add_env(p)
-    p.add_argument("--json", action="store_true", help="print JSON instead of a table")
-    p.set_defaults(run=cmd_points)
-
-    p = sub.add_parser("solve", help="plan the inspection and solve the d2 trajectory")
-    _add_env(p)
-    p.add_argument("--out", default="out", help="output directory (default: out)")
-    p.add_argument("--method", action="append",
-                   help="method(s), comma-separated or repeated (default: all)")
-    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
-    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
-    p.set_defaults(run=cmd_solve)
-
-    p = sub.add_parser("bench", help="benchmarks; writes results/benchmark.json")
-    _add_env(p)
-    p.add_argument("--out", default="results/benchmark.json", help="output JSON file")
-    p.add_argument("--quick", action="store_true", help="fewer repetitions and sizes")
-    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
-    p.set_defaults(run=_delegate("ocp.studies.bench"))
-
-    p = sub.add_parser("codegen", help="copy the generated C library for your own build")
-    _add_env(p)
-    p.add_argument("--out", required=True, help="directory to write the library into")
-    p.set_defaults(run=_delegate("ocp.outputs.export"))
-
-    p = sub.add_parser("view", help="3D pictures (and an animation) of the inspection")
-    _add_env(p)
-    p.add_argument("--out", default="results", help="output directory (default: results)")
-    p.add_argument("--times", help="comma-separated instants [s] to draw (default: a few)")
-    p.add_argument("--animate", action="store_true", help="also write an animation")
-    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
-    p.set_defaults(run=_delegate("ocp.outputs.view"))
-
-    p = sub.add_parser("urdf", help="write the manipulator as URDF")
-    _add_env(p)
-    p.add_argument("--out", required=True, help="URDF file to write")
-    p.set_defaults(run=_delegate("ocp.outputs.urdf"))
-
-    p = sub.add_parser("sweep", help="design study: solve a grid of scenario variants on Dask")
-    _add_env(p)
-    p.add_argument("--param", action="append", metavar="TABLE.KEY=START:STOP:COUNT|V1,V2,...",
-                   help="a swept key (repeat for a grid)")
-    p.add_argument("--out", default="sweep", help="output directory (default: sweep)")
-    p.add_argument("--scheduler", help="address of an existing Dask scheduler (tcp://host:port)")
-    p.add_argument("--workers", type=int, help="local workers (default: one per core)")
-    p.add_argument("--resume", action="store_true", help="continue an interrupted sweep")
-    p.add_argument("--no-pointwise", action="store_true", help="skip the pointwise comparison")
-    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
-    p.set_defaults(run=_delegate("ocp.studies.sweep"))
-
-    p = sub.add_parser("derive", help="derive the model in SymPy and regenerate symbolic/generated")
-    p.add_argument("--out", help="write into this directory instead of symbolic/generated")
-    p.set_defaults(run=cmd_derive)
+    for name, (text, arguments, run) in COMMANDS.items():
+        p = sub.add_parser(name, help=text)
+        for arg in arguments:
+            if arg == ENV:
+                p.add_argument("env", nargs="?", default="environment.toml",
+                               help="scenario file (default: ./environment.toml)")
+                p.add_argument("--set", action="append", metavar="TABLE.KEY=VALUE",
+                               help="override one scenario value, e.g. "
+                                    "--set robot.payload_mass=3")
+            else:
+                p.add_argument(arg[0], **arg[1])
+        p.set_defaults(run=run)
     return ap
 
 

@@ -30,13 +30,13 @@ def on_branch(traj: Trajectory, scenario: Scenario, branch: Branch) -> Solution:
     return Solution("intuitive", branch, Q, "ok", True, time.perf_counter() - start)
 
 
-def solve(traj: Trajectory, scenario: Scenario, branches: tuple[Branch, ...] = BRANCHES
-          ) -> Solution:
-    """Eq. 29 on the fixed branch with the lowest objective among those reaching every sample."""
+def solve(traj: Trajectory, scenario: Scenario, quiet: bool = True) -> Solution:
+    """Eq. 29 on the fixed branch with the lowest objective among those reaching every sample;
+    a failed Solution naming the first unreachable sample if no branch reaches them all."""
     start = time.perf_counter()
     best, reasons = None, []
     p = scenario.robot.params()
-    for b in branches:
+    for b in BRANCHES:
         try:
             sol = on_branch(traj, scenario, b)
         except UnreachableError as exc:
@@ -46,6 +46,7 @@ def solve(traj: Trajectory, scenario: Scenario, branches: tuple[Branch, ...] = B
         if best is None or J < best[0]:
             best = (J, sol)
     if best is None:
-        raise UnreachableError(reasons[0])
+        return Solution("intuitive", BRANCHES[0], np.full((5, traj.samples), np.nan),
+                        f"unreachable: {reasons[0]}", False, time.perf_counter() - start)
     sol = best[1]
     return Solution(sol.method, sol.branch, sol.Q, sol.status, True, time.perf_counter() - start)

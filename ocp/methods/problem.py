@@ -76,10 +76,11 @@ class SampleGroup:
 
 @dataclass(frozen=True)
 class Violation:
-    """The worst excess of one constraint group, and where (sample index)."""
+    """The worst excess of one constraint group, in its unit, and where (sample index)."""
 
     group: str
     excess: float
+    unit: str
     sample: int
 
 
@@ -170,16 +171,17 @@ class Problem:
         lo, hi = self.stroke
         excess = np.maximum(lo - d2, d2 - hi)
         if excess.max() > CHECK_TOL:
-            out.append(Violation("stroke", float(excess.max()), int(np.argmax(excess))))
+            out.append(Violation("stroke", float(excess.max()), "m", int(np.argmax(excess))))
         for rate in self.rates:
             v = np.abs(rate.measure(d2, traj.dt))
             if v.size and v.max() > rate.bound * (1 + CHECK_TOL):
-                out.append(Violation(rate.name, float(v.max() - rate.bound), int(np.argmax(v))))
+                out.append(Violation(rate.name, float(v.max() - rate.bound), rate.unit,
+                                     int(np.argmax(v))))
         r = self.per_sample.residuals(traj.X, traj.F, d2)
         for g in self.per_sample.groups:
             worst = r[g.rows[0]:g.rows[1]].max(axis=0)
             if worst.max() > CHECK_TOL:
-                out.append(Violation(g.name, float(worst.max()), int(np.argmax(worst))))
+                out.append(Violation(g.name, float(worst.max()), g.unit, int(np.argmax(worst))))
         return out
 
     def valid_intervals(self, d2_guess: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -196,10 +198,8 @@ class Problem:
 
     def describe(self, v: Violation) -> str:
         """'joint ranges exceeded by 0.012 rad at t = ... (penetration ...)'."""
-        unit = {r.name: r.unit for r in self.rates} | {g.name: g.unit
-                                                       for g in self.per_sample.groups}
-        return (f"{v.group} exceeded by {v.excess:.3g} {unit.get(v.group, 'm')} at "
-                f"{self.traj.describe(min(v.sample, self.traj.samples - 1))}")
+        return (f"{v.group} exceeded by {v.excess:.3g} {v.unit} at "
+                f"{self.traj.describe(min(v.sample, self.traj.samples - 1))}".replace("  ", " "))
 
 
 def bound_vector(scenario: Scenario, reach_margin: float | None = None) -> np.ndarray:

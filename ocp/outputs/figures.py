@@ -18,6 +18,12 @@ STYLE = {"pointwise": ("C0", "-"), "intuitive": ("C3", "--"), "ocp": ("C2", "-")
 DPI = 110
 
 
+def case_label(scenario: Scenario) -> str:
+    """'no load' or 'payload 3 kg': the load case in titles and summaries."""
+    m = scenario.robot.payload_mass
+    return "no load" if m == 0 else f"payload {m:g} kg"
+
+
 def shade_contact(ax: plt.Axes, traj: Trajectory) -> None:
     """Grey bands where the probe is pressed on the head."""
     for n, (on, off, _) in enumerate(traj.dwells):

@@ -173,7 +173,7 @@ def _bench_section(root: Path) -> list[str]:
                 f"[1, 1], limits violated) | {rp['ocp']['objective']:.2f} (branch "
                 f"{rp['ocp']['branch']}) | {rp['ratios']['ocp_objective_over_pointwise']:.4f} |"]
     t = r["targets"]
-    out += ["", "Targets (issue 4): OCP within all limits: "
+    out += ["", "Targets: OCP within all limits: "
             f"**{t['ocp_within_limits']}**; objective at most 5 % above pointwise: "
             f"**{t['ocp_objective_at_most_5_percent_above_pointwise']}**; OCP wall at most 1 s: "
             f"**{t['ocp_wall_at_most_1_s']}**; OCP wall at most the pointwise iteration's: "
@@ -195,7 +195,7 @@ def _bench_section(root: Path) -> list[str]:
     c = b.get("c_library", {})
     if "c" in c:
         cc = c["c"]
-        out += ["", "Generated C library (issue 5), ns per call, median of runs:", "",
+        out += ["", "Generated C library, ns per call, median of runs:", "",
                 "| function | C (-O2) | CasADi Function from Python | ratio |", "|---|---|---|---|"]
         py = c.get("casadi_python", {})
         for name in ("dgm", "jacobian", "static_torques", "pointwise_step"):

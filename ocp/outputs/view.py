@@ -37,6 +37,7 @@ from ocp.base.files import Staging
 from ocp.base.progress import Progress
 from ocp.base.scenario import Head, Scenario, load
 from ocp.model.functions import evaluate
+from ocp.outputs.figures import case_label
 from ocp.task.head import surface_height
 from ocp.task.planner import PlanningError, Trajectory, plan
 
@@ -330,8 +331,7 @@ def _legend(fig: plt.Figure, ncol: int = 5, fontsize: float = 8) -> None:
 
 
 def figure_title(scenario: Scenario, branch: tuple[int, int]) -> str:
-    m = scenario.robot.payload_mass
-    case = "no load" if m == 0 else f"payload {m:g} kg"
+    case = case_label(scenario)
     return (f"NDT manipulator inside the VVER-1000 upper head — OCP solution, branch "
             f"{list(branch)}, {case}, contact force {scenario.task.force:g} N")
 

@@ -204,7 +204,7 @@ def scaling(scenario: Scenario, env: str, overrides: list[str], sizes: tuple[int
 
 
 def notebook_time() -> dict[str, Any]:
-    """Wall time of notebooks/explore.ipynb top to bottom, headless (issue 6 asks < 2 min)."""
+    """Wall time of notebooks/explore.ipynb top to bottom, headless (target: under 2 min)."""
     root = Path(__file__).resolve().parents[1]
     path = root / "notebooks" / "explore.ipynb"
     if not path.exists():

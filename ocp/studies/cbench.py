@@ -1,9 +1,9 @@
-"""Benchmark of the generated C library (issue 5), for ``headscan bench``.
+"""Benchmark of the generated C library, for ``headscan bench``.
 
 ``run(scenario)`` measures, in one process:
 
 - nanoseconds per call of headscan_dgm, headscan_jacobian, headscan_static_torques and
-  headscan_pointwise_step from a C driver (symbolic/bench/headscan_bench.c, -O2, many calls per
+  headscan_pointwise_step from a C driver (ocp/studies/c/headscan_bench.c, -O2, many calls per
   run, median of runs) over random reachable poses near the scenario's trajectory;
 - the same quantities through the CasADi Functions called from Python, and the static torques
   through Pinocchio's Python API, per call, and their ratios to C;
@@ -13,7 +13,7 @@
 Everything returned is plain JSON (dicts, lists, numbers, strings); units are in the key names.
 Medians are the figures; ``*_best`` (the fastest run) and ``*_runs`` show how noisy the machine
 was (other processes on the same cores slow some runs down).
-Nothing is written except the compiled driver, cached like ``symbolic.clib``'s library.
+Nothing is written except the compiled driver, cached like the library (ocp.model.clib).
 """
 
 from __future__ import annotations
@@ -223,7 +223,7 @@ def pinocchio_timings(scenario: Scenario, poses: dict[str, np.ndarray], repeats:
 
 def pointwise_timings(scenario: Scenario, repeats: int, quick: bool, python_repeats: int = 1
                       ) -> dict[str, Any]:
-    """ocp.pointwise.solve over the default trajectory (quick: its first three penetrations)
+    """ocp.methods.pointwise.solve over the default trajectory (quick: its first three penetrations)
     with engine "c" (repeats runs) and "casadi" (python_repeats runs; about 30 s each on the
     whole trajectory): wall time [s], median of runs, and their agreement."""
     from ocp.methods.pointwise import solve
@@ -305,7 +305,7 @@ def run(scenario: Scenario, repeats: int = 7, quick: bool = False, *, python_rep
         "casadi_python": {**ca_per_fn,
                           "what": "CasADi Function called from Python with NumPy arrays, per "
                                   "call (Python call overhead included); pointwise_step is "
-                                  "ocp.pointwise.casadi_step"},
+                                  "ocp.methods.pointwise.casadi_step"},
         "pinocchio_python": pin_res,
         "ratios": ratios,
         "pointwise_trajectory": pointwise_timings(scenario, repeats, quick, python_repeats),

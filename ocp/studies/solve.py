@@ -28,11 +28,6 @@ METHODS: dict[str, Method] = {
 }
 
 
-def case_label(scenario: Scenario) -> str:
-    m = scenario.robot.payload_mass
-    return "no load" if m == 0 else f"payload {m:g} kg"
-
-
 def solve_all(scenario: Scenario, methods: list[str], quiet: bool = False
               ) -> tuple[Trajectory, dict[str, Solution]]:
     """Plan the trajectory and run each method on it."""
@@ -71,7 +66,7 @@ def run(scenario: Scenario, out: Path, methods: list[str], quiet: bool = False,
     p = scenario.robot.params()
     summary: dict[str, Any] = {
         "scenario": scenario.source,
-        "case": case_label(scenario),
+        "case": figures.case_label(scenario),
         "samples": traj.samples,
         "dt": traj.dt,
         "duration_s": traj.duration,
@@ -86,7 +81,7 @@ def run(scenario: Scenario, out: Path, methods: list[str], quiet: bool = False,
         summary["methods"][name] = measures(sol, traj, scenario)
         if not sol.ok:
             failures.append(f"{name}: {sol.status}")
-    case = case_label(scenario)
+    case = figures.case_label(scenario)
     with Staging(out) as stage:
         for name, sol in sols.items():
             if sol.ok:

@@ -116,7 +116,7 @@ def test_pruning_keeps_the_best_branch(root, overrides):
     sc = load(root / "environment.toml", [*SHORT, *overrides])
     traj = plan(sc)
     pruned = optimal.solve(traj, sc)
-    full = optimal.solve(traj, sc, prune_margin=np.inf)
+    full = branches.solve_branches(traj, sc, True, np.inf)
     assert pruned.ok and full.ok
     assert pruned.branch == full.branch
     np.testing.assert_array_equal(pruned.Q, full.Q)
@@ -153,3 +153,33 @@ def test_speed_limit_too_low_is_infeasible(root):
     sol = optimal.solve(plan(sc), sc)
     assert not sol.ok
     assert "within d2_speed = 0.0001 m/s" in sol.status
+
+
+SLOW_AXIS = [*SHORT, "limits.d2_speed=0.02"]
+
+
+@pytest.mark.parametrize("transcription", ["spline", "samples"])
+def test_rate_limits_bind_and_hold(root, transcription):
+    """With a slow axis both rate limits are active: the largest speed and acceleration on the
+    samples sit at their limits (within 0.1 %) and never above them."""
+    sc = load(root / "environment.toml", [*SLOW_AXIS, f"ocp.transcription='{transcription}'"])
+    traj = plan(sc)
+    sol = optimal.solve(traj, sc)
+    assert sol.ok, sol.status
+    lim = sc.limits
+    v = np.abs(np.diff(sol.d2)).max() / traj.dt
+    a = np.abs(np.diff(sol.d2, 2)).max() / traj.dt**2
+    assert 0.999 * lim.d2_speed <= v <= lim.d2_speed
+    assert 0.999 * lim.d2_accel <= a <= lim.d2_accel
+
+
+def test_loosened_rate_rows_are_caught_by_the_check(root, monkeypatch):
+    """Rate rows ten times too loose in the NLP give a trajectory past the limits, which the
+    check on every sample refuses: the limits are enforced, not only reported."""
+    from ocp.methods.optimal import nlp
+
+    monkeypatch.setattr(nlp, "RATE_TIGHTENING", -9.0)
+    sc = load(root / "environment.toml", SLOW_AXIS)
+    sol = optimal.solve(plan(sc), sc)
+    assert not sol.ok
+    assert "check on every sample fails" in sol.status and "d2_speed" in sol.status

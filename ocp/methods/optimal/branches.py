@@ -54,11 +54,15 @@ def solve_branch(traj: Trajectory, scenario: Scenario, branch: Branch,
                     time.perf_counter() - start, info)
 
 
-def solve(traj: Trajectory, scenario: Scenario, quiet: bool = True,
-          prune_margin: float = PRUNE_MARGIN) -> Solution:
-    """The OCP on the configured branch, or ("auto") on every branch that can win: branches are
-    ranked by their DP estimate and solved best first; one whose estimate exceeds the best
-    objective so far by more than prune_margin is reported as pruned, not solved."""
+def solve(traj: Trajectory, scenario: Scenario, quiet: bool = True) -> Solution:
+    """The OCP on the configured branch, or ("auto") on every branch that can win."""
+    return solve_branches(traj, scenario, quiet, PRUNE_MARGIN)
+
+
+def solve_branches(traj: Trajectory, scenario: Scenario, quiet: bool, prune_margin: float
+                   ) -> Solution:
+    """Branches ranked by their DP estimate and solved best first; one whose estimate exceeds
+    the best objective so far by more than prune_margin is reported as pruned, not solved."""
     start = time.perf_counter()
     branches = (scenario.ocp.branch,) if scenario.ocp.branch else BRANCHES
     p = scenario.robot.params()

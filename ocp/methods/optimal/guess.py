@@ -75,7 +75,7 @@ class Guess:
     optimum of a relaxation of the branch's OCP (speed limit only, on a grid, integrated on the
     0.1 s stages). Against the OCP's optimum it measured -0.4 % to +0.6 % on the default, 3 kg,
     full-head and other L1 cases and -1.9 % on a 15 s three-penetration trajectory: close enough
-    to rank branches and to prune those more than 5 % above the best (ocp.optimal)."""
+    to rank branches and to prune those more than 5 % above the best (branches.py)."""
 
     d2: np.ndarray
     estimate: float
