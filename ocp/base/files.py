@@ -111,10 +111,9 @@ class Staging:
         self.out, self.merge = Path(out), merge
         if self.out.exists() and not self.out.is_dir():
             raise UserError(f"--out {self.out}: exists and is not a directory")
-        if not merge and self.out.is_dir() and any(self.out.iterdir()) \
-                and not (self.out / MARKER).exists():
+        if not merge and self.out.is_dir() and not is_output_folder(self.out):
             raise UserError(f"--out {self.out}: exists and is not a headscan output folder "
-                            f"(no {MARKER}); choose a new or empty folder")
+                            f"(no {MARKER} or summary.json); choose a new or empty folder")
         try:
             self.out.parent.mkdir(parents=True, exist_ok=True)
             clean_stale(self.out)
@@ -165,6 +164,11 @@ class Staging:
     def __exit__(self, *exc: object) -> None:
         if self.dir.exists():
             self.discard()
+
+
+def is_output_folder(path: Path) -> bool:
+    """An empty folder, or one a headscan run wrote (the marker, or a summary.json of old)."""
+    return not any(path.iterdir()) or (path / MARKER).exists() or (path / "summary.json").exists()
 
 
 def clean_stale(out: Path) -> None:

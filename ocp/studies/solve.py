@@ -60,8 +60,20 @@ def comparison_table(summary: dict[str, Any], scenario: Scenario) -> str:
 
 def run(scenario: Scenario, out: Path, methods: list[str], quiet: bool = False,
         make_figures: bool = True) -> tuple[dict[str, Any], list[str]]:
-    """Solve, validate and write everything into ``out`` atomically; returns (summary, failures)."""
+    """Solve, validate and write everything into ``out``, which then holds this run alone (it is
+    swapped in whole); returns (summary, failures)."""
     started = time.perf_counter()
+    with Staging(out) as stage:  # a bad --out is refused before any work
+        summary, failures = solve_into(stage, scenario, methods, quiet, make_figures)
+        summary["total_wall_s"] = time.perf_counter() - started
+        stage.json("summary.json", summary)
+        stage.commit()
+    return summary, failures
+
+
+def solve_into(stage: Staging, scenario: Scenario, methods: list[str], quiet: bool,
+               make_figures: bool) -> tuple[dict[str, Any], list[str]]:
+    """Plan, solve with each method, validate, and write the outputs into the staged folder."""
     traj, sols = solve_all(scenario, methods, quiet)
     p = scenario.robot.params()
     summary: dict[str, Any] = {
@@ -82,22 +94,18 @@ def run(scenario: Scenario, out: Path, methods: list[str], quiet: bool = False,
         if not sol.ok:
             failures.append(f"{name}: {sol.status}")
     case = figures.case_label(scenario)
-    with Staging(out) as stage:
-        for name, sol in sols.items():
-            if sol.ok:
-                tau = torques(sol.Q, traj.F, p)
-                stage.write(f"trajectory_{name}.csv", lambda path, s=sol, t=tau: write_csv(
-                    path, trajectory_table(traj.t, traj.X, s.Q, t, traj.F)))
-        if "pointwise" in sols and sols["pointwise"].ok:
-            summary["validation"] = validate_pointwise(traj, sols, scenario, stage, case,
-                                                       make_figures, quiet)
-        if "ocp" in sols:
-            summary["lower_bound"] = lower_bound(traj, scenario, summary)
-        if make_figures:
-            compare_figures(traj, sols, scenario, stage, case, summary.get("lower_bound"))
-        summary["total_wall_s"] = time.perf_counter() - started
-        stage.json("summary.json", summary)
-        stage.commit()
+    for name, sol in sols.items():
+        if sol.ok:
+            tau = torques(sol.Q, traj.F, p)
+            stage.write(f"trajectory_{name}.csv", lambda path, s=sol, t=tau: write_csv(
+                path, trajectory_table(traj.t, traj.X, s.Q, t, traj.F)))
+    if "pointwise" in sols and sols["pointwise"].ok:
+        summary["validation"] = validate_pointwise(traj, sols, scenario, stage, case,
+                                                   make_figures, quiet)
+    if "ocp" in sols:
+        summary["lower_bound"] = lower_bound(traj, scenario, summary)
+    if make_figures:
+        compare_figures(traj, sols, scenario, stage, case, summary.get("lower_bound"))
     return summary, failures
 
 
@@ -128,8 +136,13 @@ def validate_pointwise(traj: Trajectory, sols: dict[str, Solution], scenario: Sc
 
 def lower_bound(traj: Trajectory, scenario: Scenario, summary: dict[str, Any]
                 ) -> dict[str, Any]:
-    """validation.lower_bound and how far each method is above it [%]."""
+    """validation.lower_bound and how far each method is above it [%]; a null objective with a
+    status where some sample has no valid d2 at all (the bound is then infinite)."""
     J, cost = validation.lower_bound(traj, scenario)
+    if not np.isfinite(J):
+        k = int(np.flatnonzero(~np.isfinite(cost))[0])
+        return {"objective": None, "status": f"no valid d2 on any branch at {traj.describe(k)}",
+                "_cost": cost}
     above = {name: (m["objective"] / J - 1.0) * 100.0
              for name, m in summary["methods"].items() if "objective" in m}
     return {"objective": J, "percent_above": above, "_cost": cost}
@@ -158,7 +171,7 @@ def compare_figures(traj: Trajectory, sols: dict[str, Solution], scenario: Scena
             traj, {n: tau[n] for n in names},
             f"Torques and criterion of the three methods ({case})", path))
         crit = {n: np.sum(tau[n] ** 2, axis=0) for n in names}
-        if bound is not None:
+        if bound is not None and bound["objective"] is not None:
             crit["lower bound"] = bound["_cost"]
         stage.write("ocp_criterion.png", lambda path: figures.fig_criterion(
             traj, crit, f"Criterion over time ({case}); lower bound: per-sample global minimum "

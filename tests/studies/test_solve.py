@@ -57,7 +57,7 @@ def test_figures_written(solved):
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
 
 
-def test_unreachable_stops_with_time_and_penetration(root, tmp_path, capsys):
+def test_unreachable_is_a_failed_method_with_time_and_penetration(root, tmp_path, capsys):
     out = tmp_path / "out"
     args = ["solve", str(root / "environment.toml"), "--out", str(out), "--quiet",
             "--method", "intuitive", "--set", "robot.L1=0.6"]
@@ -65,8 +65,11 @@ def test_unreachable_stops_with_time_and_penetration(root, tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1
     assert "t = 0.000 s" in err[0] and "penetration 0" in err[0] and "|c4|" in err[0]
-    assert not out.exists() or not any(out.iterdir())
-    assert not list(tmp_path.glob(".out-*"))
+    s = json.loads((out / "summary.json").read_text())
+    assert s["methods"]["intuitive"]["ok"] is False
+    assert "unreachable" in s["methods"]["intuitive"]["status"]
+    assert not list(out.glob("trajectory_*.csv"))
+    assert not list(tmp_path.glob(".out.*"))
 
 
 def test_unknown_method(root, tmp_path, capsys):
