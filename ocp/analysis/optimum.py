@@ -8,8 +8,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ocp.base.scenario import BRANCHES, Branch, Scenario
-from ocp.methods.problem import SampleConstraints, sample_constraints
-from ocp.model.poses import criterion, poses
+from ocp.methods.problem import Problem, SampleConstraints, sample_constraints
+from ocp.model.poses import criterion, poses, torques
 
 GRID = 241          # d2 grid points over the stroke for the global search
 GOLDEN_STEPS = 48   # golden-section refinements of the best grid cell (shrinks it by 1e-10)
@@ -25,14 +25,20 @@ class Optimum:
     per_branch: dict[Branch, tuple[np.ndarray, np.ndarray]]  # branch -> (d2, cost)
 
 
-def cost(sc: SampleConstraints, X: np.ndarray, F: np.ndarray, d2: np.ndarray) -> np.ndarray:
-    """The criterion where d2 is valid, inf elsewhere."""
+def cost(sc: SampleConstraints, X: np.ndarray, F: np.ndarray, d2: np.ndarray,
+         ratings: np.ndarray | None = None) -> np.ndarray:
+    """The criterion where d2 is valid, inf elsewhere; with ratings r, max_i |tau_i| / r_i."""
     Q, _ = poses(X, d2, sc.branch, sc.params)
-    return np.where(sc.valid(X, F, d2), criterion(Q, F, sc.params), np.inf)
+    if ratings is None:
+        c = criterion(Q, F, sc.params)
+    else:
+        r = np.reshape(ratings, (3,) + (1,) * (Q.ndim - 1))
+        c = np.abs(torques(Q, F, sc.params) / r).max(axis=0)
+    return np.where(sc.valid(X, F, d2), c, np.inf)
 
 
-def branch_minimum(sc: SampleConstraints, X: np.ndarray, F: np.ndarray, grid: int = GRID
-                   ) -> tuple[np.ndarray, np.ndarray]:
+def branch_minimum(sc: SampleConstraints, X: np.ndarray, F: np.ndarray, grid: int = GRID,
+                   ratings: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Global minimum over the stroke on one branch for samples X (4, S), F (3, S): (d2, cost).
 
     A grid over the whole stroke finds the best cell; golden-section search refines it. Cells
@@ -42,22 +48,22 @@ def branch_minimum(sc: SampleConstraints, X: np.ndarray, F: np.ndarray, grid: in
     S = X.shape[1]
     g = np.linspace(lo, hi, grid)
     Xs, Fs = X[:, :, None], F[:, :, None]
-    c = cost(sc, Xs, Fs, np.broadcast_to(g, (S, grid)))
+    c = cost(sc, Xs, Fs, np.broadcast_to(g, (S, grid)), ratings)
     k = np.argmin(c, axis=1)
     best = c[np.arange(S), k]
     a = g[np.clip(k - 1, 0, grid - 1)]
     b = g[np.clip(k + 1, 0, grid - 1)]
     ratio = (np.sqrt(5) - 1) / 2
     x1, x2 = b - ratio * (b - a), a + ratio * (b - a)
-    f1 = cost(sc, X, F, x1)
-    f2 = cost(sc, X, F, x2)
+    f1 = cost(sc, X, F, x1, ratings)
+    f2 = cost(sc, X, F, x2, ratings)
     for _ in range(GOLDEN_STEPS):
         left = f1 < f2
         b = np.where(left, x2, b)
         a = np.where(left, a, x1)
         x2n = np.where(left, x1, a + ratio * (b - a))
         x1n = np.where(left, b - ratio * (b - a), x2)
-        f_new = cost(sc, X, F, np.where(left, x1n, x2n))
+        f_new = cost(sc, X, F, np.where(left, x1n, x2n), ratings)
         f1, f2 = np.where(left, f_new, f2), np.where(left, f1, f_new)
         x1, x2 = x1n, x2n
     xm = np.where(f1 < f2, x1, x2)
@@ -98,3 +104,11 @@ def reach_only(scenario: Scenario, branches: tuple[Branch, ...], stroke: tuple[f
                    tau3_max=None, tau4_max=None, tau5_max=None)
     sc = replace(scenario, limits=free)
     return {b: sample_constraints(sc, b, reach_margin=0.0, stroke=stroke) for b in branches}
+
+
+def peak_lower_bound(prob: Problem) -> float:
+    """max over samples of the smallest max_i |tau_i| / r_i any valid d2 of the sample allows:
+    no trajectory on the statement's branch can have a lower peak (rates ignored)."""
+    traj = prob.traj
+    _, best = branch_minimum(prob.per_sample, traj.X, traj.F, ratings=prob.ratings())
+    return float(best.max())

@@ -23,7 +23,7 @@ import numpy as np
 from ocp.base.scenario import Branch, Range, Scenario
 from ocp.model import clib
 from ocp.model.functions import evaluate
-from ocp.model.poses import branch_signs
+from ocp.model.poses import branch_signs, poses, torques
 from ocp.task.planner import Trajectory
 from symbolic.generated import BOUND_NAMES, RESIDUAL_GROUPS
 
@@ -47,8 +47,8 @@ class InfeasibleError(RuntimeError):
 class Term:
     """One objective term: ``weight`` times its integral over the trajectory."""
 
-    name: str      # "criterion": tau3² + tau4² + tau5² [N² m²]; "smoothness": d2ddot² [m²/s⁴]
-    weight: float  # 1, or rho [N² s⁴]
+    name: str      # "criterion": ∫ tau3² + tau4² + tau5² dt [N² m² s]; "peak": the largest
+    weight: float  # |tau_i| / tau_i_max (a max, not an integral); "smoothness": rho ∫ d2ddot² dt
 
 
 @dataclass(frozen=True)
@@ -160,6 +160,22 @@ class Problem:
         """The weight of a term, 0 where the statement has none."""
         return sum(t.weight for t in self.terms if t.name == term)
 
+    def ratings(self) -> np.ndarray:
+        """tau3..5_max [N m] of the bounds, 1 where a joint has none (the peak term's scale)."""
+        named = dict(zip(BOUND_NAMES, self.per_sample.bounds, strict=True))
+        r = np.array([named[f"tau{j}_max"] for j in (3, 4, 5)])
+        return np.where(np.isfinite(r), r, 1.0)
+
+    def value(self, d2: np.ndarray) -> float:
+        """The objective's leading term at d2: the criterion's integral [N² m² s], or with a
+        "peak" term the largest |tau_i| / r_i."""
+        traj = self.traj
+        Q, _ = poses(traj.X, d2, self.branch, self.params)
+        tau = torques(Q, traj.F, self.params)
+        if self.weight("peak"):
+            return float(np.abs(tau / self.ratings()[:, None]).max())
+        return float(np.trapezoid(np.sum(tau**2, axis=0), traj.t))
+
     def valid(self, X: np.ndarray, F: np.ndarray, d2: np.ndarray) -> np.ndarray:
         """SampleConstraints.valid of the statement."""
         return self.per_sample.valid(X, F, d2)
@@ -244,9 +260,10 @@ def sample_constraints(scenario: Scenario, branch: Branch, reach_margin: float |
 def statement(traj: Trajectory, scenario: Scenario, branch: Branch) -> Problem:
     """The d2 problem of ``scenario`` along ``traj`` on one IGM branch."""
     lim = scenario.limits
+    leading = "peak" if getattr(scenario.ocp, "objective", "integral") == "peak" else "criterion"
     return Problem(
         traj=traj, per_sample=sample_constraints(scenario, branch),
-        terms=(Term("criterion", 1.0), Term("smoothness", scenario.ocp.smoothness)),
+        terms=(Term(leading, 1.0), Term("smoothness", scenario.ocp.smoothness)),
         rates=(Rate("d2_speed", 1, lim.d2_speed, "m/s"),
                Rate("d2_accel", 2, lim.d2_accel, "m/s^2")),
     )

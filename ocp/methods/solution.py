@@ -72,11 +72,16 @@ def measures(sol: Solution, traj: Trajectory, scenario: Scenario) -> dict[str, A
                 "wall_s": sol.wall_s, **sol.info}
     p = scenario.robot.params()
     tau = torques(sol.Q, traj.F, p)
+    prob = statement(traj, scenario, sol.branch)
+    peak = np.abs(tau).max(axis=1)
     out: dict[str, Any] = {
         "objective": objective(traj.t, tau),
         "max_task_error": float(task_error(sol.Q, traj.X, sol.branch, p).max()),
-        **limit_report(statement(traj, scenario, sol.branch), sol.d2),
-        "peak_abs_tau": [float(x) for x in np.abs(tau).max(axis=1)],
+        **limit_report(prob, sol.d2),
+        "peak_abs_tau": [float(x) for x in peak],
+        "peak_torque_Nm": [float(x) for x in peak],
+        # The peak objective's value: max_i |tau_i| / tau_i_max (1 N m where no rating).
+        "peak_over_rating": float((peak / prob.ratings()).max()),
         "wall_s": sol.wall_s,
         "status": sol.status,
         "ok": sol.ok,

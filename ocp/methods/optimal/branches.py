@@ -18,8 +18,7 @@ from ocp.base.scenario import BRANCHES, Branch, Scenario
 from ocp.methods.optimal import ipopt
 from ocp.methods.optimal.guess import Guess, initial_guess
 from ocp.methods.problem import InfeasibleError, statement
-from ocp.methods.solution import Solution, objective
-from ocp.model.poses import torques
+from ocp.methods.solution import Solution
 from ocp.task.planner import Trajectory
 
 #: A branch whose DP estimate exceeds the best solved objective by more than this fraction is
@@ -65,7 +64,6 @@ def solve_branches(traj: Trajectory, scenario: Scenario, quiet: bool, prune_marg
     the best objective so far by more than prune_margin is reported as pruned, not solved."""
     start = time.perf_counter()
     branches = (scenario.ocp.branch,) if scenario.ocp.branch else BRANCHES
-    p = scenario.robot.params()
     tried: dict[str, dict[str, Any]] = {}
     guesses: dict[Branch, Guess] = {}
     for b in branches:
@@ -88,7 +86,7 @@ def solve_branches(traj: Trajectory, scenario: Scenario, quiet: bool, prune_marg
         entry: dict[str, Any] = {"status": sol.status, "ok": sol.ok, "wall_s": sol.wall_s,
                                  "dp_estimate": g.estimate}
         if sol.ok:
-            J = objective(traj.t, torques(sol.Q, traj.F, p))
+            J = statement(traj, scenario, b).value(sol.d2)
             entry["objective"] = J
             if J < best_J:
                 best, best_J = sol, J

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ocp.methods.problem import InfeasibleError, Problem
-from ocp.model.poses import criterion, poses
+from ocp.model.poses import criterion, poses, torques
 
 STAGE_SPACING = 0.1  # [s] between DP stages (at least one sample)
 MIN_GRID, MAX_GRID = 101, 801
@@ -34,16 +34,23 @@ def _grid(prob: Problem, dt_stage: float) -> np.ndarray:
 
 
 def stage_costs(prob: Problem, k: np.ndarray, grid: np.ndarray) -> np.ndarray:
-    """Criterion (S, G) at samples k and grid d2; inf where d2 is not valid."""
+    """The leading term's stage cost (S, G) at samples k and grid d2: the criterion, or with a
+    peak term max_i |tau_i| / r_i; inf where d2 is not valid."""
     traj = prob.traj
     X, F = traj.X[:, k, None], traj.F[:, k, None]
     d2 = np.broadcast_to(grid, (k.size, grid.size))
     Q, _ = poses(X, d2, prob.branch, prob.params)
-    return np.where(prob.valid(X, F, d2), criterion(Q, F, prob.params), np.inf)
+    if prob.weight("peak"):
+        r = prob.ratings().reshape(3, 1, 1)
+        cost = np.abs(torques(Q, F, prob.params) / r).max(axis=0)
+    else:
+        cost = criterion(Q, F, prob.params)
+    return np.where(prob.valid(X, F, d2), cost, np.inf)
 
 
-def dp_path(cost: np.ndarray, reach: int) -> tuple[np.ndarray, int]:
-    """Grid indices of the cheapest path with |step| <= reach; (-1, stage) if there is none."""
+def dp_path(cost: np.ndarray, reach: int, bottleneck: bool = False) -> tuple[np.ndarray, int]:
+    """Grid indices of the cheapest path with |step| <= reach, cheapest by the sum of its stage
+    costs or (bottleneck) by their maximum; (-1, stage) if there is none."""
     S, G = cost.shape
     V = cost[0].copy()
     back = np.zeros((S, G), dtype=np.int32)
@@ -58,7 +65,7 @@ def dp_path(cost: np.ndarray, reach: int) -> tuple[np.ndarray, int]:
             better = shifted < best
             best[better] = shifted[better]
             arg[better] = src[better]
-        V = cost[s] + best
+        V = np.maximum(cost[s], best) if bottleneck else cost[s] + best
         back[s] = arg
         if not np.isfinite(V).any():
             return np.array([-1]), s
@@ -99,12 +106,14 @@ def initial_guess(prob: Problem) -> Guess:
     h = grid[1] - grid[0] if grid.size > 1 else 1.0
     vmax = speed_limit(prob)
     reach = max(1, int(np.floor(min(vmax * dt_stage / h, grid.size) + 1e-9)))
-    path, stuck = dp_path(cost, reach)
+    peak = bool(prob.weight("peak"))
+    path, stuck = dp_path(cost, reach, bottleneck=peak)
     if stuck >= 0:
         raise InfeasibleError(f"no d2 path {where} within d2_speed = {vmax} m/s reaches "
                               f"{traj.describe(int(k[stuck]))}")
     guess = np.interp(np.arange(n), k, grid[path])
-    estimate = float(np.trapezoid(cost[np.arange(k.size), path], traj.t[k]))
+    along = cost[np.arange(k.size), path]
+    estimate = float(along.max() if peak else np.trapezoid(along, traj.t[k]))
     return Guess(repair(prob, guess, h, where), estimate)
 
 

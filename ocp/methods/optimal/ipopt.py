@@ -15,6 +15,7 @@ import casadi as ca
 import numpy as np
 
 from ocp.methods.optimal.nlp import NLP, Transcription
+from ocp.methods.optimal.peak import PeakSpline
 from ocp.methods.optimal.samples import Samples
 from ocp.methods.optimal.spline import Spline
 from ocp.methods.problem import Problem
@@ -99,7 +100,12 @@ def solve(prob: Problem, d2_guess: np.ndarray, options: dict[str, Any] | None = 
         raise ValueError(f"unknown transcription {transcription!r}")
     lo, hi = prob.valid_intervals(d2_guess)
     t_int = time.perf_counter() - start
-    tr: Transcription = TRANSCRIPTIONS[transcription](prob, d2_guess, lo, hi, knot_spacing)
+    if prob.weight("peak"):
+        # The epigraph on the spline; "samples" means a knot at every sample.
+        spacing = prob.traj.dt if transcription == "samples" else knot_spacing
+        tr: Transcription = PeakSpline(prob, d2_guess, lo, hi, spacing)
+    else:
+        tr = TRANSCRIPTIONS[transcription](prob, d2_guess, lo, hi, knot_spacing)
     t_nlp = time.perf_counter() - start - t_int
     x0, build, solve_s, iters = tr.x0(), 0.0, 0.0, 0
     for _ in range(MAX_ROUNDS):
