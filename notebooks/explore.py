@@ -149,7 +149,7 @@ oc2 = optimal.solve(traj2, changed)
 m2 = measures(oc2, traj2, changed)
 print(f"{CHANGE}: ocp {oc2.status} on branch {list(oc2.branch)}, objective "
       f"{m2['objective']:.1f} N^2 m^2 s, peak |tau| = "
-      f"{', '.join(f'{x:.2f}' for x in m2['peak_abs_tau'])} N m")
+      f"{', '.join(f'{x:.2f}' for x in m2['peak_torque_Nm'])} N m")
 plt.figure(figsize=(10, 3))
 plt.plot(traj.t, oc.d2, label="default")
 plt.plot(traj2.t, oc2.d2, label=CHANGE)

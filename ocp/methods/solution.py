@@ -78,7 +78,6 @@ def measures(sol: Solution, traj: Trajectory, scenario: Scenario) -> dict[str, A
         "objective": objective(traj.t, tau),
         "max_task_error": float(task_error(sol.Q, traj.X, sol.branch, p).max()),
         **limit_report(prob, sol.d2),
-        "peak_abs_tau": [float(x) for x in peak],
         "peak_torque_Nm": [float(x) for x in peak],
         # The peak objective's value: max_i |tau_i| / tau_i_max (1 N m where no rating).
         "peak_over_rating": float((peak / prob.ratings()).max()),

@@ -2,15 +2,19 @@
 
 Every case is one independent task: plan, the OCP and (for comparison) the pointwise method.
 A LocalCluster with one single-threaded worker process per core runs them by default, or an
-existing cluster (--scheduler tcp://host:port). The model's compiled functions are cached per
-worker process (symbolic.functions, symbolic.clib), so each worker builds them once. Finished
-cases are appended to DIR/sweep.jsonl as they arrive; --resume skips them. sweep.csv and
-sweep.png are written (atomically) when the sweep ends.
+existing cluster (--scheduler tcp://host:port), which must answer within SCHEDULER_TIMEOUT. The
+model's compiled functions are cached per worker process (ocp.model.functions, ocp.model.clib), so
+each worker builds them once. Finished cases are appended to DIR/sweep.jsonl as they arrive, each
+with the SHA-256 of everything that defines it (the case's whole effective scenario and whether
+the pointwise method runs); --resume skips them, and refuses a journal whose rows were made from
+other inputs. sweep.csv and sweep.png are written (atomically) when the sweep ends.
 """
 
 from __future__ import annotations
 
+import asyncio
 import csv
+import hashlib
 import io
 import itertools
 import json
@@ -25,11 +29,23 @@ import numpy as np
 from ocp.base.errors import UserError
 from ocp.base.files import atomic_path, write_text
 from ocp.base.progress import Progress
-from ocp.base.scenario import ScenarioError, apply_override, from_dict, parse_value, read_raw
+from ocp.base.scenario import (
+    Scenario,
+    ScenarioError,
+    apply_override,
+    from_dict,
+    parse_value,
+    read_raw,
+)
+from ocp.task.planner import PlanningError, schedule
 
 FIELDS = ("case", "status", "ok", "objective", "peak_tau3", "peak_tau4", "peak_tau5",
           "within_ratings", "d2_min", "d2_max", "branch", "pointwise_status",
           "pointwise_objective", "wall_s")
+#: Journal field: the SHA-256 of what defines the row's case (case_digest).
+DIGEST = "case_sha256"
+#: [s] an existing scheduler must answer (and show a worker) within this time.
+SCHEDULER_TIMEOUT = 4.0
 
 
 @dataclass(frozen=True)
@@ -85,17 +101,30 @@ def case_id(overrides: tuple[str, ...]) -> str:
     return ";".join(overrides)
 
 
-def check_cases(env: str, base: tuple[str, ...], grid: list[tuple[str, ...]]) -> None:
-    """Validate every case's scenario before anything runs (bad key or type: exit 2)."""
+def case_digest(scenario: Scenario, with_pointwise: bool) -> str:
+    """SHA-256 of what defines a case's row: its whole scenario and the methods run."""
+    return hashlib.sha256(f"{scenario.digest()} pointwise={with_pointwise}".encode()).hexdigest()
+
+
+def check_cases(env: str, base: tuple[str, ...], grid: list[tuple[str, ...]],
+                with_pointwise: bool = True) -> dict[str, str]:
+    """Validate and size every case's scenario before anything runs (bad key, type, range or
+    size: exit 2); returns each case's digest by case id."""
     raw0 = read_raw(env)
+    digests = {}
     for overrides in grid:
         raw = json.loads(json.dumps(raw0))
+        origins = {}
         try:
-            for a in (*base, *overrides):
-                apply_override(raw, a)
-            from_dict(raw, env)
-        except ScenarioError as exc:
-            raise UserError(f"--param: {exc}") from None
+            for flag, items in (("--set", base), ("--param", overrides)):
+                for a in items:
+                    origins[apply_override(raw, a, flag)] = f"{flag} {a}"
+            sc = from_dict(raw, env, origins)
+            schedule(sc)
+        except (ScenarioError, PlanningError) as exc:
+            raise UserError(str(exc)) from None
+        digests[case_id(overrides)] = case_digest(sc, with_pointwise)
+    return digests
 
 
 def solve_case(env: str, base: tuple[str, ...], overrides: tuple[str, ...],
@@ -113,18 +142,19 @@ def solve_case(env: str, base: tuple[str, ...], overrides: tuple[str, ...],
         row[k] = parse_value(v)
     try:
         sc = load(env, (*base, *overrides))
+        row[DIGEST] = case_digest(sc, with_pointwise)
         traj = plan(sc)
         sol = optimal.solve(traj, sc)
         row["status"], row["ok"], row["branch"] = sol.status, sol.ok, list(sol.branch)
         if sol.ok:
             m = measures(sol, traj, sc)
             row["objective"] = m["objective"]
-            row["peak_tau3"], row["peak_tau4"], row["peak_tau5"] = m["peak_abs_tau"]
+            row["peak_tau3"], row["peak_tau4"], row["peak_tau5"] = m["peak_torque_Nm"]
             row["d2_min"], row["d2_max"] = m["d2_min"], m["d2_max"]
             ratings = (sc.limits.tau3_max, sc.limits.tau4_max, sc.limits.tau5_max)
             if any(r is not None for r in ratings):
                 row["within_ratings"] = all(r is None or peak <= r for r, peak in
-                                            zip(ratings, m["peak_abs_tau"], strict=True))
+                                            zip(ratings, m["peak_torque_Nm"], strict=True))
     except Exception as exc:  # a failing case is a row, not a crashed sweep
         row["status"] = f"error: {type(exc).__name__}: {exc}"
         row["ok"] = False
@@ -142,24 +172,49 @@ def solve_case(env: str, base: tuple[str, ...], overrides: tuple[str, ...],
 
 
 def read_journal(path: Path) -> dict[str, dict[str, Any]]:
-    """Finished rows by case id; a torn last line (killed mid-write) is ignored."""
+    """Finished rows by case id; a torn line (killed mid-write) is ignored."""
     done: dict[str, dict[str, Any]] = {}
     if not path.exists():
         return done
-    for line in path.read_text().splitlines():
+    for line in path.read_bytes().decode("utf-8", errors="replace").splitlines():
         try:
             row = json.loads(line)
         except json.JSONDecodeError:
             continue
-        done[row["case"]] = row
+        if isinstance(row, dict) and isinstance(row.get("case"), str):
+            done[row["case"]] = row
     return done
 
 
+def drop_torn_line(path: Path) -> None:
+    """Cut a last line without its newline (a kill mid-write) off the journal, so the next row
+    is not glued to it."""
+    if not path.exists():
+        return
+    data = path.read_bytes()
+    if data and not data.endswith(b"\n"):
+        os.truncate(path, data.rfind(b"\n") + 1)
+
+
 def append_journal(path: Path, row: dict[str, Any]) -> None:
-    with path.open("a") as fh:
-        fh.write(json.dumps(row) + "\n")
+    """Append one row as one line, on a line of its own, and flush it to disk."""
+    with path.open("a+b") as fh:
+        fresh = fh.tell() == 0 or (fh.seek(-1, os.SEEK_END), fh.read(1))[1] == b"\n"
+        fh.write((b"" if fresh else b"\n") + json.dumps(row).encode() + b"\n")
         fh.flush()
         os.fsync(fh.fileno())
+
+
+def check_resume(journal: Path, done: dict[str, dict[str, Any]], digests: dict[str, str]
+                 ) -> None:
+    """UserError unless every journal row of this grid was made from the same inputs."""
+    for case, digest in digests.items():
+        row = done.get(case)
+        if row is not None and row.get(DIGEST) != digest:
+            raise UserError(
+                f"--resume: {journal} holds case {case} from other inputs (the "
+                f"scenario file, --set or --no-pointwise changed); rerun with the same ones or "
+                f"choose another --out")
 
 
 def write_csv(path: Path, rows: list[dict[str, Any]], keys: list[str]) -> None:
@@ -227,12 +282,68 @@ def plot(path: Path, rows: list[dict[str, Any]], params: list[Param]) -> None:
     plt.close(fig)
 
 
+def max_workers() -> int:
+    """Most local workers allowed: each is a process holding its own model and case."""
+    return 4 * (os.cpu_count() or 1)
+
+
+def check_workers(workers: int | None) -> None:
+    """UserError unless --workers is absent or a positive integer within max_workers()."""
+    if workers is None:
+        return
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise UserError(f"--workers {workers}: must be a positive integer")
+    if workers > max_workers():
+        raise UserError(f"--workers {workers}: at most {max_workers()} on this machine "
+                        f"({os.cpu_count()} cores)")
+
+
+async def _identity(address: str, timeout: float) -> dict[str, Any]:
+    from distributed.core import rpc
+
+    remote = rpc(address, timeout=timeout)
+    try:
+        # Bounded here: a listener that is not a Dask scheduler never answers the handshake.
+        return await asyncio.wait_for(remote.identity(), timeout)
+    finally:
+        await remote.close_rpc()
+
+
+def check_scheduler(address: str, timeout: float = SCHEDULER_TIMEOUT) -> None:
+    """UserError unless a Dask scheduler answers at ``address`` within ``timeout`` seconds."""
+    try:
+        info = asyncio.run(_identity(address, timeout))
+    except TimeoutError:
+        raise UserError(f"--scheduler {address}: no Dask scheduler answered within "
+                        f"{timeout:g} s") from None
+    except Exception as exc:  # any failure to reach it is the user's address or network
+        reason = " ".join(str(exc).split()) or type(exc).__name__
+        raise UserError(f"--scheduler {address}: cannot reach a Dask scheduler: {reason}"
+                        ) from None
+    if not isinstance(info, dict) or info.get("type") != "Scheduler":
+        raise UserError(f"--scheduler {address}: answers, but is not a Dask scheduler")
+
+
 def client_for(scheduler: str | None, workers: int | None):
-    """A Dask client: an existing scheduler, or a LocalCluster (one process per core)."""
+    """A Dask client: an existing scheduler (UserError if it does not answer or has no worker
+    within SCHEDULER_TIMEOUT), or a LocalCluster (one process per core)."""
     from distributed import Client, LocalCluster
 
     if scheduler:
-        return Client(scheduler), None
+        check_scheduler(scheduler)
+        try:
+            client = Client(scheduler, timeout=SCHEDULER_TIMEOUT)
+        except Exception as exc:  # it answered the probe a moment ago: say what changed
+            raise UserError(f"--scheduler {scheduler}: cannot connect: "
+                            f"{' '.join(str(exc).split()) or type(exc).__name__}") from None
+        try:
+            client.wait_for_workers(1, timeout=SCHEDULER_TIMEOUT)
+        except TimeoutError:
+            client.close()
+            raise UserError(f"--scheduler {scheduler}: no worker joined within "
+                            f"{SCHEDULER_TIMEOUT:g} s") from None
+        return client, None
+    check_workers(workers)
     n = workers or os.cpu_count() or 1
     cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                            dashboard_address=None)
@@ -242,15 +353,17 @@ def client_for(scheduler: str | None, workers: int | None):
 def run_sweep(env: str, base: tuple[str, ...], params: list[Param], out: Path,
               scheduler: str | None = None, workers: int | None = None, resume: bool = False,
               quiet: bool = False, with_pointwise: bool = True) -> list[dict[str, Any]]:
-    """Solve every case not yet in the journal; returns all rows in grid order."""
+    """Solve every case not yet in the journal; returns all rows in grid order. Every input
+    is checked, and the scheduler reached, before anything is written."""
+    check_workers(workers)
     grid = cases(params)
-    check_cases(env, base, grid)
-    out.mkdir(parents=True, exist_ok=True)
+    digests = check_cases(env, base, grid, with_pointwise)
     journal = out / "sweep.jsonl"
     if journal.exists() and not resume:
         raise UserError(f"{journal} exists: pass --resume to continue it, or choose another "
                         f"--out")
-    done = read_journal(journal)
+    done = {c: r for c, r in read_journal(journal).items() if c in digests}
+    check_resume(journal, done, digests)
     todo = [c for c in grid if case_id(c) not in done]
     prog = Progress("sweep", len(grid), unit="cases", quiet=quiet)
     failures = sum(1 for r in done.values() if not r.get("ok"))
@@ -260,12 +373,17 @@ def run_sweep(env: str, base: tuple[str, ...], params: list[Param], out: Path,
 
         client, cluster = client_for(scheduler, workers)
         try:
+            out.mkdir(parents=True, exist_ok=True)
+            drop_torn_line(journal)
             env_abs = str(Path(env).resolve())
             futures = [client.submit(solve_case, env_abs, base, c, with_pointwise, pure=False,
                                      key=f"case-{i}-{abs(hash(case_id(c)))}")
                        for i, c in enumerate(todo)]
             for fut in as_completed(futures):
                 row = fut.result()
+                # The digest of the inputs checked here, unless the worker's own reading of the
+                # file (changed meanwhile) differs: then a resume will refuse the row.
+                row.setdefault(DIGEST, digests[row["case"]])
                 append_journal(journal, row)
                 done[row["case"]] = row
                 failures += 0 if row.get("ok") else 1

@@ -7,8 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ocp.base.scenario import Scenario, Task
-from ocp.task.head import Penetration, penetrations
+from ocp.base.scenario import MAX_NLP_VARIABLES, MAX_SAMPLES, MIN_DWELL_SAMPLES, Scenario, Task
+from ocp.task.head import Penetration, contact_force, penetrations
 
 AXIS_CLEARANCE = 0.01  # [m] a move must keep the tip this far from z0, where alpha's meaning flips
 
@@ -101,12 +101,16 @@ def _check_line(a: np.ndarray, b: np.ndarray, k: int) -> None:
             f"axis, where alpha is undefined")
 
 
-def plan(scenario: Scenario, pens: list[Penetration] | None = None) -> Trajectory:
-    """The whole inspection: dwell at X_0, move to X_1, dwell, ... , dwell at the last X_i."""
+Phase = tuple[float, str, int, Profile | None]  # (start time, "dwell" or "move", index, profile)
+
+
+def schedule(scenario: Scenario, pens: list[Penetration] | None = None
+             ) -> tuple[list[Phase], float]:
+    """The phases (dwell at k, move k -> k+1) and the total duration [s], before sampling;
+    PlanningError if the sampled trajectory or its NLP would not fit (check_sizes)."""
     task: Task = scenario.task
     pens = pens if pens is not None else penetrations(scenario)
-    # Phases: (start time, kind, index): dwell at k, or move k -> k+1 with its profile.
-    phases: list[tuple[float, str, int, Profile | None]] = []
+    phases: list[Phase] = []
     t = 0.0
     for k, pen in enumerate(pens):
         phases.append((t, "dwell", k, None))
@@ -116,8 +120,75 @@ def plan(scenario: Scenario, pens: list[Penetration] | None = None) -> Trajector
             prof = trapezoid(float(np.linalg.norm(pens[k + 1].C - pen.C)), task.v_max, task.a_max)
             phases.append((t, "move", k, prof))
             t += prof.duration
-    total = t
-    n = int(np.floor(total / task.dt + 1e-9)) + 1
+    check_sizes(scenario, t)
+    return phases, t
+
+
+def sample_count(duration: float, dt: float) -> int:
+    """Samples of a trajectory of ``duration`` at ``dt``: t = 0, dt, ... up to the end."""
+    return int(np.floor(duration / dt + 1e-9)) + 1
+
+
+def nlp_variables(samples: int, scenario: Scenario) -> int:
+    """Decision variables of the OCP's NLP: one per sample, or the spline's coefficients (a
+    knot every knot_spacing, at least one per sample, and 3 more for the cubic's ends)."""
+    if scenario.ocp.transcription == "samples":
+        return samples
+    stride = max(1, round(scenario.ocp.knot_spacing / scenario.task.dt))
+    return max(-(-(samples - 1) // stride), 1) + 3
+
+
+def check_sizes(scenario: Scenario, duration: float) -> None:
+    """PlanningError unless dt is below the duration, the trajectory has at most MAX_SAMPLES
+    samples and the OCP's NLP at most MAX_NLP_VARIABLES variables."""
+    dt = scenario.task.dt
+    if not dt < duration:
+        raise PlanningError(f"{scenario.source}: [task] dt: {dt:g} s is not below the duration "
+                            f"of the inspection ({duration:.4g} s){scenario.origin('task.dt')}")
+    n = sample_count(duration, dt)
+    if n > MAX_SAMPLES:
+        raise PlanningError(
+            f"{scenario.source}: [task] dt: {duration:.6g} s of inspection at dt = {dt:g} s is "
+            f"{n} samples, above the {MAX_SAMPLES} a run is sized for (about 8 GB); raise "
+            f"task.dt above {duration / (MAX_SAMPLES - 1):.4g} s or inspect fewer penetrations"
+            f"{scenario.origin('task.dt', 'task.dwell', 'task.v_max', 'task.a_max')}")
+    m = nlp_variables(n, scenario)
+    if m > MAX_NLP_VARIABLES:
+        raise PlanningError(
+            f"{scenario.source}: [ocp] knot_spacing: the OCP would have {m} variables over "
+            f"{duration:.6g} s, above the {MAX_NLP_VARIABLES} a run is sized for; raise "
+            f"ocp.knot_spacing or task.dt"
+            f"{scenario.origin('ocp.knot_spacing', 'ocp.transcription', 'task.dt')}")
+
+
+def check_dwells(traj: Trajectory, scenario: Scenario) -> None:
+    """PlanningError naming the first penetration that is not in contact for its whole dwell,
+    within one sample at either end, and on at least MIN_DWELL_SAMPLES - 1 samples (a dwell of
+    MIN_DWELL_SAMPLES dt may lose one to rounding at its ends): a sampling too coarse skips or
+    shortens dwells."""
+    dt = traj.dt
+    slack = dt * (1 + 1e-6)
+    for on, off, k in traj.dwells:
+        ks = np.flatnonzero(traj.contact & (traj.penetration == k))
+        whole = (ks.size >= MIN_DWELL_SAMPLES - 1 and ks[-1] - ks[0] + 1 == ks.size
+                 and traj.t[ks[0]] <= on + slack
+                 and traj.t[ks[-1]] >= min(off, traj.duration) - slack)
+        if not whole:
+            held = ks.size * dt
+            raise PlanningError(
+                f"{scenario.source}: [task] dt: penetration {k} is in contact for {ks.size} "
+                f"samples ({held:.3g} s) of its {off - on:g} s dwell from t = {on:.3f} s; lower "
+                f"task.dt"
+                f"{scenario.origin('task.dt', 'task.dwell')}")
+
+
+def plan(scenario: Scenario, pens: list[Penetration] | None = None) -> Trajectory:
+    """The whole inspection: dwell at X_0, move to X_1, dwell, ... , dwell at the last X_i;
+    PlanningError if it is too large to solve or a penetration is not inspected in full."""
+    task: Task = scenario.task
+    pens = pens if pens is not None else penetrations(scenario)
+    phases, total = schedule(scenario, pens)
+    n = sample_count(total, task.dt)
     times = np.arange(n) * task.dt
     X, Xd, Xdd = np.zeros((4, n)), np.zeros((4, n)), np.zeros((4, n))
     F = np.zeros((3, n))
@@ -130,7 +201,7 @@ def plan(scenario: Scenario, pens: list[Penetration] | None = None) -> Trajector
         sel = which == m
         if kind == "dwell":
             X[:, sel] = pens[k].X[:, None]
-            F[:, sel] = (-task.force * pens[k].axis)[:, None]
+            F[:, sel] = contact_force(task.force, pens[k].axis)[:, None]
             contact[sel] = task.force > 0
             index[sel] = k
             dwells.append((t0, t0 + task.dwell, k))
@@ -143,4 +214,6 @@ def plan(scenario: Scenario, pens: list[Penetration] | None = None) -> Trajector
         Xd[:, sel] = (b - a)[:, None] * (v / prof.L)
         Xdd[:, sel] = (b - a)[:, None] * (acc / prof.L)
         index[sel] = k + 1
-    return Trajectory(times, X, Xd, Xdd, F, contact, index, tuple(dwells), tuple(pens))
+    traj = Trajectory(times, X, Xd, Xdd, F, contact, index, tuple(dwells), tuple(pens))
+    check_dwells(traj, scenario)
+    return traj

@@ -90,3 +90,25 @@ def test_bad_param_exit_2(root, tmp_path, capsys, param, message):
 def test_parse_param():
     assert parse_param("robot.L1=1.0:1.4:9").values[1] == 1.05
     assert parse_param("robot.payload_mass=0,1.5,3").values == (0, 1.5, 3)
+
+
+def test_resume_refuses_other_inputs_and_drops_a_torn_line(root, tmp_path, capsys):
+    out = tmp_path / "out"
+    base = [a for s in SHORT for a in ("--set", s)]
+    args = ["sweep", str(root / "environment.toml"), "--out", str(out), "--workers", "1",
+            "--quiet", "--no-pointwise", "--param", "robot.L1=1.2,1.3", *base]
+    assert cli.main(args) == 0
+    journal = out / "sweep.jsonl"
+    rows = journal.read_text().splitlines()
+    assert len(rows) == 2
+    # The same grid over another base scenario is another study: refused, nothing touched.
+    assert cli.main([*args, "--resume", "--set", "robot.payload_mass=3"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "from other inputs" in err[0], err
+    assert journal.read_text().splitlines() == rows
+    # A kill in the middle of writing the last row: that case is solved again, on its own line.
+    journal.write_text(rows[0] + "\n" + rows[1][: len(rows[1]) // 2])
+    assert cli.main([*args, "--resume"]) == 0
+    lines = journal.read_text().splitlines()
+    assert len(lines) == 2 and lines[0] == rows[0]
+    assert {json.loads(x)["case"] for x in lines} == {"robot.L1=1.2", "robot.L1=1.3"}

@@ -1,15 +1,21 @@
-"""The planner: profile bounds, dwell lengths, straight lines, the head's symmetry."""
+"""The planner: profile bounds, dwell lengths, straight lines, the head's symmetry, and the
+sizes and dwells it refuses."""
 
 from __future__ import annotations
+
+import re
+from dataclasses import replace
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ocp.base.scenario import load
+from ocp import cli
+from ocp.base.scenario import MAX_SAMPLES, load
+from ocp.task import planner
 from ocp.task.head import penetrations, sector_points
-from ocp.task.planner import plan, trapezoid
+from ocp.task.planner import PlanningError, plan, trapezoid
 
 
 @pytest.fixture(scope="module")
@@ -109,3 +115,72 @@ def test_sector_border_duplicates_are_removed(root):
     assert len(pts) == 6 * 3 - 6
     d = np.linalg.norm(pts[:, None] - pts[None], axis=2) + np.eye(len(pts))
     assert d.min() > 1e-6
+
+
+def _with_task(scenario, **changes):
+    return scenario.with_changes(task=replace(scenario.task, **changes))
+
+
+@pytest.mark.parametrize("changes", [{"dt": 3.0}, {"dwell": 0.001}, {"dt": 1.5}])
+def test_every_penetration_is_inspected_or_planning_fails(scenario, changes):
+    """A sampling that skips or shortens a dwell (dt = 3 s left 4 of 15 penetrations without
+    contact, dwell = 1 ms all but one) is refused after planning, naming the penetration."""
+    with pytest.raises(PlanningError, match=r"\[task\] dt: penetration \d+ is in contact for "
+                                            r"\d+ samples .* of its [\d.]+ s dwell"):
+        plan(_with_task(scenario, **changes))
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.floats(0.005, 0.5), st.floats(0.05, 3.0))
+def test_a_plan_holds_every_dwell(short_scenario, dt, dwell):
+    try:
+        traj = plan(_with_task(short_scenario, dt=dt, dwell=dwell))
+    except PlanningError:
+        assert dwell < 3 * dt  # refused only where the scenario check would refuse it too
+        return
+    for on, off, k in traj.dwells:
+        held = traj.t[traj.contact & (traj.penetration == k)]
+        assert held.size >= 2
+        assert held[0] <= on + dt * (1 + 1e-6) and held[-1] >= min(off, traj.duration) - dt * 1.01
+
+
+def test_samples_are_bounded(root):
+    sc = load(root / "environment.toml", ["task.dt=0.0001"])
+    with pytest.raises(PlanningError, match=rf"\[task\] dt: 93.7103 s of inspection at dt = "
+                       rf"0.0001 s is 937103 samples, above the {MAX_SAMPLES} .*"
+                       rf"\(from --set task.dt=0.0001\)$"):
+        plan(sc)
+
+
+def test_nlp_size_is_bounded(scenario, monkeypatch):
+    n = plan(scenario).samples
+    assert planner.nlp_variables(n, scenario) == 941  # the README's 941 variables
+    samples = scenario.with_changes(ocp=replace(scenario.ocp, transcription="samples"))
+    assert planner.nlp_variables(n, samples) == n
+    monkeypatch.setattr(planner, "MAX_NLP_VARIABLES", 900)
+    with pytest.raises(PlanningError, match=r"\[ocp\] knot_spacing: the OCP would have 941 "
+                                            r"variables over 93.7103 s, above the 900"):
+        plan(scenario)
+
+
+def test_dt_above_the_duration(short_scenario):
+    one = replace(short_scenario.penetrations, cx=(0.472,), cy=(0.0,))
+    sc = short_scenario.with_changes(penetrations=one, task=replace(short_scenario.task, dt=5.0))
+    with pytest.raises(PlanningError, match=r"\[task\] dt: 5 s is not below the duration"):
+        plan(sc)
+
+
+@pytest.mark.parametrize("override, message", [
+    ("task.dt=3", r"\[task\] dt: 3 s cannot hold the dwell"),
+    ("task.dwell=0.001", r"\[task\] dt: 0.01 s cannot hold the dwell of 0.001 s"),
+    ("task.dt=0.0001", r"is 937103 samples, above the 250000"),
+])
+def test_solve_refuses_with_one_line_and_writes_nothing(root, tmp_path, capsys, override,
+                                                        message):
+    out = tmp_path / "out"
+    code = cli.main(["solve", str(root / "environment.toml"), "--out", str(out), "--quiet",
+                     "--set", override])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and err[0].startswith("headscan: error: "), err
+    assert re.search(message, err[0]) and f"(from --set {override})" in err[0], err
+    assert not out.exists() and list(tmp_path.iterdir()) == []

@@ -1,0 +1,63 @@
+"""The peak-torque objective: a lower peak than the integral's, never below the per-sample bound,
+and the epigraph's derivatives against finite differences."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import SHORT
+from reference import central_difference
+
+from ocp.analysis.optimum import peak_lower_bound
+from ocp.base.scenario import load
+from ocp.methods import optimal
+from ocp.methods.optimal.guess import initial_guess
+from ocp.methods.optimal.peak import PeakSpline
+from ocp.methods.problem import statement
+from ocp.model.poses import torques
+from ocp.task.planner import plan
+
+PEAK = "ocp.objective='peak'"
+
+
+def peak_of(sol, traj, sc) -> float:
+    r = statement(traj, sc, sol.branch).ratings()[:, None]
+    return float(np.abs(torques(sol.Q, traj.F, sc.robot.params()) / r).max())
+
+
+@pytest.mark.parametrize("overrides", [[], ["robot.payload_mass=3"]])
+def test_peak_objective_lowers_the_peak_and_respects_the_bound(root, overrides):
+    base = load(root / "environment.toml", [*SHORT, *overrides])
+    peak_sc = load(root / "environment.toml", [*SHORT, *overrides, PEAK])
+    traj = plan(base)
+    integral, peak = optimal.solve(traj, base), optimal.solve(traj, peak_sc)
+    assert integral.ok and peak.ok, (integral.status, peak.status)
+    assert peak_of(peak, traj, peak_sc) < peak_of(integral, traj, base)
+    bound = peak_lower_bound(statement(traj, peak_sc, peak.branch))
+    assert peak_of(peak, traj, peak_sc) >= bound * (1 - 1e-9)
+
+
+def test_epigraph_jacobian_and_hessian_match_finite_differences(root):
+    sc = load(root / "environment.toml", [*SHORT, PEAK, "ocp.branch=[1, 1]"])
+    traj = plan(sc)
+    prob = statement(traj, sc, (1, 1))
+    guess = initial_guess(prob).d2
+    lo, hi = prob.valid_intervals(guess)
+    tr = PeakSpline(prob, guess, lo, hi, 0.5)
+    nlp = tr.nlp
+    x = tr.x0() + np.random.default_rng(0).normal(scale=1e-3, size=tr.x0().size)
+    g = nlp.derivatives["jac_g"]
+    _, J = g(x, [])
+    gfun = lambda v: np.array(g(v, [])[0]).ravel()  # noqa: E731
+    np.testing.assert_allclose(np.array(J.full()), central_difference(gfun, x, 1e-7),
+                               rtol=1e-5, atol=1e-6)
+    lam = np.random.default_rng(1).normal(size=nlp.lbg.size)
+    H = np.array(nlp.derivatives["hess_lag"](x, [], 0.7, lam).full())
+    H = np.triu(H) + np.triu(H, 1).T
+
+    def grad_lag(v):
+        _, gf = nlp.derivatives["grad_f"](v, [])
+        _, Jv = g(v, [])
+        return 0.7 * np.array(gf).ravel() + np.array(Jv.full()).T @ lam
+
+    np.testing.assert_allclose(H, central_difference(grad_lag, x, 1e-6), rtol=1e-4, atol=1e-4)

@@ -1,0 +1,164 @@
+"""`headscan sweep` input and resume contract, without a cluster: --workers, an unreachable
+--scheduler, a journal from other inputs, a torn journal line."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import socket
+import threading
+import time
+
+import pytest
+from conftest import SHORT
+
+from ocp import cli
+from ocp.studies.sweep import (
+    DIGEST,
+    Param,
+    append_journal,
+    case_id,
+    cases,
+    check_cases,
+    drop_torn_line,
+    read_journal,
+    solve_case,
+)
+
+BASE = tuple(SHORT)
+PARAM = "robot.L1=1.2,1.3"
+
+
+def sweep(root, out, *extra: str, env: str | None = None) -> list[str]:
+    args = ["sweep", env or str(root / "environment.toml"), "--out", str(out), "--quiet",
+            "--no-pointwise", "--param", PARAM]
+    for s in BASE:
+        args += ["--set", s]
+    return [*args, *extra]
+
+
+def one_line(capsys) -> str:
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("headscan: error: "), err
+    return err[0]
+
+
+@pytest.mark.parametrize("workers", ["-2", "0", "100000"])
+def test_workers_must_be_a_positive_integer(root, tmp_path, capsys, workers):
+    out = tmp_path / "o"
+    assert cli.main(sweep(root, out, "--workers", workers)) == 2
+    line = one_line(capsys)
+    assert f"--workers {workers}: " in line
+    assert ("positive integer" if int(workers) < 1 else "at most") in line
+    assert not out.exists()
+
+
+@pytest.fixture
+def silent_listener():
+    """A TCP port that accepts connections and never answers, like a wrong service."""
+    server = socket.create_server(("127.0.0.1", 0))
+    conns = []
+
+    def accept():
+        try:
+            while True:
+                conns.append(server.accept()[0])
+        except OSError:
+            pass
+
+    threading.Thread(target=accept, daemon=True).start()
+    yield f"tcp://127.0.0.1:{server.getsockname()[1]}"
+    server.close()
+    for c in conns:
+        c.close()
+
+
+def _closed_port() -> str:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return f"tcp://127.0.0.1:{s.getsockname()[1]}"
+
+
+@pytest.mark.parametrize("address", ["closed", "silent", "no-port"])
+def test_unreachable_scheduler_is_one_line_within_seconds(root, tmp_path, capsys,
+                                                          silent_listener, address):
+    address = {"closed": _closed_port(), "silent": silent_listener, "no-port": "localhost"
+               }.get(address, address)
+    out = tmp_path / "o"
+    start = time.perf_counter()
+    assert cli.main(sweep(root, out, "--scheduler", address)) == 2
+    assert time.perf_counter() - start < 8.0
+    assert f"--scheduler {address}: " in one_line(capsys)
+    assert not out.exists()
+
+
+@pytest.fixture(scope="module")
+def journal_rows(root):
+    """Real rows of the two cases, solved in this process (OCP only)."""
+    env = str(root / "environment.toml")
+    return [solve_case(env, BASE, c, with_pointwise=False) for c in cases(
+        [Param("robot.L1", (1.2, 1.3))])]
+
+
+def _journal(out, rows) -> None:
+    out.mkdir(parents=True)
+    for row in rows:
+        append_journal(out / "sweep.jsonl", row)
+
+
+def test_rows_carry_the_digest_of_their_inputs(root, journal_rows):
+    grid = cases([Param("robot.L1", (1.2, 1.3))])
+    digests = check_cases(str(root / "environment.toml"), BASE, grid, with_pointwise=False)
+    assert [r[DIGEST] for r in journal_rows] == [digests[case_id(c)] for c in grid]
+    assert len(set(digests.values())) == 2
+
+
+def test_resume_with_the_same_inputs_reuses_the_journal(root, tmp_path, journal_rows):
+    out = tmp_path / "o"
+    _journal(out, journal_rows)
+    assert cli.main(sweep(root, out, "--resume")) == 0  # nothing to solve: no cluster started
+    assert len((out / "sweep.csv").read_text().splitlines()) == 3
+
+
+@pytest.mark.parametrize("change", ["--set", "file", "--no-pointwise"])
+def test_resume_refuses_a_journal_of_other_inputs(root, tmp_path, capsys, journal_rows,
+                                                  change):
+    out = tmp_path / "o"
+    _journal(out, journal_rows)
+    before = (out / "sweep.jsonl").read_bytes()
+    if change == "--set":
+        args = sweep(root, out, "--resume", "--set", "robot.payload_mass=3")
+    elif change == "file":
+        env = tmp_path / "env.toml"
+        shutil.copy(root / "environment.toml", env)
+        env.write_text(env.read_text().replace("force = 20.0 ", "force = 25.0 "))
+        args = sweep(root, out, "--resume", env=str(env))
+    else:
+        args = [a for a in sweep(root, out, "--resume") if a != "--no-pointwise"]
+    assert cli.main(args) == 2
+    line = one_line(capsys)
+    assert "--resume: " in line and "from other inputs" in line, line
+    assert (out / "sweep.jsonl").read_bytes() == before
+    assert not (out / "sweep.csv").exists()
+
+
+def test_a_torn_last_line_is_dropped_not_glued(tmp_path):
+    journal = tmp_path / "sweep.jsonl"
+    good = {"case": "robot.L1=1.2", "ok": True}
+    journal.write_text(json.dumps(good) + "\n" + '{"case": "robot.L1=1.3", "sta')
+    # Appending without the repair still starts a fresh line, so the new row survives.
+    append_journal(journal, {"case": "robot.L1=1.4", "ok": False})
+    assert set(read_journal(journal)) == {"robot.L1=1.2", "robot.L1=1.4"}
+    journal.write_text(json.dumps(good) + "\n" + '{"case": "robot.L1=1.3", "sta')
+    drop_torn_line(journal)
+    assert journal.read_text() == json.dumps(good) + "\n"
+    append_journal(journal, {"case": "robot.L1=1.3", "ok": True})
+    assert set(read_journal(journal)) == {"robot.L1=1.2", "robot.L1=1.3"}
+    lines = journal.read_text().splitlines()
+    assert len(lines) == 2 and all(json.loads(x) for x in lines)
+
+
+def test_journal_garbage_is_ignored(tmp_path):
+    journal = tmp_path / "sweep.jsonl"
+    journal.write_bytes(b'1\n"x"\n{"no case": 1}\n\xff\xfe\n{"case": "a", "ok": true}\n')
+    assert list(read_journal(journal)) == ["a"]
