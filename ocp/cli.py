@@ -35,7 +35,6 @@ def cmd_derive(args: argparse.Namespace) -> int:
 
 
 def cmd_solve(args: argparse.Namespace) -> int:
-    from ocp.methods.solution import UnreachableError
     from ocp.studies.solve import METHODS, comparison_table, run
 
     methods = []
@@ -45,11 +44,8 @@ def cmd_solve(args: argparse.Namespace) -> int:
                 raise UserError(f"--method {name}: unknown, choose from {', '.join(METHODS)}")
             methods.append(name)
     scenario = _scenario(args)
-    try:
-        summary, failures = run(scenario, Path(args.out), methods, quiet=args.quiet,
-                                make_figures=not args.no_figures)
-    except UnreachableError as exc:
-        raise UserError(f"unreachable: {exc}", code=1) from None
+    summary, failures = run(scenario, Path(args.out), methods, quiet=args.quiet,
+                            make_figures=not args.no_figures)
     print(comparison_table(summary, scenario))
     if not args.quiet:
         print(f"wrote {args.out}/summary.json", file=sys.stderr)

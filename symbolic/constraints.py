@@ -12,12 +12,15 @@ The bound vector b, in order (BOUND_NAMES):
   theta1_min, theta1_max                         table angle, modulo 2 pi
   theta3_min, theta3_max ... theta5_min, _max    IGUS joint ranges [rad]
   tau3_max, tau4_max, tau5_max                   IGUS torque ratings [N m]
+  clearance_min                                  head clearance of joints 3-5 [m] (-inf: none)
+  head_a, head_b, head_d                         the head's cap (environment.toml [head]) [m]
 """
 
 from __future__ import annotations
 
 import sympy as sp
 
+from .clearance import Steps, clearances
 from .geometry import igm
 from .parameters import joint_coordinates
 from .statics import holding_torques
@@ -25,10 +28,12 @@ from .statics import holding_torques
 BOUND_NAMES: tuple[str, ...] = (
     "c4_max", "theta1_min", "theta1_max", "theta3_min", "theta3_max", "theta4_min",
     "theta4_max", "theta5_min", "theta5_max", "tau3_max", "tau4_max", "tau5_max",
+    "clearance_min", "head_a", "head_b", "head_d",
 )
 #: The groups of residual rows: name -> (first row, end row).
 GROUPS: dict[str, tuple[int, int]] = {
     "reach": (0, 1), "theta1 range": (1, 3), "joint ranges": (3, 9), "torque ratings": (9, 12),
+    "head clearance": (12, 15),
 }
 
 
@@ -42,8 +47,16 @@ def wrapped(theta: sp.Expr, lo: sp.Expr) -> sp.Expr:
     return lo + (theta - lo) - 2 * sp.pi * sp.floor((theta - lo) / (2 * sp.pi))
 
 
-def path_residuals() -> tuple[sp.Matrix, tuple[sp.Symbol, sp.Symbol, sp.Symbol]]:
-    """Residual rows (GROUPS) at the IGM pose of d2; returns (r, (d2, si, sj))."""
+def skipped_rows() -> tuple[sp.Basic, tuple[int, ...], sp.Expr]:
+    """(condition, rows, value): without a clearance limit the head clearance rows are -inf, and
+    the generated code skips the clearances there."""
+    first, end = GROUPS["head clearance"]
+    clearance_min = dict(zip(BOUND_NAMES, bounds(), strict=True))["clearance_min"]
+    return sp.Eq(clearance_min, -sp.oo, evaluate=False), tuple(range(first, end)), -sp.oo
+
+
+def path_residuals() -> tuple[sp.Matrix, Steps, tuple[sp.Symbol, sp.Symbol, sp.Symbol]]:
+    """Residual rows (GROUPS) at the IGM pose of d2: (r, steps the rows use, (d2, si, sj))."""
     Q, c4, syms = igm()
     b = dict(zip(BOUND_NAMES, bounds(), strict=True))
     tau = holding_torques().subs(dict(zip(joint_coordinates(), Q, strict=True)),
@@ -53,4 +66,10 @@ def path_residuals() -> tuple[sp.Matrix, tuple[sp.Symbol, sp.Symbol, sp.Symbol]]
     for k, j in enumerate((3, 4, 5)):
         rows += [b[f"theta{j}_min"] - Q[2 + k], Q[2 + k] - b[f"theta{j}_max"]]
     rows += [sp.Abs(tau[k]) - b[f"tau{j}_max"] for k, j in enumerate((3, 4, 5))]
-    return sp.Matrix(rows), syms
+    # Head clearance of the joint centres O2, O3, O4 (symbolic/clearance.py), from theta3 and
+    # theta4 of the pose as steps of their own: so the common subexpressions of the rows above,
+    # and with them their values, are those they had before this group.
+    pose = sp.symbols("pose_theta3 pose_theta4", real=True)
+    steps, clearance = clearances(sp.Matrix([Q[0], Q[1], *pose, Q[4]]))
+    rows += [b["clearance_min"] - c for c in clearance]
+    return sp.Matrix(rows), [(pose[0], Q[2]), (pose[1], Q[3]), *steps], syms

@@ -21,7 +21,7 @@ from ocp.methods.intuitive import intuitive_d2
 from ocp.methods.problem import sample_constraints
 from ocp.methods.solution import Solution, UnreachableError
 from ocp.model import clib
-from ocp.model.functions import expression, symbols
+from ocp.model.functions import evaluate, expression, symbols
 from ocp.model.iik import arm_task
 from ocp.model.poses import poses
 from ocp.task.planner import Trajectory
@@ -69,64 +69,132 @@ def casadi_step() -> ca.Function:
 
 
 def _run_casadi(X, F, p, q0, K, k0, tol, max_iter, progress):
+    """The C driver's loop in Python: (failed, Q, its, k) with k the sample where a step was not
+    finite (None if none); rows from k on are NaN, as from _run_c."""
     step = casadi_step()
     n = X.shape[0]
-    Q, its, failed = np.zeros((n, 5)), np.zeros(n, int), 0
+    Q, its, failed = np.full((n, 5), np.nan), np.zeros(n, int), 0
     q = np.array(q0, float)
     for s in range(n):
         it, dq = 0, np.inf
         while dq >= tol and it < max_iter:
             qn = np.array(step(q, X[s], F[s], p, K, k0)).ravel()
-            dq, q, it = np.linalg.norm(qn - q), qn, it + 1
+            if not np.isfinite(qn).all():
+                Q[s], its[s] = q, it + 1
+                return failed, Q, its, s
+            with np.errstate(over="ignore"):  # a diverging step: |dq| may overflow to inf
+                dq, q, it = np.linalg.norm(qn - q), qn, it + 1
         if dq >= tol:
             it, failed = max_iter + 1, failed + 1
         Q[s], its[s] = q, it
         if s % CHUNK == 0:
             progress.update(s)
-    return failed, Q, its
+    return failed, Q, its, None
 
 
-def solve(traj: Trajectory, scenario: Scenario, branch: Branch | None = None,
-          engine: str = "c", quiet: bool = True) -> Solution:
-    """Eq. 26 at every sample; not ``ok`` if any sample misses the stopping rule."""
+def _run_c(X_phys, branch_i, F, p, q0, K, k0, tol, max_iter, progress):
+    """headscan_pointwise_trajectory in chunks: (failed, Q, its, k) as _run_casadi."""
+    n = X_phys.shape[0]
+    Q, its = np.full((n, 5), np.nan), np.zeros(n, int)
+    failed, q = 0, q0
+    for a in range(0, n, CHUNK):
+        b = min(a + CHUNK, n)
+        rc, Qc, itc = clib.pointwise_trajectory(X_phys[a:b], branch_i, F[a:b], p, q, K, k0,
+                                                tol, max_iter)
+        if rc < 0:  # the step failed at sample a - rc - 1: its row holds the last iterate
+            k = a - rc - 1
+            Q[a:k + 1], its[a:k + 1] = Qc[:k + 1 - a], itc[:k + 1 - a]
+            return failed, Q, its, k
+        failed += rc
+        Q[a:b], its[a:b], q = Qc, itc, Qc[-1]
+        progress.update(b)
+    return failed, Q, its, None
+
+
+def failure_status(traj: Trajectory, k: int, q_start: np.ndarray, q_last: np.ndarray,
+                   steps: int, branch: Branch, p: np.ndarray, K: float) -> str:
+    """Why eq. 26 stopped at sample k after ``steps`` steps from q_start, its last finite iterate
+    q_last: a task that is not finite, an iteration that diverged, or a singular J J^T."""
+    where = traj.describe(k)
+    if not (np.isfinite(traj.X[:, k]).all() and np.isfinite(traj.F[:, k]).all()):
+        return f"task or contact force not finite at {where}"
+    Xd = arm_task(traj.X[:, k], branch[0])
+    with np.errstate(all="ignore"):
+        e0 = float(np.linalg.norm(evaluate("dgm", q_start[:, None], p).ravel() - Xd))
+        e1 = float(np.linalg.norm(evaluate("dgm", q_last[:, None], p).ravel() - Xd))
+        d2 = float(q_last[1])
+    # Away from the target by far more than where the sample started: the gain overshoots
+    # (the task error is multiplied by 1 - K per step near the solution, stable for 0 < K < 2).
+    if not np.isfinite(e1) or e1 > 10.0 * e0 + 1e-3:
+        return (f"diverged: the eq. 26 iteration at {where} moved away from its target (task "
+                f"error {e0:.3g} -> {e1:.3g}, d2 = {d2:.3g} m at step {steps}) with gain "
+                f"K = {K:g}; it converges for 0 < K < 2")
+    with np.errstate(all="ignore"):
+        sv = np.linalg.svd(evaluate("jacobian", q_last[:, None], p).reshape(4, 5),
+                           compute_uv=False)
+    return (f"J J^T singular at {where} (smallest singular value of J {sv.min():.3g} at step "
+            f"{steps}, task error {e1:.3g})")
+
+
+def _failed(traj: Trajectory, branch: Branch, status: str, start: float,
+            info: dict | None = None) -> Solution:
+    return Solution("pointwise", branch, np.full((5, traj.samples), np.nan), status, False,
+                    time.perf_counter() - start, info or {})
+
+
+def solve(traj: Trajectory, scenario: Scenario, quiet: bool = True) -> Solution:
+    """Eq. 26 at every sample on the scenario's pointwise.branch, in C."""
+    return iterate(traj, scenario, quiet=quiet)
+
+
+def iterate(traj: Trajectory, scenario: Scenario, branch: Branch | None = None,
+            engine: str = "c", quiet: bool = True) -> Solution:
+    """Eq. 26 at every sample; not ``ok`` if any sample misses the stopping rule. A failure of
+    the method (a first sample no d2 reaches, a diverging iteration, a singular J J^T) is a
+    Solution with ``ok`` False, its status naming time and penetration, and Q NaN from the
+    failed sample on: never an exception."""
     st = scenario.pointwise
     branch = branch or st.branch
     p = scenario.robot.params()
     start = time.perf_counter()
-    q0 = start_pose(traj, scenario, branch)
+    if engine not in ("c", "casadi"):
+        raise ValueError(f"unknown engine {engine!r}")
+    gains = {"K": st.K, "k0": st.k0, "tolerance": st.tolerance, "max_iter": st.max_iter}
+    try:
+        q0 = start_pose(traj, scenario, branch)
+    except UnreachableError as exc:
+        return _failed(traj, branch, f"unreachable: {exc}", start,
+                       {"gains": gains, "engine": engine})
     X = arm_task(traj.X, branch[0]).T.copy()  # the C driver flips alpha itself; see below
     X_phys = traj.X.T.copy()
     F = traj.F.T.copy()
     n = traj.samples
     progress = Progress(f"pointwise ({engine})", n, quiet=quiet)
     if engine == "c":
-        Q, its = np.zeros((n, 5)), np.zeros(n, int)
-        failed, q = 0, q0
-        for a in range(0, n, CHUNK):
-            b = min(a + CHUNK, n)
-            rc, Qc, itc = clib.pointwise_trajectory(X_phys[a:b], branch[0], F[a:b], p, q, st.K,
-                                                    st.k0, st.tolerance, st.max_iter)
-            if rc < 0:
-                k = a - rc - 1
-                raise UnreachableError(f"{traj.describe(k)}: J J^T singular in the pointwise step")
-            failed += rc
-            Q[a:b], its[a:b], q = Qc, itc, Qc[-1]
-            progress.update(b)
-    elif engine == "casadi":
-        failed, Q, its = _run_casadi(X, F, p, q0, st.K, st.k0, st.tolerance, st.max_iter,
-                                     progress)
-        progress.update(n)
+        failed, Q, its, k = _run_c(X_phys, branch[0], F, p, q0, st.K, st.k0, st.tolerance,
+                                   st.max_iter, progress)
     else:
-        raise ValueError(f"unknown engine {engine!r}")
+        failed, Q, its, k = _run_casadi(X, F, p, q0, st.K, st.k0, st.tolerance, st.max_iter,
+                                        progress)
+    progress.update(n)
     wall = time.perf_counter() - start
-    Q = Q.T
-    drift = ~on_branch_of(Q, traj.X, branch)
     info = {
         "iterations": {"total": int(its.sum()), "median": float(np.median(its)),
                        "max": int(its.max()), "not_converged_samples": int(failed)},
-        "gains": {"K": st.K, "k0": st.k0, "tolerance": st.tolerance, "max_iter": st.max_iter},
+        "gains": gains,
         "engine": engine,
     }
+    if k is not None:
+        q_start = q0 if k == 0 else Q[k - 1]
+        status = failure_status(traj, k, q_start, Q[k].copy(), int(its[k]), branch, p, st.K)
+        if failed:
+            status += f"; {failed} earlier samples reached max_iter = {st.max_iter}"
+        Q[k:] = np.nan  # no answer from the failed sample on
+        info["failed_sample"] = k
+        return Solution("pointwise", branch, Q.T, status, False, wall,
+                        {**info, "_iterations_per_sample": its})
+    Q = Q.T
+    drift = ~on_branch_of(Q, traj.X, branch)
     if failed:
         status = f"not converged: {failed} samples reached max_iter = {st.max_iter}"
     elif drift.any():

@@ -219,7 +219,7 @@ class Problem:
 
 
 def bound_vector(scenario: Scenario, reach_margin: float | None = None) -> np.ndarray:
-    """b of path_residuals from the scenario's limits and reach margin (absent: no bound)."""
+    """b of path_residuals from the scenario's limits, reach margin and head (absent: no bound)."""
     lim = scenario.limits
     margin = scenario.ocp.reach_margin if reach_margin is None else reach_margin
     given = {
@@ -230,6 +230,10 @@ def bound_vector(scenario: Scenario, reach_margin: float | None = None) -> np.nd
         rng = getattr(lim, f"theta{j}") or (-np.inf, np.inf)
         given |= {f"theta{j}_min": rng[0], f"theta{j}_max": rng[1]}
         given[f"tau{j}_max"] = getattr(lim, f"tau{j}_max") or np.inf
+    clearance = getattr(lim, "head_clearance", None)
+    given["clearance_min"] = -np.inf if clearance is None else clearance
+    head = scenario.head
+    given |= {"head_a": head.a, "head_b": head.b, "head_d": head.d}
     return np.array([given[name] for name in BOUND_NAMES], float)
 
 
@@ -242,8 +246,10 @@ def sample_groups(b: np.ndarray) -> tuple[SampleGroup, ...]:
         "joint ranges": any(np.isfinite(named[f"theta{j}_{s}"]) for j in (3, 4, 5)
                             for s in ("min", "max")),
         "torque ratings": any(np.isfinite(named[f"tau{j}_max"]) for j in (3, 4, 5)),
+        "head clearance": bool(np.isfinite(named["clearance_min"])),
     }
-    units = {"reach": "", "theta1 range": "rad", "joint ranges": "rad", "torque ratings": "N m"}
+    units = {"reach": "", "theta1 range": "rad", "joint ranges": "rad", "torque ratings": "N m",
+             "head clearance": "m"}
     return tuple(SampleGroup(name, rows, units[name]) for name, rows in RESIDUAL_GROUPS.items()
                  if can_bind[name])
 

@@ -11,7 +11,7 @@ from ocp.base.scenario import Branch, Scenario
 from ocp.methods.problem import Problem, statement
 from ocp.model.functions import evaluate
 from ocp.model.iik import arm_task
-from ocp.model.poses import torques
+from ocp.model.poses import clearances, torques
 from ocp.task.planner import Trajectory
 
 
@@ -65,6 +65,16 @@ def limit_report(prob: Problem, d2: np.ndarray) -> dict[str, Any]:
     }
 
 
+def clearance_report(sol: Solution, traj: Trajectory, scenario: Scenario) -> dict[str, Any]:
+    """The least clearance of joints 3-5 from the head, where and which joint, and whether a
+    joint left the head."""
+    c = clearances(sol.Q, scenario.robot.params(), scenario.head)
+    k = int(np.argmin(c.min(axis=0)))
+    return {"min_clearance_m": float(c[:, k].min()),
+            "min_clearance_joint": int(3 + c[:, k].argmin()),
+            "min_clearance_at": traj.describe(k), "outside_head": bool(c.min() < 0)}
+
+
 def measures(sol: Solution, traj: Trajectory, scenario: Scenario) -> dict[str, Any]:
     """The summary.json entry of one method (status only if it produced no trajectory)."""
     if not np.isfinite(sol.Q).all():
@@ -81,6 +91,7 @@ def measures(sol: Solution, traj: Trajectory, scenario: Scenario) -> dict[str, A
         "peak_torque_Nm": [float(x) for x in peak],
         # The peak objective's value: max_i |tau_i| / tau_i_max (1 N m where no rating).
         "peak_over_rating": float((peak / prob.ratings()).max()),
+        **clearance_report(sol, traj, scenario),
         "wall_s": sol.wall_s,
         "status": sol.status,
         "ok": sol.ok,

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 import symbolic.generated
-from symbolic.generated import OCP_STAGE
+from symbolic.generated import BOUND_NAMES, OCP_STAGE
 
 GENERATED = Path(symbolic.generated.__file__).parent
 HANDWRITTEN = Path(__file__).parent / "c"
@@ -82,25 +82,32 @@ def build(extra_flags: tuple[str, ...] = (), sources: Files = SOURCES, headers: 
 
 _D = ctypes.POINTER(ctypes.c_double)
 _I = ctypes.POINTER(ctypes.c_int)
+_INT, _DBL = ctypes.c_int, ctypes.c_double
+#: Every public function of headscan.h returns an int status (0: success, see the header).
 _SIGNATURES = {
-    "headscan_dgm": (None, [_D, _D, _D]),
-    "headscan_jacobian": (None, [_D, _D, _D]),
-    "headscan_igm": (ctypes.c_int, [_D, ctypes.c_double, ctypes.c_int, ctypes.c_int, _D, _D]),
-    "headscan_static_torques": (None, [_D, _D, _D, _D]),
-    "headscan_criterion_gradient": (None, [_D, _D, _D, _D]),
-    "headscan_pointwise_step": (ctypes.c_int, [_D, _D, _D, _D, ctypes.c_double, ctypes.c_double,
-                                               _D]),
+    "headscan_dgm": (_INT, [_D, _D, _D]),
+    "headscan_jacobian": (_INT, [_D, _D, _D]),
+    "headscan_igm": (_INT, [_D, _DBL, _INT, _INT, _D, _D]),
+    "headscan_static_torques": (_INT, [_D, _D, _D, _D]),
+    "headscan_criterion_gradient": (_INT, [_D, _D, _D, _D]),
+    "headscan_inverse_dynamics": (_INT, [_D, _D, _D, _D, _D, _D, _D]),
+    "headscan_pointwise_step": (_INT, [_D, _D, _D, _D, _DBL, _DBL, _D]),
+    "headscan_valid_interval": (
+        _INT, [_D, _D, _DBL, _INT, _INT, _D, _D, _DBL, _DBL, _DBL, _DBL, _D, _D]),
     "headscan_valid_intervals": (
-        None,
-        [ctypes.c_int, _D, _D, _D, ctypes.c_int, ctypes.c_int, _D, _D, ctypes.c_double,
-         ctypes.c_double, ctypes.c_double, ctypes.c_double, _D, _D, _I],
+        _INT,
+        [_INT, _D, _D, _D, _INT, _INT, _D, _D, _DBL, _DBL, _DBL, _DBL, _D, _D, _I],
     ),
     "headscan_pointwise_trajectory": (
-        ctypes.c_int,
-        [ctypes.c_int, _D, ctypes.c_int, _D, _D, _D, ctypes.c_double, ctypes.c_double,
-         ctypes.c_double, ctypes.c_int, _D, _I],
+        _INT, [_INT, _D, _INT, _D, _D, _D, _DBL, _DBL, _DBL, _INT, _D, _I],
     ),
 }
+#: headscan.h's status for an argument outside its documented range, and the trajectory's.
+BAD_ARGUMENT = -1
+TRAJECTORY_BAD_ARGUMENT = -(2**31)  # INT_MIN
+INT_MAX = 2**31 - 1
+#: Inertia entries of links 3-5 (HEADSCAN_NINERTIA), the order of INERTIA_NAMES.
+NINERTIA = 18
 
 
 def load_library(path: Path) -> ctypes.CDLL:
@@ -155,20 +162,40 @@ def ptr(a: np.ndarray) -> ctypes._Pointer:
     return a.ctypes.data_as(_D)
 
 
+def _c_int(name: str, value: int, low: int, high: int = INT_MAX) -> int:
+    """value as a C int in [low, high]; refused (ValueError), never wrapped as ctypes would."""
+    if not low <= value <= high:
+        raise ValueError(f"{name} = {value} is outside [{low}, {high}] (a C int)")
+    return value
+
+
 def pointwise_trajectory(X: np.ndarray, branch_i: int, F: np.ndarray, p: np.ndarray,
                          q0: np.ndarray, K: float, k0: float, tol: float, max_iter: int
                          ) -> tuple[int, np.ndarray, np.ndarray]:
-    """Run headscan_pointwise_trajectory: (status, Q (N, 5), iterations (N,))."""
+    """Run headscan_pointwise_trajectory: (status, Q (N, 5), iterations (N,)).
+
+    status >= 0 counts the samples that did not converge; -(k + 1) says the step failed at
+    sample k (J J^T singular, or the next iterate not finite): Q[:k] are answers, Q[k] is the
+    last finite iterate and iterations[k] the step that failed, later rows are NaN and 0.
+    Arguments outside headscan.h's ranges (a C int that does not fit included) raise
+    ValueError."""
     X = np.ascontiguousarray(X, float)
     F = np.ascontiguousarray(F, float)
-    n = X.shape[0]
-    Q = np.zeros((n, 5))
+    n = _c_int("samples", X.shape[0], 0)
+    if X.shape != (n, 4) or F.shape != (n, 3):
+        raise ValueError(f"X {X.shape} and F {F.shape} are not (n, 4) and (n, 3)")
+    max_iter = _c_int("max_iter", int(max_iter), 1, INT_MAX - 1)
+    Q = np.full((n, 5), np.nan)
     its = np.zeros(n, dtype=np.intc)
     status = library().headscan_pointwise_trajectory(
-        n, ptr(X), branch_i, ptr(F), ptr(np.ascontiguousarray(p, float)),
-        ptr(np.ascontiguousarray(q0, float)), K, k0, tol, max_iter, ptr(Q),
-        its.ctypes.data_as(_I),
+        n, ptr(X), _c_int("branch i", int(branch_i), -INT_MAX - 1), ptr(F),
+        ptr(np.ascontiguousarray(p, float)), ptr(np.ascontiguousarray(q0, float)), K, k0, tol,
+        max_iter, ptr(Q), its.ctypes.data_as(_I),
     )
+    if status == TRAJECTORY_BAD_ARGUMENT:
+        raise ValueError(
+            f"headscan_pointwise_trajectory refused its arguments (branch i = {branch_i}, "
+            f"K = {K}, k0 = {k0}, tol = {tol}, max_iter = {max_iter}, p and q0 finite?)")
     return status, Q, its
 
 
@@ -177,14 +204,23 @@ def valid_intervals(X: np.ndarray, F: np.ndarray, d2: np.ndarray, branch: tuple[
                     step: float = 0.01, tol: float = 1e-9
                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """headscan_valid_intervals: (lo, hi, ok) per sample for X (N, 4), F (N, 3), d2 (N,) and the
-    bound vector b of the per-sample constraints."""
+    bound vector b of the per-sample constraints (c4_max above 1 counts as 1). Arguments
+    outside headscan.h's ranges (NaN bounds, a bad branch or stroke, step <= 0) raise
+    ValueError."""
     X, F = np.ascontiguousarray(X, float), np.ascontiguousarray(F, float)
     d2 = np.ascontiguousarray(d2, float)
-    n = d2.size
+    b = np.ascontiguousarray(b, float)
+    n = _c_int("samples", d2.size, 0)
+    if X.shape != (n, 4) or F.shape != (n, 3) or b.shape != (len(BOUND_NAMES),):
+        raise ValueError(f"X {X.shape}, F {F.shape}, b {b.shape} do not fit {n} samples")
     lo, hi = np.full(n, np.nan), np.full(n, np.nan)
     ok = np.zeros(n, dtype=np.intc)
-    library().headscan_valid_intervals(
-        n, ptr(X), ptr(F), ptr(d2), branch[0], branch[1], ptr(np.ascontiguousarray(p, float)),
-        ptr(np.ascontiguousarray(b, float)), stroke[0], stroke[1], step, tol, ptr(lo), ptr(hi),
-        ok.ctypes.data_as(_I))
+    status = library().headscan_valid_intervals(
+        n, ptr(X), ptr(F), ptr(d2), _c_int("branch i", int(branch[0]), -INT_MAX - 1),
+        _c_int("branch j", int(branch[1]), -INT_MAX - 1), ptr(np.ascontiguousarray(p, float)),
+        ptr(b), stroke[0], stroke[1], step, tol, ptr(lo), ptr(hi), ok.ctypes.data_as(_I))
+    if status == BAD_ARGUMENT:
+        raise ValueError(
+            f"headscan_valid_intervals refused its arguments (branch {list(branch)}, stroke "
+            f"{list(stroke)}, step {step}, tol {tol}, b {b.tolist()})")
     return lo, hi, ok.astype(bool)

@@ -2,7 +2,8 @@
 
 Every Function takes column vectors in the order of the generated code: q (5), dq (5), ddq (5),
 X (4), d2, si, sj (scalars, si/sj = +1 / -1 for branch i/j = 1 / 2), F (3, force ON the end
-effector in F0 [N]), p (17, in the order of ``symbolic.generated.PARAM_NAMES``), I (18, inertias).
+effector in F0 [N]), p (17, in the order of ``symbolic.generated.PARAM_NAMES``), I (18, inertias),
+b (the bounds of path_residuals, ``symbolic.generated.BOUND_NAMES``), h (3, the head [a, b, d]).
 Matrix outputs are returned as CasADi matrices of the documented shape.
 """
 
@@ -20,7 +21,7 @@ from symbolic.generated import BOUND_NAMES, PARAM_NAMES, model
 NPARAM = len(PARAM_NAMES)
 NINERTIA = 18
 SIZES = {"q": 5, "dq": 5, "ddq": 5, "X": 4, "d2": 1, "si": 1, "sj": 1, "F": 3, "p": NPARAM,
-         "I": NINERTIA, "b": len(BOUND_NAMES)}
+         "I": NINERTIA, "b": len(BOUND_NAMES), "h": 3}
 ARGS = {
     "dgm": ("q", "p"),
     "jacobian": ("q", "p"),
@@ -37,18 +38,19 @@ ARGS = {
     "inverse_dynamics": ("q", "dq", "ddq", "F", "p", "I"),
     "frame_origins": ("q", "p"),
     "frame_axes": ("q", "p"),
+    "clearances": ("q", "p", "h"),
     "probe_axis": ("q", "p"),
 }
 
 #: Math namespace that makes the generated code build CasADi SX graphs.
 CASADI_MATH = SimpleNamespace(
-    sin=ca.sin, cos=ca.cos, sqrt=ca.sqrt, atan2=ca.atan2, fmax=ca.fmax, abs=ca.fabs,
-    floor=ca.floor, pi=math.pi
+    sin=ca.sin, cos=ca.cos, sqrt=ca.sqrt, atan2=ca.atan2, fmax=ca.fmax, fmin=ca.fmin,
+    abs=ca.fabs, floor=ca.floor, where=ca.if_else, skip=lambda cond: False, pi=math.pi
 )
 #: Math namespace that makes the generated code evaluate NumPy arrays elementwise.
 NUMPY_MATH = SimpleNamespace(
-    sin=np.sin, cos=np.cos, sqrt=np.sqrt, atan2=np.arctan2, fmax=np.fmax, abs=np.abs,
-    floor=np.floor, pi=math.pi
+    sin=np.sin, cos=np.cos, sqrt=np.sqrt, atan2=np.arctan2, fmax=np.fmax, fmin=np.fmin,
+    abs=np.abs, floor=np.floor, where=np.where, skip=lambda cond: bool(np.all(cond)), pi=math.pi
 )
 
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ocp.base.scenario import Branch
+from ocp.base.scenario import Branch, Head
 from ocp.model.functions import evaluate
 
 
@@ -34,3 +34,9 @@ def criterion(Q: np.ndarray, F: np.ndarray, p: np.ndarray) -> np.ndarray:
 def torques(Q: np.ndarray, F: np.ndarray, p: np.ndarray) -> np.ndarray:
     """Static holding torques tau3..tau5 (3, ...) [N m] (eq. 23)."""
     return evaluate("static_torques", Q, F, p)
+
+
+def clearances(Q: np.ndarray, p: np.ndarray, head: Head) -> np.ndarray:
+    """Signed distance (3, ...) [m] of the joint centres 3, 4, 5 (O2, O3, O4) from the head's
+    inner surface, positive inside (symbolic/clearance.py)."""
+    return evaluate("clearances", Q, p, np.array([head.a, head.b, head.d]))

@@ -145,3 +145,47 @@ def fig_criterion(traj: Trajectory, curves: dict[str, np.ndarray], title: str, p
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=5, fontsize=8)
     ax.grid(alpha=0.3)
     return _save(fig, path)
+
+
+def fig_clearance(traj: Trajectory, curves: dict[str, np.ndarray], limit: float | None,
+                  title: str, path: Path) -> Path:
+    """The smallest clearance of joints 3-5 from the head over time, per method, with the limit
+    (negative: a joint outside the head)."""
+    fig, ax = plt.subplots(figsize=(11, 4.2))
+    shade_contact(ax, traj)
+    for name, c in curves.items():
+        color, ls = STYLE.get(name, ("C4", "-"))
+        ax.plot(traj.t, c, color=color, ls=ls, lw=1.2, label=f"{name} (least {c.min():.3f} m)")
+    ax.axhline(0.0, color="k", lw=1.0, label="head surface")
+    if limit is not None:
+        ax.axhline(limit, color="C1", lw=1.0, ls="-.", label=f"limits.head_clearance {limit} m")
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel("least clearance of joints 3-5 [m]")
+    ax.set_title(title)
+    ax.legend(loc="lower right", fontsize=8)
+    ax.grid(alpha=0.3)
+    return _save(fig, path)
+
+
+def fig_peak_torques(peaks: dict[str, np.ndarray], ratings: np.ndarray | None, title: str,
+                     path: Path) -> Path:
+    """max |tau_i| over the trajectory per joint and method, beside the ratings where given."""
+    fig, ax = plt.subplots(figsize=(8, 4.2))
+    width = 0.8 / max(len(peaks), 1)
+    x = np.arange(3)
+    for n, (name, peak) in enumerate(peaks.items()):
+        color, _ = STYLE.get(name, ("C4", "-"))
+        bars = ax.bar(x + (n - (len(peaks) - 1) / 2) * width, peak, width, color=color,
+                      label=name)
+        ax.bar_label(bars, fmt="%.2f", fontsize=7)
+    if ratings is not None:
+        for i, r in enumerate(ratings):
+            if np.isfinite(r):
+                ax.hlines(r, i - 0.45, i + 0.45, color="k", ls="-.", lw=1.0,
+                          label="rating" if i == 0 else None)
+    ax.set_xticks(x, ["joint 3", "joint 4", "joint 5"])
+    ax.set_ylabel("peak |tau_i| [N m]")
+    ax.set_title(title)
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3, axis="y")
+    return _save(fig, path)

@@ -18,40 +18,40 @@ REPORT_POINTS = [
      "`task.probe_axis = \"normal\"` is the default. With the tangent as printed, the wrist sits "
      "outside the head and, with L1 = 1.2, penetrations 0 and 1 cannot be reached; `points` "
      "reports them as unreachable.",
-     "tests/test_points.py::test_tangent_axis_makes_the_first_penetrations_unreachable"),
+     "tests/analysis/test_points.py::test_tangent_axis_makes_the_first_penetrations_unreachable"),
     ("The sign of f_{n+1} in eq. 21 against eq. 23",
      "For a force F ON the end effector, the recursion needs f_{n+1} = -F (the report writes "
      "+F_reac). The report's own k-form (eq. 23) is the -F result. The toolkit checks this "
      "against Pinocchio, and separately against the identity 'a downward push M g0 equals a "
      "payload M'.",
-     "tests/test_model.py::test_force_sign_convention, test_static_torques_match_pinocchio, "
+     "tests/model/test_model.py::test_force_sign_convention, test_static_torques_match_pinocchio, "
      "test_k_form_equals_recursion"),
     ("\"k3 sin s3\" in eq. 23",
      "Read as k3 s3. The recursion agrees with that reading to 1e-12.",
-     "tests/test_model.py::test_k_form_equals_recursion"),
+     "tests/model/test_model.py::test_k_form_equals_recursion"),
     ("Eq. 27 against eq. 19-20",
      "Eq. 27 (pseudo-inverse, no dJ/dt term; as printed it subtracts J X_dot, which does not even "
      "have matching sizes) gives rates that do not follow the chosen d2(t). The toolkit uses "
      "the augmented 5x5 system with dJ/dt, which matches finite differences of Q(t).",
-     "tests/test_iik.py"),
+     "tests/model/test_iik.py"),
     ("The task is physical: every IGM branch must realise it",
      "On branch i = 2 the table turns by pi and the arm's plane is reversed, so eq. 7-10 with "
      "alpha unchanged point the probe at the mirror image of v. The toolkit uses alpha_arm = "
      "-alpha on i = 2. Every branch then puts the tip at C with the probe along v.",
-     "tests/test_igm.py::test_every_branch_realises_the_physical_task, "
+     "tests/model/test_igm.py::test_every_branch_realises_the_physical_task, "
      "test_report_branch2_mirrors_the_probe"),
     ("Joint ranges, stroke, axis speed and acceleration are not given",
      "Documented defaults in environment.toml (stroke [0, 1.5] m, 0.1 m/s, 0.1 m/s^2, IGUS ranges "
      "+-1.6/+-2.6/+-2.6 rad), all configurable. The OCP respects them and is checked on every "
      "sample.",
-     "tests/test_ocp.py::test_feasible_on_every_sample"),
+     "tests/methods/test_ocp.py::test_feasible_on_every_sample"),
     ("Eq. 9 in the English brief",
      "The brief's transcription flips the sign of the s4 term in s3. The report's printed eq. 9 "
      "is right, and the IGM round-trips to 1e-10.",
-     "tests/test_igm.py::test_igm_inverts_dgm_on_the_origin_branch"),
+     "tests/model/test_igm.py::test_igm_inverts_dgm_on_the_origin_branch"),
     ("Eq. 22 projects on z_i",
      "Joint i turns about z_{i-1} (DH), so the torques project on z_{i-1}.",
-     "tests/test_model.py::test_static_torques_match_pinocchio"),
+     "tests/model/test_model.py::test_static_torques_match_pinocchio"),
 ]
 
 
@@ -135,6 +135,67 @@ def _case_section(root: Path, case: str, title: str) -> list[str]:
         if (root / case / name).exists():
             out += [f"![{caption}]({case}/{name})", f"*{caption}*", ""]
     return out
+
+
+#: The head-clearance study: (folder, objective), both with CLEARANCE_SET.
+CLEARANCE_CASES = (("clearance", "integral"), ("clearance_peak", "peak"))
+CLEARANCE_SET = "--set limits.head_clearance=0.08"
+
+
+def _clearance_section(root: Path) -> list[str]:
+    if not all((root / c / "summary.json").exists() for c, _ in CLEARANCE_CASES):
+        return []
+    base = json.loads((root / "noload" / "summary.json").read_text())["methods"]
+    out = ["## Head clearance and peak torque", "",
+           "The same inspection with `limits.head_clearance = 0.08` m: every joint centre of the "
+           "IGUS arm (joints 3, 4, 5) stays 8 cm inside the head's surface, the half-width of an "
+           "IGUS joint housing (about 0.1 m across) plus 3 cm. Solved with the integral "
+           "objective and with the peak objective (`ocp.objective = \"peak\"`: the largest "
+           "|tau_i| over the inspection).", "",
+           "| run | method | criterion [N² m² s] | peak tau3, tau4, tau5 [N m] | least clearance "
+           "[m] (joint, where) | outside the head | within all limits |",
+           "|---|---|---|---|---|---|---|"]
+    runs = {}
+    for case, objective in CLEARANCE_CASES:
+        s = json.loads((root / case / "summary.json").read_text())
+        runs[objective] = s["methods"]
+        cmd = f"`headscan solve environment.toml --out results/{case} {CLEARANCE_SET}" + (
+            " --set ocp.objective='peak'`" if objective == "peak" else "`")
+        for name, m in s["methods"].items():
+            if "objective" not in m:
+                out.append(f"| {cmd} | {name} | - | - | - | - | {m['status']} |")
+                continue
+            peaks = ", ".join(f"{x:.2f}" for x in m["peak_torque_Nm"])
+            out.append(f"| {cmd} | {name} | {m['objective']:.1f} | {peaks} | "
+                       f"{m['min_clearance_m']:.3f} (joint {m['min_clearance_joint']}, "
+                       f"{m['min_clearance_at']}) | {'yes' if m['outside_head'] else 'no'} | "
+                       f"{'yes' if m['within_limits'] else 'no'} |")
+    words = []
+    integral, peak = runs["integral"], runs["peak"]
+    for name in ("intuitive", "pointwise"):
+        m = integral.get(name, {})
+        if "min_clearance_m" in m:
+            where = "outside the head" if m["outside_head"] else "inside the head"
+            words.append(f"the report's {name} choice brings joint {m['min_clearance_joint']} to "
+                         f"{m['min_clearance_m']:.3f} m ({where}, at {m['min_clearance_at']})")
+    o, o0, op = integral.get("ocp", {}), base.get("ocp", {}), peak.get("ocp", {})
+    if "objective" in o and "objective" in o0:
+        words.append(f"the OCP keeps at least {o['min_clearance_m']:.3f} m, and the clearance "
+                     f"costs {100 * (o['objective'] / o0['objective'] - 1):+.2f} % in criterion "
+                     f"against the OCP without it (least clearance there "
+                     f"{o0['min_clearance_m']:.3f} m)")
+    if "objective" in o and "objective" in op:
+        words.append(f"the peak objective lowers the largest torque from "
+                     f"{max(o['peak_torque_Nm']):.2f} to {max(op['peak_torque_Nm']):.2f} N m at "
+                     f"{100 * (op['objective'] / o['objective'] - 1):+.0f} % criterion")
+    if words:
+        out += ["", "Reading: " + "; ".join(words) + "."]
+    for case, _ in CLEARANCE_CASES:
+        for name, caption in (("clearance.png", "least clearance of joints 3-5 over time"),
+                              ("peak_torques.png", "peak torque per joint")):
+            if (root / case / name).exists():
+                out += ["", f"![{case}: {caption}]({case}/{name})", f"*{case}: {caption}.*"]
+    return [*out, ""]
 
 
 def _bench_section(root: Path) -> list[str]:
@@ -272,8 +333,9 @@ def _sweep_section(root: Path) -> list[str]:
 def render(root: Path) -> str:
     """The whole results page from the files under ``root`` (results/)."""
     out = ["# Results", "",
-           "Generated by `python -m ocp.report results` from the JSON and CSV files next to this "
-           "page (`make results` regenerates everything). Every number comes from those files.",
+           "Generated by `python -m ocp.outputs.report results` from the JSON and CSV files next "
+           "to this page (`make results` regenerates everything). Every number comes from those "
+           "files.",
            ""]
     for case, title in CASES:
         if (root / case / "summary.json").exists():
@@ -285,6 +347,7 @@ def render(root: Path) -> str:
                 "frames.*", "",
                 "Animation of the whole inspection (OCP solution, 5× real time): "
                 "[inspection.gif](inspection.gif)", ""]
+    out += _clearance_section(root)
     out += _bench_section(root)
     out += _sweep_section(root)
     out += ["## Points of the report that were wrong or open", "",

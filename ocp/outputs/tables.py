@@ -7,13 +7,13 @@ from pathlib import Path
 import numpy as np
 
 CSV_COLUMNS = ("t", "x", "y", "z", "alpha", "theta1", "d2", "theta3", "theta4", "theta5",
-               "tau3", "tau4", "tau5", "fx", "fy", "fz")
+               "tau3", "tau4", "tau5", "fx", "fy", "fz", "clearance")
 
 
 def trajectory_table(t: np.ndarray, X: np.ndarray, Q: np.ndarray, tau: np.ndarray,
-                     F: np.ndarray) -> np.ndarray:
-    """Rows of the trajectory CSV, columns CSV_COLUMNS."""
-    return np.column_stack([t, X.T, Q.T, tau.T, F.T])
+                     F: np.ndarray, clearance: np.ndarray) -> np.ndarray:
+    """Rows of the trajectory CSV, columns CSV_COLUMNS (clearance: the least of joints 3-5 [m])."""
+    return np.column_stack([t, X.T, Q.T, tau.T, F.T, clearance])
 
 
 def write_csv(path: Path, table: np.ndarray) -> None:

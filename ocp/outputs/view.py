@@ -37,6 +37,7 @@ from ocp.base.files import Staging
 from ocp.base.progress import Progress
 from ocp.base.scenario import Head, Scenario, load
 from ocp.model.functions import evaluate
+from ocp.model.poses import clearances
 from ocp.outputs.figures import case_label
 from ocp.task.head import surface_height
 from ocp.task.planner import PlanningError, Trajectory, plan
@@ -306,6 +307,12 @@ def title(traj: Trajectory, Q: np.ndarray, k: int) -> str:
             f"d2 = {Q[1, k]:.3f} m")
 
 
+def closest_joint(scenario: Scenario, q: np.ndarray) -> tuple[int, float]:
+    """The joint (3, 4 or 5) nearest the head's surface at pose q, and its clearance [m]."""
+    c = clearances(q, scenario.robot.params(), scenario.head)
+    return int(3 + np.argmin(c)), float(c.min())
+
+
 def _legend(fig: plt.Figure, ncol: int = 5, fontsize: float = 8) -> None:
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
@@ -324,6 +331,8 @@ def _legend(fig: plt.Figure, ncol: int = 5, fontsize: float = 8) -> None:
                label="penetration to do"),
         Line2D([], [], color=COLORS["current"], ls="none", marker="o", ms=8, mfc="none",
                mew=1.5, label="current penetration"),
+        Line2D([], [], color="C1", ls="none", marker="o", ms=8, mfc="none", mew=1.6,
+               label="joint closest to the head"),
         Line2D([], [], color=COLORS["head"], lw=0.8, label="head, inner surface (cut away)"),
     ]
     fig.legend(handles=handles, loc="lower center", ncol=ncol, fontsize=fontsize,
@@ -350,7 +359,11 @@ def draw_instants(scenario: Scenario, traj: Trajectory, Q: np.ndarray, ks: Seque
         setup_axes(ax, scenario, traj, bounds)
         draw_penetrations(ax, traj, k)
         drawn.append(draw_machine(ax, machine_geometry(Q[:, k], p, scenario.limits.d2, bounds)))
-        ax.set_title(title(traj, Q, k), fontsize=10, y=0.97)
+        joint, gap = closest_joint(scenario, Q[:, k])
+        origin = evaluate("frame_origins", Q[:, k], p).reshape(3, 6)[:, joint - 1]
+        ax.plot(*origin[:, None], ls="none", marker="o", ms=9, mfc="none", mec="C1", mew=1.6)
+        ax.set_title(f"{title(traj, Q, k)}, closest to the head: joint {joint}, {gap:.3f} m",
+                     fontsize=10, y=0.97)
     fig.suptitle(figure_title(scenario, branch), fontsize=11)
     _legend(fig)
     bottom = 0.8 / (5.4 * rows + 0.8)

@@ -223,10 +223,10 @@ def pinocchio_timings(scenario: Scenario, poses: dict[str, np.ndarray], repeats:
 
 def pointwise_timings(scenario: Scenario, repeats: int, quick: bool, python_repeats: int = 1
                       ) -> dict[str, Any]:
-    """ocp.methods.pointwise.solve over the default trajectory (quick: its first three penetrations)
-    with engine "c" (repeats runs) and "casadi" (python_repeats runs; about 30 s each on the
-    whole trajectory): wall time [s], median of runs, and their agreement."""
-    from ocp.methods.pointwise import solve
+    """ocp.methods.pointwise.iterate over the default trajectory (quick: its first three
+    penetrations) with engine "c" (repeats runs) and "casadi" (python_repeats runs; about 30 s
+    each on the whole trajectory): wall time [s], median of runs, and their agreement."""
+    from ocp.methods.pointwise import iterate
     from ocp.task.head import penetrations
     from ocp.task.planner import plan
 
@@ -239,7 +239,7 @@ def pointwise_timings(scenario: Scenario, repeats: int, quick: bool, python_repe
     for engine, n in (("c", repeats), ("casadi", max(1, python_repeats))):
         for _ in range(n):
             t0 = time.perf_counter()
-            sols[engine] = solve(traj, scenario, engine=engine)
+            sols[engine] = iterate(traj, scenario, engine=engine)
             runs[engine].append(time.perf_counter() - t0)
     c, py = (statistics.median(runs[e]) for e in ("c", "casadi"))
     steps = sols["c"].info["iterations"]["total"]

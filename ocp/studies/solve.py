@@ -15,17 +15,15 @@ from ocp.base.files import Staging
 from ocp.base.scenario import Scenario
 from ocp.methods import intuitive, optimal, pointwise
 from ocp.methods.solution import Solution, measures
-from ocp.model.poses import criterion, torques
+from ocp.model.poses import clearances, criterion, torques
 from ocp.outputs import figures
 from ocp.outputs.tables import trajectory_table, write_csv
 from ocp.task.planner import Trajectory, plan
 
 Method = Callable[[Trajectory, Scenario, bool], Solution]
-METHODS: dict[str, Method] = {
-    "intuitive": lambda traj, sc, quiet: intuitive.solve(traj, sc),
-    "pointwise": lambda traj, sc, quiet: pointwise.solve(traj, sc, quiet=quiet),
-    "ocp": lambda traj, sc, quiet: optimal.solve(traj, sc, quiet=quiet),
-}
+#: The methods, one signature: solve(traj, scenario, quiet) -> Solution.
+METHODS: dict[str, Method] = {"intuitive": intuitive.solve, "pointwise": pointwise.solve,
+                              "ocp": optimal.solve}
 
 
 def solve_all(scenario: Scenario, methods: list[str], quiet: bool = False
@@ -97,8 +95,9 @@ def solve_into(stage: Staging, scenario: Scenario, methods: list[str], quiet: bo
     for name, sol in sols.items():
         if sol.ok:
             tau = torques(sol.Q, traj.F, p)
-            stage.write(f"trajectory_{name}.csv", lambda path, s=sol, t=tau: write_csv(
-                path, trajectory_table(traj.t, traj.X, s.Q, t, traj.F)))
+            least = clearances(sol.Q, p, scenario.head).min(axis=0)
+            stage.write(f"trajectory_{name}.csv", lambda path, s=sol, t=tau, c=least: write_csv(
+                path, trajectory_table(traj.t, traj.X, s.Q, t, traj.F, c)))
     if "pointwise" in sols and sols["pointwise"].ok:
         summary["validation"] = validate_pointwise(traj, sols, scenario, stage, case,
                                                    make_figures, quiet)
@@ -176,5 +175,15 @@ def compare_figures(traj: Trajectory, sols: dict[str, Solution], scenario: Scena
         stage.write("ocp_criterion.png", lambda path: figures.fig_criterion(
             traj, crit, f"Criterion over time ({case}); lower bound: per-sample global minimum "
                         f"without rate limits", path))
+    if ok:
+        least = {n: clearances(s.Q, p, scenario.head).min(axis=0) for n, s in ok.items()}
+        stage.write("clearance.png", lambda path: figures.fig_clearance(
+            traj, least, scenario.limits.head_clearance,
+            f"Least clearance of joints 3-5 from the head ({case})", path))
+        lim = scenario.limits
+        ratings = np.array([getattr(lim, f"tau{j}_max") or np.inf for j in (3, 4, 5)])
+        stage.write("peak_torques.png", lambda path: figures.fig_peak_torques(
+            {n: np.abs(t).max(axis=1) for n, t in tau.items()}, ratings,
+            f"Peak IGUS joint torques ({case}, objective {scenario.ocp.objective})", path))
 
 

@@ -30,6 +30,7 @@ from ocp.base.errors import UserError
 from ocp.base.files import atomic_path, write_text
 from ocp.base.progress import Progress
 from ocp.base.scenario import (
+    KEYS,
     Scenario,
     ScenarioError,
     apply_override,
@@ -40,7 +41,7 @@ from ocp.base.scenario import (
 from ocp.task.planner import PlanningError, schedule
 
 FIELDS = ("case", "status", "ok", "objective", "peak_tau3", "peak_tau4", "peak_tau5",
-          "within_ratings", "d2_min", "d2_max", "branch", "pointwise_status",
+          "within_ratings", "min_clearance_m", "d2_min", "d2_max", "branch", "pointwise_status",
           "pointwise_objective", "wall_s")
 #: Journal field: the SHA-256 of what defines the row's case (case_digest).
 DIGEST = "case_sha256"
@@ -151,6 +152,7 @@ def solve_case(env: str, base: tuple[str, ...], overrides: tuple[str, ...],
             row["objective"] = m["objective"]
             row["peak_tau3"], row["peak_tau4"], row["peak_tau5"] = m["peak_torque_Nm"]
             row["d2_min"], row["d2_max"] = m["d2_min"], m["d2_max"]
+            row["min_clearance_m"] = m["min_clearance_m"]
             ratings = (sc.limits.tau3_max, sc.limits.tau4_max, sc.limits.tau5_max)
             if any(r is not None for r in ratings):
                 row["within_ratings"] = all(r is None or peak <= r for r, peak in
@@ -227,14 +229,9 @@ def write_csv(path: Path, rows: list[dict[str, Any]], keys: list[str]) -> None:
     write_text(path, buf.getvalue())
 
 
-UNITS = {"robot.L1": "m", "robot.L2": "m", "robot.L3": "m", "robot.L4": "m",
-         "robot.payload_mass": "kg", "task.force": "N", "task.v_max": "m/s", "task.a_max": "m/s²",
-         "task.dwell": "s", "limits.d2_speed": "m/s", "limits.d2_accel": "m/s²"}
-
-
 def label(key: str, value: Any = None) -> str:
-    """'robot.L1 [m]' or 'robot.payload_mass = 3 kg'."""
-    unit = UNITS.get(key, "")
+    """'robot.L1 [m]' or 'robot.payload_mass = 3 kg', the unit from the scenario's schema."""
+    unit = KEYS[key].unit if key in KEYS else ""
     if value is None:
         return f"{key} [{unit}]" if unit else key
     return f"{key} = {value:g} {unit}".rstrip() if isinstance(value, int | float) else \

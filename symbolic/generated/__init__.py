@@ -3,9 +3,9 @@
 #: Order of the model parameter vector p (symbolic/parameters.py).
 PARAM_NAMES = ('L1', 'L2', 'L3', 'L4', 'm3', 'c3x', 'c3y', 'c3z', 'm4', 'c4x', 'c4y', 'c4z', 'm5', 'c5x', 'c5y', 'c5z', 'M')
 #: Order of the bound vector b of path_residuals (symbolic/constraints.py).
-BOUND_NAMES = ('c4_max', 'theta1_min', 'theta1_max', 'theta3_min', 'theta3_max', 'theta4_min', 'theta4_max', 'theta5_min', 'theta5_max', 'tau3_max', 'tau4_max', 'tau5_max')
+BOUND_NAMES = ('c4_max', 'theta1_min', 'theta1_max', 'theta3_min', 'theta3_max', 'theta4_min', 'theta4_max', 'theta5_min', 'theta5_max', 'tau3_max', 'tau4_max', 'tau5_max', 'clearance_min', 'head_a', 'head_b', 'head_d')
 #: Rows of path_residuals per constraint group: name -> (first, end).
-RESIDUAL_GROUPS = {'reach': (0, 1), 'theta1 range': (1, 3), 'joint ranges': (3, 9), 'torque ratings': (9, 12)}
+RESIDUAL_GROUPS = {'reach': (0, 1), 'theta1 range': (1, 3), 'joint ranges': (3, 9), 'torque ratings': (9, 12), 'head clearance': (12, 15)}
 #: Joint types of Table 1, joint 1 first.
 JOINT_TYPES = ('revolute', 'prismatic', 'revolute', 'revolute', 'revolute')
 #: Gravitational acceleration g0 [m/s^2] (eq. 21).

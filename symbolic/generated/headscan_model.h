@@ -3,8 +3,8 @@
 #define HEADSCAN_MODEL_H
 
 #define HEADSCAN_NPARAM 17
-#define HEADSCAN_NBOUND 12
-#define HEADSCAN_NRESIDUAL 12
+#define HEADSCAN_NBOUND 16
+#define HEADSCAN_NRESIDUAL 15
 
 /* X = [x, y, z, alpha_arm] (eq. 5). out: 4x1. */
 void headscan_dgm_eval(const double *q, const double *p, double *out);
@@ -32,7 +32,9 @@ void headscan_inverse_dynamics_eval(const double *q, const double *dq, const dou
 void headscan_frame_origins_eval(const double *q, const double *p, double *out);
 /* z_0..z_5 in F0, 3x6 row-major. out: 3x6. */
 void headscan_frame_axes_eval(const double *q, const double *p, double *out);
-/* Per-sample constraint rows at the IGM pose of d2, feasible where <= 0 (symbolic/constraints.py). out: 12x1. */
+/* Signed distances [m] of O2, O3, O4 (joints 3-5) from the head's surface, positive inside; h = [a, b, d] (symbolic/clearance.py). out: 3x1. */
+void headscan_clearances_eval(const double *q, const double *p, const double *h, double *out);
+/* Per-sample constraint rows at the IGM pose of d2, feasible where <= 0 (symbolic/constraints.py). out: 15x1. */
 void headscan_path_residuals_eval(const double *X, const double *F, double d2, double si, double sj, const double *p, const double *b, double *out);
 /* Rows (d_i, theta_i, a_i, alpha_i) of Table 1 at q, 5x4 row-major. out: 5x4. */
 void headscan_dh_table_eval(const double *q, const double *p, double *out);

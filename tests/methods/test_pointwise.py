@@ -34,8 +34,8 @@ def test_payload_case_converges(payload_scenario):
 
 def test_c_and_python_driven_engines_agree(short_scenario):
     traj = plan(short_scenario)
-    a = pointwise.solve(traj, short_scenario, engine="c")
-    b = pointwise.solve(traj, short_scenario, engine="casadi")
+    a = pointwise.iterate(traj, short_scenario, engine="c")
+    b = pointwise.iterate(traj, short_scenario, engine="casadi")
     np.testing.assert_allclose(a.Q, b.Q, atol=1e-10)
     assert a.info["iterations"] == b.info["iterations"]
 

@@ -142,8 +142,8 @@ def sanitized(tmp_path_factory, root):
     make(out, "-j4", cflags=SANITIZE)
     driver = out / "random_driver"
     cmd = [clib.compiler(), *STRICT, *SANITIZE.split(), f"-I{out}",
-           str(root / "tests" / "c" / "random_driver.c"), str(out / "libheadscan.a"), "-lm",
-           "-o", str(driver)]
+           str(root / "tests" / "model" / "c" / "random_driver.c"), str(out / "libheadscan.a"),
+           "-lm", "-o", str(driver)]
     result = subprocess.run(cmd, capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
     return out, driver
@@ -259,7 +259,9 @@ def test_pointwise_trajectory_equals_a_python_loop_on_random_paths(scenario, i):
     assert not_converged > 0  # the count of samples at max_iter + 1 is exercised
 
 
-def test_pointwise_trajectory_reports_a_singular_sample(scenario):
+def test_pointwise_trajectory_reports_a_failed_sample(scenario):
+    """A NaN task at sample 5: -(5 + 1), the rows before it as usual, row 5 the last (finite)
+    iterate with the number of the step that failed, the rows after it not written."""
     rng = np.random.default_rng(7)
     p = scenario.robot.params()
     X, F, q0 = synthetic_trajectory(rng, p, 1, 8)
@@ -269,6 +271,99 @@ def test_pointwise_trajectory_reports_a_singular_sample(scenario):
     _, Q_ref, its_ref = python_trajectory(X[:5], 1, F[:5], p, q0, 1.0, 1e-3, 1e-9, 200)
     np.testing.assert_allclose(Q[:5], Q_ref, rtol=0, atol=1e-10)
     np.testing.assert_array_equal(its[:5], its_ref)
+    np.testing.assert_array_equal(Q[5], Q[4])  # the step from sample 4's answer failed at once
+    assert its[5] == 1
+    assert np.isnan(Q[6:]).all() and (its[6:] == 0).all()
+
+
+def test_pointwise_trajectory_reports_a_diverging_gain(scenario):
+    """K = 50 overshoots (the task error grows by 1 - K per step): the iterate leaves the range
+    of doubles and the step failing is reported at sample 0, not answered."""
+    rng = np.random.default_rng(8)
+    p = scenario.robot.params()
+    X, F, q0 = synthetic_trajectory(rng, p, 1, 4)
+    rc, Q, its = clib.pointwise_trajectory(X, 1, F, p, q0, 50.0, 1e-3, 1e-9, 2000)
+    assert rc == -1
+    assert np.isfinite(Q[0]).all() and np.abs(Q[0]).max() > 1e6 and 1 < its[0] < 2000
+    assert np.isnan(Q[1:]).all()
+
+
+def raw_trajectory(n, X, i, F, p, q0, K=1.0, k0=1e-3, tol=1e-9, max_iter=50):
+    """headscan_pointwise_trajectory without the wrapper's checks: (status, Q, iterations)."""
+    Q, its = np.full((max(n, 0), 5), 7.0), np.full(max(n, 0), 7, dtype=np.intc)
+    X, F = np.ascontiguousarray(X), np.ascontiguousarray(F)
+    rc = clib.library().headscan_pointwise_trajectory(
+        n, clib.ptr(X), i, clib.ptr(F), clib.ptr(p), clib.ptr(q0), K, k0, tol, max_iter,
+        clib.ptr(Q), its.ctypes.data_as(clib._I))
+    return rc, Q, its
+
+
+@pytest.mark.parametrize("bad", [
+    {"i": 0}, {"i": 3}, {"i": -1}, {"i": -(2**31)}, {"n": -1}, {"K": np.nan}, {"k0": np.inf},
+    {"tol": 0.0}, {"tol": -1e-9}, {"tol": np.nan}, {"max_iter": 0}, {"max_iter": 2**31 - 1},
+    {"p_nan": 7}, {"q0_inf": 2},
+])
+def test_pointwise_trajectory_refuses_bad_arguments_with_its_own_code(scenario, bad):
+    """Bad arguments are HEADSCAN_TRAJECTORY_BAD_ARGUMENT (INT_MIN), below every -(k + 1) of a
+    failed sample, with nothing written; a branch other than 1 or 2 is never run as 1."""
+    rng = np.random.default_rng(9)
+    p = scenario.robot.params().copy()
+    X, F, q0 = synthetic_trajectory(rng, p, 1, 3)
+    if "p_nan" in bad:
+        p[bad.pop("p_nan")] = np.nan  # c3z: not used by the step, still refused
+    if "q0_inf" in bad:
+        q0[bad.pop("q0_inf")] = np.inf
+    kwargs = {"n": 3, "i": 1, **bad}
+    n, i = kwargs.pop("n"), kwargs.pop("i")
+    rc, Q, its = raw_trajectory(n, X, i, F, p, q0, **kwargs)
+    assert rc == clib.TRAJECTORY_BAD_ARGUMENT
+    assert (Q == 7.0).all() and (its == 7).all()
+
+
+def test_pointwise_trajectory_wrapper_refuses_what_c_cannot_hold(scenario):
+    rng = np.random.default_rng(9)
+    p = scenario.robot.params()
+    X, F, q0 = synthetic_trajectory(rng, p, 1, 3)
+    for max_iter in (0, 2**31 - 1, 2**31, 2**40):
+        with pytest.raises(ValueError, match="max_iter"):
+            clib.pointwise_trajectory(X, 1, F, p, q0, 1.0, 1e-3, 1e-9, max_iter)
+    with pytest.raises(ValueError, match="refused its arguments"):
+        clib.pointwise_trajectory(X, 0, F, p, q0, 1.0, 1e-3, 1e-9, 50)
+    # n = 0 with NULL arrays is fine: nothing to do.
+    rc = clib.library().headscan_pointwise_trajectory(0, None, 1, None, clib.ptr(p),
+                                                      clib.ptr(q0), 1.0, 1e-3, 1e-9, 10, None,
+                                                      None)
+    assert rc == 0
+
+
+def test_inverse_dynamics_in_the_header_equals_casadi(scenario):
+    """headscan_inverse_dynamics (q, dq, ddq, F, p, I in the order of INERTIA_NAMES)."""
+    rng = np.random.default_rng(12)
+    lib = clib.library()
+    p0, inertia = scenario.robot.params(), scenario.robot.inertia_params()
+    assert inertia.size == clib.NINERTIA
+    ref = function("inverse_dynamics")
+    for _ in range(300):
+        q, dq, ddq = rng.uniform(-2, 2, 5), rng.uniform(-1, 1, 5), rng.uniform(-3, 3, 5)
+        F = rng.uniform(-30, 30, 3)
+        p = p0 * rng.uniform(0.8, 1.2, p0.size)
+        inert = inertia * rng.uniform(0.5, 1.5, inertia.size)
+        tau = np.zeros(5)
+        args = [clib.ptr(np.ascontiguousarray(a)) for a in (q, dq, ddq, F, p, inert)]
+        assert lib.headscan_inverse_dynamics(*args, clib.ptr(tau)) == 0
+        want = np.array(ref(q, dq, ddq, F, p, inert)).ravel()
+        np.testing.assert_allclose(tau, want, rtol=1e-12, atol=1e-12 * np.abs(want).max())
+    # At rest it is the statics on joints 3-5; a NaN velocity gives status 1.
+    zero, tau, tau_s = np.zeros(5), np.zeros(5), np.zeros(3)
+    args = [clib.ptr(a) for a in (q, zero, zero, F, p0, inertia)]
+    assert lib.headscan_inverse_dynamics(*args, clib.ptr(tau)) == 0
+    assert lib.headscan_static_torques(clib.ptr(q), clib.ptr(F), clib.ptr(p0),
+                                       clib.ptr(tau_s)) == 0
+    np.testing.assert_allclose(tau[2:], tau_s, rtol=1e-12, atol=1e-12)
+    dq = np.array([0.0, np.nan, 0.0, 0.0, 0.0])
+    args = [clib.ptr(a) for a in (q, dq, zero, F, p0, inertia)]
+    assert lib.headscan_inverse_dynamics(*args, clib.ptr(tau)) == 1
+    assert lib.headscan_inverse_dynamics(*args[:5], None, clib.ptr(tau)) == clib.BAD_ARGUMENT
 
 
 def reference_interval(X, d2, branch, scenario, limits, c4_max, grid):
@@ -330,6 +425,71 @@ def test_valid_intervals_equal_a_brute_force_grid(scenario, branch, c4_max):
         bad = ~valid_pose(X[s][:, None], beyond, branch, p, limits, c4_max)[1]
         assert bad[inside].all()
     assert n_ok >= 10
+
+
+def interval_case(scenario, n=12, seed=21):
+    rng = np.random.default_rng(seed)
+    traj = plan(scenario)
+    k = rng.choice(traj.samples, n, replace=False)
+    X, F = traj.X[:, k].T.copy(), traj.F[:, k].T.copy()
+    d2 = np.hypot(X[:, 0], X[:, 1])  # the intuitive d2: valid on branch [1, 1]
+    return X, F, d2, bound_vector(scenario, reach_margin=0.0)
+
+
+def test_valid_intervals_take_c4_max_above_1_as_1(scenario):
+    """The IGM has no pose beyond |c4| = 1: a larger c4_max widens nothing."""
+    X, F, d2, b = interval_case(scenario)
+    p, stroke = scenario.robot.params(), (-1.5, 1.5)
+    want = clib.valid_intervals(X, F, d2, (1, 1), p, b, stroke)
+    assert want[2].sum() >= 6
+    for c4_max in (1.0 + 1e-9, 1.5, 1e300, np.inf):
+        got = clib.valid_intervals(X, F, d2, (1, 1), p, np.r_[c4_max, b[1:]], stroke)
+        for a, w in zip(got, want, strict=True):
+            np.testing.assert_array_equal(a, w)
+    # ... and every edge is reachable.
+    lo, hi, ok = want
+    for edge in (lo[ok], hi[ok]):
+        c4 = np.array([np.array(function("igm")(x, e, 1, 1, p)).ravel()[5]
+                       for x, e in zip(X[ok], edge, strict=True)])
+        assert (np.abs(c4) <= 1 + 1e-12).all()
+
+
+def test_valid_intervals_with_a_tiny_step_return(scenario):
+    """A step below stroke / HEADSCAN_MAX_MARCH is lengthened: tiny steps return at once."""
+    import time
+
+    X, F, d2, b = interval_case(scenario, n=3)
+    p, stroke = scenario.robot.params(), (-1.5, 1.5)
+    want = clib.valid_intervals(X, F, d2, (1, 1), p, b, stroke, step=1e-4)
+    assert want[2].all()
+    for step in (1e-12, 1e-300, 5e-324):
+        start = time.perf_counter()
+        got = clib.valid_intervals(X, F, d2, (1, 1), p, b, stroke, step=step)
+        assert time.perf_counter() - start < 5.0
+        np.testing.assert_array_equal(got[2], want[2])
+        for a, w in zip(got[:2], want[:2], strict=True):  # the same edges, to tol = 1e-9
+            np.testing.assert_allclose(a, w, rtol=0, atol=2e-9)
+
+
+@pytest.mark.parametrize("change", [
+    {"stroke": (np.nan, 1.5)}, {"stroke": (0.0, np.inf)}, {"stroke": (1.5, 0.0)},
+    {"step": 0.0}, {"step": np.inf}, {"step": np.nan}, {"tol": -1.0}, {"tol": np.inf},
+    {"branch": (0, 1)}, {"branch": (1, 3)}, {"b": (0, np.nan)}, {"b": (0, -0.1)},
+    {"b": (1, -np.inf)}, {"b": (2, np.nan)}, {"b": (4, -10.0)}, {"b": (9, -1.0)},
+    {"p": (3, np.inf)},
+])
+def test_valid_intervals_refuse_bad_arguments(scenario, change):
+    X, F, d2, b = interval_case(scenario, n=2)
+    args = {"branch": (1, 1), "p": scenario.robot.params().copy(), "b": b.copy(),
+            "stroke": (0.0, 1.5), "step": 0.01, "tol": 1e-9}
+    for key, value in change.items():
+        if key in ("b", "p"):
+            args[key][value[0]] = value[1]
+        else:
+            args[key] = value
+    with pytest.raises(ValueError, match="refused its arguments"):
+        clib.valid_intervals(X, F, d2, args["branch"], args["p"], args["b"], args["stroke"],
+                             step=args["step"], tol=args["tol"])
 
 
 # --- headscan codegen: errors --------------------------------------------------------------

@@ -6,7 +6,8 @@
  * d2, F) are in example_data.h, written by `headscan codegen` / `headscan derive` from a
  * scenario file. Prints one line:
  *     tau3 tau4 tau5 [N m]: <tau3> <tau4> <tau5>
- * and exits with status 1 if the pose is unreachable.
+ * and exits with status 1 if the pose is unreachable or the torques are not finite (every
+ * headscan function returns a status: 0 is success, see headscan.h).
  */
 #include <stdio.h>
 
@@ -21,7 +22,12 @@ int main(void) {
                 "[1, 1] (headscan_igm returned %d)\n", headscan_example_d2, rc);
         return 1;
     }
-    headscan_static_torques(q, headscan_example_F, headscan_example_p, tau);
+    rc = headscan_static_torques(q, headscan_example_F, headscan_example_p, tau);
+    if (rc != 0) {
+        fprintf(stderr, "example: the torques at penetration 0 are not finite "
+                "(headscan_static_torques returned %d)\n", rc);
+        return 1;
+    }
     printf("tau3 tau4 tau5 [N m]: %.17g %.17g %.17g\n", tau[0], tau[1], tau[2]);
     return 0;
 }

@@ -1,33 +1,71 @@
-/* headscan public API over the generated model (headscan_model.c). Hand-written: the linear
- * algebra of eq. 26 and the pointwise driver; every model expression comes from SymPy. */
+/* headscan public API over the generated model (headscan_model.c). Hand-written: the argument
+ * checks of the contract (headscan.h), the linear algebra of eq. 26 and the pointwise and
+ * valid-interval drivers; every model expression comes from SymPy.
+ *
+ * Cost: arguments are checked once at entry (NULL pointers, branches, ranges) and outputs by
+ * one finiteness test each; the hot loops (the trajectory's steps, the interval march) call
+ * unchecked internal versions. */
 #include "headscan.h"
 
 #include <math.h>
+#include <stddef.h>
 #include <string.h>
 
 #include "headscan_model.h"
 
-void headscan_dgm(const double *q, const double *p, double *X) { headscan_dgm_eval(q, p, X); }
+/* 1 where all n entries are finite: x - x is +0 for a finite x and NaN for NaN and +-inf, and
+ * an OR of the bits (sign aside) is branch-free. */
+static int all_finite(const double *v, int n) {
+    unsigned long long acc = 0, bits;
+    int k;
+    for (k = 0; k < n; ++k) {
+        double z = v[k] - v[k];
+        memcpy(&bits, &z, sizeof bits);
+        acc |= bits;
+    }
+    return (acc << 1) == 0;
+}
 
-void headscan_jacobian(const double *q, const double *p, double *J) {
+int headscan_dgm(const double *q, const double *p, double *X) {
+    if (!q || !p || !X) return HEADSCAN_BAD_ARGUMENT;
+    headscan_dgm_eval(q, p, X);
+    return !all_finite(X, 4);
+}
+
+int headscan_jacobian(const double *q, const double *p, double *J) {
+    if (!q || !p || !J) return HEADSCAN_BAD_ARGUMENT;
     headscan_jacobian_eval(q, p, J);
+    return !all_finite(J, 20);
 }
 
 int headscan_igm(const double *X, double d2, int i, int j, const double *p, double *q) {
     double out[6];
-    if ((i != 1 && i != 2) || (j != 1 && j != 2)) return -1;
+    if ((i != 1 && i != 2) || (j != 1 && j != 2) || !X || !p || !q) return HEADSCAN_BAD_ARGUMENT;
     headscan_igm_eval(X, d2, i == 1 ? 1.0 : -1.0, j == 1 ? 1.0 : -1.0, p, out);
-    if (!(fabs(out[5]) <= 1.0)) return 1; /* also rejects NaN input */
+    if (!(fabs(out[5]) <= 1.0)) return 1; /* unreachable, or NaN */
+    /* theta3 is atan2(0/0, .) where the wrist centre is on joint 3 and L2 = L3; overflow. */
+    if (!all_finite(out, 5)) return 1;
     memcpy(q, out, 5 * sizeof(double));
     return 0;
 }
 
-void headscan_static_torques(const double *q, const double *F, const double *p, double *tau) {
+int headscan_static_torques(const double *q, const double *F, const double *p, double *tau) {
+    if (!q || !F || !p || !tau) return HEADSCAN_BAD_ARGUMENT;
     headscan_static_torques_eval(q, F, p, tau);
+    return !all_finite(tau, 3);
 }
 
-void headscan_criterion_gradient(const double *q, const double *F, const double *p, double *g) {
+int headscan_criterion_gradient(const double *q, const double *F, const double *p, double *g) {
+    if (!q || !F || !p || !g) return HEADSCAN_BAD_ARGUMENT;
     headscan_criterion_gradient_eval(q, F, p, g);
+    return !all_finite(g, 5);
+}
+
+int headscan_inverse_dynamics(const double *q, const double *dq, const double *ddq,
+                              const double *F, const double *p, const double *I, double *tau) {
+    if (!q || !dq || !ddq || !F || !p || !I || !tau) return HEADSCAN_BAD_ARGUMENT;
+    headscan_inverse_dynamics_eval(q, dq, ddq, F, p, I, tau);
+    return !all_finite(tau, 5);
 }
 
 /* Cholesky factor of the 4x4 SPD matrix A in place (lower triangle); 1 if not positive. */
@@ -61,9 +99,11 @@ static void cholesky4_solve(const double L[16], double b[4]) {
     }
 }
 
-int headscan_pointwise_step(const double *q, const double *Xd, const double *F, const double *p,
-                            double K, double k0, double *q_next) {
-    double terms[29], A[16], e[4], v[5], Jv[4];
+/* Eq. 26 without the pointer checks: 0 with q_next written, or 1 (singular, not finite) with
+ * q_next untouched. */
+static int step(const double *q, const double *Xd, const double *F, const double *p, double K,
+                double k0, double *q_next) {
+    double terms[29], A[16], e[4], v[5], Jv[4], qn[5];
     const double *X = terms, *J = terms + 4, *g = terms + 24;
     int r, c, k;
     /* X, J and the gradient share their sines and cosines: one generated pass for all three. */
@@ -74,7 +114,7 @@ int headscan_pointwise_step(const double *q, const double *Xd, const double *F, 
             for (k = 0; k < 5; ++k) s += J[5 * r + k] * J[5 * c + k];
             A[4 * r + c] = s;
         }
-    if (cholesky4(A)) return 1;
+    if (cholesky4(A)) return 1; /* also NaN in J */
     /* Null-space term: the projection (I - J+ J) of v = k0 dw/dq = -k0 grad. */
     for (k = 0; k < 5; ++k) v[k] = -k0 * g[k];
     for (r = 0; r < 4; ++r) {
@@ -89,9 +129,20 @@ int headscan_pointwise_step(const double *q, const double *Xd, const double *F, 
     for (k = 0; k < 5; ++k) {
         double s = 0.0;
         for (r = 0; r < 4; ++r) s += J[5 * r + k] * e[r];
-        q_next[k] = q[k] + s + v[k];
+        qn[k] = q[k] + s + v[k];
     }
+    /* A NaN or inf anywhere (Xd, F, p, K, k0, an overflow) ends up in qn. */
+    if (!(isfinite(qn[0]) && isfinite(qn[1]) && isfinite(qn[2]) && isfinite(qn[3]) &&
+          isfinite(qn[4])))
+        return 1;
+    memcpy(q_next, qn, sizeof qn);
     return 0;
+}
+
+int headscan_pointwise_step(const double *q, const double *Xd, const double *F, const double *p,
+                            double K, double k0, double *q_next) {
+    if (!q || !Xd || !F || !p || !q_next) return HEADSCAN_BAD_ARGUMENT;
+    return step(q, Xd, F, p, K, k0, q_next);
 }
 
 int headscan_pointwise_trajectory(int n, const double *X, int i, const double *F, const double *p,
@@ -99,13 +150,23 @@ int headscan_pointwise_trajectory(int n, const double *X, int i, const double *F
                                   int max_iter, double *Q, int *iterations) {
     double q[5], qn[5], Xd[4];
     int s, it, k, failed = 0;
+    if (n < 0 || (i != 1 && i != 2) || !p || !q0 ||
+        (n > 0 && (!X || !F || !Q || !iterations)) || !isfinite(K) || !isfinite(k0) ||
+        !(tol > 0.0) || max_iter < 1 || max_iter > INT_MAX - 1 ||
+        !all_finite(p, HEADSCAN_NPARAM) || !all_finite(q0, 5))
+        return HEADSCAN_TRAJECTORY_BAD_ARGUMENT;
     memcpy(q, q0, sizeof q);
     for (s = 0; s < n; ++s) {
-        memcpy(Xd, X + 4 * s, sizeof Xd);
+        const size_t at = (size_t)s;
+        memcpy(Xd, X + 4 * at, sizeof Xd);
         if (i == 2) Xd[3] = -Xd[3];
         for (it = 1; it <= max_iter; ++it) {
             double dq2 = 0.0;
-            if (headscan_pointwise_step(q, Xd, F + 3 * s, p, K, k0, qn)) return -(s + 1);
+            if (step(q, Xd, F + 3 * at, p, K, k0, qn)) {
+                memcpy(Q + 5 * at, q, sizeof q); /* the last finite iterate */
+                iterations[s] = it;
+                return -(s + 1);
+            }
             for (k = 0; k < 5; ++k) {
                 double d = qn[k] - q[k];
                 dq2 += d * d;
@@ -115,7 +176,7 @@ int headscan_pointwise_trajectory(int n, const double *X, int i, const double *F
         }
         if (it > max_iter) ++failed;
         iterations[s] = it;
-        memcpy(Q + 5 * s, q, sizeof q);
+        memcpy(Q + 5 * at, q, sizeof q);
     }
     return failed;
 }
@@ -131,26 +192,34 @@ static int pose_valid(const double *X, const double *F, double d2, double si, do
     return 1;
 }
 
-/* From a valid d2 towards `limit`: the last valid point before the first invalid step. */
+/* From a valid d2 towards `limit`: the last valid point before the first invalid step. At most
+ * HEADSCAN_MAX_MARCH + 1 steps (the points d2 + k step, k = 1, 2, ...), then a bisection that
+ * halves a finite interval and stops at adjacent doubles. */
 static double march(const double *X, const double *F, double d2, double limit, double si,
                     double sj, const double *p, const double *b, double step, double tol) {
-    double dir = limit > d2 ? 1.0 : -1.0, good = d2, bad;
-    for (;;) {
-        double next = good + dir * step;
-        if (next == good) next = nextafter(good, limit); /* step below the resolution at d2 */
-        if (dir * (next - limit) >= 0.0) {
+    double dir = limit > d2 ? 1.0 : -1.0, good = d2, bad = limit;
+    double shortest = fabs(limit - d2) / HEADSCAN_MAX_MARCH; /* inf for a huge stroke: fine */
+    long k;
+    int halvings;
+    if (step < shortest) step = shortest;
+    for (k = 1;; ++k) {
+        double next = d2 + dir * ((double)k * step);
+        if (k > HEADSCAN_MAX_MARCH || dir * (next - limit) >= 0.0) {
             if (pose_valid(X, F, limit, si, sj, p, b)) return limit;
             bad = limit;
             break;
         }
+        if (next == good) continue; /* step below the resolution of doubles at d2 */
         if (!pose_valid(X, F, next, si, sj, p, b)) {
             bad = next;
             break;
         }
         good = next;
     }
-    while (fabs(bad - good) > tol) {
-        double mid = 0.5 * (good + bad);
+    /* Each halving at least halves |bad - good| until the two are adjacent; 2200 bounds the
+     * halvings from DBL_MAX to the smallest subnormal. */
+    for (halvings = 0; halvings < 2200 && fabs(bad - good) > tol; ++halvings) {
+        double mid = 0.5 * good + 0.5 * bad; /* no overflow for |good|, |bad| near DBL_MAX */
         if (mid == good || mid == bad) break; /* adjacent doubles: tol below the resolution */
         if (pose_valid(X, F, mid, si, sj, p, b))
             good = mid;
@@ -160,25 +229,70 @@ static double march(const double *X, const double *F, double d2, double limit, d
     return good;
 }
 
-int headscan_valid_interval(const double *X, const double *F, double d2, int i, int j,
-                            const double *p, const double *b, double d2_min, double d2_max,
-                            double step, double tol, double *lo, double *hi) {
-    double si = i == 1 ? 1.0 : -1.0, sj = j == 1 ? 1.0 : -1.0;
-    if ((i != 1 && i != 2) || (j != 1 && j != 2) || !(step > 0.0) || !(tol >= 0.0) ||
-        !(d2_min <= d2_max))
-        return -1;
+/* The checks of headscan_valid_interval's arguments shared by the batch (pointers aside);
+ * writes the bound vector to use, c4_max clamped to 1. 0 if good, else HEADSCAN_BAD_ARGUMENT. */
+static int interval_arguments(int i, int j, const double *p, const double *b, double d2_min,
+                              double d2_max, double step, double tol, double *bounds) {
+    int k;
+    if ((i != 1 && i != 2) || (j != 1 && j != 2) || !p || !b) return HEADSCAN_BAD_ARGUMENT;
+    if (!(isfinite(d2_min) && isfinite(d2_max) && d2_min <= d2_max)) return HEADSCAN_BAD_ARGUMENT;
+    if (!(isfinite(step) && step > 0.0 && isfinite(tol) && tol >= 0.0))
+        return HEADSCAN_BAD_ARGUMENT;
+    if (!all_finite(p, HEADSCAN_NPARAM)) return HEADSCAN_BAD_ARGUMENT;
+    for (k = 0; k < HEADSCAN_NBOUND; ++k)
+        if (isnan(b[k])) return HEADSCAN_BAD_ARGUMENT;
+    /* b: c4_max; theta1, 3, 4, 5 ranges (min, max); tau3-5 ratings (symbolic/constraints.py). */
+    if (!(b[0] >= 0.0)) return HEADSCAN_BAD_ARGUMENT;
+    if (!(isfinite(b[1]) && isfinite(b[2]))) return HEADSCAN_BAD_ARGUMENT;
+    for (k = 1; k < 9; k += 2)
+        if (!(b[k] <= b[k + 1])) return HEADSCAN_BAD_ARGUMENT;
+    for (k = 9; k < 12; ++k)
+        if (!(b[k] >= 0.0)) return HEADSCAN_BAD_ARGUMENT;
+    memcpy(bounds, b, HEADSCAN_NBOUND * sizeof(double));
+    if (bounds[0] > 1.0) bounds[0] = 1.0; /* the IGM has no pose beyond |c4| = 1 */
+    return 0;
+}
+
+/* One sample, with the arguments checked: 0 with lo, hi written, or 1. */
+static int interval(const double *X, const double *F, double d2, double si, double sj,
+                    const double *p, const double *b, double d2_min, double d2_max, double step,
+                    double tol, double *lo, double *hi) {
+    /* NaN d2 fails pose_valid: every residual row is NaN. */
     if (d2 < d2_min || d2 > d2_max || !pose_valid(X, F, d2, si, sj, p, b)) return 1;
     *lo = march(X, F, d2, d2_min, si, sj, p, b, step, tol);
     *hi = march(X, F, d2, d2_max, si, sj, p, b, step, tol);
     return 0;
 }
 
-void headscan_valid_intervals(int n, const double *X, const double *F, const double *d2, int i,
-                              int j, const double *p, const double *b, double d2_min,
-                              double d2_max, double step, double tol, double *lo, double *hi,
-                              int *ok) {
-    int s;
-    for (s = 0; s < n; ++s)
-        ok[s] = !headscan_valid_interval(X + 4 * s, F + 3 * s, d2[s], i, j, p, b, d2_min,
-                                         d2_max, step, tol, lo + s, hi + s);
+int headscan_valid_interval(const double *X, const double *F, double d2, int i, int j,
+                            const double *p, const double *b, double d2_min, double d2_max,
+                            double step, double tol, double *lo, double *hi) {
+    double bounds[HEADSCAN_NBOUND];
+    if (!X || !F || !lo || !hi ||
+        interval_arguments(i, j, p, b, d2_min, d2_max, step, tol, bounds))
+        return HEADSCAN_BAD_ARGUMENT;
+    return interval(X, F, d2, i == 1 ? 1.0 : -1.0, j == 1 ? 1.0 : -1.0, p, bounds, d2_min,
+                    d2_max, step, tol, lo, hi);
+}
+
+int headscan_valid_intervals(int n, const double *X, const double *F, const double *d2, int i,
+                             int j, const double *p, const double *b, double d2_min,
+                             double d2_max, double step, double tol, double *lo, double *hi,
+                             int *ok) {
+    double bounds[HEADSCAN_NBOUND], si = i == 1 ? 1.0 : -1.0, sj = j == 1 ? 1.0 : -1.0;
+    int s, invalid = 0;
+    if (n < 0) return HEADSCAN_BAD_ARGUMENT;
+    if ((n > 0 && (!X || !F || !d2 || !lo || !hi || !ok)) ||
+        interval_arguments(i, j, p, b, d2_min, d2_max, step, tol, bounds)) {
+        if (ok)
+            for (s = 0; s < n; ++s) ok[s] = 0;
+        return HEADSCAN_BAD_ARGUMENT;
+    }
+    for (s = 0; s < n; ++s) {
+        const size_t at = (size_t)s;
+        ok[s] = !interval(X + 4 * at, F + 3 * at, d2[s], si, sj, p, bounds, d2_min, d2_max, step,
+                          tol, lo + s, hi + s);
+        invalid += !ok[s];
+    }
+    return invalid;
 }

@@ -1,11 +1,13 @@
-/* Random-input driver for the sanitizer build of the headscan library (tests/test_clib.py).
+/* Random-input driver for the sanitizer build of the headscan library (tests/model/test_clib.py).
  *
  * Calls every public function of headscan.h at thousands of random inputs, reachable and not,
  * and checks invariants that need no reference model: finite outputs, the Jacobian and the
  * criterion gradient against central differences, the IGM's return codes and q untouched on
  * failure, DGM(IGM(X)) = X, the pointwise step's contraction, the trajectory driver's counts,
- * the valid intervals' bounds and edges. Parameters are the scenario's (example_data.h),
- * perturbed. Usage: random_driver [cases [seed]]. Prints a summary; exit 1 on any failure.
+ * the valid intervals' bounds and edges, the inverse dynamics at rest against the statics.
+ * Parameters are the scenario's (example_data.h), perturbed. (tests/model/c/contract_driver.c
+ * checks the contract at non-finite and out-of-range arguments.)
+ * Usage: random_driver [cases [seed]]. Prints a summary; exit 1 on any failure.
  */
 #include <math.h>
 #include <stdio.h>
@@ -79,6 +81,23 @@ static const double NO_RANGES[6] = {-HUGE_VAL, HUGE_VAL, -HUGE_VAL, HUGE_VAL, -H
                                     HUGE_VAL};
 static const double RANGES[6] = {-1.6, 1.6, -2.6, 2.6, -2.6, 2.6};
 
+/* The bound vector b of headscan_valid_interval: c4_max, no theta1 range, theta3-5 ranges, no
+ * torque ratings. */
+static void bound_vector(double c4_max, const double *ranges, double *b) {
+    int k;
+    b[0] = c4_max;
+    b[1] = -TWO_PI;
+    b[2] = TWO_PI;
+    for (k = 0; k < 6; ++k) b[3 + k] = ranges[k];
+    b[9] = b[10] = b[11] = HUGE_VAL;
+#if HEADSCAN_NBOUND > 12
+    /* The head clearance (symbolic/constraints.py): clearance_min -inf (none), then the head's
+     * cap a, b, d, which without a clearance bound change nothing. */
+    b[12] = -HUGE_VAL;
+    for (k = 13; k < HEADSCAN_NBOUND; ++k) b[k] = 1.0;
+#endif
+}
+
 /* The pose at d2 exists (|c4| <= 1) with theta3-5 within ranges. */
 static int pose_ok(const double *X, double d2, int i, int j, const double *p,
                    const double *ranges) {
@@ -88,6 +107,13 @@ static int pose_ok(const double *X, double d2, int i, int j, const double *p,
     for (k = 0; k < 3; ++k)
         if (!(q[2 + k] >= ranges[2 * k] && q[2 + k] <= ranges[2 * k + 1])) return 0;
     return 1;
+}
+
+/* d2 valid on branch [1, 1] under b: headscan_valid_interval over a wide stroke returns 0. */
+static int valid_at(const double *X, const double *F, double d2, const double *p,
+                    const double *b) {
+    double lo, hi;
+    return headscan_valid_interval(X, F, d2, 1, 1, p, b, -10.0, 10.0, 1.0, 1.0, &lo, &hi) == 0;
 }
 
 static void check_model(long cases) {
@@ -312,12 +338,14 @@ static void check_trajectory(long cases, long *converged, long *not_converged) {
 
 static void check_intervals(long cases, long *valid_count) {
     long c;
-    double bX[4 * BATCH], bd2[BATCH], blo[BATCH], bhi[BATCH], slo[BATCH], shi[BATCH];
-    int bok[BATCH], sok[BATCH], b = 0;
+    double bX[4 * BATCH], bF[3 * BATCH], bd2[BATCH], blo[BATCH], bhi[BATCH], slo[BATCH];
+    double shi[BATCH], none[HEADSCAN_NBOUND];
+    int bok[BATCH], sok[BATCH], nb = 0;
     double bp[HEADSCAN_NPARAM];
     memcpy(bp, headscan_example_p, sizeof bp);
+    bound_vector(1.0, NO_RANGES, none);
     for (c = 0; c < cases; ++c) {
-        double p[HEADSCAN_NPARAM], q[5], Xa[4], X[4], lo = -77, hi = -77;
+        double p[HEADSCAN_NPARAM], q[5], Xa[4], X[4], F[3], b[HEADSCAN_NBOUND], lo = -77, hi = -77;
         const double *ranges = c % 2 ? RANGES : NO_RANGES;
         double c4_max = c % 3 ? 1.0 : uniform(0.9, 1.0), d2, d2_min = 0.0, d2_max = 1.5;
         int i = 1 + (int)(c % 4 / 2), j = 1 + (int)(c % 2), rc, k;
@@ -327,8 +355,9 @@ static void check_intervals(long cases, long *valid_count) {
         headscan_dgm(q, p, Xa);
         physical(Xa, i, X);
         d2 = c % 5 ? q[1] : uniform(-0.2, 1.7);
-        rc = headscan_valid_interval(X, d2, i, j, p, ranges, c4_max, d2_min, d2_max, 0.01, 1e-9,
-                                     &lo, &hi);
+        for (k = 0; k < 3; ++k) F[k] = uniform(-30.0, 30.0);
+        bound_vector(c4_max, ranges, b);
+        rc = headscan_valid_interval(X, F, d2, i, j, p, b, d2_min, d2_max, 0.01, 1e-9, &lo, &hi);
         CHECK(rc == 0 || rc == 1, "valid_interval return code not 0 or 1");
         if (rc != 0) {
             CHECK(lo == -77 && hi == -77, "valid_interval wrote lo/hi for an invalid d2");
@@ -350,50 +379,82 @@ static void check_intervals(long cases, long *valid_count) {
         }
         /* The batch call gives the same as single calls (same branch within a batch). */
         if (i == 1 && j == 1) {
-            memcpy(bX + 4 * b, X, sizeof X);
-            bd2[b] = d2;
-            sok[b] = !headscan_valid_interval(X, d2, 1, 1, bp, NO_RANGES, 1.0, d2_min, d2_max,
-                                              0.01, 1e-9, slo + b, shi + b);
-            ++b;
+            memcpy(bX + 4 * nb, X, sizeof X);
+            memcpy(bF + 3 * nb, F, sizeof F);
+            bd2[nb] = d2;
+            sok[nb] = !headscan_valid_interval(X, F, d2, 1, 1, bp, none, d2_min, d2_max, 0.01,
+                                               1e-9, slo + nb, shi + nb);
+            ++nb;
         }
-        if (b == BATCH) {
+        if (nb == BATCH) {
+            int invalid = 0;
             for (k = 0; k < BATCH; ++k) blo[k] = bhi[k] = -55.0;
-            headscan_valid_intervals(BATCH, bX, bd2, 1, 1, bp, NO_RANGES, 1.0, d2_min, d2_max,
-                                     0.01, 1e-9, blo, bhi, bok);
+            rc = headscan_valid_intervals(BATCH, bX, bF, bd2, 1, 1, bp, none, d2_min, d2_max,
+                                          0.01, 1e-9, blo, bhi, bok);
             for (k = 0; k < BATCH; ++k) {
                 CHECK(bok[k] == sok[k], "batch ok differs from the single call");
                 if (bok[k]) CHECK(blo[k] == slo[k] && bhi[k] == shi[k], "batch lo/hi differ");
                 else CHECK(blo[k] == -55.0 && bhi[k] == -55.0, "batch wrote an invalid sample");
+                invalid += !bok[k];
             }
-            b = 0;
+            CHECK(rc == invalid, "batch return value != samples not valid");
+            nb = 0;
         }
     }
     {
         /* Bad arguments: -1, nothing written, and no endless loop. */
-        double X[4], lo = -1, hi = -1;
+        double X[4], F[3] = {0, 0, 0}, lo = -1, hi = -1;
+        const double d2 = headscan_example_d2;
         int ok = 7;
         memcpy(X, headscan_example_X, sizeof X);
-        CHECK(headscan_valid_interval(X, headscan_example_d2, 3, 1, bp, NO_RANGES, 1, 0, 1.5,
-                                      0.01, 1e-9, &lo, &hi) == -1, "bad branch accepted");
-        CHECK(headscan_valid_interval(X, headscan_example_d2, 1, 1, bp, NO_RANGES, 1, 0, 1.5,
-                                      0.0, 1e-9, &lo, &hi) == -1, "step 0 accepted");
-        CHECK(headscan_valid_interval(X, headscan_example_d2, 1, 1, bp, NO_RANGES, 1, 0, 1.5,
-                                      NAN, 1e-9, &lo, &hi) == -1, "NaN step accepted");
-        CHECK(headscan_valid_interval(X, headscan_example_d2, 1, 1, bp, NO_RANGES, 1, 0, 1.5,
-                                      -0.01, 1e-9, &lo, &hi) == -1, "negative step accepted");
-        CHECK(headscan_valid_interval(X, headscan_example_d2, 1, 1, bp, NO_RANGES, 1, 1.5, 0,
-                                      0.01, 1e-9, &lo, &hi) == -1, "empty stroke accepted");
+        CHECK(headscan_valid_interval(X, F, d2, 3, 1, bp, none, 0, 1.5, 0.01, 1e-9, &lo, &hi) ==
+                  -1, "bad branch accepted");
+        CHECK(headscan_valid_interval(X, F, d2, 1, 1, bp, none, 0, 1.5, 0.0, 1e-9, &lo, &hi) ==
+                  -1, "step 0 accepted");
+        CHECK(headscan_valid_interval(X, F, d2, 1, 1, bp, none, 0, 1.5, NAN, 1e-9, &lo, &hi) ==
+                  -1, "NaN step accepted");
+        CHECK(headscan_valid_interval(X, F, d2, 1, 1, bp, none, 0, 1.5, -0.01, 1e-9, &lo, &hi) ==
+                  -1, "negative step accepted");
+        CHECK(headscan_valid_interval(X, F, d2, 1, 1, bp, none, 1.5, 0, 0.01, 1e-9, &lo, &hi) ==
+                  -1, "empty stroke accepted");
         CHECK(lo == -1 && hi == -1, "bad arguments wrote lo/hi");
         /* tol below the resolution of doubles terminates at adjacent doubles. */
-        CHECK(headscan_valid_interval(X, headscan_example_d2, 1, 1, bp, NO_RANGES, 1, 0, 1.5,
-                                      0.01, 0.0, &lo, &hi) == 0, "tol 0 failed");
-        CHECK(pose_ok(X, lo, 1, 1, bp, NO_RANGES) && pose_ok(X, hi, 1, 1, bp, NO_RANGES) &&
-                  !pose_ok(X, nextafter(lo, -1.0), 1, 1, bp, NO_RANGES) &&
-                  !pose_ok(X, nextafter(hi, 2.0), 1, 1, bp, NO_RANGES),
+        CHECK(headscan_valid_interval(X, F, d2, 1, 1, bp, none, 0, 1.5, 0.01, 0.0, &lo, &hi) == 0,
+              "tol 0 failed");
+        /* (valid_at: the path residuals themselves; the IGM's c4 differs in the last bit) */
+        CHECK(valid_at(X, F, lo, bp, none) && valid_at(X, F, hi, bp, none) &&
+                  !valid_at(X, F, nextafter(lo, -1.0), bp, none) &&
+                  !valid_at(X, F, nextafter(hi, 2.0), bp, none),
               "tol 0 does not give the edges to the last bit");
-        headscan_valid_intervals(1, X, &headscan_example_d2, 1, 1, bp, NO_RANGES, 1, 0, 1.5,
-                                 -1.0, 1e-9, &lo, &hi, &ok);
-        CHECK(ok == 0, "batch accepted a negative step");
+        CHECK(headscan_valid_intervals(1, X, F, &d2, 1, 1, bp, none, 0, 1.5, -1.0, 1e-9, &lo, &hi,
+                                       &ok) == -1 && ok == 0,
+              "batch accepted a negative step");
+    }
+}
+
+/* The inverse dynamics at rest is the statics (eq. 21-23) on joints 3-5. */
+static void check_dynamics(long cases) {
+    long c;
+    for (c = 0; c < cases; ++c) {
+        double p[HEADSCAN_NPARAM], q[5], F[3], I[HEADSCAN_NINERTIA], zero[5] = {0, 0, 0, 0, 0};
+        double dq[5], ddq[5], tau[5], tau_s[3];
+        int k;
+        random_params(p);
+        random_q(q);
+        for (k = 0; k < 3; ++k) F[k] = uniform(-30.0, 30.0);
+        for (k = 0; k < HEADSCAN_NINERTIA; ++k) I[k] = uniform(-0.01, 0.01);
+        for (k = 0; k < 5; ++k) {
+            dq[k] = uniform(-1.0, 1.0);
+            ddq[k] = uniform(-1.0, 1.0);
+        }
+        CHECK(headscan_inverse_dynamics(q, zero, zero, F, p, I, tau) == 0,
+              "inverse dynamics at rest failed");
+        CHECK(headscan_static_torques(q, F, p, tau_s) == 0, "static torques failed");
+        for (k = 0; k < 3; ++k)
+            CHECK(fabs(tau[2 + k] - tau_s[k]) <= 1e-9 * (1 + max_abs(tau_s, 3)),
+                  "inverse dynamics at rest differs from the statics");
+        CHECK(headscan_inverse_dynamics(q, dq, ddq, F, p, I, tau) == 0 && all_finite(tau, 5),
+              "inverse dynamics not finite");
     }
 }
 
@@ -407,6 +468,7 @@ int main(int argc, char **argv) {
     check_step(cases, &singular);
     check_trajectory(cases / 10, &conv, &notconv);
     check_intervals(cases, &valid);
+    check_dynamics(cases / 10);
     CHECK(reached > cases, "too few reachable IGM cases");
     CHECK(recovered > cases / 2, "the IGM recovered too few random poses");
     CHECK(conv > 0 && notconv > 0, "trajectory cases not mixed");

@@ -1,0 +1,309 @@
+"""The head clearance (symbolic/clearance.py) against a brute-force search of the head's surface.
+
+K = {r <= a, z <= d + b sqrt(1 - r^2/a^2)}; the clearance is the signed distance to its surface
+(positive inside). The reference samples the meridian boundary densely (the quarter-ellipse arc
+and the wall r = a below z = d), refines every local minimum of the samples on ever finer grids
+and takes the sign from the membership test of K. The generated code is reached through
+`clearances(q, p, h)`: d2, L1, L2, L3 and the angles put the joint centres O2, O3, O4 at any
+three points of one meridian half-plane.
+"""
+
+from __future__ import annotations
+
+import ctypes
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from ocp.base.scenario import BRANCHES
+from ocp.methods.problem import bound_vector, sample_constraints, sample_groups
+from ocp.model import clib
+from ocp.model.functions import evaluate, function
+from ocp.model.poses import branch_signs
+from symbolic.generated import BOUND_NAMES, RESIDUAL_GROUPS
+
+TOL = 1e-9  # [m]; the brute force resolves the distance to about 1e-15 m
+ROWS = slice(*RESIDUAL_GROUPS["head clearance"])
+CLEARANCE_MIN = BOUND_NAMES.index("clearance_min")
+NRESIDUAL = max(end for _, end in RESIDUAL_GROUPS.values())
+DEFAULT_HEAD = (1.69, 1.04, 0.845)
+
+
+# --- the brute-force reference ---------------------------------------------------------------
+
+def _refined_minimum(f, lo: float, hi: float, samples: int = 4001) -> float:
+    """min of f on [lo, hi]: dense samples, then each local minimum zoomed in 12 times."""
+    t = np.linspace(lo, hi, samples)
+    y = f(t)
+    left = np.r_[np.inf, y[:-1]]
+    right = np.r_[y[1:], np.inf]
+    best = float(y.min())
+    for k in np.flatnonzero((y <= left) & (y <= right)):
+        a, b = t[max(k - 1, 0)], t[min(k + 1, samples - 1)]
+        for _ in range(12):
+            tt = np.linspace(a, b, 41)
+            yy = f(tt)
+            j = int(np.argmin(yy))
+            best = min(best, float(yy[j]))
+            a, b = tt[max(j - 1, 0)], tt[min(j + 1, 40)]
+    return best
+
+
+def brute_force(r: float, z: float, head: tuple[float, float, float]) -> float:
+    """Signed distance of the point (radius r, height z) from the surface of K, by search."""
+    a, b, d = head
+    u, v = r, z - d
+    arc = _refined_minimum(lambda t: np.hypot(u - a * np.cos(t), v - b * np.sin(t)),
+                           0.0, np.pi / 2)
+    depth = 2.0 * (abs(v) + abs(u - a) + 1.0)  # the wall sampled well below the point
+    wall = _refined_minimum(lambda t: np.hypot(u - a, v + t), 0.0, depth)
+    distance = min(arc, wall)
+    inside = r <= a and z <= d + b * np.sqrt(max(0.0, 1.0 - (r / a) ** 2))
+    return distance if inside else -distance
+
+
+# --- joint centres placed at chosen points ---------------------------------------------------
+
+def pose_through(points: list[tuple[float, float]], theta1: float, p0: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """(q, p) with O2, O3, O4 at the points (signed radius rho, z) of the half-plane theta1."""
+    (r2, z2), (r3, z3), (r4, z4) = points
+    p = p0.copy()
+    p[0], p[1], p[2] = z2, np.hypot(r3 - r2, z3 - z2), np.hypot(r4 - r3, z4 - z3)
+    th3 = np.arctan2(r3 - r2, z3 - z2)
+    th34 = np.arctan2(r4 - r3, z4 - z3)
+    return np.array([theta1, r2, th3, th34 - th3, 0.3]), p
+
+
+def joint_centres(q: np.ndarray, p: np.ndarray) -> list[tuple[float, float]]:
+    """(r, z) of O2, O3, O4 from frame_origins (3x6 row-major)."""
+    o = evaluate("frame_origins", q, p).ravel().reshape(3, 6)
+    return [(float(np.hypot(o[0, j], o[1, j])), float(o[2, j])) for j in (2, 3, 4)]
+
+
+def clearances(q: np.ndarray, p: np.ndarray, head) -> np.ndarray:
+    return evaluate("clearances", q, p, np.asarray(head, float)).ravel()
+
+
+# --- strategies ------------------------------------------------------------------------------
+
+unit = st.floats(0.0, 1.0)
+tiny = st.sampled_from([0.0, 1e-15, 1e-12, 1e-9, 1e-6, 1e-3])
+signed_tiny = st.builds(lambda e, s, f: s * e * f, tiny, st.sampled_from([-1.0, 1.0]), unit)
+heads = st.one_of(
+    st.just(DEFAULT_HEAD),
+    st.tuples(st.floats(0.1, 10.0), st.floats(0.1, 10.0), st.floats(-10.0, 10.0)),
+    st.builds(lambda a, k, d: (a, a * k, d), st.floats(0.5, 3.0),
+              st.sampled_from([1.0, 0.999, 1.001, 0.5, 2.0, 0.01, 100.0]), st.floats(-2.0, 2.0)),
+)
+
+
+@st.composite
+def meridian_points(draw, head) -> tuple[float, float]:
+    """(u, v) = (r, z - d) in units of the head, from one of the awkward families."""
+    a, b, _ = head
+    kind = draw(st.sampled_from(["box", "axis", "corner", "surface", "below", "outside",
+                                 "major axis", "cusp"]))
+    if kind == "box":
+        return draw(unit) * 2 * a, (2 * draw(unit) - 1) * 2 * b
+    if kind == "axis":
+        return abs(draw(signed_tiny)) * a, (2 * draw(unit) - 1) * 2 * b
+    if kind == "corner":
+        return a * (1 + draw(signed_tiny)), b * draw(signed_tiny)
+    if kind == "surface":
+        phi = draw(st.floats(0.0, np.pi / 2))
+        n = np.array([np.cos(phi) / a, np.sin(phi) / b])
+        n /= np.linalg.norm(n)
+        eps = draw(signed_tiny) * max(a, b)
+        return (max(0.0, a * np.cos(phi) + eps * n[0]), b * np.sin(phi) + eps * n[1])
+    if kind == "below":
+        return draw(unit) * 2 * a, -draw(unit) * 3 * b
+    if kind == "outside":
+        return a * (1 + 2 * draw(unit)), (2 * draw(unit) - 1) * 2 * b
+    if kind == "major axis":  # v = 0 within the evolute, where the nearest point is off-axis
+        return draw(unit) * 1.2 * a, b * draw(signed_tiny)
+    # near the cusps of the evolute, ((a^2 - b^2)/a, 0) or (0, (b^2 - a^2)/b)
+    if a > b:
+        return (a * a - b * b) / a + a * draw(signed_tiny), b * draw(signed_tiny)
+    return abs(a * draw(signed_tiny)), (b * b - a * a) / b + b * draw(signed_tiny)
+
+
+@st.composite
+def placed(draw):
+    head = draw(heads)
+    pts = [draw(meridian_points(head)) for _ in range(3)]
+    signs = draw(st.tuples(*[st.sampled_from([-1.0, 1.0])] * 3))
+    points = [(s * u, v + head[2]) for s, (u, v) in zip(signs, pts, strict=True)]
+    return head, points, draw(st.floats(-np.pi, np.pi))
+
+
+# --- the clearance against the brute force ---------------------------------------------------
+
+@pytest.mark.parametrize("point, expected", [
+    ((0.0, 0.845), 1.04),                   # the centre: the top of the cap (b < a)
+    ((0.0, 0.845 + 0.52), 0.52),            # on the axis
+    ((0.0, 0.845 - 0.01), 1.05),            # below d near the axis: the cap, not the wall
+    ((1.69, 0.845), 0.0),                   # the corner
+    ((1.69, -3.0), 0.0),                    # on the wall
+    ((1.5, -3.0), 0.19),                    # below d: the wall
+    ((1.79, -1.0), -0.1),                   # outside the wall
+    ((0.0, 0.845 + 1.04 + 0.2), -0.2),      # above the top
+    ((1.69 + 0.3, 0.845), -0.3),            # outside, level with the corner
+])
+def test_known_values(scenario, point, expected):
+    q, p = pose_through([point] * 3, 0.4, scenario.robot.params())
+    np.testing.assert_allclose(clearances(q, p, DEFAULT_HEAD), expected, atol=1e-12)
+
+
+@settings(max_examples=400, deadline=None)
+@given(placed())
+def test_clearance_equals_brute_force(scenario, case):
+    head, points, theta1 = case
+    q, p = pose_through(points, theta1, scenario.robot.params())
+    got = clearances(q, p, head)
+    ref = [brute_force(r, z, head) for r, z in joint_centres(q, p)]
+    np.testing.assert_allclose(got, ref, rtol=0, atol=TOL)
+
+
+def test_clearances_equal_brute_force_at_random_poses(scenario):
+    """Joint centres of random poses of the default robot (lengths varied by 20 %)."""
+    rng = np.random.default_rng(12)
+    p0 = scenario.robot.params()
+    head = (scenario.head.a, scenario.head.b, scenario.head.d)
+    for _ in range(300):
+        q = np.array([rng.uniform(-np.pi, np.pi), rng.uniform(-0.3, 1.8), rng.uniform(-1.6, 1.6),
+                      rng.uniform(-2.6, 2.6), rng.uniform(-2.6, 2.6)])
+        p = p0.copy()
+        p[:4] *= rng.uniform(0.8, 1.2, 4)
+        ref = [brute_force(r, z, head) for r, z in joint_centres(q, p)]
+        np.testing.assert_allclose(clearances(q, p, head), ref, rtol=0, atol=TOL)
+
+
+def test_clearance_is_finite_and_silent_everywhere(scenario):
+    """No NaN, no overflow and no NumPy warning, for wild poses and extreme heads."""
+    rng = np.random.default_rng(13)
+    q = rng.uniform(-10, 10, (5, 100_000))
+    q[1] *= 10
+    p = scenario.robot.params()
+    with np.errstate(divide="raise", over="raise", invalid="raise"):
+        for head in ((1.69, 1.04, 0.845), (0.1, 10, -10), (10, 0.1, 10), (1, 1, 0), (1, 1, 1.2)):
+            assert np.isfinite(evaluate("clearances", q, p, np.array(head))).all()
+        q0 = np.zeros((5, 1))  # O2 on the axis at L1: the flat case, u = 0
+        assert np.isfinite(evaluate("clearances", q0, p, np.array([1.0, 2.0, 1.2]))).all()
+
+
+# --- the per-sample group --------------------------------------------------------------------
+
+def _residuals(X, F, d2, branch, p, b):
+    si, sj = branch_signs(branch)
+    return evaluate("path_residuals", X, F, d2[None], np.array([si]), np.array([sj]), p, b)
+
+
+@pytest.mark.parametrize("branch", BRANCHES)
+def test_group_rows_are_the_clearances_at_the_igm_pose(scenario, branch):
+    rng = np.random.default_rng(14)
+    n = 5000
+    X = np.stack([rng.uniform(-1.5, 1.5, n), rng.uniform(-1.5, 1.5, n), rng.uniform(1.0, 2.2, n),
+                  rng.uniform(-1.5, 1.5, n)])
+    F = rng.uniform(-30, 30, (3, n))
+    d2 = rng.uniform(-0.5, 1.8, n)
+    p = scenario.robot.params()
+    b = bound_vector(scenario)
+    b[CLEARANCE_MIN] = 0.05
+    si, sj = branch_signs(branch)
+    Q = evaluate("igm", X, d2[None], np.array([si]), np.array([sj]), p)[:5]
+    expected = 0.05 - evaluate("clearances", Q, p, b[-3:])
+    np.testing.assert_allclose(_residuals(X, F, d2, branch, p, b)[ROWS], expected, rtol=0,
+                               atol=1e-12)
+
+
+def test_no_limit_leaves_every_other_row_and_the_valid_set_as_they_were(scenario):
+    """clearance_min = -inf: the group's rows are -inf (valid everywhere, also in C), and the
+    other rows do not depend on the new bounds."""
+    rng = np.random.default_rng(15)
+    n = 20000
+    X = np.stack([rng.uniform(-2, 2, n), rng.uniform(-2, 2, n), rng.uniform(0.0, 3.0, n),
+                  rng.uniform(-2, 2, n)])
+    F = rng.uniform(-30, 30, (3, n))
+    d2 = rng.uniform(-1.0, 2.0, n)
+    p = scenario.robot.params()
+    b = bound_vector(scenario)
+    assert b[CLEARANCE_MIN] == -np.inf
+    assert "head clearance" not in [g.name for g in sample_groups(b)]
+    r = _residuals(X, F, d2, (1, 1), p, b)
+    assert (r[ROWS] == -np.inf).all()
+    other = b.copy()
+    other[CLEARANCE_MIN:] = [0.3, 2.0, 0.5, 0.1]
+    r2 = _residuals(X, F, d2, (1, 1), p, other)
+    np.testing.assert_array_equal(r2[:ROWS.start], r[:ROWS.start])
+
+
+def test_limit_given_makes_the_group_bind(scenario):
+    limited = replace(scenario, limits=replace(scenario.limits, head_clearance=0.05))
+    b = bound_vector(limited)
+    assert b[CLEARANCE_MIN] == 0.05
+    assert list(b[-3:]) == [scenario.head.a, scenario.head.b, scenario.head.d]
+    group = next(g for g in sample_groups(b) if g.name == "head clearance")
+    assert group.rows == RESIDUAL_GROUPS["head clearance"] and group.unit == "m"
+    # A clearance no pose can keep: no d2 of a sample is valid.
+    b[CLEARANCE_MIN] = 10.0
+    sc = sample_constraints(limited, (1, 2))
+    sc = replace(sc, bounds=b, groups=sample_groups(b))
+    X = np.array([0.7, 0.0, 1.6, 0.3])
+    F = np.array([0.0, 0.0, -20.0])
+    assert not sc.valid(X[:, None], F[:, None], np.linspace(0.0, 1.5, 301)).any()
+    assert sc.intervals(X, F) == []
+
+
+def test_casadi_equals_numpy(scenario):
+    """CasADi never skips the group (m.skip is False there): same rows, -inf without a limit."""
+    rng = np.random.default_rng(17)
+    p = scenario.robot.params()
+    for clearance_min in (0.03, -np.inf):
+        b = bound_vector(scenario)
+        b[CLEARANCE_MIN] = clearance_min
+        for _ in range(100):
+            q = rng.uniform(-3, 3, 5)
+            np.testing.assert_allclose(np.array(function("clearances")(q, p, b[-3:])).ravel(),
+                                       clearances(q, p, b[-3:]), rtol=0, atol=1e-14)
+            X = np.array([rng.uniform(-1.5, 1.5), rng.uniform(-1.5, 1.5), rng.uniform(1.0, 2.2),
+                          rng.uniform(-1.5, 1.5)])
+            F = rng.uniform(-30, 30, 3)
+            d2 = rng.uniform(-0.5, 1.8)
+            got = np.array(function("path_residuals")(X, F, d2, 1, 1, p, b)).ravel()[ROWS]
+            ref = _residuals(X, F, np.array([d2]), (1, 1), p, b)[ROWS].ravel()
+            np.testing.assert_allclose(got, ref, rtol=0, atol=1e-12)
+
+
+# --- C equals NumPy --------------------------------------------------------------------------
+
+@pytest.mark.parametrize("clearance_min", [0.02, -np.inf])
+def test_c_clearances_and_residuals_equal_numpy(scenario, clearance_min):
+    lib = clib.library()
+    D = ctypes.POINTER(ctypes.c_double)
+    cl = lib.headscan_clearances_eval
+    cl.restype, cl.argtypes = None, [D, D, D, D]
+    pr = lib.headscan_path_residuals_eval
+    pr.restype = None
+    pr.argtypes = [D, D, ctypes.c_double, ctypes.c_double, ctypes.c_double, D, D, D]
+    rng = np.random.default_rng(16)
+    p = scenario.robot.params()
+    b = bound_vector(scenario)
+    b[CLEARANCE_MIN] = clearance_min
+    for _ in range(1000):
+        q = rng.uniform(-3, 3, 5)
+        head = np.array([rng.uniform(0.1, 3), rng.uniform(0.1, 3), rng.uniform(-1, 2)])
+        out = np.zeros(3)
+        cl(clib.ptr(q), clib.ptr(p), clib.ptr(head), clib.ptr(out))
+        np.testing.assert_allclose(out, clearances(q, p, head), rtol=0, atol=1e-12)
+        X = np.array([rng.uniform(-1.5, 1.5), rng.uniform(-1.5, 1.5), rng.uniform(1.0, 2.2),
+                      rng.uniform(-1.5, 1.5)])
+        F = rng.uniform(-30, 30, 3)
+        d2 = rng.uniform(-0.5, 1.8)
+        r = np.zeros(NRESIDUAL)
+        pr(clib.ptr(X), clib.ptr(F), d2, 1.0, -1.0, clib.ptr(p), clib.ptr(b), clib.ptr(r))
+        np.testing.assert_allclose(r[ROWS], _residuals(X, F, np.array([d2]), (1, 2), p, b)
+                                   [ROWS].ravel(), rtol=0, atol=1e-12)
