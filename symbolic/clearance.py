@@ -73,15 +73,16 @@ def where(cond: sp.Basic, yes: sp.Expr, no: sp.Expr) -> sp.Expr:
     return sp.Piecewise((yes, cond), (no, True), evaluate=False)
 
 
+# max and min of finite values, printed as m.fmax / m.fmin in Python and as ternaries in C,
+# which compile to inline maxsd / minsd where libm's fmax and fmin are calls.
 class Larger(sp.Function):
-    """max(x, y) of two finite values: m.fmax in Python, a ternary in C (an inline maxsd where
-    fmax would be a call to libm)."""
+    """max(x, y) of two finite values."""
 
     nargs = 2
 
 
 class Smaller(sp.Function):
-    """min(x, y) of two finite values: m.fmin in Python, a ternary in C."""
+    """min(x, y) of two finite values."""
 
     nargs = 2
 
@@ -101,8 +102,6 @@ def _min(*args: sp.Expr) -> sp.Expr:
 
 
 # Relations left unevaluated: SymPy's simplification of them walks whole trees.
-
-
 def _lt(x: sp.Expr, y: sp.Expr) -> sp.Basic:
     return sp.Lt(x, y, evaluate=False)
 
@@ -137,7 +136,7 @@ def arc_point(u: sp.Symbol, v: sp.Symbol, a: sp.Expr, b: sp.Expr, tag: str
     sign = assign("sign", where(below, -1, 1))
     cusp = assign("cusp", sp.sqrt(kappa / _max(-2 * delta, TINY)))
     # One Newton step from sigma = 1, where w = (z0, z1): by concavity at or below the root
-    # (within 1e-50 of the centre, where the slope vanishes, delta instead).
+    # (at the centre, |z| < 1e-50, where the slope vanishes: delta instead).
     n2 = assign("n2", z0**2 + z1**2)
     slope1 = assign("slope1", z0**2 / ratio + z1**2)
     from_one = where(_lt(TINY, slope1), 1 + n2 * (sp.sqrt(n2) - 1) / _max(slope1, TINY), delta)
@@ -176,10 +175,7 @@ def arc_point(u: sp.Symbol, v: sp.Symbol, a: sp.Expr, b: sp.Expr, tag: str
 
 def point_clearance(r: sp.Expr, z: sp.Expr, h: sp.Matrix, tag: str = "p"
                     ) -> tuple[Steps, sp.Expr]:
-    """(steps, clearance): signed distance [m] of the point at radius r, height z from K's surface.
-
-    steps are assignments (symbols named after tag) to evaluate in order before the clearance.
-    """
+    """(steps to evaluate first, signed distance [m] of the point (r, z) in F0 from K's surface)."""
     a, b, d = h
     u = sp.Symbol(f"{tag}_u", nonnegative=True)
     v = sp.Symbol(f"{tag}_v", real=True)

@@ -209,6 +209,14 @@ def model_functions() -> list[Generated]:
             residuals, tuple(residual_steps), constraints.skipped_rows(),
         ),
         Generated(
+            "path_residuals_pose",
+            "The rows of path_residuals that need the pose alone (reach, theta1 range, joint "
+            "ranges): the cheap evaluation where no torque rating or clearance is given.",
+            (("X", X), ("F", F), ("d2", sp.Matrix([rd2])), ("si", sp.Matrix([rsi])),
+             ("sj", sp.Matrix([rsj])), ("p", p), ("b", constraints.bounds())),
+            residuals[: constraints.GROUPS["joint ranges"][1], :],
+        ),
+        Generated(
             "dh_table", "Rows (d_i, theta_i, a_i, alpha_i) of Table 1 at q, 5x4 row-major.",
             (("q", q), ("p", p)), sp.Matrix(geometry.dh_table()),
         ),

@@ -27,6 +27,8 @@ from ocp.model.poses import branch_signs, poses, torques
 from ocp.task.planner import Trajectory
 from symbolic.generated import BOUND_NAMES, RESIDUAL_GROUPS
 
+#: Rows of path_residuals that need the pose alone (path_residuals_pose).
+POSE_ROWS = RESIDUAL_GROUPS["joint ranges"][1]
 #: Slack when judging a solution: stroke and residual rows absolute [their unit], rates relative.
 CHECK_TOL = 1e-9
 #: A theta1 range at least 2 pi wide cannot bind (the angle is taken modulo 2 pi).
@@ -96,10 +98,13 @@ class SampleConstraints:
     groups: tuple[SampleGroup, ...]
 
     def residuals(self, X: np.ndarray, F: np.ndarray, d2: np.ndarray) -> np.ndarray:
-        """Path residual rows (R, ...) at tasks X (4, ...), forces F (3, ...) and d2 (...)."""
+        """Path residual rows (R, ...) at tasks X (4, ...), forces F (3, ...) and d2 (...); only
+        the pose rows where no group needs the torques or the clearances."""
         si, sj = branch_signs(self.branch)
-        return evaluate("path_residuals", X, F, np.asarray(d2, float)[None], np.array([si]),
-                        np.array([sj]), self.params, self.bounds)
+        pose_only = max(g.rows[1] for g in self.groups) <= POSE_ROWS
+        return evaluate("path_residuals_pose" if pose_only else "path_residuals", X, F,
+                        np.asarray(d2, float)[None], np.array([si]), np.array([sj]),
+                        self.params, self.bounds)
 
     def valid(self, X: np.ndarray, F: np.ndarray, d2: np.ndarray) -> np.ndarray:
         """True where d2 is in the stroke and every group's rows are <= 0."""

@@ -28,6 +28,7 @@ ARGS = {
     "jacobian_derivative": ("q", "dq", "p"),
     "igm": ("X", "d2", "si", "sj", "p"),
     "path_residuals": ("X", "F", "d2", "si", "sj", "p", "b"),
+    "path_residuals_pose": ("X", "F", "d2", "si", "sj", "p", "b"),
     "dh_table": ("q", "p"),
     "static_torques": ("q", "F", "p"),
     "static_torques_recursion": ("q", "F", "p"),
