@@ -107,3 +107,36 @@ def valid_pose(X: np.ndarray, d2: np.ndarray, branch: tuple[int, int], p: np.nda
             th = np.where(shifted <= rng[1], shifted, th)
         ok &= (th >= rng[0]) & (th <= rng[1])
     return Q, ok
+
+
+# The head's clearance by brute-force search (no root finding shared with the toolkit).
+
+def _refined_minimum(f, lo: float, hi: float, samples: int = 4001) -> float:
+    """min of f on [lo, hi]: dense samples, then each local minimum zoomed in 12 times."""
+    t = np.linspace(lo, hi, samples)
+    y = f(t)
+    left = np.r_[np.inf, y[:-1]]
+    right = np.r_[y[1:], np.inf]
+    best = float(y.min())
+    for k in np.flatnonzero((y <= left) & (y <= right)):
+        a, b = t[max(k - 1, 0)], t[min(k + 1, samples - 1)]
+        for _ in range(12):
+            tt = np.linspace(a, b, 41)
+            yy = f(tt)
+            j = int(np.argmin(yy))
+            best = min(best, float(yy[j]))
+            a, b = tt[max(j - 1, 0)], tt[min(j + 1, 40)]
+    return best
+
+
+def brute_force(r: float, z: float, head: tuple[float, float, float]) -> float:
+    """Signed distance of the point (radius r, height z) from the surface of K, by search."""
+    a, b, d = head
+    u, v = r, z - d
+    arc = _refined_minimum(lambda t: np.hypot(u - a * np.cos(t), v - b * np.sin(t)),
+                           0.0, np.pi / 2)
+    depth = 2.0 * (abs(v) + abs(u - a) + 1.0)  # the wall sampled well below the point
+    wall = _refined_minimum(lambda t: np.hypot(u - a, v + t), 0.0, depth)
+    distance = min(arc, wall)
+    inside = r <= a and z <= d + b * np.sqrt(max(0.0, 1.0 - (r / a) ** 2))
+    return distance if inside else -distance

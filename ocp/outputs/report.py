@@ -185,9 +185,14 @@ def _clearance_section(root: Path) -> list[str]:
                      f"against the OCP without it (least clearance there "
                      f"{o0['min_clearance_m']:.3f} m)")
     if "objective" in o and "objective" in op:
-        words.append(f"the peak objective lowers the largest torque from "
-                     f"{max(o['peak_torque_Nm']):.2f} to {max(op['peak_torque_Nm']):.2f} N m at "
-                     f"{100 * (op['objective'] / o['objective'] - 1):+.0f} % criterion")
+        bound = json.loads((root / "clearance_peak" / "summary.json").read_text()).get(
+            "peak_lower_bound", {}).get("peak_over_rating")
+        words.append(f"the peak objective takes the largest torque from "
+                     f"{max(o['peak_torque_Nm']):.4f} to {max(op['peak_torque_Nm']):.4f} N m at "
+                     f"{100 * (op['objective'] / o['objective'] - 1):+.0f} % criterion"
+                     + (f"; no trajectory can go below {bound:.4f} N m, the per-sample bound "
+                        f"(one sample where every valid d2 loads a joint that much)"
+                        if bound is not None else ""))
     if words:
         out += ["", "Reading: " + "; ".join(words) + "."]
     for case, _ in CLEARANCE_CASES:

@@ -149,7 +149,7 @@ def run_child(env: str, overrides: list[str]) -> dict[str, Any]:
     """Plan and solve the OCP in a fresh process; its own peak memory is measured there."""
     res = subprocess.run([sys.executable, "-c", CHILD, env, *overrides], capture_output=True,
                          text=True, check=False, env={**os.environ, "PYTHONPATH": str(
-                             Path(__file__).resolve().parents[1])})
+                             Path(__file__).resolve().parents[2])})
     if res.returncode != 0:
         return {"error": res.stderr.strip().splitlines()[-1] if res.stderr else "failed"}
     return json.loads(res.stdout.strip().splitlines()[-1])
@@ -205,7 +205,7 @@ def scaling(scenario: Scenario, env: str, overrides: list[str], sizes: tuple[int
 
 def notebook_time() -> dict[str, Any]:
     """Wall time of notebooks/explore.ipynb top to bottom, headless (target: under 2 min)."""
-    root = Path(__file__).resolve().parents[1]
+    root = Path(__file__).resolve().parents[2]
     path = root / "notebooks" / "explore.ipynb"
     if not path.exists():
         return {"error": "no notebook"}

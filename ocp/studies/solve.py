@@ -11,9 +11,11 @@ from typing import Any
 import numpy as np
 
 from ocp.analysis import validation
+from ocp.analysis.optimum import peak_lower_bound
 from ocp.base.files import Staging
 from ocp.base.scenario import Scenario
 from ocp.methods import intuitive, optimal, pointwise
+from ocp.methods.problem import statement
 from ocp.methods.solution import Solution, measures
 from ocp.model.poses import clearances, criterion, torques
 from ocp.outputs import figures
@@ -103,6 +105,12 @@ def solve_into(stage: Staging, scenario: Scenario, methods: list[str], quiet: bo
                                                    make_figures, quiet)
     if "ocp" in sols:
         summary["lower_bound"] = lower_bound(traj, scenario, summary)
+        if scenario.ocp.objective == "peak" and sols["ocp"].ok:
+            prob = statement(traj, scenario, sols["ocp"].branch)
+            summary["peak_lower_bound"] = {
+                "peak_over_rating": peak_lower_bound(prob), "branch": list(prob.branch),
+                "meaning": "max over samples of the least max_i |tau_i| / tau_i_max any valid "
+                           "d2 of the sample allows (rates ignored): no trajectory is lower"}
     if make_figures:
         compare_figures(traj, sols, scenario, stage, case, summary.get("lower_bound"))
     return summary, failures

@@ -25,16 +25,26 @@ def peak_of(sol, traj, sc) -> float:
     return float(np.abs(torques(sol.Q, traj.F, sc.robot.params()) / r).max())
 
 
-@pytest.mark.parametrize("overrides", [[], ["robot.payload_mass=3"]])
-def test_peak_objective_lowers_the_peak_and_respects_the_bound(root, overrides):
-    base = load(root / "environment.toml", [*SHORT, *overrides])
-    peak_sc = load(root / "environment.toml", [*SHORT, *overrides, PEAK])
+def lower_peak_above_the_bound(root, overrides):
+    base = load(root / "environment.toml", overrides)
+    peak_sc = load(root / "environment.toml", [*overrides, PEAK])
     traj = plan(base)
     integral, peak = optimal.solve(traj, base), optimal.solve(traj, peak_sc)
     assert integral.ok and peak.ok, (integral.status, peak.status)
     assert peak_of(peak, traj, peak_sc) < peak_of(integral, traj, base)
     bound = peak_lower_bound(statement(traj, peak_sc, peak.branch))
     assert peak_of(peak, traj, peak_sc) >= bound * (1 - 1e-9)
+
+
+@pytest.mark.parametrize("overrides", [[], ["robot.payload_mass=3"]])
+def test_peak_objective_lowers_the_peak_on_three_penetrations(root, overrides):
+    lower_peak_above_the_bound(root, [*SHORT, *overrides])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("overrides", [[], ["robot.payload_mass=3"]])
+def test_peak_objective_lowers_the_peak_on_the_whole_inspection(root, overrides):
+    lower_peak_above_the_bound(root, overrides)
 
 
 def test_epigraph_jacobian_and_hessian_match_finite_differences(root):

@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from reference import brute_force
 
 from ocp.base.scenario import BRANCHES
 from ocp.methods.problem import bound_vector, sample_constraints, sample_groups
@@ -30,39 +31,6 @@ ROWS = slice(*RESIDUAL_GROUPS["head clearance"])
 CLEARANCE_MIN = BOUND_NAMES.index("clearance_min")
 NRESIDUAL = max(end for _, end in RESIDUAL_GROUPS.values())
 DEFAULT_HEAD = (1.69, 1.04, 0.845)
-
-
-# --- the brute-force reference ---------------------------------------------------------------
-
-def _refined_minimum(f, lo: float, hi: float, samples: int = 4001) -> float:
-    """min of f on [lo, hi]: dense samples, then each local minimum zoomed in 12 times."""
-    t = np.linspace(lo, hi, samples)
-    y = f(t)
-    left = np.r_[np.inf, y[:-1]]
-    right = np.r_[y[1:], np.inf]
-    best = float(y.min())
-    for k in np.flatnonzero((y <= left) & (y <= right)):
-        a, b = t[max(k - 1, 0)], t[min(k + 1, samples - 1)]
-        for _ in range(12):
-            tt = np.linspace(a, b, 41)
-            yy = f(tt)
-            j = int(np.argmin(yy))
-            best = min(best, float(yy[j]))
-            a, b = tt[max(j - 1, 0)], tt[min(j + 1, 40)]
-    return best
-
-
-def brute_force(r: float, z: float, head: tuple[float, float, float]) -> float:
-    """Signed distance of the point (radius r, height z) from the surface of K, by search."""
-    a, b, d = head
-    u, v = r, z - d
-    arc = _refined_minimum(lambda t: np.hypot(u - a * np.cos(t), v - b * np.sin(t)),
-                           0.0, np.pi / 2)
-    depth = 2.0 * (abs(v) + abs(u - a) + 1.0)  # the wall sampled well below the point
-    wall = _refined_minimum(lambda t: np.hypot(u - a, v + t), 0.0, depth)
-    distance = min(arc, wall)
-    inside = r <= a and z <= d + b * np.sqrt(max(0.0, 1.0 - (r / a) ** 2))
-    return distance if inside else -distance
 
 
 # --- joint centres placed at chosen points ---------------------------------------------------

@@ -19,6 +19,7 @@ from ocp.model.poses import criterion, poses, torques
 
 STAGE_SPACING = 0.1  # [s] between DP stages (at least one sample)
 MIN_GRID, MAX_GRID = 101, 801
+CHUNK = 256          # DP stages evaluated together
 
 
 def speed_limit(prob: Problem) -> float:
@@ -35,7 +36,14 @@ def _grid(prob: Problem, dt_stage: float) -> np.ndarray:
 
 def stage_costs(prob: Problem, k: np.ndarray, grid: np.ndarray) -> np.ndarray:
     """The leading term's stage cost (S, G) at samples k and grid d2: the criterion, or with a
-    peak term max_i |tau_i| / r_i; inf where d2 is not valid."""
+    peak term max_i |tau_i| / r_i; inf where d2 is not valid. Evaluated CHUNK stages at a time,
+    which bounds the memory of the intermediate arrays."""
+    return np.concatenate([chunk_costs(prob, k[a:a + CHUNK], grid)
+                           for a in range(0, k.size, CHUNK)])
+
+
+def chunk_costs(prob: Problem, k: np.ndarray, grid: np.ndarray) -> np.ndarray:
+    """stage_costs at the samples k."""
     traj = prob.traj
     X, F = traj.X[:, k, None], traj.F[:, k, None]
     d2 = np.broadcast_to(grid, (k.size, grid.size))

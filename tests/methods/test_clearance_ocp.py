@@ -1,0 +1,84 @@
+"""The OCP with a head clearance and torque ratings: both hold on every sample, recomputed from
+the trajectory CSV with an independent model (Pinocchio) and the brute-force distance."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from conftest import SHORT
+from reference import brute_force, pinocchio_model, rnea
+
+from ocp import cli
+from ocp.base.scenario import load
+from ocp.outputs.tables import read_csv
+
+#: The outer penetrations, where the torque-optimal elbow comes within 4.3 cm of the head: with
+#: 8 cm the clearance binds, and so does the elbow's rating (8.31 N m without it).
+OUTER = ["penetrations.cx=[1.1800, 1.4160, 1.2980]", "penetrations.cy=[0.0, 0.0, 0.2044]"]
+LIMITS = ["limits.head_clearance=0.08", "limits.tau3_max=12.5", "limits.tau4_max=8.3",
+          "limits.tau5_max=1.0"]
+
+
+@pytest.fixture(scope="module")
+def solved(tmp_path_factory, root):
+    out = tmp_path_factory.mktemp("clearance") / "out"
+    args = ["solve", str(root / "environment.toml"), "--out", str(out), "--quiet",
+            "--no-figures"]
+    for s in [*OUTER, *LIMITS]:
+        args += ["--set", s]
+    assert cli.main(args) == 0
+    return out, load(root / "environment.toml", [*OUTER, *LIMITS])
+
+
+def joint_centres(robot, Q: np.ndarray, ks: np.ndarray) -> np.ndarray:
+    """O2, O3, O4 (the axes of joints 3, 4, 5) at samples ks from Pinocchio: (len(ks), 3, 3)."""
+    model, _ = pinocchio_model(robot)
+    data = model.createData()
+    out = []
+    for k in ks:
+        pin.forwardKinematics(model, data, Q[:, k])
+        out.append([data.oMi[j].translation.copy() for j in (3, 4, 5)])
+    return np.array(out)
+
+
+def test_ocp_keeps_the_clearance_and_the_ratings_on_every_sample(solved):
+    out, sc = solved
+    s = json.loads((out / "summary.json").read_text())["methods"]["ocp"]
+    assert s["ok"] and s["within_limits"], s["status"]
+    c = read_csv(out / "trajectory_ocp.csv")
+    Q = np.vstack([c[n] for n in ("theta1", "d2", "theta3", "theta4", "theta5")])
+    tau = np.vstack([c["tau3"], c["tau4"], c["tau5"]])
+    ratings = np.array([sc.limits.tau3_max, sc.limits.tau4_max, sc.limits.tau5_max])
+    assert (np.abs(tau) <= ratings[:, None] * (1 + 1e-9)).all()
+    assert np.abs(tau[1]).max() >= 0.999 * ratings[1]  # the rating of joint 4 binds
+    # The samples nearest the limits, and some at random, recomputed independently.
+    rng = np.random.default_rng(0)
+    ks = np.unique(np.r_[np.argsort(c["clearance"])[:20], np.argsort(-np.abs(tau[1]))[:5],
+                         rng.choice(Q.shape[1], 20, replace=False)])
+    F = np.vstack([c["fx"], c["fy"], c["fz"]])
+    for k in ks[:10]:
+        ref = rnea(sc.robot, Q[:, k], np.zeros(5), np.zeros(5), F[:, k])[2:]
+        np.testing.assert_allclose(ref, tau[:, k], atol=1e-9)
+    head = (sc.head.a, sc.head.b, sc.head.d)
+    centres = joint_centres(sc.robot, Q, ks)
+    least = np.array([min(brute_force(float(np.hypot(p[0], p[1])), float(p[2]), head)
+                          for p in pts) for pts in centres])
+    np.testing.assert_allclose(least, c["clearance"][ks], atol=1e-8)
+    assert least.min() >= 0.08 - 1e-8
+    assert least.min() <= 0.08 + 1e-3  # the clearance binds
+
+
+def test_an_impossible_clearance_is_infeasible_with_time_and_penetration(root, tmp_path,
+                                                                         capsys):
+    """The wrist centre sits L4 = 0.095 m from the tip on the surface: more cannot be met."""
+    args = ["solve", str(root / "environment.toml"), "--out", str(tmp_path / "o"), "--quiet",
+            "--no-figures", "--method", "ocp", "--set", "limits.head_clearance=0.1"]
+    for s in SHORT:
+        args += ["--set", s]
+    assert cli.main(args) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "infeasible" in err[0] and "head clearance" in err[0]
+    assert "penetration 0" in err[0] and "t = " in err[0]
