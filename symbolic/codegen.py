@@ -42,6 +42,16 @@ class Generated:
     skip: tuple[sp.Basic, tuple[int, ...], sp.Expr] | None = None
 
 
+def _choice(printer, expr: sp.Piecewise, form: str) -> str:
+    """A Piecewise as nested two-way choices form.format(condition, yes, no)."""
+    (e, c), *rest = expr.args
+    if c == sp.true:
+        return printer._print(e)
+    if not rest:
+        raise ValueError(f"Piecewise without a default: {expr}")
+    return form.format(printer._print(c), printer._print(e), printer._print(sp.Piecewise(*rest)))
+
+
 class _PyPrinter(PythonCodePrinter):
     def _module_format(self, fqn: str, register: bool = True) -> str:
         return "m." + fqn.split(".")[-1]
@@ -66,12 +76,7 @@ class _PyPrinter(PythonCodePrinter):
 
     def _print_Piecewise(self, expr: sp.Piecewise) -> str:
         # m.where(cond, yes, no): elementwise on NumPy arrays, if_else in CasADi.
-        (e, c), *rest = expr.args
-        if c == sp.true:
-            return self._print(e)
-        if not rest:
-            raise ValueError(f"Piecewise without a default: {expr}")
-        return f"m.where({self._print(c)}, {self._print(e)}, {self._print(sp.Piecewise(*rest))})"
+        return _choice(self, expr, "m.where({}, {}, {})")
 
     def _print_Pi(self, expr: sp.Expr) -> str:
         return "m.pi"
@@ -112,12 +117,7 @@ class _CPrinter(C99CodePrinter):
 
     def _print_Piecewise(self, expr: sp.Piecewise) -> str:
         # One-line ternaries (SymPy's own spread them over several lines).
-        (e, c), *rest = expr.args
-        if c == sp.true:
-            return self._print(e)
-        if not rest:
-            raise ValueError(f"Piecewise without a default: {expr}")
-        return f"(({self._print(c)}) ? ({self._print(e)}) : ({self._print(sp.Piecewise(*rest))}))"
+        return _choice(self, expr, "(({}) ? ({}) : ({}))")
 
 
 def model_functions() -> list[Generated]:
@@ -136,6 +136,8 @@ def model_functions() -> list[Generated]:
     Q_igm, c4, (d2, si, sj) = geometry.igm()
     tau = statics.holding_torques()
     residuals, residual_steps, (rd2, rsi, rsj) = constraints.path_residuals()
+    residual_inputs = (("X", X), ("F", F), ("d2", sp.Matrix([rd2])), ("si", sp.Matrix([rsi])),
+                       ("sj", sp.Matrix([rsj])), ("p", p), ("b", constraints.bounds()))
     clearance_steps, joint_clearances = clearance.clearances()
     origins = sp.Matrix.hstack(*(T[:3, 3] for T in geometry.frames()))
     axes = sp.Matrix.hstack(*(T[:3, 2] for T in geometry.frames()))
@@ -204,16 +206,14 @@ def model_functions() -> list[Generated]:
             "path_residuals",
             "Per-sample constraint rows at the IGM pose of d2, feasible where <= 0 "
             "(symbolic/constraints.py).",
-            (("X", X), ("F", F), ("d2", sp.Matrix([rd2])), ("si", sp.Matrix([rsi])),
-             ("sj", sp.Matrix([rsj])), ("p", p), ("b", constraints.bounds())),
+            residual_inputs,
             residuals, tuple(residual_steps), constraints.skipped_rows(),
         ),
         Generated(
             "path_residuals_pose",
             "The rows of path_residuals that need the pose alone (reach, theta1 range, joint "
             "ranges): the cheap evaluation where no torque rating or clearance is given.",
-            (("X", X), ("F", F), ("d2", sp.Matrix([rd2])), ("si", sp.Matrix([rsi])),
-             ("sj", sp.Matrix([rsj])), ("p", p), ("b", constraints.bounds())),
+            residual_inputs,
             residuals[: constraints.GROUPS["joint ranges"][1], :],
         ),
         Generated(
@@ -298,6 +298,24 @@ def _split(g: Generated, reps: list[tuple[sp.Symbol, sp.Expr]], exprs: list[sp.E
     return [a for a in reps if a[0] in need], [a for a in reps if a[0] not in need]
 
 
+#: How each language writes a skip block: (if, else, end, temporary, row).
+PY_SKIP = ("    if m.skip({}):", "    else:", None, "        {} = {}", "        row{} = {}")
+C_SKIP = ("    if ({}) {{", "    }} else {{", "    }}", "        const double {} = {};",
+          "        out[{}] = {};")
+
+
+def _skip_block(pr, g: Generated, inside: list[tuple[sp.Symbol, sp.Expr]], rows: list[str],
+                forms: tuple) -> list[str]:
+    """The skipped rows: their value where the condition holds, else the temporaries only they
+    use and their expressions."""
+    cond, skipped, value = g.skip
+    head, other, end, temporary, row = forms
+    return [head.format(pr.doprint(cond)),
+            *(row.format(k, pr.doprint(value)) for k in skipped), other.format(),
+            *(temporary.format(s, pr.doprint(e)) for s, e in inside),
+            *(row.format(k, rows[k]) for k in skipped), *([end.format()] if end else [])]
+
+
 def python_source(functions: list[Generated], reduced: list[Eliminated]) -> str:
     """model.py: one function per Generated, taking vectors and a math namespace m."""
     pr = _PyPrinter({"standard": "python3"})
@@ -320,12 +338,8 @@ def python_source(functions: list[Generated], reduced: list[Eliminated]) -> str:
         rows_out = [pr.doprint(e) for e in exprs]
         if g.skip:
             # m.skip(condition): True only where it holds for every sample (never for CasADi).
-            cond, skipped, value = g.skip
-            out.append(f"    if m.skip({pr.doprint(cond)}):")
-            out += [f"        row{k} = {pr.doprint(value)}" for k in skipped]
-            out.append("    else:")
-            out += [f"        {s} = {pr.doprint(e)}" for s, e in inside]
-            out += [f"        row{k} = {rows_out[k]}" for k in skipped]
+            skipped = g.skip[1]
+            out += _skip_block(pr, g, inside, rows_out, PY_SKIP)
             rows_out = [f"row{k}" if k in skipped else e for k, e in enumerate(rows_out)]
         out.append("    return [")
         out += [f"        {e}," for e in rows_out]
@@ -381,13 +395,7 @@ def c_source(functions: list[Generated], reduced: list[Eliminated]) -> tuple[str
             if k not in skipped:
                 body.append(f"    out[{k}] = {pr.doprint(e)};")
         if g.skip:
-            cond, _, value = g.skip
-            body.append(f"    if ({pr.doprint(cond)}) {{")
-            body += [f"        out[{k}] = {pr.doprint(value)};" for k in skipped]
-            body.append("    } else {")
-            body += [f"        const double {s} = {pr.doprint(e)};" for s, e in inside]
-            body += [f"        out[{k}] = {pr.doprint(exprs[k])};" for k in skipped]
-            body.append("    }")
+            body += _skip_block(pr, g, inside, [pr.doprint(e) for e in exprs], C_SKIP)
         body += ["}", ""]
     protos += ["", "#endif", ""]
     code = "\n".join(body[4:])

@@ -283,11 +283,12 @@ def _bench_section(root: Path) -> list[str]:
                     f"Python; the OCP takes {r['ocp']['wall_s_median']:.3f} s."]
     sw = b.get("sweep", {})
     if "speedup" in sw:
-        out += ["", f"Design-study sweep ({sw['cases']} cases, {', '.join(sw['params'])}): "
-                    f"{sw['serial_s']:.1f} s solved one after another, "
-                    f"{sw['local_cluster_s']:.1f} s on a Dask LocalCluster with "
-                    f"{sw['workers']} workers (start-up included): "
-                    f"speed-up {sw['speedup']:.2f}, same results: {sw['same_results']}."]
+        parts = (f"Design-study sweep ({sw['cases']} cases, {', '.join(sw['params'])}):",
+                 f"{sw['serial_s']:.1f} s solved one after another,",
+                 f"{sw['local_cluster_s']:.1f} s on a Dask LocalCluster with {sw['workers']}",
+                 f"workers (start-up included): speed-up {sw['speedup']:.2f}, same results:",
+                 f"{sw['same_results']}.")
+        out += ["", " ".join(parts)]
     nb = b.get("notebook", {})
     if "wall_s" in nb:
         out += ["", f"The notebook (notebooks/explore.ipynb) runs top to bottom in "
