@@ -137,6 +137,40 @@ axes[-1].set_xlabel("t [s]")
 plt.show()
 
 # %% [markdown]
+# ## Head clearance against the criterion at one sample
+# At a sample the task and the contact force are fixed, so the least clearance of joints 3-5
+# from the head and the criterion are functions of d2 alone. Shaded: the valid d2 intervals of
+# the statement with `limits.head_clearance = 0.08` m (edges found in C by bisection).
+
+# %%
+from ocp.methods.problem import statement  # noqa: E402
+from ocp.model.poses import clearances, criterion, poses  # noqa: E402
+
+limited = load(ROOT / "environment.toml", ["limits.head_clearance=0.08"])
+k = int(np.argmin(clearances(oc.Q, p, scenario.head).min(axis=0)))  # the tightest sample
+prob = statement(traj, limited, oc.branch)
+d2 = np.linspace(*scenario.limits.d2, 600)
+Xk, Fk = traj.X[:, k, None], traj.F[:, k, None]
+Qk, c4 = poses(Xk, d2, oc.branch, p)
+reach = np.abs(c4) <= 1
+valid = prob.per_sample.intervals(traj.X[:, k], traj.F[:, k])
+fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 3.6))
+a1.plot(d2[reach], clearances(Qk, p, scenario.head).min(axis=0)[reach])
+a1.axhline(0.08, ls="-.", color="C1", label="limit 0.08 m")
+a1.set_ylabel("least clearance [m]")
+a2.plot(d2[reach], criterion(Qk, Fk, p)[reach])
+a2.set_ylabel("tau3²+tau4²+tau5² [N² m²]")
+for ax in (a1, a2):
+    for n, (lo, hi) in enumerate(valid):
+        ax.axvspan(lo, hi, color="C2", alpha=0.15, label="valid d2, limit 0.08 m" if n == 0
+                   else None)
+    ax.axvline(oc.d2[k], color="k", lw=0.8, label="OCP d2 (no limit)")
+    ax.set_xlabel("d2 [m]")
+a1.legend(fontsize=8)
+fig.suptitle(f"{traj.describe(k)}")
+plt.show()
+
+# %% [markdown]
 # ## Change one parameter and solve again
 # Edit `CHANGE` (any scenario key, e.g. `"robot.payload_mass=3"`, `"task.force=40"`,
 # `"robot.L1=1.1"`) and run the cell.
