@@ -1,4 +1,4 @@
-"""Head clearance (issue 12): signed distance from a point to the surface of the head K.
+"""Head clearance: signed distance from a point to the surface of the head K.
 
 The inside of the head is K = {r <= a, z <= d + b sqrt(1 - r^2/a^2)} in F0, r = sqrt(x^2 + y^2):
 the ellipsoidal cap above the vessel's cylindrical wall r = a. K is a solid of revolution, so
