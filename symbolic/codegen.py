@@ -136,6 +136,7 @@ def model_functions() -> list[Generated]:
     Q_igm, c4, (d2, si, sj) = geometry.igm()
     tau = statics.holding_torques()
     residuals, residual_steps, (rd2, rsi, rsj) = constraints.path_residuals()
+    c4s = sp.Symbol("c4", real=True)
     residual_inputs = (("X", X), ("F", F), ("d2", sp.Matrix([rd2])), ("si", sp.Matrix([rsi])),
                        ("sj", sp.Matrix([rsj])), ("p", p), ("b", constraints.bounds()))
     clearance_steps, joint_clearances = clearance.clearances()
@@ -210,11 +211,11 @@ def model_functions() -> list[Generated]:
             residuals, tuple(residual_steps), constraints.skipped_rows(),
         ),
         Generated(
-            "path_residuals_pose",
+            "pose_residuals",
             "The rows of path_residuals that need the pose alone (reach, theta1 range, joint "
-            "ranges): the cheap evaluation where no torque rating or clearance is given.",
-            residual_inputs,
-            residuals[: constraints.GROUPS["joint ranges"][1], :],
+            "ranges) at a pose q and its c4: where no torque rating or clearance is given.",
+            (("q", q), ("c4v", sp.Matrix([c4s])), ("b", constraints.bounds())),
+            sp.Matrix(constraints.pose_rows(q, c4s)),
         ),
         Generated(
             "dh_table", "Rows (d_i, theta_i, a_i, alpha_i) of Table 1 at q, 5x4 row-major.",

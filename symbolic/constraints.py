@@ -55,16 +55,23 @@ def skipped_rows() -> tuple[sp.Basic, tuple[int, ...], sp.Expr]:
     return sp.Eq(clearance_min, -sp.oo, evaluate=False), tuple(range(first, end)), -sp.oo
 
 
+def pose_rows(Q: sp.Matrix, c4: sp.Expr) -> list[sp.Expr]:
+    """The rows that need the pose alone (reach, theta1 range, joint ranges) at Q and c4."""
+    b = dict(zip(BOUND_NAMES, bounds(), strict=True))
+    th1 = wrapped(Q[0], b["theta1_min"])
+    rows = [sp.Abs(c4) - b["c4_max"], b["theta1_min"] - th1, th1 - b["theta1_max"]]
+    for k, j in enumerate((3, 4, 5)):
+        rows += [b[f"theta{j}_min"] - Q[2 + k], Q[2 + k] - b[f"theta{j}_max"]]
+    return rows
+
+
 def path_residuals() -> tuple[sp.Matrix, Steps, tuple[sp.Symbol, sp.Symbol, sp.Symbol]]:
     """Residual rows (GROUPS) at the IGM pose of d2: (r, steps the rows use, (d2, si, sj))."""
     Q, c4, syms = igm()
     b = dict(zip(BOUND_NAMES, bounds(), strict=True))
     tau = holding_torques().subs(dict(zip(joint_coordinates(), Q, strict=True)),
                                  simultaneous=True)
-    th1 = wrapped(Q[0], b["theta1_min"])
-    rows = [sp.Abs(c4) - b["c4_max"], b["theta1_min"] - th1, th1 - b["theta1_max"]]
-    for k, j in enumerate((3, 4, 5)):
-        rows += [b[f"theta{j}_min"] - Q[2 + k], Q[2 + k] - b[f"theta{j}_max"]]
+    rows = pose_rows(Q, c4)
     rows += [sp.Abs(tau[k]) - b[f"tau{j}_max"] for k, j in enumerate((3, 4, 5))]
     # Head clearance of the joint centres O2, O3, O4 (symbolic/clearance.py), from theta3 and
     # theta4 of the pose as steps of their own: so the common subexpressions of the rows above,

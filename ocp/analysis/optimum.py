@@ -28,13 +28,13 @@ class Optimum:
 def cost(sc: SampleConstraints, X: np.ndarray, F: np.ndarray, d2: np.ndarray,
          ratings: np.ndarray | None = None) -> np.ndarray:
     """The criterion where d2 is valid, inf elsewhere; with ratings r, max_i |tau_i| / r_i."""
-    Q, _ = poses(X, d2, sc.branch, sc.params)
+    Q, c4 = poses(X, d2, sc.branch, sc.params)
     if ratings is None:
         c = criterion(Q, F, sc.params)
     else:
         r = np.reshape(ratings, (3,) + (1,) * (Q.ndim - 1))
         c = np.abs(torques(Q, F, sc.params) / r).max(axis=0)
-    return np.where(sc.valid(X, F, d2), c, np.inf)
+    return np.where(sc.valid(X, F, d2, (Q, c4)), c, np.inf)
 
 
 def branch_minimum(sc: SampleConstraints, X: np.ndarray, F: np.ndarray, grid: int = GRID,

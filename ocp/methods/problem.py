@@ -97,20 +97,24 @@ class SampleConstraints:
     bounds: np.ndarray          # b of path_residuals (symbolic.generated.BOUND_NAMES)
     groups: tuple[SampleGroup, ...]
 
-    def residuals(self, X: np.ndarray, F: np.ndarray, d2: np.ndarray) -> np.ndarray:
-        """Path residual rows (R, ...) at tasks X (4, ...), forces F (3, ...) and d2 (...); only
-        the pose rows where no group needs the torques or the clearances."""
+    def residuals(self, X: np.ndarray, F: np.ndarray, d2: np.ndarray,
+                  pose: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+        """Path residual rows (R, ...) at tasks X (4, ...), forces F (3, ...) and d2 (...). Where
+        no group needs the torques or the clearances, only the pose rows, from the IGM pose
+        (Q, c4) if the caller has it."""
+        if max(g.rows[1] for g in self.groups) <= POSE_ROWS:
+            Q, c4 = pose if pose is not None else poses(X, d2, self.branch, self.params)
+            return evaluate("pose_residuals", Q, np.asarray(c4)[None], self.bounds)
         si, sj = branch_signs(self.branch)
-        pose_only = max(g.rows[1] for g in self.groups) <= POSE_ROWS
-        return evaluate("path_residuals_pose" if pose_only else "path_residuals", X, F,
-                        np.asarray(d2, float)[None], np.array([si]), np.array([sj]),
-                        self.params, self.bounds)
+        return evaluate("path_residuals", X, F, np.asarray(d2, float)[None], np.array([si]),
+                        np.array([sj]), self.params, self.bounds)
 
-    def valid(self, X: np.ndarray, F: np.ndarray, d2: np.ndarray) -> np.ndarray:
+    def valid(self, X: np.ndarray, F: np.ndarray, d2: np.ndarray,
+              pose: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
         """True where d2 is in the stroke and every group's rows are <= 0."""
         lo, hi = self.stroke
         ok = (d2 >= lo) & (d2 <= hi)
-        r = self.residuals(X, F, d2)
+        r = self.residuals(X, F, d2, pose)
         for g in self.groups:
             ok &= (r[g.rows[0]:g.rows[1]] <= 0).all(axis=0)
         return ok
@@ -181,9 +185,10 @@ class Problem:
             return float(np.abs(tau / self.ratings()[:, None]).max())
         return float(np.trapezoid(np.sum(tau**2, axis=0), traj.t))
 
-    def valid(self, X: np.ndarray, F: np.ndarray, d2: np.ndarray) -> np.ndarray:
+    def valid(self, X: np.ndarray, F: np.ndarray, d2: np.ndarray,
+              pose: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
         """SampleConstraints.valid of the statement."""
-        return self.per_sample.valid(X, F, d2)
+        return self.per_sample.valid(X, F, d2, pose)
 
     def check(self, d2: np.ndarray) -> list[Violation]:
         """Every constraint of the statement on every sample; the groups that fail."""

@@ -21,14 +21,14 @@ from symbolic.generated import BOUND_NAMES, PARAM_NAMES, model
 NPARAM = len(PARAM_NAMES)
 NINERTIA = 18
 SIZES = {"q": 5, "dq": 5, "ddq": 5, "X": 4, "d2": 1, "si": 1, "sj": 1, "F": 3, "p": NPARAM,
-         "I": NINERTIA, "b": len(BOUND_NAMES), "h": 3}
+         "I": NINERTIA, "b": len(BOUND_NAMES), "c4v": 1, "h": 3}
 ARGS = {
     "dgm": ("q", "p"),
     "jacobian": ("q", "p"),
     "jacobian_derivative": ("q", "dq", "p"),
     "igm": ("X", "d2", "si", "sj", "p"),
     "path_residuals": ("X", "F", "d2", "si", "sj", "p", "b"),
-    "path_residuals_pose": ("X", "F", "d2", "si", "sj", "p", "b"),
+    "pose_residuals": ("q", "c4v", "b"),
     "dh_table": ("q", "p"),
     "static_torques": ("q", "F", "p"),
     "static_torques_recursion": ("q", "F", "p"),

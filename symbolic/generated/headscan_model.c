@@ -1431,17 +1431,13 @@ void headscan_path_residuals_eval(const double *X, const double *F, double d2, d
     }
 }
 
-/* The rows of path_residuals that need the pose alone (reach, theta1 range, joint ranges): the cheap evaluation where no torque rating or clearance is given. */
-void headscan_path_residuals_pose_eval(const double *X, const double *F, double d2, double si, double sj, const double *p, const double *b, double *out) {
-    const double x = X[0];
-    const double y = X[1];
-    const double z = X[2];
-    const double alpha = X[3];
-    (void)F;
-    const double L1 = p[0];
-    const double L2 = p[1];
-    const double L3 = p[2];
-    const double L4 = p[3];
+/* The rows of path_residuals that need the pose alone (reach, theta1 range, joint ranges) at a pose q and its c4: where no torque rating or clearance is given. */
+void headscan_pose_residuals_eval(const double *q, const double *c4v, const double *b, double *out) {
+    const double theta1 = q[0];
+    const double theta3 = q[2];
+    const double theta4 = q[3];
+    const double theta5 = q[4];
+    const double c4 = c4v[0];
     const double c4_max = b[0];
     const double theta1_min = b[1];
     const double theta1_max = b[2];
@@ -1451,41 +1447,16 @@ void headscan_path_residuals_pose_eval(const double *X, const double *F, double 
     const double theta4_max = b[6];
     const double theta5_min = b[7];
     const double theta5_max = b[8];
-    const double t0 = alpha*si;
-    const double t1 = L1 + L4*cos(t0) - z;
-    const double t2 = L4*sin(t0) + d2 - si*sqrt(x*x + y*y);
-    const double t3 = L2*L2;
-    const double t4 = L3*L3;
-    const double t5 = t3 + t4;
-    const double t6 = 1.0/L2;
-    const double t7 = t6/L3;
-    const double t8 = atan2(x, -y);
-    const double t9 = (1.0/2.0)*3.14159265358979323846*(1 - si);
-    const double t10 = -t8 - t9 + 2*3.14159265358979323846*floor((1.0/2.0)*(t8 + t9 - theta1_min)/3.14159265358979323846);
-    const double t11 = -t1;
-    const double t12 = t11*t11;
-    const double t13 = -t2;
-    const double t14 = t13*t13;
-    const double t15 = 1.0/(t12 + t14);
-    const double t16 = t12 + t14 - t5;
-    const double t17 = (1.0/2.0)*t16;
-    const double t18 = t17*t6;
-    const double t19 = sj*sqrt(fmax(0, -1.0/4.0*t16*t16/(t3*t4) + 1));
-    const double t20 = L3*t19;
-    const double t21 = atan2(t15*(L2*t13 - t11*t20 + t13*t18), t15*(L2*t11 + t11*t18 + t13*t20));
-    const double t22 = -t21;
-    const double t23 = atan2(t19, t17*t7);
-    const double t24 = -t23;
-    const double t25 = -t0 + t21 + t23;
-    out[0] = -c4_max + (1.0/2.0)*fabs(t7*(t1*t1 + t2*t2 - t5));
-    out[1] = t10 + theta1_min;
-    out[2] = -t10 - theta1_max;
-    out[3] = t22 + theta3_min;
-    out[4] = -t22 - theta3_max;
-    out[5] = t24 + theta4_min;
-    out[6] = -t24 - theta4_max;
-    out[7] = t25 + theta5_min;
-    out[8] = -t25 - theta5_max;
+    const double t0 = -theta1 + 2*3.14159265358979323846*floor((1.0/2.0)*(theta1 - theta1_min)/3.14159265358979323846);
+    out[0] = -c4_max + fabs(c4);
+    out[1] = t0 + theta1_min;
+    out[2] = -t0 - theta1_max;
+    out[3] = -theta3 + theta3_min;
+    out[4] = theta3 - theta3_max;
+    out[5] = -theta4 + theta4_min;
+    out[6] = theta4 - theta4_max;
+    out[7] = -theta5 + theta5_min;
+    out[8] = theta5 - theta5_max;
 }
 
 /* Rows (d_i, theta_i, a_i, alpha_i) of Table 1 at q, 5x4 row-major. */

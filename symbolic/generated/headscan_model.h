@@ -36,8 +36,8 @@ void headscan_frame_axes_eval(const double *q, const double *p, double *out);
 void headscan_clearances_eval(const double *q, const double *p, const double *h, double *out);
 /* Per-sample constraint rows at the IGM pose of d2, feasible where <= 0 (symbolic/constraints.py). out: 15x1. */
 void headscan_path_residuals_eval(const double *X, const double *F, double d2, double si, double sj, const double *p, const double *b, double *out);
-/* The rows of path_residuals that need the pose alone (reach, theta1 range, joint ranges): the cheap evaluation where no torque rating or clearance is given. out: 9x1. */
-void headscan_path_residuals_pose_eval(const double *X, const double *F, double d2, double si, double sj, const double *p, const double *b, double *out);
+/* The rows of path_residuals that need the pose alone (reach, theta1 range, joint ranges) at a pose q and its c4: where no torque rating or clearance is given. out: 9x1. */
+void headscan_pose_residuals_eval(const double *q, const double *c4v, const double *b, double *out);
 /* Rows (d_i, theta_i, a_i, alpha_i) of Table 1 at q, 5x4 row-major. out: 5x4. */
 void headscan_dh_table_eval(const double *q, const double *p, double *out);
 /* x5 in F0: direction of the last link. out: 3x1. */

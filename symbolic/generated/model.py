@@ -1453,19 +1453,13 @@ def path_residuals(X, F, d2, si, sj, p, b, m):
         row14,
     ]
 
-def path_residuals_pose(X, F, d2, si, sj, p, b, m):
-    """The rows of path_residuals that need the pose alone (reach, theta1 range, joint ranges): the cheap evaluation where no torque rating or clearance is given. Shape 9x1."""
-    x = X[0]
-    y = X[1]
-    z = X[2]
-    alpha = X[3]
-    d2 = d2[0]
-    si = si[0]
-    sj = sj[0]
-    L1 = p[0]
-    L2 = p[1]
-    L3 = p[2]
-    L4 = p[3]
+def pose_residuals(q, c4v, b, m):
+    """The rows of path_residuals that need the pose alone (reach, theta1 range, joint ranges) at a pose q and its c4: where no torque rating or clearance is given. Shape 9x1."""
+    theta1 = q[0]
+    theta3 = q[2]
+    theta4 = q[3]
+    theta5 = q[4]
+    c4 = c4v[0]
     c4_max = b[0]
     theta1_min = b[1]
     theta1_max = b[2]
@@ -1475,42 +1469,17 @@ def path_residuals_pose(X, F, d2, si, sj, p, b, m):
     theta4_max = b[6]
     theta5_min = b[7]
     theta5_max = b[8]
-    t0 = alpha*si
-    t1 = L1 + L4*m.cos(t0) - z
-    t2 = L4*m.sin(t0) + d2 - si*m.sqrt(x**2 + y**2)
-    t3 = L2**2
-    t4 = L3**2
-    t5 = t3 + t4
-    t6 = 1/L2
-    t7 = t6/L3
-    t8 = m.atan2(x, -y)
-    t9 = (1/2)*m.pi*(1 - si)
-    t10 = -t8 - t9 + 2*m.pi*m.floor((1/2)*(t8 + t9 - theta1_min)/m.pi)
-    t11 = -t1
-    t12 = t11**2
-    t13 = -t2
-    t14 = t13**2
-    t15 = 1/(t12 + t14)
-    t16 = t12 + t14 - t5
-    t17 = (1/2)*t16
-    t18 = t17*t6
-    t19 = sj*m.sqrt(m.fmax(0, -1/4*t16**2/(t3*t4) + 1))
-    t20 = L3*t19
-    t21 = m.atan2(t15*(L2*t13 - t11*t20 + t13*t18), t15*(L2*t11 + t11*t18 + t13*t20))
-    t22 = -t21
-    t23 = m.atan2(t19, t17*t7)
-    t24 = -t23
-    t25 = -t0 + t21 + t23
+    t0 = -theta1 + 2*m.pi*m.floor((1/2)*(theta1 - theta1_min)/m.pi)
     return [
-        -c4_max + (1/2)*m.abs(t7*(t1**2 + t2**2 - t5)),
-        t10 + theta1_min,
-        -t10 - theta1_max,
-        t22 + theta3_min,
-        -t22 - theta3_max,
-        t24 + theta4_min,
-        -t24 - theta4_max,
-        t25 + theta5_min,
-        -t25 - theta5_max,
+        -c4_max + m.abs(c4),
+        t0 + theta1_min,
+        -t0 - theta1_max,
+        -theta3 + theta3_min,
+        theta3 - theta3_max,
+        -theta4 + theta4_min,
+        theta4 - theta4_max,
+        -theta5 + theta5_min,
+        theta5 - theta5_max,
     ]
 
 def dh_table(q, p, m):
@@ -1563,4 +1532,4 @@ def probe_axis(q, p, m):
     ]
 
 
-SHAPES = {"dgm": (4, 1), "jacobian": (4, 5), "jacobian_derivative": (4, 5), "igm": (6, 1), "static_torques": (3, 1), "static_torques_recursion": (3, 1), "k_coefficients": (6, 1), "criterion": (1, 1), "criterion_gradient": (5, 1), "pointwise_terms": (29, 1), "inverse_dynamics": (5, 1), "frame_origins": (3, 6), "frame_axes": (3, 6), "clearances": (3, 1), "path_residuals": (15, 1), "path_residuals_pose": (9, 1), "dh_table": (5, 4), "probe_axis": (3, 1)}
+SHAPES = {"dgm": (4, 1), "jacobian": (4, 5), "jacobian_derivative": (4, 5), "igm": (6, 1), "static_torques": (3, 1), "static_torques_recursion": (3, 1), "k_coefficients": (6, 1), "criterion": (1, 1), "criterion_gradient": (5, 1), "pointwise_terms": (29, 1), "inverse_dynamics": (5, 1), "frame_origins": (3, 6), "frame_axes": (3, 6), "clearances": (3, 1), "path_residuals": (15, 1), "pose_residuals": (9, 1), "dh_table": (5, 4), "probe_axis": (3, 1)}

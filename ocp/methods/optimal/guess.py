@@ -47,13 +47,13 @@ def chunk_costs(prob: Problem, k: np.ndarray, grid: np.ndarray) -> np.ndarray:
     traj = prob.traj
     X, F = traj.X[:, k, None], traj.F[:, k, None]
     d2 = np.broadcast_to(grid, (k.size, grid.size))
-    Q, _ = poses(X, d2, prob.branch, prob.params)
+    Q, c4 = poses(X, d2, prob.branch, prob.params)
     if prob.weight("peak"):
         r = prob.ratings().reshape(3, 1, 1)
         cost = np.abs(torques(Q, F, prob.params) / r).max(axis=0)
     else:
         cost = criterion(Q, F, prob.params)
-    return np.where(prob.valid(X, F, d2), cost, np.inf)
+    return np.where(prob.valid(X, F, d2, (Q, c4)), cost, np.inf)
 
 
 def dp_path(cost: np.ndarray, reach: int, bottleneck: bool = False) -> tuple[np.ndarray, int]:
