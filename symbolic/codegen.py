@@ -30,8 +30,8 @@ class Generated:
 
     steps are assignments (symbol, expression) evaluated in order before the outputs, which
     may use their symbols: a fixed iteration (symbolic/clearance.py) stays linear in size.
-    skip is (condition, rows, value): where the condition holds those rows equal value, and
-    the code skips what only they need (constraints.skipped_rows).
+    skips are (condition, rows, value): where a condition holds its rows equal value, and the
+    code skips what only they need (constraints.skipped_rows).
     """
 
     name: str
@@ -39,7 +39,7 @@ class Generated:
     inputs: tuple[tuple[str, sp.Matrix], ...]
     output: sp.Matrix
     steps: tuple[tuple[sp.Symbol, sp.Expr], ...] = ()
-    skip: tuple[sp.Basic, tuple[int, ...], sp.Expr] | None = None
+    skips: tuple[tuple[sp.Basic, tuple[int, ...], sp.Expr], ...] = ()
 
 
 def _choice(printer, expr: sp.Piecewise, form: str) -> str:
@@ -80,6 +80,9 @@ class _PyPrinter(PythonCodePrinter):
 
     def _print_Pi(self, expr: sp.Expr) -> str:
         return "m.pi"
+
+    def _print_Infinity(self, expr: sp.Expr) -> str:
+        return "float('inf')"
 
 
 class _CPrinter(C99CodePrinter):
@@ -281,22 +284,32 @@ def _used_symbols(reps: list[tuple[sp.Symbol, sp.Expr]], exprs: list[sp.Expr]) -
     return used
 
 
-def _split(g: Generated, reps: list[tuple[sp.Symbol, sp.Expr]], exprs: list[sp.Expr]
-           ) -> tuple[list[tuple[sp.Symbol, sp.Expr]], list[tuple[sp.Symbol, sp.Expr]]]:
-    """(outside, inside): the temporaries the rows not skipped (and the skip condition) use,
-    and those only the skipped rows use; each in the given order."""
-    if not g.skip:
-        return reps, []
-    cond, skipped, _ = g.skip
-    defined = dict(reps)
+def _needs(defined: dict[sp.Symbol, sp.Expr], exprs: list[sp.Basic]) -> set[sp.Symbol]:
+    """The temporaries exprs use, directly or through other temporaries."""
     need: set[sp.Symbol] = set()
-    todo = [sp.sympify(e) for k, e in enumerate(exprs) if k not in skipped] + [cond]
+    todo = [sp.sympify(e) for e in exprs]
     while todo:
         for sym in todo.pop().free_symbols:
             if sym in defined and sym not in need:
                 need.add(sym)
                 todo.append(defined[sym])
-    return [a for a in reps if a[0] in need], [a for a in reps if a[0] not in need]
+    return need
+
+
+def _split(g: Generated, reps: list[tuple[sp.Symbol, sp.Expr]], exprs: list[sp.Expr]
+           ) -> tuple[list[tuple[sp.Symbol, sp.Expr]], list[list[tuple[sp.Symbol, sp.Expr]]]]:
+    """(outside, insides): the temporaries the rows not skipped and the skip conditions use (and
+    those two skips share), and per skip those only its rows use; each in the given order."""
+    defined = dict(reps)
+    skipped = {k for _, rows, _ in g.skips for k in rows}
+    need = _needs(defined, [e for k, e in enumerate(exprs) if k not in skipped]
+                  + [cond for cond, _, _ in g.skips])
+    own = [_needs(defined, [exprs[k] for k in rows]) - need for _, rows, _ in g.skips]
+    for i, a in enumerate(own):
+        for b in own[i + 1:]:
+            need |= a & b
+    return ([a for a in reps if a[0] in need],
+            [[a for a in reps if a[0] in mine - need] for mine in own])
 
 
 #: How each language writes a skip block: (if, else, end, temporary, row).
@@ -305,16 +318,18 @@ C_SKIP = ("    if ({}) {{", "    }} else {{", "    }}", "        const double {}
           "        out[{}] = {};")
 
 
-def _skip_block(pr, g: Generated, inside: list[tuple[sp.Symbol, sp.Expr]], rows: list[str],
-                forms: tuple) -> list[str]:
-    """The skipped rows: their value where the condition holds, else the temporaries only they
-    use and their expressions."""
-    cond, skipped, value = g.skip
+def _skip_blocks(pr, g: Generated, insides: list[list[tuple[sp.Symbol, sp.Expr]]],
+                 rows: list[str], forms: tuple) -> list[str]:
+    """The skipped rows: their value where their condition holds, else the temporaries only
+    they use and their expressions."""
     head, other, end, temporary, row = forms
-    return [head.format(pr.doprint(cond)),
-            *(row.format(k, pr.doprint(value)) for k in skipped), other.format(),
-            *(temporary.format(s, pr.doprint(e)) for s, e in inside),
-            *(row.format(k, rows[k]) for k in skipped), *([end.format()] if end else [])]
+    out = []
+    for (cond, skipped, value), inside in zip(g.skips, insides, strict=True):
+        out += [head.format(pr.doprint(cond)),
+                *(row.format(k, pr.doprint(value)) for k in skipped), other.format(),
+                *(temporary.format(s, pr.doprint(e)) for s, e in inside),
+                *(row.format(k, rows[k]) for k in skipped), *([end.format()] if end else [])]
+    return out
 
 
 def python_source(functions: list[Generated], reduced: list[Eliminated]) -> str:
@@ -333,14 +348,14 @@ def python_source(functions: list[Generated], reduced: list[Eliminated]) -> str:
             for k, s in enumerate(vec):
                 if s in used:
                     out.append(f"    {s} = {n}[{k}]")
-        outside, inside = _split(g, reps, exprs)
+        outside, insides = _split(g, reps, exprs)
         for s, e in outside:
             out.append(f"    {s} = {pr.doprint(e)}")
         rows_out = [pr.doprint(e) for e in exprs]
-        if g.skip:
+        if g.skips:
             # m.skip(condition): True only where it holds for every sample (never for CasADi).
-            skipped = g.skip[1]
-            out += _skip_block(pr, g, inside, rows_out, PY_SKIP)
+            skipped = {k for _, rows, _ in g.skips for k in rows}
+            out += _skip_blocks(pr, g, insides, rows_out, PY_SKIP)
             rows_out = [f"row{k}" if k in skipped else e for k, e in enumerate(rows_out)]
         out.append("    return [")
         out += [f"        {e}," for e in rows_out]
@@ -388,15 +403,14 @@ def c_source(functions: list[Generated], reduced: list[Eliminated]) -> tuple[str
             for k, s in enumerate(vec):
                 if s in used:
                     body.append(f"    const double {s} = {n}[{k}];")
-        outside, inside = _split(g, reps, exprs)
+        outside, insides = _split(g, reps, exprs)
         for s, e in outside:
             body.append(f"    const double {s} = {pr.doprint(e)};")
-        skipped = g.skip[1] if g.skip else ()
+        skipped = {k for _, rows, _ in g.skips for k in rows}
         for k, e in enumerate(exprs):
             if k not in skipped:
                 body.append(f"    out[{k}] = {pr.doprint(e)};")
-        if g.skip:
-            body += _skip_block(pr, g, inside, [pr.doprint(e) for e in exprs], C_SKIP)
+        body += _skip_blocks(pr, g, insides, [pr.doprint(e) for e in exprs], C_SKIP)
         body += ["}", ""]
     protos += ["", "#endif", ""]
     code = "\n".join(body[4:])

@@ -47,12 +47,15 @@ def wrapped(theta: sp.Expr, lo: sp.Expr) -> sp.Expr:
     return lo + (theta - lo) - 2 * sp.pi * sp.floor((theta - lo) / (2 * sp.pi))
 
 
-def skipped_rows() -> tuple[sp.Basic, tuple[int, ...], sp.Expr]:
-    """(condition, rows, value): without a clearance limit the head clearance rows are -inf, and
-    the generated code skips the clearances there."""
-    first, end = GROUPS["head clearance"]
-    clearance_min = dict(zip(BOUND_NAMES, bounds(), strict=True))["clearance_min"]
-    return sp.Eq(clearance_min, -sp.oo, evaluate=False), tuple(range(first, end)), -sp.oo
+def skipped_rows() -> tuple[tuple[sp.Basic, tuple[int, ...], sp.Expr], ...]:
+    """(condition, rows, value) per group the generated code skips: without torque ratings
+    (every tau_max infinite) the torque rows are -inf, and so are the head clearance rows without
+    a clearance limit; the code then computes neither the torques nor the clearances."""
+    b = dict(zip(BOUND_NAMES, bounds(), strict=True))
+    unrated = sp.Eq(sp.Min(*(b[f"tau{j}_max"] for j in (3, 4, 5))), sp.oo, evaluate=False)
+    unlimited = sp.Eq(b["clearance_min"], -sp.oo, evaluate=False)
+    return tuple((cond, tuple(range(*GROUPS[name])), -sp.oo)
+                 for cond, name in ((unrated, "torque ratings"), (unlimited, "head clearance")))
 
 
 def pose_rows(Q: sp.Matrix, c4: sp.Expr) -> list[sp.Expr]:

@@ -1161,27 +1161,6 @@ void headscan_path_residuals_eval(const double *X, const double *F, double d2, d
     const double t32 = -t31;
     const double t34 = -t33;
     const double t35 = -t0 + t31 + t33;
-    const double t36 = t3 + t6;
-    const double t37 = pow(t36, -2);
-    const double t38 = (1.0/2.0)*t10*t11;
-    const double t39 = sj*sqrt(fmax(0, -t10*t10*t28 + 1));
-    const double t40 = L3*t39;
-    const double t41 = L2*t2 - t2*t38 + t40*t5;
-    const double t42 = -L2*t5 + t2*t40 + t38*t5;
-    const double t43 = 1.0/sqrt(t37*t41*t41 + t37*t42*t42);
-    const double t44 = 9.8100000000000005*m3;
-    const double t45 = 9.8100000000000005*m4;
-    const double t46 = 9.8100000000000005*m5;
-    const double t47 = 9.8100000000000005*M + t46;
-    const double t48 = t45 + t47;
-    const double t49 = 1.0/t36;
-    const double t50 = t42*t49;
-    const double t51 = t15 + t16*t17;
-    const double t52 = Fx*sin(t51) + Fy*cos(t51);
-    const double t53 = t41*t49;
-    const double t54 = atan2(t39, -1.0/2.0*t13) + atan2(t50, -t53);
-    const double t55 = t1*(-L4*t52 + 9.8100000000000005*c5y*m5) + t4*(-Fz*L4 + L4*t47 + c5x*t46);
-    const double t56 = t55 + (-L3*t52 + 9.8100000000000005*c4y*m4)*cos(t54) + (-Fz*L3 + L3*t48 + c4x*t45)*sin(t54);
     out[0] = -c4_max + (1.0/2.0)*fabs(t13);
     out[1] = t19 + theta1_min;
     out[2] = -t19 - theta1_max;
@@ -1191,9 +1170,36 @@ void headscan_path_residuals_eval(const double *X, const double *F, double d2, d
     out[6] = -t34 - theta4_max;
     out[7] = t35 + theta5_min;
     out[8] = -t35 - theta5_max;
-    out[9] = -tau3_max + fabs(t43*t50*(-Fz*L2 + L2*(t44 + t48) + c3x*t44) - t43*t53*(-L2*t52 + 9.8100000000000005*c3y*m3) + t56);
-    out[10] = -tau4_max + fabs(t56);
-    out[11] = -tau5_max + fabs(t55);
+    if (fmin(tau3_max, fmin(tau4_max, tau5_max)) == INFINITY) {
+        out[9] = -INFINITY;
+        out[10] = -INFINITY;
+        out[11] = -INFINITY;
+    } else {
+        const double t36 = t3 + t6;
+        const double t37 = pow(t36, -2);
+        const double t38 = (1.0/2.0)*t10*t11;
+        const double t39 = sj*sqrt(fmax(0, -t10*t10*t28 + 1));
+        const double t40 = L3*t39;
+        const double t41 = L2*t2 - t2*t38 + t40*t5;
+        const double t42 = -L2*t5 + t2*t40 + t38*t5;
+        const double t43 = 1.0/sqrt(t37*t41*t41 + t37*t42*t42);
+        const double t44 = 9.8100000000000005*m3;
+        const double t45 = 9.8100000000000005*m4;
+        const double t46 = 9.8100000000000005*m5;
+        const double t47 = 9.8100000000000005*M + t46;
+        const double t48 = t45 + t47;
+        const double t49 = 1.0/t36;
+        const double t50 = t42*t49;
+        const double t51 = t15 + t16*t17;
+        const double t52 = Fx*sin(t51) + Fy*cos(t51);
+        const double t53 = t41*t49;
+        const double t54 = atan2(t39, -1.0/2.0*t13) + atan2(t50, -t53);
+        const double t55 = t1*(-L4*t52 + 9.8100000000000005*c5y*m5) + t4*(-Fz*L4 + L4*t47 + c5x*t46);
+        const double t56 = t55 + (-L3*t52 + 9.8100000000000005*c4y*m4)*cos(t54) + (-Fz*L3 + L3*t48 + c4x*t45)*sin(t54);
+        out[9] = -tau3_max + fabs(t43*t50*(-Fz*L2 + L2*(t44 + t48) + c3x*t44) - t43*t53*(-L2*t52 + 9.8100000000000005*c3y*m3) + t56);
+        out[10] = -tau4_max + fabs(t56);
+        out[11] = -tau5_max + fabs(t55);
+    }
     if (clearance_min == -INFINITY) {
         out[12] = -INFINITY;
         out[13] = -INFINITY;

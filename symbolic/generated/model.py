@@ -1180,27 +1180,35 @@ def path_residuals(X, F, d2, si, sj, p, b, m):
     t32 = -t31
     t34 = -t33
     t35 = -t0 + t31 + t33
-    t36 = t3 + t6
-    t37 = t36**(-2)
-    t38 = (1/2)*t10*t11
-    t39 = sj*m.sqrt(m.fmax(0, -t10**2*t28 + 1))
-    t40 = L3*t39
-    t41 = L2*t2 - t2*t38 + t40*t5
-    t42 = -L2*t5 + t2*t40 + t38*t5
-    t43 = 1/m.sqrt(t37*t41**2 + t37*t42**2)
-    t44 = 9.81*m3
-    t45 = 9.81*m4
-    t46 = 9.81*m5
-    t47 = 9.81*M + t46
-    t48 = t45 + t47
-    t49 = 1/t36
-    t50 = t42*t49
-    t51 = t15 + t16*t17
-    t52 = Fx*m.sin(t51) + Fy*m.cos(t51)
-    t53 = t41*t49
-    t54 = m.atan2(t39, -1/2*t13) + m.atan2(t50, -t53)
-    t55 = t1*(-L4*t52 + 9.81*c5y*m5) + t4*(-Fz*L4 + L4*t47 + c5x*t46)
-    t56 = t55 + (-L3*t52 + 9.81*c4y*m4)*m.cos(t54) + (-Fz*L3 + L3*t48 + c4x*t45)*m.sin(t54)
+    if m.skip((m.fmin(tau3_max, m.fmin(tau4_max, tau5_max)) == float('inf'))):
+        row9 = float('-inf')
+        row10 = float('-inf')
+        row11 = float('-inf')
+    else:
+        t36 = t3 + t6
+        t37 = t36**(-2)
+        t38 = (1/2)*t10*t11
+        t39 = sj*m.sqrt(m.fmax(0, -t10**2*t28 + 1))
+        t40 = L3*t39
+        t41 = L2*t2 - t2*t38 + t40*t5
+        t42 = -L2*t5 + t2*t40 + t38*t5
+        t43 = 1/m.sqrt(t37*t41**2 + t37*t42**2)
+        t44 = 9.81*m3
+        t45 = 9.81*m4
+        t46 = 9.81*m5
+        t47 = 9.81*M + t46
+        t48 = t45 + t47
+        t49 = 1/t36
+        t50 = t42*t49
+        t51 = t15 + t16*t17
+        t52 = Fx*m.sin(t51) + Fy*m.cos(t51)
+        t53 = t41*t49
+        t54 = m.atan2(t39, -1/2*t13) + m.atan2(t50, -t53)
+        t55 = t1*(-L4*t52 + 9.81*c5y*m5) + t4*(-Fz*L4 + L4*t47 + c5x*t46)
+        t56 = t55 + (-L3*t52 + 9.81*c4y*m4)*m.cos(t54) + (-Fz*L3 + L3*t48 + c4x*t45)*m.sin(t54)
+        row9 = -tau3_max + m.abs(t43*t50*(-Fz*L2 + L2*(t44 + t48) + c3x*t44) - t43*t53*(-L2*t52 + 9.81*c3y*m3) + t56)
+        row10 = -tau4_max + m.abs(t56)
+        row11 = -tau5_max + m.abs(t55)
     if m.skip((clearance_min == float('-inf'))):
         row12 = float('-inf')
         row13 = float('-inf')
@@ -1445,9 +1453,9 @@ def path_residuals(X, F, d2, si, sj, p, b, m):
         -t34 - theta4_max,
         t35 + theta5_min,
         -t35 - theta5_max,
-        -tau3_max + m.abs(t43*t50*(-Fz*L2 + L2*(t44 + t48) + c3x*t44) - t43*t53*(-L2*t52 + 9.81*c3y*m3) + t56),
-        -tau4_max + m.abs(t56),
-        -tau5_max + m.abs(t55),
+        row9,
+        row10,
+        row11,
         row12,
         row13,
         row14,
