@@ -385,7 +385,9 @@ def c_source(functions: list[Generated], reduced: list[Eliminated]) -> tuple[str
     pr = _CPrinter({"math_macros": {}})  # no M_PI_2: not in strict C99
     body = [f"/* {HEADER_NOTE} */", "#include <math.h>", '#include "headscan_model.h"', ""]
     sizes = {"NPARAM": len(parameters.PARAM_NAMES), "NBOUND": len(constraints.BOUND_NAMES),
-             "NRESIDUAL": next(g.output.shape[0] for g in functions if g.name == "path_residuals")}
+             "NRESIDUAL": next(g.output.shape[0] for g in functions if g.name == "path_residuals"),
+             "NPOSE_RESIDUAL": next(g.output.shape[0] for g in functions
+                                    if g.name == "pose_residuals")}
     protos = [f"/* {HEADER_NOTE} */", "#ifndef HEADSCAN_MODEL_H", "#define HEADSCAN_MODEL_H", "",
               *(f"#define HEADSCAN_{k} {v}" for k, v in sizes.items()), ""]
     for g, (reps, exprs) in zip(functions, reduced, strict=True):
@@ -425,7 +427,8 @@ def ocp_stage_source(model_source: str) -> str:
     """CasADi-generated C of the OCP's per-sample criterion and its d2 derivatives.
 
     Built from the freshly generated model.py text (not the installed one), so the two can never
-    disagree. Inputs (d2, X, F, p, si, sj): one sample; outputs criterion, d/dd2, d2/dd2^2.
+    disagree. Inputs (d2, X, F, p, si, sj): one sample; outputs criterion, d/dd2, d2/dd2^2
+    (_all: the three together).
     """
     import math
     from types import SimpleNamespace
@@ -455,6 +458,8 @@ def ocp_stage_source(model_source: str) -> str:
     cg.add(fc.jacobian())
     cg.add(ca.Function(f"{OCP_STAGE}_c_dc", args, [c, dc], names, ["c", "dc"]))
     cg.add(ca.Function(f"{OCP_STAGE}_ddc", args, [ddc], names, ["ddc"]))
+    # All three at once: IPOPT asks for f, its gradient and the Hessian at the same x.
+    cg.add(ca.Function(f"{OCP_STAGE}_all", args, [c, dc, ddc], names, ["c", "dc", "ddc"]))
     return f"/* {HEADER_NOTE} (CasADi {ca.__version__} code generator) */\n" + cg.dump()
 
 

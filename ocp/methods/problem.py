@@ -97,12 +97,16 @@ class SampleConstraints:
     bounds: np.ndarray          # b of path_residuals (symbolic.generated.BOUND_NAMES)
     groups: tuple[SampleGroup, ...]
 
+    def pose_only(self) -> bool:
+        """True where no group beyond the pose rows (reach, theta1, joint ranges) binds."""
+        return max(g.rows[1] for g in self.groups) <= POSE_ROWS
+
     def residuals(self, X: np.ndarray, F: np.ndarray, d2: np.ndarray,
                   pose: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
         """Path residual rows (R, ...) at tasks X (4, ...), forces F (3, ...) and d2 (...). Where
         no group needs the torques or the clearances, only the pose rows, from the IGM pose
         (Q, c4) if the caller has it."""
-        if max(g.rows[1] for g in self.groups) <= POSE_ROWS:
+        if self.pose_only():
             Q, c4 = pose if pose is not None else poses(X, d2, self.branch, self.params)
             return evaluate("pose_residuals", Q, np.asarray(c4)[None], self.bounds)
         si, sj = branch_signs(self.branch)
@@ -210,22 +214,77 @@ class Problem:
                 out.append(Violation(g.name, float(worst.max()), g.unit, int(np.argmax(worst))))
         return out
 
-    def valid_intervals(self, d2_guess: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Per-sample valid d2 interval around the guess (which must be valid at every sample),
-        moved BOUND_INSET inside."""
-        traj = self.traj
-        lo, hi, ok = self.per_sample.intervals_around(traj.X, traj.F, d2_guess)
-        if not ok.all():
-            k = int(np.flatnonzero(~ok)[0])
-            raise InfeasibleError(f"the initial guess d2 = {d2_guess[k]:.4f} m is not valid at "
-                                  f"{traj.describe(k)} on branch {list(self.branch)}")
-        mid = 0.5 * (lo + hi)
-        return np.minimum(lo + BOUND_INSET, mid), np.maximum(hi - BOUND_INSET, mid)
+    def valid_intervals(self, d2_guess: np.ndarray) -> Intervals:
+        """The valid d2 interval around the guess (valid at every sample) per sample, searched
+        lazily: InfeasibleError where the guess is not valid."""
+        return Intervals(self, d2_guess)
 
     def describe(self, v: Violation) -> str:
         """'joint ranges exceeded by 0.012 rad at t = ... (penetration ...)'."""
         return (f"{v.group} exceeded by {v.excess:.3g} {v.unit} at "
                 f"{self.traj.describe(min(v.sample, self.traj.samples - 1))}".replace("  ", " "))
+
+
+class Intervals:
+    """Per sample, the valid d2 interval containing the guess, moved BOUND_INSET inside.
+
+    First only a window of +-NEAR_EDGE around the guess is searched (a few evaluations per
+    sample); the whole interval is searched only where asked (``bounds``), which a transcription
+    needs where the guess is near an edge or a solve went outside the window. The C search
+    marches in INTERVAL_STEP and bisects to 1e-9 m.
+    """
+
+    #: [m] half-width of the first search.
+    NEAR_EDGE = 0.05
+
+    def __init__(self, prob: Problem, d2_guess: np.ndarray):
+        self.prob, self.guess = prob, np.asarray(d2_guess, float)
+        traj, per = prob.traj, prob.per_sample
+        lo, hi = per.stroke
+        self.wlo = np.maximum(self.guess - self.NEAR_EDGE, lo)
+        self.whi = np.minimum(self.guess + self.NEAR_EDGE, hi)
+        a, b, ok = clib.windowed_intervals(traj.X.T, traj.F.T, self.guess, per.branch,
+                                           per.params, per.bounds, (self.wlo, self.whi),
+                                           INTERVAL_STEP)
+        if not ok.all():
+            k = int(np.flatnonzero(~ok)[0])
+            raise InfeasibleError(f"the initial guess d2 = {self.guess[k]:.4f} m is not valid "
+                                  f"at {traj.describe(k)} on branch {list(per.branch)}")
+        #: Samples with an edge of their interval inside the window.
+        self.edged = (a > self.wlo) | (b < self.whi)
+        self.lo, self.hi = np.full(a.size, np.nan), np.full(a.size, np.nan)
+
+    def near(self, distance: float) -> np.ndarray:
+        """The samples whose guess is closer than distance (<= NEAR_EDGE) to an edge."""
+        k = np.flatnonzero(self.edged)
+        lo, hi = self.bounds(k)
+        return k[np.minimum(self.guess[k] - lo, hi - self.guess[k]) < distance]
+
+    def bounds(self, k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(lo, hi) of the whole interval at the samples k (searched once, then kept)."""
+        k = np.asarray(k, dtype=np.int64)
+        todo = k[np.isnan(self.lo[k])]
+        if todo.size:
+            traj, per = self.prob.traj, self.prob.per_sample
+            lo, hi, _ = clib.valid_intervals(traj.X[:, todo].T, traj.F[:, todo].T,
+                                             self.guess[todo], per.branch, per.params,
+                                             per.bounds, per.stroke, INTERVAL_STEP)
+            mid = 0.5 * (lo + hi)
+            self.lo[todo] = np.minimum(lo + BOUND_INSET, mid)
+            self.hi[todo] = np.maximum(hi - BOUND_INSET, mid)
+        return self.lo[k], self.hi[k]
+
+    def every(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lo, hi) at every sample."""
+        return self.bounds(np.arange(self.guess.size))
+
+    def outside(self, d2: np.ndarray) -> np.ndarray:
+        """The samples where d2 is not in its interval: outside the window, where it is whole,
+        and otherwise outside the interval itself."""
+        d2 = np.asarray(d2, float)
+        k = np.flatnonzero(self.edged | (d2 < self.wlo) | (d2 > self.whi))
+        lo, hi = self.bounds(k)
+        return k[(d2[k] < lo) | (d2[k] > hi)]
 
 
 def bound_vector(scenario: Scenario, reach_margin: float | None = None) -> np.ndarray:

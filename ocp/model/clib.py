@@ -25,7 +25,8 @@ HANDWRITTEN = Path(__file__).parent / "c"
 #: The library's files: (home, name). headscan_ocp*.c are the optimiser's, not the library's.
 SOURCES = ((HANDWRITTEN, "headscan.c"), (GENERATED, "headscan_model.c"))
 HEADERS = ((HANDWRITTEN, "headscan.h"), (GENERATED, "headscan_model.h"))
-OCP_SOURCES = ((GENERATED, f"{OCP_STAGE}.c"), (HANDWRITTEN, f"{OCP_STAGE}_batch.c"))
+OCP_SOURCES = ((GENERATED, f"{OCP_STAGE}.c"), (HANDWRITTEN, f"{OCP_STAGE}_batch.c"),
+               (HANDWRITTEN, f"{OCP_STAGE}_grid.c"), *SOURCES)
 INCLUDES = tuple(f"-I{d}" for d in (HANDWRITTEN, GENERATED))
 CFLAGS = ("-O2", "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-fPIC")
 
@@ -128,7 +129,7 @@ def library() -> ctypes.CDLL:
 @cache
 def ocp_stage_library() -> Path:
     """The CasADi-generated OCP stage functions (headscan_ocp.c), compiled, for ca.external."""
-    return build(sources=OCP_SOURCES, headers=(), cflags=("-O2", "-fPIC"),
+    return build(sources=OCP_SOURCES, headers=HEADERS, cflags=("-O2", "-fPIC"),
                  name="libheadscan_ocp.so")
 
 
@@ -139,21 +140,90 @@ def ocp_stage_batch() -> ctypes.CDLL:
     fn = lib.headscan_ocp_batch
     fn.restype = ctypes.c_int
     fn.argtypes = [ctypes.c_int, ctypes.c_int, _D, _D, _D, _D, ctypes.c_double, ctypes.c_double,
-                   _D, _D]
+                   _D, _D, _D]
+    for name, (res, args) in _OCP_SIGNATURES.items():
+        fn = getattr(lib, name)
+        fn.restype, fn.argtypes = res, args
     return lib
 
 
-def stage_batch(kind: int, d2: np.ndarray, X: np.ndarray, F: np.ndarray, p: np.ndarray,
-                si: float, sj: float) -> tuple[np.ndarray, np.ndarray]:
-    """Criterion and d/dd2 (kind 0) or d2/dd2^2 (kind 1) at n samples; X (n, 4), F (n, 3)."""
+#: The optimiser's grid functions (ocp/model/c/headscan_ocp_grid.c).
+_OCP_SIGNATURES = {
+    "headscan_ocp_stage_costs": (
+        _INT, [_INT, _INT, _D, _D, _D, _D, _D, _DBL, _DBL, _INT, _INT, _D, _D]),
+    "headscan_ocp_dp_path": (_INT, [_INT, _INT, _D, _INT, _INT, _D, _I, _I]),
+    "headscan_ocp_windows": (
+        _INT, [_INT, _D, _D, _D, _INT, _INT, _D, _D, _D, _D, _DBL, _DBL, _D, _D, _I]),
+}
+
+
+def stage_costs(X: np.ndarray, F: np.ndarray, grid: np.ndarray, signs: tuple[float, float],
+                p: np.ndarray, b: np.ndarray, ratings: np.ndarray | None, pose_only: bool
+                ) -> tuple[np.ndarray, int]:
+    """The DP's stage costs (S, G) at tasks X (S, 4), forces F (S, 3) and the d2 grid: the
+    criterion, or max_i |tau_i| / ratings_i; inf where d2 is not valid under b; signs (si, sj)
+    of the branch (poses.branch_signs); pose_only where no row beyond the pose rows can bind
+    under b (the pose rows then decide, from the one IGM). Returns (cost,
+    the first stage with no valid grid point or -1); rows after that stage are not computed."""
+    X, F = np.ascontiguousarray(X, float), np.ascontiguousarray(F, float)
+    grid = np.ascontiguousarray(grid, float)
+    S, G = X.shape[0], grid.size
+    cost = np.full((S, G), np.inf)
+    r = np.ascontiguousarray(np.ones(3) if ratings is None else ratings, float)
+    dead = ocp_stage_batch().headscan_ocp_stage_costs(
+        S, G, ptr(X), ptr(F), ptr(grid), ptr(np.ascontiguousarray(p, float)),
+        ptr(np.ascontiguousarray(b, float)), *signs, int(pose_only),
+        0 if ratings is None else 1, ptr(r), ptr(cost))
+    return cost, dead
+
+
+def dp_path(cost: np.ndarray, reach: int, bottleneck: bool) -> tuple[np.ndarray, int]:
+    """headscan_ocp_dp_path: (grid index per stage, -1), or (-1, the first stage no path with
+    |step| <= reach reaches)."""
+    cost = np.ascontiguousarray(cost, float)
+    S, G = cost.shape
+    work = np.empty(2 * G)
+    back = np.empty((S, G), dtype=np.intc)
+    path = np.zeros(S, dtype=np.intc)
+    stuck = ocp_stage_batch().headscan_ocp_dp_path(
+        S, G, ptr(cost), int(reach), int(bottleneck), ptr(work), back.ctypes.data_as(_I),
+        path.ctypes.data_as(_I))
+    return (np.array([-1]), stuck) if stuck >= 0 else (path.astype(np.int64), -1)
+
+
+def windowed_intervals(X: np.ndarray, F: np.ndarray, d2: np.ndarray, branch: tuple[int, int],
+                       p: np.ndarray, b: np.ndarray, window: tuple[np.ndarray, np.ndarray],
+                       step: float = 0.01, tol: float = 1e-9
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """valid_intervals with each sample searched only within its own window (lo_s, hi_s): the
+    interval around d2 clipped to the window, (lo, hi, ok)."""
+    X, F = np.ascontiguousarray(X, float), np.ascontiguousarray(F, float)
+    d2 = np.ascontiguousarray(d2, float)
+    wlo, whi = (np.ascontiguousarray(np.broadcast_to(w, d2.shape), float) for w in window)
+    n = _c_int("samples", d2.size, 0)
+    lo, hi = np.full(n, np.nan), np.full(n, np.nan)
+    ok = np.zeros(n, dtype=np.intc)
+    status = ocp_stage_batch().headscan_ocp_windows(
+        n, ptr(X), ptr(F), ptr(d2), int(branch[0]), int(branch[1]),
+        ptr(np.ascontiguousarray(p, float)), ptr(np.ascontiguousarray(b, float)), ptr(wlo),
+        ptr(whi), step, tol, ptr(lo), ptr(hi), ok.ctypes.data_as(_I))
+    if status == BAD_ARGUMENT:
+        raise ValueError(f"headscan_valid_interval refused its arguments (branch "
+                         f"{list(branch)}, step {step}, tol {tol}, b {b.tolist()})")
+    return lo, hi, ok.astype(bool)
+
+
+def stage_batch(d2: np.ndarray, X: np.ndarray, F: np.ndarray, p: np.ndarray, si: float,
+                sj: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The criterion, its first and its second d2 derivative at n samples; X (n, 4), F (n, 3)."""
     d2 = np.ascontiguousarray(d2, float)
     n = d2.size
-    out0, out1 = np.empty(n), np.empty(n)
-    rc = ocp_stage_batch().headscan_ocp_batch(kind, n, ptr(d2), ptr(X), ptr(F), ptr(p), si, sj,
-                                              ptr(out0), ptr(out1))
+    out = np.empty((3, n))
+    rc = ocp_stage_batch().headscan_ocp_batch(2, n, ptr(d2), ptr(X), ptr(F), ptr(p), si, sj,
+                                              ptr(out[0]), ptr(out[1]), ptr(out[2]))
     if rc:
         raise RuntimeError(f"headscan_ocp_batch failed with {rc}")
-    return out0, out1
+    return out[0], out[1], out[2]
 
 
 def ptr(a: np.ndarray) -> ctypes._Pointer:

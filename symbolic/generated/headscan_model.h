@@ -5,6 +5,7 @@
 #define HEADSCAN_NPARAM 17
 #define HEADSCAN_NBOUND 16
 #define HEADSCAN_NRESIDUAL 15
+#define HEADSCAN_NPOSE_RESIDUAL 9
 
 /* X = [x, y, z, alpha_arm] (eq. 5). out: 4x1. */
 void headscan_dgm_eval(const double *q, const double *p, double *out);

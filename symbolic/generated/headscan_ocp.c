@@ -23,6 +23,7 @@
 #define casadi_f1 CASADI_PREFIX(f1)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
+#define casadi_f4 CASADI_PREFIX(f4)
 #define casadi_fmax CASADI_PREFIX(fmax)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
@@ -1694,6 +1695,559 @@ CASADI_SYMBOL_EXPORT int headscan_ocp_ddc_work(casadi_int *sz_arg, casadi_int* s
 CASADI_SYMBOL_EXPORT int headscan_ocp_ddc_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 6*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* headscan_ocp_all:(d2,X[4],F[3],p[17],si,sj)->(c,dc,ddc) */
+static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
+  casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70;
+  a00=arg[2]? arg[2][2] : 0;
+  a01=arg[3]? arg[3][3] : 0;
+  a02=(a00*a01);
+  a03=9.8100000000000005e+00;
+  a04=arg[3]? arg[3][16] : 0;
+  a04=(a03*a04);
+  a05=arg[3]? arg[3][12] : 0;
+  a05=(a03*a05);
+  a04=(a04+a05);
+  a06=(a01*a04);
+  a02=(a02-a06);
+  a06=arg[3]? arg[3][13] : 0;
+  a06=(a06*a05);
+  a02=(a02-a06);
+  a06=arg[3]? arg[3][1] : 0;
+  a07=arg[4]? arg[4][0] : 0;
+  a08=arg[1]? arg[1][0] : 0;
+  a09=casadi_sq(a08);
+  a10=arg[1]? arg[1][1] : 0;
+  a11=casadi_sq(a10);
+  a09=(a09+a11);
+  a09=sqrt(a09);
+  a09=(a07*a09);
+  a11=arg[1]? arg[1][3] : 0;
+  a12=(a11*a07);
+  a13=sin(a12);
+  a13=(a01*a13);
+  a14=arg[0]? arg[0][0] : 0;
+  a13=(a13+a14);
+  a09=(a09-a13);
+  a13=(a06*a09);
+  a14=arg[1]? arg[1][2] : 0;
+  a15=arg[3]? arg[3][0] : 0;
+  a12=cos(a12);
+  a12=(a01*a12);
+  a15=(a15+a12);
+  a14=(a14-a15);
+  a15=arg[3]? arg[3][2] : 0;
+  a12=arg[5]? arg[5][0] : 0;
+  a16=0.;
+  a17=1.;
+  a18=2.5000000000000000e-01;
+  a19=casadi_sq(a14);
+  a20=casadi_sq(a09);
+  a21=(a19+a20);
+  a22=casadi_sq(a06);
+  a21=(a21-a22);
+  a23=casadi_sq(a15);
+  a21=(a21-a23);
+  a24=casadi_sq(a21);
+  a24=(a18*a24);
+  a22=(a22*a23);
+  a24=(a24/a22);
+  a24=(a17-a24);
+  a23=casadi_fmax(a16,a24);
+  a25=9.9999999999999998e-13;
+  a26=casadi_fmax(a23,a25);
+  a26=sqrt(a26);
+  a27=(a12*a26);
+  a28=(a15*a27);
+  a29=(a14*a28);
+  a13=(a13-a29);
+  a29=5.0000000000000000e-01;
+  a30=(a29*a21);
+  a30=(a30/a06);
+  a31=(a09*a30);
+  a13=(a13+a31);
+  a19=(a19+a20);
+  a13=(a13/a19);
+  a20=(a06*a14);
+  a31=(a14*a30);
+  a20=(a20+a31);
+  a31=(a28*a09);
+  a20=(a20+a31);
+  a20=(a20/a19);
+  a31=atan2(a13,a20);
+  a32=(a30/a15);
+  a33=atan2(a27,a32);
+  a34=(a31+a33);
+  a11=(a11*a07);
+  a11=(a11-a31);
+  a11=(a11-a33);
+  a11=(a34+a11);
+  a33=sin(a11);
+  a33=(a02*a33);
+  a35=arg[2]? arg[2][0] : 0;
+  a36=1.5707963267948966e+00;
+  a17=(a17-a07);
+  a36=(a36*a17);
+  a10=(-a10);
+  a08=atan2(a08,a10);
+  a36=(a36+a08);
+  a08=sin(a36);
+  a35=(a35*a08);
+  a08=arg[2]? arg[2][1] : 0;
+  a36=cos(a36);
+  a08=(a08*a36);
+  a35=(a35-a08);
+  a01=(a01*a35);
+  a08=arg[3]? arg[3][14] : 0;
+  a08=(a08*a05);
+  a01=(a01+a08);
+  a08=cos(a11);
+  a08=(a01*a08);
+  a33=(a33-a08);
+  a08=casadi_sq(a33);
+  a05=(a15*a35);
+  a36=arg[3]? arg[3][10] : 0;
+  a10=arg[3]? arg[3][8] : 0;
+  a10=(a03*a10);
+  a36=(a36*a10);
+  a05=(a05+a36);
+  a36=cos(a34);
+  a36=(a05*a36);
+  a36=(a33-a36);
+  a17=(a00*a15);
+  a04=(a04+a10);
+  a07=(a15*a04);
+  a17=(a17-a07);
+  a07=arg[3]? arg[3][9] : 0;
+  a07=(a07*a10);
+  a17=(a17-a07);
+  a07=sin(a34);
+  a07=(a17*a07);
+  a36=(a36+a07);
+  a07=casadi_sq(a36);
+  a08=(a08+a07);
+  a35=(a06*a35);
+  a07=arg[3]? arg[3][6] : 0;
+  a10=arg[3]? arg[3][4] : 0;
+  a03=(a03*a10);
+  a07=(a07*a03);
+  a35=(a35+a07);
+  a07=cos(a31);
+  a07=(a35*a07);
+  a07=(a36-a07);
+  a00=(a00*a06);
+  a04=(a04+a03);
+  a04=(a06*a04);
+  a00=(a00-a04);
+  a04=arg[3]? arg[3][5] : 0;
+  a04=(a04*a03);
+  a00=(a00-a04);
+  a04=sin(a31);
+  a04=(a00*a04);
+  a07=(a07+a04);
+  a04=casadi_sq(a07);
+  a08=(a08+a04);
+  if (res[0]!=0) res[0][0]=a08;
+  a08=casadi_sq(a13);
+  a04=casadi_sq(a20);
+  a08=(a08+a04);
+  a04=(a20/a08);
+  a03=cos(a31);
+  a07=(2.*a07);
+  a10=(a00*a07);
+  a37=(a03*a10);
+  a38=sin(a31);
+  a39=(a35*a07);
+  a40=(a38*a39);
+  a37=(a37+a40);
+  a40=sin(a11);
+  a36=(2.*a36);
+  a07=(a07+a36);
+  a33=(2.*a33);
+  a33=(a07+a33);
+  a36=(a01*a33);
+  a40=(a40*a36);
+  a36=cos(a11);
+  a33=(a02*a33);
+  a36=(a36*a33);
+  a40=(a40+a36);
+  a37=(a37-a40);
+  a36=cos(a34);
+  a33=(a17*a07);
+  a41=(a36*a33);
+  a42=sin(a34);
+  a07=(a05*a07);
+  a43=(a42*a07);
+  a41=(a41+a43);
+  a40=(a41+a40);
+  a37=(a37+a40);
+  a40=(a04*a37);
+  a43=(a40/a19);
+  a44=(a30*a43);
+  a45=(a13/a08);
+  a46=(a45*a37);
+  a47=(a46/a19);
+  a48=(a28*a47);
+  a44=(a44-a48);
+  a48=(2.*a09);
+  a49=(a20/a19);
+  a50=(a49*a46);
+  a51=(a13/a19);
+  a52=(a51*a40);
+  a50=(a50-a52);
+  a52=(a09*a43);
+  a53=casadi_sq(a27);
+  a54=casadi_sq(a32);
+  a53=(a53+a54);
+  a54=(a27/a53);
+  a55=(a54*a41);
+  a55=(a55/a15);
+  a56=(a14*a47);
+  a55=(a55+a56);
+  a52=(a52-a55);
+  a52=(a52/a06);
+  a52=(a29*a52);
+  a55=(2.*a21);
+  a56=(a16<=a24);
+  a57=(a24<=a16);
+  a57=(a57+a56);
+  a56=(a56/a57);
+  a57=(a25<=a23);
+  a58=(a23<=a25);
+  a58=(a57+a58);
+  a57=(a57/a58);
+  a58=(a32/a53);
+  a59=(a58*a41);
+  a60=(a09*a47);
+  a61=(a14*a43);
+  a60=(a60+a61);
+  a60=(a15*a60);
+  a59=(a59-a60);
+  a59=(a12*a59);
+  a60=(2.*a26);
+  a59=(a59/a60);
+  a61=(a57*a59);
+  a61=(a56*a61);
+  a61=(a61/a22);
+  a61=(a18*a61);
+  a62=(a55*a61);
+  a52=(a52-a62);
+  a50=(a50+a52);
+  a52=(a48*a50);
+  a44=(a44+a52);
+  a52=(a06*a43);
+  a44=(a44+a52);
+  a44=(-a44);
+  if (res[1]!=0) res[1][0]=a44;
+  a50=(-a50);
+  a50=(2.*a50);
+  a55=(a55*a48);
+  a55=(a18*a55);
+  a55=(a55/a22);
+  a56=(a56*a55);
+  a57=(a57*a56);
+  a56=(a57/a60);
+  a56=(a12*a56);
+  a55=(a15*a56);
+  a44=(a47*a55);
+  a52=(a09/a06);
+  a62=(a43*a52);
+  a44=(a44+a62);
+  a50=(a50-a44);
+  a40=(a40*a48);
+  a44=(a40/a19);
+  a62=(a14*a52);
+  a63=(a09*a55);
+  a62=(a62-a63);
+  a62=(a62+a28);
+  a63=(a62/a19);
+  a64=(a49*a48);
+  a63=(a63-a64);
+  a64=(a37*a63);
+  a65=(a64/a08);
+  a44=(a44+a65);
+  a65=casadi_sq(a13);
+  a66=casadi_sq(a20);
+  a65=(a65+a66);
+  a66=(a20/a65);
+  a67=cos(a31);
+  a63=(a45*a63);
+  a68=(a51*a48);
+  a55=(a14*a55);
+  a55=(a06+a55);
+  a69=(a09*a52);
+  a55=(a55+a69);
+  a55=(a55+a30);
+  a69=(a55/a19);
+  a68=(a68-a69);
+  a69=(a04*a68);
+  a63=(a63+a69);
+  a39=(a39*a63);
+  a67=(a67*a39);
+  a39=cos(a31);
+  a69=(a58*a56);
+  a52=(a52/a15);
+  a70=(a54*a52);
+  a69=(a69+a70);
+  a69=(a69+a63);
+  a42=(a42*a69);
+  a42=(a05*a42);
+  a36=(a36*a69);
+  a36=(a17*a36);
+  a42=(a42+a36);
+  a38=(a38*a63);
+  a38=(a35*a38);
+  a38=(a42+a38);
+  a03=(a03*a63);
+  a03=(a00*a03);
+  a38=(a38+a03);
+  a38=(2.*a38);
+  a00=(a00*a38);
+  a39=(a39*a00);
+  a67=(a67+a39);
+  a39=sin(a31);
+  a35=(a35*a38);
+  a39=(a39*a35);
+  a67=(a67+a39);
+  a39=sin(a11);
+  a42=(2.*a42);
+  a42=(a42+a38);
+  a01=(a01*a42);
+  a39=(a39*a01);
+  a11=cos(a11);
+  a02=(a02*a42);
+  a11=(a11*a02);
+  a39=(a39+a11);
+  a67=(a67-a39);
+  a11=cos(a34);
+  a07=(a07*a69);
+  a11=(a11*a07);
+  a07=sin(a34);
+  a33=(a33*a69);
+  a07=(a07*a33);
+  a11=(a11-a07);
+  a07=cos(a34);
+  a17=(a17*a42);
+  a07=(a07*a17);
+  a11=(a11+a07);
+  a34=sin(a34);
+  a05=(a05*a42);
+  a34=(a34*a05);
+  a11=(a11+a34);
+  a39=(a11+a39);
+  a67=(a67+a39);
+  a31=sin(a31);
+  a10=(a10*a63);
+  a31=(a31*a10);
+  a67=(a67-a31);
+  a66=(a66*a67);
+  a44=(a44+a66);
+  a66=(2.*a13);
+  a45=(a45/a08);
+  a45=(a45*a64);
+  a04=(a04/a08);
+  a37=(a37*a68);
+  a04=(a04*a37);
+  a45=(a45+a04);
+  a66=(a66*a45);
+  a44=(a44-a66);
+  a66=(a44/a19);
+  a30=(a30*a66);
+  a50=(a50+a30);
+  a30=(a06*a66);
+  a50=(a50+a30);
+  a37=(a37/a08);
+  a46=(a46*a48);
+  a08=(a46/a19);
+  a65=(a13/a65);
+  a65=(a65*a67);
+  a08=(a08+a65);
+  a37=(a37-a08);
+  a08=(2.*a20);
+  a08=(a08*a45);
+  a37=(a37-a08);
+  a08=(a37/a19);
+  a28=(a28*a08);
+  a50=(a50+a28);
+  a28=(2.*a09);
+  a49=(a49/a19);
+  a49=(a49*a46);
+  a51=(a51/a19);
+  a51=(a51*a40);
+  a49=(a49-a51);
+  a51=(a47/a19);
+  a51=(a51*a62);
+  a49=(a49-a51);
+  a51=(a43/a19);
+  a51=(a51*a55);
+  a49=(a49+a51);
+  a13=(a13/a19);
+  a13=(a13*a44);
+  a49=(a49-a13);
+  a20=(a20/a19);
+  a20=(a20*a37);
+  a49=(a49-a20);
+  a61=(a61*a48);
+  a61=(2.*a61);
+  a21=(2.*a21);
+  a48=(a16<=a24);
+  a24=(a24<=a16);
+  a24=(a24+a48);
+  a48=(a48/a24);
+  a24=(a25<=a23);
+  a23=(a23<=a25);
+  a23=(a24+a23);
+  a24=(a24/a23);
+  a59=(a59/a60);
+  a59=(a59*a57);
+  a59=(-a59);
+  a59=(2.*a59);
+  a52=(a41*a52);
+  a57=(a52/a53);
+  a60=(2.*a27);
+  a58=(a58/a53);
+  a41=(a41*a56);
+  a58=(a58*a41);
+  a54=(a54/a53);
+  a54=(a54*a52);
+  a58=(a58+a54);
+  a60=(a60*a58);
+  a57=(a57-a60);
+  a60=casadi_sq(a27);
+  a54=casadi_sq(a32);
+  a60=(a60+a54);
+  a54=(a32/a60);
+  a54=(a54*a11);
+  a57=(a57+a54);
+  a54=(a14*a66);
+  a47=(a47-a54);
+  a54=(a09*a08);
+  a47=(a47+a54);
+  a47=(a15*a47);
+  a57=(a57+a47);
+  a12=(a12*a57);
+  a59=(a59+a12);
+  a26=(2.*a26);
+  a59=(a59/a26);
+  a24=(a24*a59);
+  a48=(a48*a24);
+  a48=(a48/a22);
+  a18=(a18*a48);
+  a21=(a21*a18);
+  a61=(a61-a21);
+  a41=(a41/a53);
+  a32=(2.*a32);
+  a32=(a32*a58);
+  a41=(a41-a32);
+  a27=(a27/a60);
+  a27=(a27*a11);
+  a41=(a41-a27);
+  a41=(a41/a15);
+  a41=(a41-a43);
+  a09=(a09*a66);
+  a41=(a41+a09);
+  a14=(a14*a08);
+  a41=(a41+a14);
+  a41=(a41/a06);
+  a29=(a29*a41);
+  a61=(a61+a29);
+  a49=(a49+a61);
+  a28=(a28*a49);
+  a50=(a50+a28);
+  a50=(-a50);
+  if (res[2]!=0) res[2][0]=a50;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int headscan_ocp_all(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f4(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int headscan_ocp_all_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void headscan_ocp_all_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void headscan_ocp_all_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void headscan_ocp_all_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int headscan_ocp_all_n_in(void) { return 6;}
+
+CASADI_SYMBOL_EXPORT casadi_int headscan_ocp_all_n_out(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_real headscan_ocp_all_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* headscan_ocp_all_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "d2";
+    case 1: return "X";
+    case 2: return "F";
+    case 3: return "p";
+    case 4: return "si";
+    case 5: return "sj";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* headscan_ocp_all_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "c";
+    case 1: return "dc";
+    case 2: return "ddc";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* headscan_ocp_all_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
+    case 2: return casadi_s2;
+    case 3: return casadi_s3;
+    case 4: return casadi_s0;
+    case 5: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* headscan_ocp_all_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    case 2: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int headscan_ocp_all_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 6;
+  if (sz_res) *sz_res = 3;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int headscan_ocp_all_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 6*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 3*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;

@@ -52,8 +52,7 @@ def test_epigraph_jacobian_and_hessian_match_finite_differences(root):
     traj = plan(sc)
     prob = statement(traj, sc, (1, 1))
     guess = initial_guess(prob).d2
-    lo, hi = prob.valid_intervals(guess)
-    tr = PeakSpline(prob, guess, lo, hi, 0.5)
+    tr = PeakSpline(prob, guess, prob.valid_intervals(guess), 0.5)
     nlp = tr.nlp
     x = tr.x0() + np.random.default_rng(0).normal(scale=1e-3, size=tr.x0().size)
     g = nlp.derivatives["jac_g"]

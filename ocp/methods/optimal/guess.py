@@ -15,11 +15,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from ocp.methods.problem import InfeasibleError, Problem
-from ocp.model.poses import criterion, poses, torques
+from ocp.model import clib
+from ocp.model.poses import branch_signs
 
 STAGE_SPACING = 0.1  # [s] between DP stages (at least one sample)
 MIN_GRID, MAX_GRID = 101, 801
-CHUNK = 256          # DP stages evaluated together
 
 
 def speed_limit(prob: Problem) -> float:
@@ -34,54 +34,15 @@ def _grid(prob: Problem, dt_stage: float) -> np.ndarray:
     return np.linspace(lo, hi, n)
 
 
-def stage_costs(prob: Problem, k: np.ndarray, grid: np.ndarray) -> np.ndarray:
-    """The leading term's stage cost (S, G) at samples k and grid d2: the criterion, or with a
-    peak term max_i |tau_i| / r_i; inf where d2 is not valid. Evaluated CHUNK stages at a time,
-    which bounds the memory of the intermediate arrays."""
-    return np.concatenate([chunk_costs(prob, k[a:a + CHUNK], grid)
-                           for a in range(0, k.size, CHUNK)])
-
-
-def chunk_costs(prob: Problem, k: np.ndarray, grid: np.ndarray) -> np.ndarray:
-    """stage_costs at the samples k."""
+def stage_costs(prob: Problem, k: np.ndarray, grid: np.ndarray) -> tuple[np.ndarray, int]:
+    """The leading term's stage cost (S, G) at samples k and grid d2, in C: the criterion, or
+    with a peak term max_i |tau_i| / r_i; inf where d2 is not valid. Also the first stage
+    without a valid grid point (-1 if none), where the evaluation stops."""
     traj = prob.traj
-    X, F = traj.X[:, k, None], traj.F[:, k, None]
-    d2 = np.broadcast_to(grid, (k.size, grid.size))
-    Q, c4 = poses(X, d2, prob.branch, prob.params)
-    if prob.weight("peak"):
-        r = prob.ratings().reshape(3, 1, 1)
-        cost = np.abs(torques(Q, F, prob.params) / r).max(axis=0)
-    else:
-        cost = criterion(Q, F, prob.params)
-    return np.where(prob.valid(X, F, d2, (Q, c4)), cost, np.inf)
-
-
-def dp_path(cost: np.ndarray, reach: int, bottleneck: bool = False) -> tuple[np.ndarray, int]:
-    """Grid indices of the cheapest path with |step| <= reach, cheapest by the sum of its stage
-    costs or (bottleneck) by their maximum; (-1, stage) if there is none."""
-    S, G = cost.shape
-    V = cost[0].copy()
-    back = np.zeros((S, G), dtype=np.int32)
-    for s in range(1, S):
-        best = np.full(G, np.inf)
-        arg = np.zeros(G, dtype=np.int32)
-        for d in range(-reach, reach + 1):
-            shifted = np.full(G, np.inf)
-            src = np.arange(G) - d
-            ok = (src >= 0) & (src < G)
-            shifted[ok] = V[src[ok]]
-            better = shifted < best
-            best[better] = shifted[better]
-            arg[better] = src[better]
-        V = np.maximum(cost[s], best) if bottleneck else cost[s] + best
-        back[s] = arg
-        if not np.isfinite(V).any():
-            return np.array([-1]), s
-    path = np.zeros(S, dtype=np.int64)
-    path[-1] = int(np.argmin(V))
-    for s in range(S - 1, 0, -1):
-        path[s - 1] = back[s, path[s]]
-    return path, -1
+    ratings = prob.ratings() if prob.weight("peak") else None
+    per = prob.per_sample
+    return clib.stage_costs(traj.X[:, k].T, traj.F[:, k].T, grid, branch_signs(prob.branch),
+                            per.params, per.bounds, ratings, per.pose_only())
 
 
 @dataclass(frozen=True)
@@ -104,18 +65,17 @@ def initial_guess(prob: Problem) -> Guess:
     k = np.unique(np.r_[np.arange(0, n, stride), n - 1])
     dt_stage = stride * traj.dt
     grid = _grid(prob, dt_stage)
-    cost = stage_costs(prob, k, grid)
+    cost, dead = stage_costs(prob, k, grid)
     where = f"on branch {list(prob.branch)} in the stroke {list(prob.stroke)} m"
-    dead = np.flatnonzero(~np.isfinite(cost).any(axis=1))
-    if dead.size:
+    if dead >= 0:
         groups = ", ".join(g.name for g in prob.per_sample.groups)
-        raise InfeasibleError(f"no valid d2 {where} at {traj.describe(int(k[dead[0]]))} "
+        raise InfeasibleError(f"no valid d2 {where} at {traj.describe(int(k[dead]))} "
                               f"({groups} applied)")
     h = grid[1] - grid[0] if grid.size > 1 else 1.0
     vmax = speed_limit(prob)
     reach = max(1, int(np.floor(min(vmax * dt_stage / h, grid.size) + 1e-9)))
     peak = bool(prob.weight("peak"))
-    path, stuck = dp_path(cost, reach, bottleneck=peak)
+    path, stuck = clib.dp_path(cost, reach, bottleneck=peak)
     if stuck >= 0:
         raise InfeasibleError(f"no d2 path {where} within d2_speed = {vmax} m/s reaches "
                               f"{traj.describe(int(k[stuck]))}")

@@ -98,14 +98,14 @@ def solve(prob: Problem, d2_guess: np.ndarray, options: dict[str, Any] | None = 
     start = time.perf_counter()
     if transcription not in TRANSCRIPTIONS:
         raise ValueError(f"unknown transcription {transcription!r}")
-    lo, hi = prob.valid_intervals(d2_guess)
+    intervals = prob.valid_intervals(d2_guess)
     t_int = time.perf_counter() - start
     if prob.weight("peak"):
         # The epigraph on the spline; "samples" means a knot at every sample.
         spacing = prob.traj.dt if transcription == "samples" else knot_spacing
-        tr: Transcription = PeakSpline(prob, d2_guess, lo, hi, spacing)
+        tr: Transcription = PeakSpline(prob, d2_guess, intervals, spacing)
     else:
-        tr = TRANSCRIPTIONS[transcription](prob, d2_guess, lo, hi, knot_spacing)
+        tr = TRANSCRIPTIONS[transcription](prob, d2_guess, intervals, knot_spacing)
     t_nlp = time.perf_counter() - start - t_int
     x0, build, solve_s, iters = tr.x0(), 0.0, 0.0, 0
     for _ in range(MAX_ROUNDS):

@@ -26,7 +26,7 @@ from ocp.methods.optimal.spline import (
     knot_stride,
     quasi_interpolant,
 )
-from ocp.methods.problem import Problem
+from ocp.methods.problem import Intervals, Problem
 from ocp.model.functions import expression, symbols
 from ocp.model.poses import branch_signs
 
@@ -51,7 +51,7 @@ class PeakSpline:
     name = "spline (peak)"
     options: ClassVar[dict[str, Any]] = {"ipopt.mu_strategy": "adaptive", "ipopt.mu_init": 1e-3}
 
-    def __init__(self, prob: Problem, d2_guess: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+    def __init__(self, prob: Problem, d2_guess: np.ndarray, intervals: Intervals,
                  knot_spacing: float = 0.1):
         self.prob = prob
         self.stride = knot_stride(prob.traj.dt, knot_spacing)
@@ -62,7 +62,7 @@ class PeakSpline:
         c0 = quasi_interpolant(d2_guess, self.stride, self.ev.m)
         # A strictly feasible epigraph start: s just above the guess's peak.
         self.x0_ = np.r_[c0, 1.01 * float(np.abs(self.torques(c0)[0]).max())]
-        self.nlp = self.transcribe(lo, hi)
+        self.nlp = self.transcribe(*intervals.every())
 
     def torques(self, c: np.ndarray) -> tuple[np.ndarray, ...]:
         """tau / r, its first and second d2 derivatives (3, N) at d2 = B c (last call cached)."""

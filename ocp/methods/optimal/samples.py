@@ -16,7 +16,7 @@ import casadi as ca
 import numpy as np
 
 from ocp.methods.optimal.nlp import NLP, difference_matrix, rate_rows, row_groups, trapezoid_weights
-from ocp.methods.problem import Problem
+from ocp.methods.problem import Intervals, Problem
 from ocp.model import clib
 from ocp.model.poses import branch_signs
 from symbolic.generated import OCP_STAGE
@@ -35,10 +35,10 @@ class Samples:
     #: Measured: with one d2 per sample the KKT solves dominate and monotone is faster.
     options: ClassVar[dict[str, Any]] = {"ipopt.mu_strategy": "monotone"}
 
-    def __init__(self, prob: Problem, d2_guess: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+    def __init__(self, prob: Problem, d2_guess: np.ndarray, intervals: Intervals,
                  knot_spacing: float = 0.0):
         self.guess = d2_guess
-        self.nlp = transcribe(prob, lo, hi)
+        self.nlp = transcribe(prob, *intervals.every())
 
     def x0(self) -> np.ndarray:
         return self.guess

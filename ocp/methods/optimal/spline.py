@@ -28,11 +28,12 @@ from ocp.methods.optimal.nlp import (
     sparse,
     trapezoid_weights,
 )
-from ocp.methods.problem import Problem
+from ocp.methods.problem import Intervals, Problem
 from ocp.model import clib
 from ocp.model.poses import branch_signs
 
-#: [m] samples whose guess is this close to an interval edge get a row at once.
+#: [m] samples whose guess is this close to an interval edge get a row at once (at most
+#: Intervals.NEAR_EDGE, the first search's reach).
 NEAR_EDGE = 0.05
 
 
@@ -136,6 +137,8 @@ class SplineEvaluator:
         G = spline_acceleration_gram(self.m, self.h) * self.rho
         self.hmap = hessian_map(self.span, self.bw, self.m, G)
         self.S = self.hmap.S
+        self._key: bytes | None = None
+        self._cached: tuple[np.ndarray, np.ndarray, np.ndarray] = ()
 
     def d2(self, c: np.ndarray) -> np.ndarray:
         return sum(self.bw[a] * c[self.span + a] for a in range(4))
@@ -158,18 +161,25 @@ class SplineEvaluator:
         grad[2:] += g
         return float(self.rho * acc @ Ta), grad
 
+    def _terms(self, c: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Criterion and its two d2 derivatives per sample at c, from one C call per distinct
+        c: IPOPT asks for f, its gradient and the Hessian at the same point."""
+        key = c.tobytes()
+        if key != self._key:
+            self._key = key
+            self._cached = clib.stage_batch(self.d2(c), self.X, self.F, self.p, self.si, self.sj)
+        return self._cached
+
     def f(self, c: np.ndarray) -> float:
-        cc, _ = clib.stage_batch(0, self.d2(c), self.X, self.F, self.p, self.si, self.sj)
-        return float(self.w @ cc) + self._smooth(c)[0]
+        return float(self.w @ self._terms(c)[0]) + self._smooth(c)[0]
 
     def f_grad(self, c: np.ndarray) -> tuple[float, np.ndarray]:
-        cc, dc = clib.stage_batch(0, self.d2(c), self.X, self.F, self.p, self.si, self.sj)
+        cc, dc, _ = self._terms(c)
         sv, sg = self._smooth(c)
         return float(self.w @ cc) + sv, self._bt(self.w * dc) + sg
 
     def hessian_nonzeros(self, c: np.ndarray, lam_f: float) -> np.ndarray:
-        ddc, _ = clib.stage_batch(1, self.d2(c), self.X, self.F, self.p, self.si, self.sj)
-        return lam_f * self.hmap.nonzeros(self.w * ddc)
+        return lam_f * self.hmap.nonzeros(self.w * self._terms(c)[2])
 
 
 class Spline:
@@ -179,15 +189,15 @@ class Spline:
     #: Measured: with the spline the evaluations dominate and adaptive needs fewer iterations.
     options: ClassVar[dict[str, Any]] = {"ipopt.mu_strategy": "adaptive", "ipopt.mu_init": 1e-3}
 
-    def __init__(self, prob: Problem, d2_guess: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+    def __init__(self, prob: Problem, d2_guess: np.ndarray, intervals: Intervals,
                  knot_spacing: float = 0.1):
-        self.prob, self.lo, self.hi = prob, lo, hi
+        self.prob, self.intervals = prob, intervals
         self.stride = knot_stride(prob.traj.dt, knot_spacing)
         self.ev = SplineEvaluator(prob, self.stride)
-        self.rows = np.flatnonzero(np.minimum(d2_guess - lo, hi - d2_guess) < NEAR_EDGE)
+        self.rows = intervals.near(NEAR_EDGE)
         self.c0 = quasi_interpolant(d2_guess, self.stride, self.ev.m)
         self.rounds = 1
-        self.nlp = transcribe(prob, self.ev, self.rows, (lo, hi))
+        self.nlp = transcribe(prob, self.ev, self.rows, intervals.bounds(self.rows))
 
     def x0(self) -> np.ndarray:
         return self.c0
@@ -201,12 +211,12 @@ class Spline:
         return min(row * self.stride, self.prob.traj.samples - 1)
 
     def refine(self, d2: np.ndarray) -> bool:
-        bad = np.flatnonzero((d2 < self.lo) | (d2 > self.hi))
+        bad = self.intervals.outside(d2)
         if not bad.size:
             return False
         near = (bad[:, None] + np.arange(-self.stride, self.stride + 1)[None, :]).ravel()
         self.rows = np.union1d(self.rows, np.clip(near, 0, self.prob.traj.samples - 1))
-        self.nlp = transcribe(self.prob, self.ev, self.rows, (self.lo, self.hi))
+        self.nlp = transcribe(self.prob, self.ev, self.rows, self.intervals.bounds(self.rows))
         self.rounds += 1
         return True
 
@@ -221,7 +231,7 @@ INTERVAL_GROUP = "valid d2 interval (per-sample groups)"
 
 def transcribe(prob: Problem, ev: SplineEvaluator, rows: np.ndarray,
                bounds: tuple[np.ndarray, np.ndarray]) -> NLP:
-    """The B-spline NLP with interval rows at the samples ``rows``."""
+    """The B-spline NLP with interval rows lo <= d2 <= hi (bounds) at the samples ``rows``."""
     m, h = ev.m, ev.h
     dense = ca.Sparsity.dense
     x = ca.MX.sym("c", m)
@@ -253,6 +263,6 @@ def transcribe(prob: Problem, ev: SplineEvaluator, rows: np.ndarray,
     ub = np.concatenate(ubs)
     groups = row_groups([*sizes, (INTERVAL_GROUP, rows.size)])
     return NLP(x, p, obj(x), g, np.full(m, prob.stroke[0]), np.full(m, prob.stroke[1]),
-               np.concatenate([-ub, lo[rows]]), np.concatenate([ub, hi[rows]]), np.zeros(0),
+               np.concatenate([-ub, lo]), np.concatenate([ub, hi]), np.zeros(0),
                groups, {"grad_f": grad_f, "jac_g": jac_g, "hess_lag": hess_lag},
                keep=(obj, grad, hess))

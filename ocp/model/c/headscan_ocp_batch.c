@@ -9,16 +9,21 @@ int headscan_ocp_c_dc_work(hs_casadi_int *sz_arg, hs_casadi_int *sz_res, hs_casa
 int headscan_ocp_ddc(const double **arg, double **res, hs_casadi_int *iw, double *w, int mem);
 int headscan_ocp_ddc_work(hs_casadi_int *sz_arg, hs_casadi_int *sz_res, hs_casadi_int *sz_iw,
                           hs_casadi_int *sz_w);
+int headscan_ocp_all(const double **arg, double **res, hs_casadi_int *iw, double *w, int mem);
+int headscan_ocp_all_work(hs_casadi_int *sz_arg, hs_casadi_int *sz_res, hs_casadi_int *sz_iw,
+                          hs_casadi_int *sz_w);
 
 #define HS_MAX_ARG 8
 #define HS_MAX_IW 64
 #define HS_MAX_W 1024
 
-/* kind 0: out0 = criterion, out1 = its d2 derivative; kind 1: out0 = second derivative.
- * d2 (n), X (n x 4), F (n x 3), p (17), si/sj branch signs. Returns 0, or -1 if the generated
- * function needs more work memory than reserved here, or the generated function's error. */
+/* kind 0: out0 = criterion, out1 = its d2 derivative; kind 1: out0 = second derivative;
+ * kind 2: the three in out0, out1, out2. d2 (n), X (n x 4), F (n x 3), p (17), si/sj branch
+ * signs. Returns 0, or -1 if the generated function needs more work memory than reserved here,
+ * or the generated function's error. */
 int headscan_ocp_batch(int kind, int n, const double *d2, const double *X, const double *F,
-                       const double *p, double si, double sj, double *out0, double *out1) {
+                       const double *p, double si, double sj, double *out0, double *out1,
+                       double *out2) {
     hs_casadi_int sz_arg, sz_res, sz_iw, sz_w;
     hs_casadi_int iw[HS_MAX_IW];
     double w[HS_MAX_W];
@@ -27,8 +32,10 @@ int headscan_ocp_batch(int kind, int n, const double *d2, const double *X, const
     int k, rc;
     if (kind == 0)
         headscan_ocp_c_dc_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
-    else
+    else if (kind == 1)
         headscan_ocp_ddc_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
+    else
+        headscan_ocp_all_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
     if (sz_arg > HS_MAX_ARG || sz_res > HS_MAX_ARG || sz_iw > HS_MAX_IW || sz_w > HS_MAX_W)
         return -1;
     arg[3] = p;
@@ -42,8 +49,12 @@ int headscan_ocp_batch(int kind, int n, const double *d2, const double *X, const
         if (kind == 0) {
             res[1] = out1 + k;
             rc = headscan_ocp_c_dc(arg, res, iw, w, 0);
-        } else {
+        } else if (kind == 1) {
             rc = headscan_ocp_ddc(arg, res, iw, w, 0);
+        } else {
+            res[1] = out1 + k;
+            res[2] = out2 + k;
+            rc = headscan_ocp_all(arg, res, iw, w, 0);
         }
         if (rc) return rc;
     }

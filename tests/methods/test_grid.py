@@ -1,0 +1,173 @@
+"""The OCP's grid work in C (ocp/model/c/headscan_ocp_grid.c) against independent evaluations:
+the DP's stage costs against the generated NumPy model and the statement's own validity, the DP
+path against a brute-force search over every path, and the lazily searched intervals against
+the whole-interval search at every sample."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+from conftest import SHORT
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from ocp.base.scenario import load
+from ocp.methods.optimal.guess import _grid, stage_costs
+from ocp.methods.problem import BOUND_INSET, INTERVAL_STEP, Intervals, statement
+from ocp.model import clib
+from ocp.model.poses import criterion, poses, torques
+from ocp.task.planner import plan
+
+CASES = {
+    "default": [],
+    # Ratings and a clearance: the full residual rows decide validity, not the pose rows.
+    "ratings and clearance": ["limits.tau3_max=30", "limits.tau4_max=12", "limits.tau5_max=5",
+                              "limits.head_clearance=0.02"],
+}
+
+
+def numpy_costs(prob, k: np.ndarray, grid: np.ndarray) -> np.ndarray:
+    """The stage costs from the generated Python model and the statement's validity."""
+    traj = prob.traj
+    X, F = traj.X[:, k, None], traj.F[:, k, None]
+    d2 = np.broadcast_to(grid, (k.size, grid.size))
+    Q, _ = poses(X, d2, prob.branch, prob.params)
+    if prob.weight("peak"):
+        cost = np.abs(torques(Q, F, prob.params) / prob.ratings().reshape(3, 1, 1)).max(axis=0)
+    else:
+        cost = criterion(Q, F, prob.params)
+    return np.where(prob.valid(X, F, d2), cost, np.inf)
+
+
+@pytest.fixture(scope="module", params=list(CASES))
+def problem(request):
+    sc = load("environment.toml", [*SHORT, *CASES[request.param]])
+    return statement(plan(sc), sc, (1, 1))
+
+
+@pytest.mark.parametrize("objective", ["criterion", "peak"])
+def test_stage_costs_match_the_numpy_model(problem, objective):
+    prob = problem
+    if objective == "peak":
+        sc = load("environment.toml", [*SHORT, 'ocp.objective="peak"', "limits.tau3_max=30",
+                                       "limits.tau4_max=12", "limits.tau5_max=5"])
+        prob = statement(plan(sc), sc, (1, 1))
+    k = np.arange(0, prob.traj.samples, 7)
+    grid = _grid(prob, 0.1)
+    cost, dead = stage_costs(prob, k, grid)
+    ref = numpy_costs(prob, k, grid)
+    assert dead == -1
+    assert 0.2 < np.isfinite(ref).mean() < 1.0  # both valid and invalid points are compared
+    np.testing.assert_array_equal(np.isfinite(cost), np.isfinite(ref))
+    fin = np.isfinite(ref)
+    np.testing.assert_allclose(cost[fin], ref[fin], rtol=1e-12, atol=1e-12)
+
+
+def test_stage_costs_stop_at_the_first_stage_without_a_valid_point(problem):
+    """A grid of the d2 invalid at the tightest stage: the C search reports the first stage
+    whose row is all infinite in the NumPy evaluation."""
+    prob = problem
+    k = np.arange(0, prob.traj.samples, 5)
+    grid = np.linspace(*prob.stroke, 61)
+    ref = numpy_costs(prob, k, grid)
+    tightest = int(np.argmin(np.isfinite(ref).sum(axis=1)))
+    keep = ~np.isfinite(ref[tightest])
+    ref_k = ref[:, keep]
+    dead_ref = np.flatnonzero(~np.isfinite(ref_k).any(axis=1))
+    assert 0 < dead_ref[0] <= tightest and keep.any()
+    cost, dead = stage_costs(prob, k, grid[keep])
+    assert dead == dead_ref[0]
+    np.testing.assert_allclose(cost[:dead], ref_k[:dead], rtol=1e-12)
+
+
+def brute_force(cost: np.ndarray, reach: int, bottleneck: bool) -> tuple[float, int]:
+    """(least path cost, -1), or (inf, first stage no path reaches), over every path."""
+    S, G = cost.shape
+    for s in range(1, S + 1):
+        best = min((max if bottleneck else sum)(cost[t, p[t]] for t in range(s))
+                   for p in itertools.product(range(G), repeat=s)
+                   if all(abs(p[t + 1] - p[t]) <= reach for t in range(s - 1)))
+        if not np.isfinite(best):
+            return np.inf, s - 1
+    return best, -1
+
+
+@settings(max_examples=150, deadline=None)
+@given(S=st.integers(1, 4), G=st.integers(1, 5), reach=st.integers(1, 2),
+       bottleneck=st.booleans(), seed=st.integers(0, 2**32 - 1),
+       holes=st.floats(0.0, 0.7))
+def test_dp_path_is_the_cheapest_path(S, G, reach, bottleneck, seed, holes):
+    rng = np.random.default_rng(seed)
+    cost = rng.uniform(0, 10, (S, G)).round(1)  # ties happen
+    cost[rng.uniform(size=(S, G)) < holes] = np.inf
+    path, stuck = clib.dp_path(cost, reach, bottleneck)
+    best, stuck_ref = brute_force(cost, reach, bottleneck)
+    assert stuck == stuck_ref
+    if stuck_ref < 0:
+        assert np.all(np.abs(np.diff(path)) <= reach)
+        along = cost[np.arange(S), path]
+        assert (along.max() if bottleneck else along.sum()) == pytest.approx(best, abs=1e-12)
+
+
+@pytest.fixture(scope="module")
+def guess_and_full(problem):
+    """A valid guess near edges (two grid steps above the lowest valid grid d2 with its two
+    upper neighbours valid) and the whole interval around it at every sample."""
+    prob, traj = problem, problem.traj
+    grid = np.linspace(*prob.stroke, 301)
+    ok = np.isfinite(numpy_costs(prob, np.arange(traj.samples), grid))
+    run = ok[:, :-2] & ok[:, 1:-1] & ok[:, 2:]
+    assert run.any(axis=1).all()
+    guess = grid[np.argmax(run, axis=1) + 2]
+    lo, hi, ok = prob.per_sample.intervals_around(traj.X, traj.F, guess)
+    assert ok.all()
+    mid = 0.5 * (lo + hi)
+    return guess, np.minimum(lo + BOUND_INSET, mid), np.maximum(hi - BOUND_INSET, mid)
+
+
+def test_lazy_intervals_agree_with_the_whole_search(problem, guess_and_full):
+    prob = problem
+    guess, lo, hi = guess_and_full
+    iv = Intervals(prob, guess)
+    np.testing.assert_allclose(iv.every()[0], lo, atol=2e-9)
+    np.testing.assert_allclose(iv.every()[1], hi, atol=2e-9)
+    iv = Intervals(prob, guess)
+    d = 0.03
+    near_ref = np.flatnonzero(np.minimum(guess - lo, hi - guess) < d)
+    # Where the whole interval ends at the stroke, the stroke (a bound of the NLP) is the
+    # edge; the lazy search does not report it.
+    at_stroke = (lo <= prob.stroke[0] + 2 * BOUND_INSET) | (hi >= prob.stroke[1] - 2 * BOUND_INSET)
+    near = iv.near(d)
+    assert set(near) <= set(near_ref)
+    assert set(near_ref) - set(near) <= set(np.flatnonzero(at_stroke))
+    assert near.size > 0
+
+
+@pytest.mark.parametrize("shift", [0.01, 0.04, 0.08, 0.3])
+def test_outside_finds_exactly_the_samples_out_of_their_interval(problem, guess_and_full, shift):
+    guess, lo, hi = guess_and_full
+    iv = Intervals(problem, guess)
+    rng = np.random.default_rng(7)
+    d2 = guess + shift * rng.choice([-1.0, 1.0], guess.size)
+    ref = np.flatnonzero((d2 < lo - 2e-9) | (d2 > hi + 2e-9))
+    out = iv.outside(d2)
+    # Agreement up to the 1e-9 m bisection at the edges.
+    edge = np.flatnonzero((np.abs(d2 - lo) < 2e-9) | (np.abs(d2 - hi) < 2e-9))
+    assert set(ref) - set(out) <= set(edge)
+    assert set(out) - set(ref) <= set(edge)
+
+
+def test_windowed_search_is_the_whole_interval_clipped(problem, guess_and_full):
+    prob, traj = problem, problem.traj
+    guess, lo, hi = guess_and_full
+    w = 0.05
+    wlo = np.maximum(guess - w, prob.stroke[0])
+    whi = np.minimum(guess + w, prob.stroke[1])
+    per = prob.per_sample
+    a, b, ok = clib.windowed_intervals(traj.X.T, traj.F.T, guess, per.branch, per.params,
+                                       per.bounds, (wlo, whi), INTERVAL_STEP)
+    assert ok.all()
+    np.testing.assert_allclose(a, np.maximum(lo, wlo), atol=2e-7)
+    np.testing.assert_allclose(b, np.minimum(hi, whi), atol=2e-7)
