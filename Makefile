@@ -36,14 +36,15 @@ derive: setup
 	$(BIN)/headscan derive
 
 # Everything committed under results/ (several minutes; bench alone about ten).
+# bench first: its objective target compares against the results/noload committed before.
 results: setup
+	$(BIN)/headscan bench environment.toml --out results/benchmark.json --quiet
 	$(BIN)/headscan solve environment.toml --out results/noload --quiet
 	$(BIN)/headscan solve environment.toml --out results/payload3kg --quiet --set robot.payload_mass=3
 	$(BIN)/headscan solve environment.toml --out results/clearance --quiet --set limits.head_clearance=0.08
 	$(BIN)/headscan solve environment.toml --out results/clearance_peak --quiet --set limits.head_clearance=0.08 --set ocp.objective=\"peak\"
 	$(BIN)/headscan view environment.toml --out results --animate --quiet
 	rm -rf results/sweep && $(BIN)/headscan sweep environment.toml $(SWEEP) --out results/sweep --quiet
-	$(BIN)/headscan bench environment.toml --out results/benchmark.json --quiet
 	$(BIN)/python -m ocp.outputs.report results
 
 bench: setup

@@ -203,6 +203,21 @@ def _clearance_section(root: Path) -> list[str]:
     return [*out, ""]
 
 
+def _targets_table(targets: dict[str, dict]) -> list[str]:
+    """The speed targets of benchmark.json: what, measured value, limit, met."""
+    if not targets:
+        return []
+    out = ["", "Speed targets, each measured in the run above:", "",
+           "| target | measured | limit | met |", "|---|---|---|---|"]
+    for t in targets.values():
+        unit = f" {t['unit']}" if t["unit"] not in ("", "ratio", "bool", "relative") else ""
+        fmt = ".1e" if t["unit"] == "relative" else ".3g"
+        out.append(f"| {t['what']} | {_f(t['value'], fmt)}{unit} | "
+                   f"{'≤' if t['at_most'] else '≥'} {t['limit']:g}{unit} | "
+                   f"{'yes' if t['met'] else '**no**'} |")
+    return out
+
+
 def _bench_section(root: Path) -> list[str]:
     path = root / "benchmark.json"
     if not path.exists():
@@ -244,6 +259,7 @@ def _bench_section(root: Path) -> list[str]:
             f"**{t['ocp_objective_at_most_5_percent_above_pointwise']}**; OCP wall at most 1 s: "
             f"**{t['ocp_wall_at_most_1_s']}**; OCP wall at most the pointwise iteration's: "
             f"**{t['ocp_wall_at_most_pointwise_wall']}**."]
+    out += _targets_table(b.get("targets", {}))
     if "wall_s_median" in fh:
         out += ["", f"Full head ({fh['penetrations']} penetrations, {fh['samples']} samples): OCP "
                     f"{fh['wall_s_median']:.2f} s, peak memory {fh['peak_rss_mb_max']:.0f} MB "

@@ -28,7 +28,17 @@ from ocp.methods import optimal, pointwise
 from ocp.methods.solution import measures
 from ocp.task.planner import plan
 
+ROOT = Path(__file__).resolve().parents[2]
 SCALING_SAMPLES = (1_000, 10_000, 100_000)
+#: The head clearance and torque ratings of tests/methods/test_clearance_ocp.py, where both bind
+#: on the outer penetrations: the constrained OCP's cost against the unconstrained one.
+CONSTRAINED = ("limits.head_clearance=0.08", "limits.tau3_max=12.5", "limits.tau4_max=8.3",
+               "limits.tau5_max=1.0")
+#: Whole-process runs of each command timed by ``commands``.
+COMMAND_REPEATS = 5
+#: The committed answer the OCP's objective must keep (relative 1e-6): `headscan solve` on the
+#: default scenario, as the results/ of the checkout hold it before this bench runs.
+COMMITTED = ROOT / "results" / "noload" / "summary.json"
 
 
 def timed(fn, repeats: int) -> tuple[list[float], Any]:
@@ -103,8 +113,9 @@ def pointwise_vs_ocp(scenario: Scenario, repeats: int) -> dict[str, Any]:
             "d2_max_speed": m_ocp["d2_max_speed"], "d2_max_accel": m_ocp["d2_max_accel"],
             "branches": ocp.info.get("branches"),
             "fixed_branch_wall_s_median": median(t_fix),
-            "phases_s": {k: ocp.info.get(k) for k in ("guess_s", "transcribe_s", "build_s",
-                                                      "solve_s")},
+            "phases_s": {k: ocp.info.get(k) for k in ("guess_s", "intervals_s", "transcribe_s",
+                                                      "build_s", "solve_s")},
+            "breakdown": breakdown(ocp),
             "ipopt_iterations": ocp.info.get("ipopt_iterations"),
         },
         "ratios": {
@@ -128,6 +139,32 @@ def pointwise_vs_ocp(scenario: Scenario, repeats: int) -> dict[str, Any]:
     return out
 
 
+def breakdown(sol) -> dict[str, Any]:
+    """Where one OCP solve's time goes: the DP guess of every branch, then per IPOPT iteration
+    the C evaluation of f (criterion, its d2 derivatives, all samples), the NumPy assembly of
+    the gradient and Hessian, and IPOPT itself (the solve less every evaluation) [ms]."""
+    info = sol.info
+    ev = info.get("evaluations_s", {})
+    its = max(int(info.get("ipopt_iterations") or 0), 1)
+    # An infeasible branch's wall time is its guess, which proved it infeasible.
+    guesses = {k: 1e3 * v.get("guess_s", v["wall_s"])
+               for k, v in (info.get("branches") or {}).items()}
+    return {
+        "dp_guess_ms_per_branch": guesses,
+        "intervals_ms": 1e3 * info.get("intervals_s", 0.0),
+        "transcribe_and_build_ms": 1e3 * (info.get("transcribe_s", 0.0)
+                                          + info.get("build_s", 0.0)),
+        "ipopt_iterations": its,
+        "per_iteration_ms": {
+            "evaluate_f_in_c": 1e3 * ev.get("nlp_f", 0.0) / its,
+            "gradient_and_hessian_assembly": 1e3 * (ev.get("nlp_grad_f", 0.0)
+                                                    + ev.get("nlp_hess_l", 0.0)) / its,
+            "constraints": 1e3 * (ev.get("nlp_g", 0.0) + ev.get("nlp_jac_g", 0.0)) / its,
+            "ipopt_itself": 1e3 * (info.get("solve_s", 0.0) - sum(ev.values())) / its,
+        },
+    }
+
+
 CHILD = """
 import json, resource, sys, time
 from ocp.base.scenario import load
@@ -136,20 +173,115 @@ from ocp.methods import optimal
 sc = load(sys.argv[1], sys.argv[2:])
 t0 = time.perf_counter()
 traj = plan(sc)
+t1 = time.perf_counter()
 sol = optimal.solve(traj, sc)
-wall = time.perf_counter() - t0
+wall = time.perf_counter() - t1
 # VmHWM, not ru_maxrss: Linux keeps ru_maxrss across exec, so it would report the parent's peak.
 hwm = next(int(line.split()[1]) for line in open("/proc/self/status") if line.startswith("VmHWM"))
 print(json.dumps({"samples": traj.samples, "penetrations": len(traj.points), "wall_s": wall,
+                  "plan_s": t1 - t0,
                   "status": sol.status, "ok": sol.ok, "peak_rss_mb": hwm / 1024}))
 """
 
 
+def constrained_ratio(scenario: Scenario, env: str, overrides: list[str], repeats: int
+                      ) -> dict[str, Any]:
+    """The OCP with CONSTRAINED (clearance and ratings given) against the OCP without, same
+    trajectory, same run: wall-time medians and their ratio."""
+    traj = plan(scenario)
+    limited = load(env, [*overrides, *CONSTRAINED])
+    t_free, free = timed(lambda: optimal.solve(traj, scenario), repeats)
+    t_lim, lim = timed(lambda: optimal.solve(traj, limited), repeats)
+    m = measures(lim, traj, limited)
+    return {"limits": list(CONSTRAINED), "status": lim.status, "ok": lim.ok,
+            "within_limits": m.get("within_limits"), "objective": m.get("objective"),
+            "ipopt_iterations": {"free": free.info.get("ipopt_iterations"),
+                                 "constrained": lim.info.get("ipopt_iterations")},
+            "wall_s_median": {"free": median(t_free), "constrained": median(t_lim)},
+            "ratio": median(t_lim) / median(t_free)}
+
+
+def commands(env: str, overrides: list[str], repeats: int) -> dict[str, Any]:
+    """`headscan solve` (three methods, validation, figures, files) and `headscan points` as
+    whole processes, from start to exit: wall-time medians over repeated runs."""
+    import tempfile
+
+    sets = [a for o in overrides for a in ("--set", o)]
+    out: dict[str, Any] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, args in (("solve", ["solve", env, "--out", f"{tmp}/out", "--quiet", *sets]),
+                           ("points", ["points", env, *sets])):
+            walls, codes = [], []
+            for _ in range(repeats):
+                t0 = time.perf_counter()
+                res = subprocess.run([sys.executable, "-m", "ocp.cli", *args],
+                                     capture_output=True, text=True, check=False,
+                                     env={**os.environ, "PYTHONPATH": str(ROOT)})
+                walls.append(time.perf_counter() - t0)
+                codes.append(res.returncode)
+            out[name] = {"command": "headscan " + " ".join(args).replace(tmp, "TMP"),
+                         "wall_s_median": median(walls), "wall_s": walls,
+                         "exit_codes": codes}
+    return out
+
+
+
+def committed_objective() -> float | None:
+    """The OCP objective in the committed results/noload/summary.json, if there is one."""
+    try:
+        return float(json.loads(COMMITTED.read_text())["methods"]["ocp"]["objective"])
+    except (OSError, KeyError, TypeError, ValueError):
+        return None
+
+
+def target(value: float | None, limit: float, unit: str, what: str, at_most: bool = True
+           ) -> dict[str, Any]:
+    """One target of the performance issue: the measured value against its limit."""
+    met = value is not None and (value <= limit if at_most else value >= limit)
+    return {"what": what, "value": value, "limit": limit, "unit": unit,
+            "at_most": at_most, "met": bool(met)}
+
+
+def targets(out: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    """The targets of the speed issue, each with its measured value and whether it is met."""
+    base, heavy = out["pointwise_vs_ocp"], out["pointwise_vs_ocp_payload_3kg"]
+    ref = committed_objective()
+    J = base["ocp"]["objective"]
+    change = abs(J / ref - 1) if ref and J is not None else None
+    cmds = out.get("commands", {})
+    return {
+        "ocp_over_pointwise_default": target(
+            base["ratios"]["ocp_wall_over_pointwise_wall"], 1.0, "ratio",
+            "OCP (branch auto) wall over the pointwise C iteration's at the default gain"),
+        "ocp_objective_unchanged": target(
+            change, 1e-6, "relative",
+            f"|J / J_committed - 1|, J_committed = {ref} from results/noload/summary.json"),
+        "ocp_within_limits_default": target(
+            float(bool(base["ocp"]["within_limits"])), 1.0, "bool", "every limit met",
+            at_most=False),
+        "ocp_over_pointwise_payload_3kg": target(
+            heavy["ratios"]["ocp_wall_over_pointwise_wall"], 1.0, "ratio",
+            "the same on the 3 kg payload"),
+        "full_head_ocp_wall": target(out["full_head"].get("wall_s_median"), 1.0, "s",
+                                     "OCP on the full head (whole process, median)"),
+        "constrained_over_free": target(out["constrained"]["ratio"], 1.5, "ratio",
+                                        "OCP with clearance and ratings over without"),
+        "solve_command_wall": target(cmds.get("solve", {}).get("wall_s_median"), 2.5, "s",
+                                     "`headscan solve` as a whole process, median"),
+        "points_command_wall": target(cmds.get("points", {}).get("wall_s_median"), 1.0, "s",
+                                      "`headscan points` as a whole process, median"),
+        "sweep_speedup": target(out["sweep"].get("speedup"), 1.8, "ratio",
+                                "32-case sweep on 2 local workers over serial", at_most=False),
+        "scaling_exponent": target(out["scaling"].get("largest_step_exponent"), 1.05, "",
+                                   "OCP wall ~ samples^k on the largest step (10k -> 100k)"),
+    }
+
+
 def run_child(env: str, overrides: list[str]) -> dict[str, Any]:
-    """Plan and solve the OCP in a fresh process; its own peak memory is measured there."""
+    """Plan and solve the OCP in a fresh process (wall_s: the solve; plan_s: the planning);
+    its own peak memory is measured there."""
     res = subprocess.run([sys.executable, "-c", CHILD, env, *overrides], capture_output=True,
-                         text=True, check=False, env={**os.environ, "PYTHONPATH": str(
-                             Path(__file__).resolve().parents[2])})
+                         text=True, check=False, env={**os.environ, "PYTHONPATH": str(ROOT)})
     if res.returncode != 0:
         return {"error": res.stderr.strip().splitlines()[-1] if res.stderr else "failed"}
     return json.loads(res.stdout.strip().splitlines()[-1])
@@ -274,6 +406,8 @@ def run_all(env: str, overrides: list[str], quick: bool = False, quiet: bool = F
     out["pointwise_vs_ocp_payload_3kg"] = pointwise_vs_ocp(payload, max(1, repeats // 2))
     prog.update(2)
     out["full_head"] = full_head(env, overrides, 1 if quick else 3)
+    out["constrained"] = constrained_ratio(scenario, env, overrides, repeats)
+    out["commands"] = commands(env, overrides, 2 if quick else COMMAND_REPEATS)
     prog.update(3)
     sizes = SCALING_SAMPLES[:2] if quick else SCALING_SAMPLES
     out["scaling"] = scaling(scenario, env, overrides, sizes, 1 if quick else 3)
@@ -289,6 +423,7 @@ def run_all(env: str, overrides: list[str], quick: bool = False, quiet: bool = F
     prog.update(6)
     out["peak_rss_mb_bench_process"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     out["notebook"] = notebook_time()
+    out["targets"] = targets(out)
     return out
 
 
@@ -304,4 +439,7 @@ def main(args) -> int:
           f"{r['pointwise']['objective']:.2f} (limits: {r['pointwise']['within_limits']}); "
           f"ocp {r['ocp']['wall_s_median']:.3f} s, objective {r['ocp']['objective']:.2f} "
           f"(limits: {r['ocp']['within_limits']}); wrote {out}")
+    for name, t in result["targets"].items():
+        print(f"  {'met' if t['met'] else 'NOT met':>7}  {name}: {t['value']} "
+              f"({'<=' if t['at_most'] else '>='} {t['limit']} {t['unit']})")
     return 0

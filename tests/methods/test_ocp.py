@@ -125,6 +125,20 @@ def test_pruning_keeps_the_best_branch(root, overrides):
             assert v["dp_estimate"] <= (1 + branches.PRUNE_MARGIN / 2) * v["objective"]
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("overrides", [[], ["robot.payload_mass=3"], ["robot.L1=1.15"],
+                                       ["robot.L1=1.5"]])
+def test_estimates_stay_within_half_the_prune_margin(root, overrides):
+    """On the whole default inspection: every feasible branch solved, and its DP estimate
+    within half the prune margin of its optimum, on either side."""
+    sc = load(root / "environment.toml", overrides)
+    full = branches.solve_branches(plan(sc), sc, True, np.inf)
+    solved = [v for v in full.info["branches"].values() if v["ok"]]
+    assert solved
+    for v in solved:
+        assert abs(v["dp_estimate"] / v["objective"] - 1) <= branches.PRUNE_MARGIN / 2
+
+
 def test_ipopt_failure_is_not_an_answer(short_scenario):
     traj = plan(short_scenario)
     prob = statement(traj, short_scenario, (1, 1))

@@ -23,7 +23,7 @@ from ocp.task.planner import Trajectory
 
 #: A branch whose DP estimate exceeds the best solved objective by more than this fraction is
 #: not solved. Safe as long as no estimate lies more than this above its own branch's optimum;
-#: measured at most +0.6 % (guess.Guess;
+#: measured at most +1.8 % (guess.Guess;
 #: tests/methods/test_ocp.py::test_pruning_keeps_the_best_branch).
 PRUNE_MARGIN = 0.05
 
@@ -66,10 +66,12 @@ def solve_branches(traj: Trajectory, scenario: Scenario, quiet: bool, prune_marg
     branches = (scenario.ocp.branch,) if scenario.ocp.branch else BRANCHES
     tried: dict[str, dict[str, Any]] = {}
     guesses: dict[Branch, Guess] = {}
+    guess_s: dict[Branch, float] = {}
     for b in branches:
         t0 = time.perf_counter()
         try:
             guesses[b] = initial_guess(statement(traj, scenario, b))
+            guess_s[b] = time.perf_counter() - t0
         except InfeasibleError as exc:
             tried[f"{b[0]}{b[1]}"] = {"status": f"infeasible: {exc}", "ok": False,
                                       "wall_s": time.perf_counter() - t0}
@@ -80,10 +82,12 @@ def solve_branches(traj: Trajectory, scenario: Scenario, quiet: bool, prune_marg
         if g.estimate > (1 + prune_margin) * best_J:
             tried[key] = {"status": f"pruned: DP estimate {g.estimate:.1f} exceeds the best "
                                     f"objective {best_J:.1f} by more than {prune_margin:.0%}",
-                          "ok": False, "wall_s": 0.0, "dp_estimate": g.estimate}
+                          "ok": False, "wall_s": guess_s[b], "guess_s": guess_s[b],
+                          "dp_estimate": g.estimate}
             continue
         sol = solve_branch(traj, scenario, b, g)
-        entry: dict[str, Any] = {"status": sol.status, "ok": sol.ok, "wall_s": sol.wall_s,
+        entry: dict[str, Any] = {"status": sol.status, "ok": sol.ok,
+                                 "wall_s": guess_s[b] + sol.wall_s, "guess_s": guess_s[b],
                                  "dp_estimate": g.estimate}
         if sol.ok:
             J = statement(traj, scenario, b).value(sol.d2)
@@ -101,4 +105,5 @@ def solve_branches(traj: Trajectory, scenario: Scenario, quiet: bool, prune_marg
         return Solution("ocp", branches[0], np.full((5, traj.samples), np.nan),
                         f"no feasible branch ({reasons})", False, wall, {"branches": tried})
     return Solution("ocp", best.branch, best.Q, best.status, True, wall,
-                    {**best.info, "branches": tried, "branch_wall_s": best.wall_s})
+                    {**best.info, "guess_s": guess_s[best.branch], "branches": tried,
+                     "branch_wall_s": guess_s[best.branch] + best.wall_s})

@@ -18,7 +18,7 @@ from ocp.methods.problem import InfeasibleError, Problem
 from ocp.model import clib
 from ocp.model.poses import branch_signs
 
-STAGE_SPACING = 0.1  # [s] between DP stages (at least one sample)
+STAGE_SPACING = 0.2  # [s] between DP stages (at least one sample)
 MIN_GRID, MAX_GRID = 101, 801
 
 
@@ -49,9 +49,11 @@ def stage_costs(prob: Problem, k: np.ndarray, grid: np.ndarray) -> tuple[np.ndar
 class Guess:
     """The DP path at every sample, and its cost: the integral of the criterion along it, the
     optimum of a relaxation of the branch's OCP (speed limit only, on a grid, integrated on the
-    0.1 s stages). Against the OCP's optimum it measured -0.4 % to +0.6 % on the default, 3 kg,
-    full-head and other L1 cases and -1.9 % on a 15 s three-penetration trajectory: close enough
-    to rank branches and to prune those more than 5 % above the best (branches.py)."""
+    0.2 s stages). Against each feasible branch's OCP optimum it measured -1.7 % to +1.8 % on
+    the default, 3 kg, L1 = 1.15 and 1.5 m and 15 s three-penetration cases
+    (tests/methods/test_ocp.py::test_estimates_stay_within_half_the_prune_margin): close enough
+    to rank branches and to prune those more than 5 % above the best (branches.py). At 0.1 s
+    stages it was -1.9 % to +0.7 %, for twice the grid work."""
 
     d2: np.ndarray
     estimate: float

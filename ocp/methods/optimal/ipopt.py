@@ -57,6 +57,7 @@ class Outcome:
     build_s: float
     solve_s: float
     worst: tuple[str, int, float]  # constraint group, row in it, violation
+    evaluations_s: dict[str, float]  # CasADi's wall time per NLP function (nlp_f, ...)
 
 
 def worst_constraint(nlp: NLP, x: np.ndarray, g: np.ndarray) -> tuple[str, int, float]:
@@ -87,9 +88,11 @@ def run_ipopt(nlp: NLP, x0: np.ndarray, options: dict[str, Any] | None = None) -
     x = np.array(res["x"]).ravel()
     g = np.array(res["g"]).ravel()
     status = stats["return_status"]
+    evals = {k[len("t_wall_"):]: float(v) for k, v in stats.items()
+             if k.startswith("t_wall_nlp_")}
     return Outcome(x, status, bool(stats["success"]) and status == "Solve_Succeeded",
                    int(stats["iter_count"]), float(res["f"]), t1 - t0, t2 - t1,
-                   worst_constraint(nlp, x, g))
+                   worst_constraint(nlp, x, g), evals)
 
 
 def solve(prob: Problem, d2_guess: np.ndarray, options: dict[str, Any] | None = None,
@@ -108,9 +111,11 @@ def solve(prob: Problem, d2_guess: np.ndarray, options: dict[str, Any] | None = 
         tr = TRANSCRIPTIONS[transcription](prob, d2_guess, intervals, knot_spacing)
     t_nlp = time.perf_counter() - start - t_int
     x0, build, solve_s, iters = tr.x0(), 0.0, 0.0, 0
+    evals: dict[str, float] = {}
     for _ in range(MAX_ROUNDS):
         out = run_ipopt(tr.nlp, x0, {**tr.options, **(options or {})})
         build, solve_s, iters = build + out.build_s, solve_s + out.solve_s, iters + out.iterations
+        evals = {k: evals.get(k, 0.0) + v for k, v in out.evaluations_s.items()}
         d2 = tr.samples(out.x)
         if not out.success:
             break
@@ -122,13 +127,14 @@ def solve(prob: Problem, d2_guess: np.ndarray, options: dict[str, Any] | None = 
         x0 = out.x
     else:
         out = Outcome(out.x, "per-sample rows still violated after the active-set rounds", False,
-                      out.iterations, out.objective, out.build_s, out.solve_s, out.worst)
+                      out.iterations, out.objective, out.build_s, out.solve_s, out.worst,
+                      out.evaluations_s)
     traj = prob.traj
     Q, c4 = poses(traj.X, d2, prob.branch, prob.params)
     info: dict[str, Any] = {
         "ipopt_status": out.status, "ipopt_iterations": iters, "build_s": build,
         "solve_s": solve_s, "nlp_objective": out.objective, "transcription": tr.name,
-        "intervals_s": t_int, "transcribe_s": t_nlp, **tr.info(),
+        "intervals_s": t_int, "transcribe_s": t_nlp, "evaluations_s": evals, **tr.info(),
         "max_abs_c4": float(np.abs(c4).max()),
     }
     wall = time.perf_counter() - start

@@ -16,17 +16,18 @@ static int rows_hold(const double *r, int n) {
 
 /* The stage cost of one grid point: the criterion (eq. 24), or with ratings (kind 1) the
  * largest |tau_i| / rating_i (eq. 23); +inf where d2 is not valid. pose_only: no row beyond
- * the pose rows can bind under b, so the pose rows at the IGM pose decide (no second IGM). */
+ * the pose rows can bind under b, so the pose rows at the IGM pose decide; else the whole rows
+ * decide where the pose rows hold. */
 static double point_cost(const double *X, const double *F, double d2, double si, double sj,
                          const double *p, const double *b, int pose_only, int kind,
                          const double *ratings) {
     double q[6], r[HEADSCAN_NRESIDUAL], out[3];
     int k;
     headscan_igm_eval(X, d2, si, sj, p, q);
-    if (pose_only) {
-        headscan_pose_residuals_eval(q, q + 5, b, r);
-        if (!rows_hold(r, HEADSCAN_NPOSE_RESIDUAL)) return INFINITY;
-    } else {
+    /* The pose rows first: most invalid points fail them, before the torques and clearances. */
+    headscan_pose_residuals_eval(q, q + 5, b, r);
+    if (!rows_hold(r, HEADSCAN_NPOSE_RESIDUAL)) return INFINITY;
+    if (!pose_only) {
         headscan_path_residuals_eval(X, F, d2, si, sj, p, b, r);
         if (!rows_hold(r, HEADSCAN_NRESIDUAL)) return INFINITY;
     }

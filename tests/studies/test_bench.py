@@ -1,0 +1,60 @@
+"""The speed targets of `headscan bench`: each is judged from its measured value, a missing
+measurement is never met, and the results page shows every one."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from ocp.outputs import report
+from ocp.studies import bench
+
+
+def measured(ratio: float = 0.6, sweep: float = 2.0, objective: float = 2352.0) -> dict:
+    """A benchmark.json's sections, with the values the targets read."""
+    return {
+        "pointwise_vs_ocp": {"ratios": {"ocp_wall_over_pointwise_wall": ratio},
+                             "ocp": {"objective": objective, "within_limits": True}},
+        "pointwise_vs_ocp_payload_3kg": {"ratios": {"ocp_wall_over_pointwise_wall": 2 * ratio}},
+        "full_head": {"wall_s_median": 0.9},
+        "constrained": {"ratio": 1.2},
+        "commands": {"solve": {"wall_s_median": 3.0}},
+        "sweep": {"speedup": sweep},
+        "scaling": {"largest_step_exponent": None},
+    }
+
+
+def test_targets_are_judged_from_the_values(monkeypatch):
+    monkeypatch.setattr(bench, "committed_objective", lambda: 2352.0)
+    t = bench.targets(measured())
+    assert t["ocp_over_pointwise_default"]["met"]
+    assert not t["ocp_over_pointwise_payload_3kg"]["met"]  # 1.2 > 1
+    assert t["full_head_ocp_wall"]["met"] and t["constrained_over_free"]["met"]
+    assert not t["solve_command_wall"]["met"]
+    assert not t["points_command_wall"]["met"]  # not measured: never met
+    assert t["sweep_speedup"]["met"]  # an at-least target
+    assert not t["scaling_exponent"]["met"]
+    assert t["ocp_objective_unchanged"]["value"] == 0.0
+
+
+@pytest.mark.parametrize("objective, met", [(2352.0 * (1 + 5e-7), True),
+                                            (2352.0 * (1 + 2e-6), False)])
+def test_objective_target_is_relative_to_the_committed_result(monkeypatch, objective, met):
+    monkeypatch.setattr(bench, "committed_objective", lambda: 2352.0)
+    assert bench.targets(measured(objective=objective))["ocp_objective_unchanged"]["met"] is met
+
+
+def test_without_a_committed_result_the_objective_target_is_not_met(monkeypatch):
+    monkeypatch.setattr(bench, "committed_objective", lambda: None)
+    assert not bench.targets(measured())["ocp_objective_unchanged"]["met"]
+
+
+def test_the_results_page_lists_every_target(monkeypatch):
+    monkeypatch.setattr(bench, "committed_objective", lambda: 2352.0)
+    t = bench.targets(measured(sweep=1.2))
+    lines = report._targets_table(t)
+    rows = [line for line in lines if line.startswith("| ") and "---" not in line][1:]
+    assert len(rows) == len(t)
+    assert sum("**no**" in r for r in rows) == sum(not v["met"] for v in t.values())
+    json.dumps(t, allow_nan=False)  # strict JSON, as benchmark.json is written
