@@ -117,9 +117,16 @@ COMMANDS: dict[str, tuple[str, list, Callable[[argparse.Namespace], int]]] = {
 }
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """argparse, but a usage error is one line naming what is wrong (exit 2), not the usage."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def parser() -> argparse.ArgumentParser:
     """The argument parser with every subcommand of COMMANDS."""
-    ap = argparse.ArgumentParser(prog="headscan", description=__doc__)
+    ap = OneLineParser(prog="headscan", description=__doc__)
     sub = ap.add_subparsers(dest="command", required=True)
     for name, (text, arguments, run) in COMMANDS.items():
         p = sub.add_parser(name, help=text)

@@ -53,6 +53,19 @@ def test_workers_must_be_a_positive_integer(root, tmp_path, capsys, workers):
     assert not out.exists()
 
 
+@pytest.mark.parametrize("args", [["--workers", "abc"], ["--no-such-option"]])
+def test_a_malformed_command_line_is_one_line(root, tmp_path, capsys, args):
+    out = tmp_path / "o"
+    with pytest.raises(SystemExit) as exc:
+        cli.main(sweep(root, out, *args))
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    # argparse names the sweep subcommand where it can, the whole program for an unknown option
+    assert len(err) == 1 and err[0].startswith("headscan"), err
+    assert ": error: " in err[0] and args[-1] in err[0]
+    assert not out.exists()
+
+
 @pytest.fixture
 def silent_listener():
     """A TCP port that accepts connections and never answers, like a wrong service."""
