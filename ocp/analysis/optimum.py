@@ -3,13 +3,15 @@ beat, and the certificate of the pointwise optimum."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
 
 from ocp.base.scenario import BRANCHES, Branch, Scenario
-from ocp.methods.problem import Problem, SampleConstraints, sample_constraints
-from ocp.model.poses import criterion, poses, torques
+from ocp.methods.problem import POSE_ROWS, Problem, SampleConstraints, sample_constraints
+from ocp.model import cgrid
+from ocp.model.poses import branch_signs, criterion, poses, torques
 
 GRID = 241          # d2 grid points over the stroke for the global search
 GOLDEN_STEPS = 48   # golden-section refinements of the best grid cell (shrinks it by 1e-10)
@@ -40,6 +42,24 @@ def cost(sc: SampleConstraints, X: np.ndarray, F: np.ndarray, d2: np.ndarray,
 def branch_minimum(sc: SampleConstraints, X: np.ndarray, F: np.ndarray, grid: int = GRID,
                    ratings: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Global minimum over the stroke on one branch for samples X (4, S), F (3, S): (d2, cost).
+
+    The search of branch_minimum_numpy, sample by sample in C (ocp.model.cgrid) on the same
+    generated model, the same grid and the same validity (SampleConstraints.valid: the rows of
+    the groups, of pose_residuals where every group is a pose row).
+    """
+    rows = np.zeros(cgrid.NRESIDUAL, bool)
+    for group in sc.groups:
+        rows[group.rows[0]:group.rows[1]] = True
+    path = max(group.rows[1] for group in sc.groups) > POSE_ROWS
+    return cgrid.grid_minimum(X.T, F.T, branch_signs(sc.branch), sc.params, sc.bounds, rows,
+                              path, sc.stroke, np.linspace(*sc.stroke, grid), GOLDEN_STEPS,
+                              ratings)
+
+
+def branch_minimum_numpy(sc: SampleConstraints, X: np.ndarray, F: np.ndarray, grid: int = GRID,
+                         ratings: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """branch_minimum in NumPy, all samples at once: the statement of the search, and the
+    reference the C search is tested against.
 
     A grid over the whole stroke finds the best cell; golden-section search refines it. Cells
     next to an invalid grid point are refined too, so an optimum on a range edge is found.
@@ -74,19 +94,32 @@ def branch_minimum(sc: SampleConstraints, X: np.ndarray, F: np.ndarray, grid: in
     return np.where(np.isfinite(c), d2, np.nan), c
 
 
-def global_minimum(per_sample: dict[Branch, SampleConstraints], X: np.ndarray, F: np.ndarray
+def global_minimum(per_sample: dict[Branch, SampleConstraints], X: np.ndarray, F: np.ndarray,
+                   search: Callable[..., tuple[np.ndarray, np.ndarray]] | None = None
                    ) -> Optimum:
-    """Per-sample global minimum over the given branches' valid sets (no rates, no smoothness)."""
-    branches = tuple(per_sample)
-    per = {b: branch_minimum(per_sample[b], X, F) for b in branches}
+    """Per-sample global minimum over the given branches' valid sets (no rates, no smoothness);
+    ``search`` is branch_minimum (C, the default) or branch_minimum_numpy."""
+    search = search or branch_minimum
+    return best_of({b: search(sc, X, F) for b, sc in per_sample.items()})
+
+
+def best_of(per: dict[Branch, tuple[np.ndarray, np.ndarray]]) -> Optimum:
+    """The Optimum of per-branch minima (d2, cost): per sample the branch of least cost, the
+    first of the dict's order on a tie."""
+    branches = tuple(per)
     costs = np.stack([per[b][1] for b in branches])
     k = np.argmin(costs, axis=0)
-    S = X.shape[1]
+    S = costs.shape[1]
     c = costs[k, np.arange(S)]
     d2 = np.stack([per[b][0] for b in branches])[k, np.arange(S)]
     br = np.array(branches)[k]
     br[~np.isfinite(c)] = 0
     return Optimum(np.where(np.isfinite(c), d2, np.nan), br, c, per)
+
+
+def restrict(opt: Optimum, branches: tuple[Branch, ...]) -> Optimum:
+    """The global minimum over some of opt's branches, from its per-branch minima."""
+    return best_of({b: opt.per_branch[b] for b in branches})
 
 
 def bound_constraints(scenario: Scenario, branches: tuple[Branch, ...] = BRANCHES

@@ -6,7 +6,7 @@ from typing import Any
 
 import numpy as np
 
-from ocp.analysis.optimum import bound_constraints, cost, global_minimum
+from ocp.analysis.optimum import bound_constraints, branch_minimum_numpy, cost, global_minimum
 from ocp.base.scenario import BRANCHES, Scenario
 from ocp.methods.intuitive import intuitive_d2
 from ocp.task import head
@@ -19,7 +19,8 @@ def penetration_report(scenario: Scenario) -> list[dict[str, Any]]:
     X = np.array([p.X for p in pens]).T
     F = np.array([contact_force(scenario.task.force, p.axis) for p in pens]).T
     limits = bound_constraints(scenario)
-    best = global_minimum(limits, X, F)
+    # A few samples: the NumPy search, which the C one (for trajectories) is tested against.
+    best = global_minimum(limits, X, F, branch_minimum_numpy)
     d2_int = intuitive_d2(X)
     intuitive_cost = {b: cost(limits[b], X, F, d2_int) for b in BRANCHES}
     out = []

@@ -6,7 +6,7 @@ from typing import Any
 
 import numpy as np
 
-from ocp.analysis.optimum import bound_constraints, global_minimum, reach_only
+from ocp.analysis.optimum import Optimum, bound_constraints, global_minimum, reach_only, restrict
 from ocp.base.scenario import BRANCHES, Scenario
 from ocp.methods.solution import Solution
 from ocp.model.functions import evaluate
@@ -45,17 +45,26 @@ def perturbation(traj: Trajectory, sol: Solution, scenario: Scenario, draws: int
     }
 
 
-def certificate(traj: Trajectory, sol: Solution, scenario: Scenario) -> dict[str, Any]:
-    """Per-sample global minimum on the feasible set the iteration sees (reachability only, d2
-    within 1 m of the stroke) on the solution's branch and on all branches; where the solution is
-    above it the iteration found a local optimum only."""
+def iteration_minimum(traj: Trajectory, scenario: Scenario) -> Optimum:
+    """Per-sample global minimum on every branch over the feasible set the iteration sees
+    (reachability only, d2 within 1 m of the stroke): what certificate compares with. It needs
+    no solution, so a caller may compute it while the methods run."""
     lo, hi = scenario.limits.d2
+    return global_minimum(reach_only(scenario, BRANCHES, (lo - 1.0, hi + 1.0)), traj.X, traj.F)
+
+
+def certificate(traj: Trajectory, sol: Solution, scenario: Scenario,
+                everywhere: Optimum | None = None) -> dict[str, Any]:
+    """Per-sample global minimum on the feasible set the iteration sees (iteration_minimum, or
+    ``everywhere`` if given) on the solution's branch and on all branches; where the solution is
+    above it the iteration found a local optimum only."""
     p = scenario.robot.params()
     mine = criterion(sol.Q, traj.F, p)
+    if everywhere is None:
+        everywhere = iteration_minimum(traj, scenario)
     out: dict[str, Any] = {"feasible_set": "|c4| <= 1, d2 in stroke +- 1 m, no joint ranges"}
     for name, branches in (("same_branch", (sol.branch,)), ("all_branches", BRANCHES)):
-        opt = global_minimum(reach_only(scenario, branches, (lo - 1.0, hi + 1.0)), traj.X,
-                             traj.F)
+        opt = restrict(everywhere, branches)
         gap = mine - opt.cost
         local = gap > 1e-6 * np.maximum(1.0, opt.cost)
         k = int(np.argmax(gap))

@@ -3,19 +3,31 @@
 from __future__ import annotations
 
 from pathlib import Path
+from types import ModuleType
+from typing import TYPE_CHECKING
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
 
 from ocp.base.scenario import Scenario
 from ocp.task.planner import Trajectory
 
+if TYPE_CHECKING:
+    import matplotlib.pyplot as plt
+
 STYLE = {"pointwise": ("C0", "-"), "intuitive": ("C3", "--"), "ocp": ("C2", "-"),
          "lower bound": ("k", ":")}
 DPI = 110
+
+
+def pyplot() -> ModuleType:
+    """matplotlib.pyplot on the Agg backend, imported on the first figure: not at start-up of a
+    command that draws none (about 0.5 s)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot
+
+    return matplotlib.pyplot
 
 
 def case_label(scenario: Scenario) -> str:
@@ -25,13 +37,15 @@ def case_label(scenario: Scenario) -> str:
 
 
 def shade_contact(ax: plt.Axes, traj: Trajectory) -> None:
-    """Grey bands where the probe is pressed on the head."""
-    for n, (on, off, _) in enumerate(traj.dwells):
-        ax.axvspan(on, off, color="0.88", lw=0, zorder=0, label="contact" if n == 0 else None)
+    """Grey bands where the probe is pressed on the head (one artist for all of them)."""
+    spans = [(on, off - on) for on, off, _ in traj.dwells]
+    if spans:
+        ax.broken_barh(spans, (0, 1), transform=ax.get_xaxis_transform(), color="0.88", lw=0,
+                       zorder=0, label="contact")
 
 
 def _torque_axes(title: str, rows: int = 4) -> tuple[plt.Figure, np.ndarray]:
-    fig, axes = plt.subplots(rows, 1, figsize=(11, 2.1 * rows + 0.6), sharex=True)
+    fig, axes = pyplot().subplots(rows, 1, figsize=(11, 2.1 * rows + 0.6), sharex=True)
     fig.suptitle(title)
     return fig, axes
 
@@ -49,14 +63,14 @@ def _label_torques(axes: np.ndarray) -> None:
 def _save(fig: plt.Figure, path: Path) -> Path:
     fig.tight_layout()
     fig.savefig(path, dpi=DPI)
-    plt.close(fig)
+    pyplot().close(fig)
     return path
 
 
 def fig09_perturbation(traj: Trajectory, criterion: np.ndarray, perturbed: np.ndarray,
                        case: str, beaten: int, path: Path, stride: int = 10) -> Path:
     """Criterion of the optimum and of the perturbed d2 (eq. 28) over time."""
-    fig, ax = plt.subplots(figsize=(11, 4.2))
+    fig, ax = pyplot().subplots(figsize=(11, 4.2))
     shade_contact(ax, traj)
     k = np.arange(0, traj.samples, stride)
     tt = np.repeat(traj.t[k], perturbed.shape[1])
@@ -91,7 +105,7 @@ def fig_torques(traj: Trajectory, curves: dict[str, np.ndarray], title: str, pat
 def fig_d2(traj: Trajectory, sols: dict[str, np.ndarray], scenario: Scenario, title: str,
            path: Path) -> Path:
     """d2(t) of several methods with the stroke drawn, and d2's speed against its limit."""
-    fig, (ax, av) = plt.subplots(2, 1, figsize=(11, 6.2), sharex=True,
+    fig, (ax, av) = pyplot().subplots(2, 1, figsize=(11, 6.2), sharex=True,
                                  gridspec_kw={"height_ratios": [2, 1]})
     for a in (ax, av):
         shade_contact(a, traj)
@@ -134,7 +148,7 @@ def fig12_static_vs_dynamic(traj: Trajectory, static: np.ndarray, dynamic: np.nd
 def fig_criterion(traj: Trajectory, curves: dict[str, np.ndarray], title: str, path: Path
                   ) -> Path:
     """tau3² + tau4² + tau5² over time for several methods."""
-    fig, ax = plt.subplots(figsize=(11, 4.2))
+    fig, ax = pyplot().subplots(figsize=(11, 4.2))
     shade_contact(ax, traj)
     for name, c in curves.items():
         color, ls = STYLE.get(name, ("C4", "-"))
@@ -151,7 +165,7 @@ def fig_clearance(traj: Trajectory, curves: dict[str, np.ndarray], limit: float 
                   title: str, path: Path) -> Path:
     """The smallest clearance of joints 3-5 from the head over time, per method, with the limit
     (negative: a joint outside the head)."""
-    fig, ax = plt.subplots(figsize=(11, 4.2))
+    fig, ax = pyplot().subplots(figsize=(11, 4.2))
     shade_contact(ax, traj)
     for name, c in curves.items():
         color, ls = STYLE.get(name, ("C4", "-"))
@@ -170,7 +184,7 @@ def fig_clearance(traj: Trajectory, curves: dict[str, np.ndarray], limit: float 
 def fig_peak_torques(peaks: dict[str, np.ndarray], ratings: np.ndarray | None, title: str,
                      path: Path) -> Path:
     """max |tau_i| over the trajectory per joint and method, beside the ratings where given."""
-    fig, ax = plt.subplots(figsize=(8, 4.2))
+    fig, ax = pyplot().subplots(figsize=(8, 4.2))
     width = 0.8 / max(len(peaks), 1)
     x = np.arange(3)
     for n, (name, peak) in enumerate(peaks.items()):

@@ -2,16 +2,18 @@
 
 from __future__ import annotations
 
+import multiprocessing
 import sys
 import time
 from collections.abc import Callable
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from ocp.analysis import validation
-from ocp.analysis.optimum import peak_lower_bound
+from ocp.analysis.optimum import Optimum, peak_lower_bound
 from ocp.base.files import Staging
 from ocp.base.scenario import Scenario
 from ocp.methods import intuitive, optimal, pointwise
@@ -23,6 +25,8 @@ from ocp.outputs.tables import trajectory_table, write_csv
 from ocp.task.planner import Trajectory, plan
 
 Method = Callable[[Trajectory, Scenario, bool], Solution]
+#: A figure to draw: its file name and the function that draws it into a path.
+Job = tuple[str, Callable[[Path], Any]]
 #: The methods, one signature: solve(traj, scenario, quiet) -> Solution.
 METHODS: dict[str, Method] = {"intuitive": intuitive.solve, "pointwise": pointwise.solve,
                               "ocp": optimal.solve}
@@ -32,10 +36,26 @@ def solve_all(scenario: Scenario, methods: list[str], quiet: bool = False
               ) -> tuple[Trajectory, dict[str, Solution]]:
     """Plan the trajectory and run each method on it."""
     traj = plan(scenario)
-    sols = {}
-    for name in methods:
-        sols[name] = METHODS[name](traj, scenario, quiet)
-    return traj, sols
+    return traj, solve_methods(traj, scenario, methods, quiet)
+
+
+def solve_methods(traj: Trajectory, scenario: Scenario, methods: list[str], quiet: bool = False
+                  ) -> dict[str, Solution]:
+    """Each method on the planned trajectory."""
+    return {name: METHODS[name](traj, scenario, quiet) for name in methods}
+
+
+def early_analyses(pool: ThreadPoolExecutor, traj: Trajectory, scenario: Scenario,
+                   methods: list[str]) -> dict[str, Future]:
+    """The analyses that need no solution, started on ``pool`` so that they run while the
+    methods do (their work is one C call per branch, which releases the GIL): the lower bound
+    (with the OCP) and the minimum the pointwise certificate compares with."""
+    early = {}
+    if "ocp" in methods:
+        early["lower_bound"] = pool.submit(validation.lower_bound, traj, scenario)
+    if "pointwise" in methods:
+        early["iteration_minimum"] = pool.submit(validation.iteration_minimum, traj, scenario)
+    return early
 
 
 def comparison_table(summary: dict[str, Any], scenario: Scenario) -> str:
@@ -74,8 +94,20 @@ def run(scenario: Scenario, out: Path, methods: list[str], quiet: bool = False,
 def solve_into(stage: Staging, scenario: Scenario, methods: list[str], quiet: bool,
                make_figures: bool) -> tuple[dict[str, Any], list[str]]:
     """Plan, solve with each method, validate, and write the outputs into the staged folder."""
-    traj, sols = solve_all(scenario, methods, quiet)
-    p = scenario.robot.params()
+    traj = plan(scenario)
+    # The pool's threads end before report_into forks the figure process.
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        early = early_analyses(pool, traj, scenario, methods)
+        sols = solve_methods(traj, scenario, methods, quiet)
+        analyses = {name: job.result() for name, job in early.items()}
+    return report_into(stage, traj, sols, scenario, quiet, make_figures, analyses)
+
+
+def report_into(stage: Staging, traj: Trajectory, sols: dict[str, Solution],
+                scenario: Scenario, quiet: bool, make_figures: bool, early: dict[str, Any]
+                ) -> tuple[dict[str, Any], list[str]]:
+    """Measure and validate the solutions and write the outputs into the staged folder; early:
+    the results of early_analyses."""
     summary: dict[str, Any] = {
         "scenario": scenario.source,
         "case": figures.case_label(scenario),
@@ -94,6 +126,29 @@ def solve_into(stage: Staging, scenario: Scenario, methods: list[str], quiet: bo
         if not sol.ok:
             failures.append(f"{name}: {sol.status}")
     case = figures.case_label(scenario)
+    # The figures of the solutions alone are drawn by another process meanwhile.
+    wait = start_drawing(stage, solution_figures(traj, sols, scenario, case) if make_figures
+                         else [])
+    try:
+        late: list[Job] = []
+        _analyse_into(stage, traj, sols, scenario, quiet, make_figures, early, summary, case,
+                      late)
+        if make_figures:
+            late += criterion_figure(traj, sols, scenario, case, summary.get("lower_bound"))
+        for name, draw in late:
+            stage.write(name, draw)
+    except BaseException:
+        wait(check=False)  # the first error is the one to report
+        raise
+    wait()
+    return summary, failures
+
+
+def _analyse_into(stage: Staging, traj: Trajectory, sols: dict[str, Solution],
+                  scenario: Scenario, quiet: bool, make_figures: bool, early: dict[str, Any],
+                  summary: dict[str, Any], case: str, late: list[Job]) -> None:
+    """The CSVs, the validation and the bounds into summary; the figures they need to late."""
+    p = scenario.robot.params()
     for name, sol in sols.items():
         if sol.ok:
             tau = torques(sol.Q, traj.F, p)
@@ -101,25 +156,25 @@ def solve_into(stage: Staging, scenario: Scenario, methods: list[str], quiet: bo
             stage.write(f"trajectory_{name}.csv", lambda path, s=sol, t=tau, c=least: write_csv(
                 path, trajectory_table(traj.t, traj.X, s.Q, t, traj.F, c)))
     if "pointwise" in sols and sols["pointwise"].ok:
-        summary["validation"] = validate_pointwise(traj, sols, scenario, stage, case,
-                                                   make_figures, quiet)
+        summary["validation"] = validate_pointwise(traj, sols, scenario, late, case,
+                                                   make_figures, quiet,
+                                                   early.get("iteration_minimum"))
     if "ocp" in sols:
-        summary["lower_bound"] = lower_bound(traj, scenario, summary)
+        summary["lower_bound"] = lower_bound(traj, scenario, summary, early.get("lower_bound"))
         if scenario.ocp.objective == "peak" and sols["ocp"].ok:
             prob = statement(traj, scenario, sols["ocp"].branch)
             summary["peak_lower_bound"] = {
                 "peak_over_rating": peak_lower_bound(prob), "branch": list(prob.branch),
                 "meaning": "max over samples of the least max_i |tau_i| / tau_i_max any valid "
                            "d2 of the sample allows (rates ignored): no trajectory is lower"}
-    if make_figures:
-        compare_figures(traj, sols, scenario, stage, case, summary.get("lower_bound"))
-    return summary, failures
 
 
 def validate_pointwise(traj: Trajectory, sols: dict[str, Solution], scenario: Scenario,
-                       stage: Staging, case: str, make_figures: bool, quiet: bool
-                       ) -> dict[str, Any]:
-    """The report's validation of the pointwise optimum (Figs. 9-12) and the certificates."""
+                       jobs: list[Job], case: str, make_figures: bool, quiet: bool,
+                       everywhere: Optimum | None = None) -> dict[str, Any]:
+    """The report's validation of the pointwise optimum and the certificates (against
+    ``everywhere``, validation.iteration_minimum, if already computed); Figs. 9 and 12 are
+    appended to ``jobs``."""
     sol = sols["pointwise"]
     p = scenario.robot.params()
     pert = validation.perturbation(traj, sol, scenario)
@@ -127,25 +182,26 @@ def validate_pointwise(traj: Trajectory, sols: dict[str, Solution], scenario: Sc
         print(f"perturbation (eq. 28): {pert['samples_beaten']} of {pert['samples']} samples "
               f"where one of {pert['draws_per_sample']} perturbed d2 beats the optimum",
               file=sys.stderr)
-    cert = validation.certificate(traj, sol, scenario)
+    cert = validation.certificate(traj, sol, scenario, everywhere)
     dyn = validation.static_vs_dynamic(traj, sol, scenario)
     out = {"perturbation": pert, "certificate": cert, "static_vs_dynamic": dyn,
            "contact_switches": validation.switch_jumps(traj, sol)}
     if make_figures:
         crit = criterion(sol.Q, traj.F, p)
-        stage.write("fig09_perturbation.png", lambda path: figures.fig09_perturbation(
-            traj, crit, pert["_cost"], case, pert["samples_beaten"], path))
+        jobs.append(("fig09_perturbation.png", lambda path: figures.fig09_perturbation(
+            traj, crit, pert["_cost"], case, pert["samples_beaten"], path)))
         static = torques(sol.Q, traj.F, p)
-        stage.write("fig12_static_vs_dynamic.png", lambda path: figures.fig12_static_vs_dynamic(
-            traj, static, dyn["_dynamic"], case, dyn, path))
+        jobs.append(("fig12_static_vs_dynamic.png", lambda path: figures.fig12_static_vs_dynamic(
+            traj, static, dyn["_dynamic"], case, dyn, path)))
     return out
 
 
-def lower_bound(traj: Trajectory, scenario: Scenario, summary: dict[str, Any]
-                ) -> dict[str, Any]:
-    """validation.lower_bound and how far each method is above it [%]; a null objective with a
-    status where some sample has no valid d2 at all (the bound is then infinite)."""
-    J, cost = validation.lower_bound(traj, scenario)
+def lower_bound(traj: Trajectory, scenario: Scenario, summary: dict[str, Any],
+                bound: tuple[float, np.ndarray] | None = None) -> dict[str, Any]:
+    """validation.lower_bound (``bound`` if already computed) and how far each method is above
+    it [%]; a null objective with a status where some sample has no valid d2 at all (the bound
+    is then infinite)."""
+    J, cost = bound if bound is not None else validation.lower_bound(traj, scenario)
     if not np.isfinite(J):
         k = int(np.flatnonzero(~np.isfinite(cost))[0])
         return {"objective": None, "status": f"no valid d2 on any branch at {traj.describe(k)}",
@@ -155,43 +211,81 @@ def lower_bound(traj: Trajectory, scenario: Scenario, summary: dict[str, Any]
     return {"objective": J, "percent_above": above, "_cost": cost}
 
 
-def compare_figures(traj: Trajectory, sols: dict[str, Solution], scenario: Scenario,
-                    stage: Staging, case: str, bound: dict[str, Any] | None = None) -> None:
-    """Figs. 10-11 (pointwise against intuitive) and, with the OCP, the three-way comparison."""
+def start_drawing(stage: Staging, jobs: list[Job]) -> Callable[..., None]:
+    """Draw each job (name, draw(path)) into the staged folder in a forked process, in parallel
+    with the caller, and return wait(check=True), which waits for it and, checking, raises if it
+    failed. Where the system cannot fork, they are drawn now."""
+    paths = [(stage.path(name), draw) for name, draw in jobs]
+    if not paths or "fork" not in multiprocessing.get_all_start_methods():
+        for path, draw in paths:
+            draw(path)
+        return lambda check=True: None
+    sys.stdout.flush()  # else the child writes the parent's pending output a second time
+    sys.stderr.flush()
+    proc = multiprocessing.get_context("fork").Process(target=_draw_all, args=(paths,))
+    proc.start()
+
+    def wait(check: bool = True) -> None:
+        proc.join()
+        if check and proc.exitcode != 0:
+            raise RuntimeError(f"drawing the figures failed (exit status {proc.exitcode})")
+
+    return wait
+
+
+def _draw_all(paths: list[tuple[Path, Callable[[Path], Any]]]) -> None:
+    for path, draw in paths:
+        draw(path)
+
+
+def solution_figures(traj: Trajectory, sols: dict[str, Solution], scenario: Scenario, case: str
+                     ) -> list[Job]:
+    """Figs. 10-11 (pointwise against intuitive), the three-way comparison of d2 and torques,
+    the clearance and the peak torques: the figures that need the solutions alone."""
     p = scenario.robot.params()
     ok = {n: s for n, s in sols.items() if s.ok}
     tau = {n: torques(s.Q, traj.F, p) for n, s in ok.items()}
+    jobs: list[Job] = []
     pair = [n for n in ("pointwise", "intuitive") if n in ok]
     if pair:
-        stage.write("fig10_torques_intuitive.png", lambda path: figures.fig_torques(
+        jobs.append(("fig10_torques_intuitive.png", lambda path: figures.fig_torques(
             traj, {n: tau[n] for n in pair},
-            f"Fig. 10 — torques and criterion, pointwise optimum vs intuitive d2 ({case})", path))
-        stage.write("fig11_d2.png", lambda path: figures.fig_d2(
+            f"Fig. 10 — torques and criterion, pointwise optimum vs intuitive d2 ({case})", path)))
+        jobs.append(("fig11_d2.png", lambda path: figures.fig_d2(
             traj, {n: ok[n].d2 for n in pair}, scenario,
-            f"Fig. 11 — linear-axis position d2, pointwise optimum vs intuitive ({case})", path))
+            f"Fig. 11 — linear-axis position d2, pointwise optimum vs intuitive ({case})", path)))
     if "ocp" in ok:
         names = [n for n in ("intuitive", "pointwise", "ocp") if n in ok]
-        stage.write("ocp_d2.png", lambda path: figures.fig_d2(
+        jobs.append(("ocp_d2.png", lambda path: figures.fig_d2(
             traj, {n: ok[n].d2 for n in names}, scenario,
-            f"d2(t) of the three methods with the limits ({case})", path))
-        stage.write("ocp_torques.png", lambda path: figures.fig_torques(
+            f"d2(t) of the three methods with the limits ({case})", path)))
+        jobs.append(("ocp_torques.png", lambda path: figures.fig_torques(
             traj, {n: tau[n] for n in names},
-            f"Torques and criterion of the three methods ({case})", path))
-        crit = {n: np.sum(tau[n] ** 2, axis=0) for n in names}
-        if bound is not None and bound["objective"] is not None:
-            crit["lower bound"] = bound["_cost"]
-        stage.write("ocp_criterion.png", lambda path: figures.fig_criterion(
-            traj, crit, f"Criterion over time ({case}); lower bound: per-sample global minimum "
-                        f"without rate limits", path))
+            f"Torques and criterion of the three methods ({case})", path)))
     if ok:
         least = {n: clearances(s.Q, p, scenario.head).min(axis=0) for n, s in ok.items()}
-        stage.write("clearance.png", lambda path: figures.fig_clearance(
+        jobs.append(("clearance.png", lambda path: figures.fig_clearance(
             traj, least, scenario.limits.head_clearance,
-            f"Least clearance of joints 3-5 from the head ({case})", path))
+            f"Least clearance of joints 3-5 from the head ({case})", path)))
         lim = scenario.limits
         ratings = np.array([getattr(lim, f"tau{j}_max") or np.inf for j in (3, 4, 5)])
-        stage.write("peak_torques.png", lambda path: figures.fig_peak_torques(
+        jobs.append(("peak_torques.png", lambda path: figures.fig_peak_torques(
             {n: np.abs(t).max(axis=1) for n, t in tau.items()}, ratings,
-            f"Peak IGUS joint torques ({case}, objective {scenario.ocp.objective})", path))
+            f"Peak IGUS joint torques ({case}, objective {scenario.ocp.objective})", path)))
+    return jobs
 
 
+def criterion_figure(traj: Trajectory, sols: dict[str, Solution], scenario: Scenario, case: str,
+                     bound: dict[str, Any] | None = None) -> list[Job]:
+    """The criterion over time of the three methods and the lower bound, with the OCP."""
+    p = scenario.robot.params()
+    ok = {n: s for n, s in sols.items() if s.ok}
+    if "ocp" not in ok:
+        return []
+    names = [n for n in ("intuitive", "pointwise", "ocp") if n in ok]
+    crit = {n: np.sum(torques(ok[n].Q, traj.F, p) ** 2, axis=0) for n in names}
+    if bound is not None and bound["objective"] is not None:
+        crit["lower bound"] = bound["_cost"]
+    return [("ocp_criterion.png", lambda path: figures.fig_criterion(
+        traj, crit, f"Criterion over time ({case}); lower bound: per-sample global minimum "
+                    f"without rate limits", path))]

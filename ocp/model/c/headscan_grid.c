@@ -1,0 +1,171 @@
+/* Per-sample global minimum of the criterion over d2 on one IGM branch, for a batch of samples:
+ * the grid and golden-section search of ocp/analysis/optimum.py (branch_minimum_numpy states it
+ * in NumPy), in C for the lower bound, the certificate and `headscan points`. Not part of the
+ * library (headscan.h); loaded by ocp/model/cgrid.py.
+ *
+ * Hand-written: the search. Every model expression comes from SymPy: headscan_model.c is
+ * included here, so that the compiler sees the generated functions whole. Built with
+ * -fno-math-errno (libm's results are unchanged, only errno is not set), the compiler may then
+ * drop what a caller never reads: the reach test of a grid point reads row 0 of the residuals
+ * alone, which needs c4 and not the joint angles, so the atan2s of an unreachable pose are never
+ * computed. Samples equal to the previous one (a dwell) are copied, not searched again. */
+#include <math.h>
+#include <stddef.h>
+#include <string.h>
+
+#include "headscan_model.c"
+
+/* One sample on one branch, with what decides its validity (SampleConstraints.valid). Copies,
+ * not pointers into the caller's arrays: the compiler then knows that no store in the search
+ * changes them, and computes what depends on the sample alone once per sample. */
+typedef struct {
+    double X[4], F[3], p[HEADSCAN_NPARAM], b[HEADSCAN_NBOUND];
+    double si, sj, lo, hi;
+    int rows[HEADSCAN_NRESIDUAL]; /* 1 where the row is in a group */
+    int path;              /* 1: rows of path_residuals, 0: of pose_residuals at the pose
+                            * (the caller flags none of the rows beyond those) */
+    const double *ratings; /* NULL: the criterion; else max_i |tau_i| / ratings[i] */
+} Sample;
+
+/* Row 0 (reach) of the residuals the sample's validity reads, and nothing else of them. */
+static double reach_row(const Sample *s, double d2) {
+    double q[6], r[HEADSCAN_NRESIDUAL];
+    if (s->path) {
+        headscan_path_residuals_eval(s->X, s->F, d2, s->si, s->sj, s->p, s->b, r);
+        return r[0];
+    }
+    headscan_igm_eval(s->X, d2, s->si, s->sj, s->p, q);
+    headscan_pose_residuals_eval(q, q + 5, s->b, r);
+    return r[0];
+}
+
+/* Whether d2 is in the stroke and passes the reach row (where that row counts). */
+static int reachable(const Sample *s, double d2) {
+    return d2 >= s->lo && d2 <= s->hi && (!s->rows[0] || reach_row(s, d2) <= 0.0); /* NaN: 0 */
+}
+
+/* optimum.cost at a reachable d2: the criterion (or the largest torque over its rating) where
+ * every row of the groups is <= 0, +inf elsewhere. */
+static double reachable_cost(const Sample *s, double d2) {
+    double q[6], r[HEADSCAN_NRESIDUAL] = {0}, tau[3], c;
+    int k;
+    headscan_igm_eval(s->X, d2, s->si, s->sj, s->p, q);
+    if (s->path)
+        headscan_path_residuals_eval(s->X, s->F, d2, s->si, s->sj, s->p, s->b, r);
+    else
+        headscan_pose_residuals_eval(q, q + 5, s->b, r); /* its rows first; the rest stay 0 */
+    for (k = 0; k < HEADSCAN_NRESIDUAL; ++k)
+        if (s->rows[k] && !(r[k] <= 0.0)) return INFINITY;
+    if (!s->ratings) {
+        headscan_criterion_eval(q, s->F, s->p, &c);
+        return c;
+    }
+    headscan_static_torques_eval(q, s->F, s->p, tau);
+    c = fabs(tau[0] / s->ratings[0]);
+    for (k = 1; k < 3; ++k) {
+        double v = fabs(tau[k] / s->ratings[k]);
+        if (v > c || isnan(v)) c = isnan(c) ? c : v; /* np.max: a NaN wins */
+    }
+    return c;
+}
+
+/* optimum.cost at one d2: +inf where d2 is not valid. */
+static double cost(const Sample *s, double d2) {
+    return reachable(s, d2) ? reachable_cost(s, d2) : INFINITY;
+}
+
+/* np.argmin of the costs on the grid: the first NaN, else the first smallest. Two passes: the
+ * reach test on every grid point (cheap), then the costs of the reachable ones. */
+static int argmin(const Sample *s, const double *g, int grid, unsigned char *ok, double *best) {
+    double low = INFINITY;
+    int k, at = -1;
+    for (k = 0; k < grid; ++k) ok[k] = (unsigned char)reachable(s, g[k]);
+    for (k = 0; k < grid; ++k) {
+        double c;
+        if (!ok[k]) continue;
+        c = reachable_cost(s, g[k]);
+        if (c < low || isnan(c)) {
+            low = c;
+            at = k;
+            if (isnan(c)) break;
+        }
+    }
+    *best = low;
+    return at < 0 ? 0 : at; /* every cost +inf: the first */
+}
+
+/* branch_minimum_numpy for one sample: the best grid point, then golden-section steps on the
+ * cell of its two neighbours; the refined point where it is better. */
+static void minimum(const Sample *s, const double *g, int grid, int steps, unsigned char *ok,
+                    double *d2_out, double *cost_out) {
+    const double ratio = (sqrt(5.0) - 1.0) / 2.0;
+    double best, a, b, x1, x2, f1, f2, xm, fm, d2, c;
+    int k = argmin(s, g, grid, ok, &best), n;
+    a = g[k - 1 < 0 ? 0 : k - 1];
+    b = g[k + 1 > grid - 1 ? grid - 1 : k + 1];
+    x1 = b - ratio * (b - a);
+    x2 = a + ratio * (b - a);
+    f1 = cost(s, x1);
+    f2 = cost(s, x2);
+    for (n = 0; n < steps; ++n) {
+        if (f1 < f2) {
+            b = x2;
+            x2 = x1;
+            x1 = b - ratio * (b - a);
+            f2 = f1;
+            f1 = cost(s, x1);
+        } else {
+            a = x1;
+            x1 = x2;
+            x2 = a + ratio * (b - a);
+            f1 = f2;
+            f2 = cost(s, x2);
+        }
+    }
+    xm = f1 < f2 ? x1 : x2;
+    fm = (isnan(f1) || isnan(f2)) ? NAN : (f1 < f2 ? f1 : f2); /* np.minimum */
+    d2 = fm < best ? xm : g[k];
+    c = fm < best ? fm : best;
+    *d2_out = isfinite(c) ? d2 : NAN;
+    *cost_out = c;
+}
+
+/* For samples s < n (X n x 4, F n x 3, row-major) on branch (si, sj) = (+-1, +-1): d2[s] and
+ * cost[s] of the minimum over the grid g (grid points, ascending) refined by `steps`
+ * golden-section steps; cost +inf and d2 NaN where no d2 is valid. rows: HEADSCAN_NRESIDUAL
+ * flags of the rows that count; path: 1 to read path_residuals (needed where a group has rows
+ * beyond the pose rows), 0 for pose_residuals; ratings: NULL for the criterion; ok: scratch of
+ * `grid` bytes. Returns 0, or -1 for a bad argument (nothing written). */
+int headscan_grid_minimum(int n, const double *X, const double *F, double si, double sj,
+                          const double *p, const double *b, const int *rows, int path,
+                          double lo, double hi, int grid, const double *g, int steps,
+                          const double *ratings, unsigned char *ok, double *d2,
+                          double *cost_out) {
+    Sample smp;
+    int s, k;
+    if (n < 0 || grid < 1 || steps < 0 || (n > 0 && (!X || !F || !d2 || !cost_out)) || !p ||
+        !b || !rows || !g || !ok || (si != 1.0 && si != -1.0) || (sj != 1.0 && sj != -1.0))
+        return -1;
+    memcpy(smp.p, p, sizeof smp.p);
+    memcpy(smp.b, b, sizeof smp.b);
+    for (k = 0; k < HEADSCAN_NRESIDUAL; ++k) smp.rows[k] = rows[k] != 0;
+    smp.si = si;
+    smp.sj = sj;
+    smp.lo = lo;
+    smp.hi = hi;
+    smp.path = path != 0;
+    smp.ratings = ratings;
+    for (s = 0; s < n; ++s) {
+        const size_t at = (size_t)s;
+        if (s > 0 && !memcmp(X + 4 * at, X + 4 * (at - 1), sizeof smp.X) &&
+            !memcmp(F + 3 * at, F + 3 * (at - 1), sizeof smp.F)) {
+            d2[s] = d2[s - 1];
+            cost_out[s] = cost_out[s - 1];
+            continue;
+        }
+        memcpy(smp.X, X + 4 * at, sizeof smp.X);
+        memcpy(smp.F, F + 3 * at, sizeof smp.F);
+        minimum(&smp, g, grid, steps, ok, d2 + s, cost_out + s);
+    }
+    return 0;
+}

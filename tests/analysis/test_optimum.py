@@ -1,0 +1,104 @@
+"""The per-sample grid search in C (c/headscan_grid.c) against its NumPy statement.
+
+Both evaluate the same generated model, but NumPy's arctan2 is not libm's atan2 (they differ in
+the last bit on some arguments), so the costs agree to rounding, not bit for bit. Without the
+golden-section steps the search returns a grid point or one of the first two golden points,
+and these are the same d2 exactly; with them, the minimum's cost agrees to 1e-12 and its d2 to
+what a flat minimum determines (a change of the cost in the last bit moves the golden-section
+bracket by about sqrt(eps) of the cell).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import SHORT
+
+from ocp.analysis import optimum
+from ocp.analysis.validation import iteration_minimum
+from ocp.base.scenario import BRANCHES, load
+from ocp.methods.problem import statement
+from ocp.task.planner import plan
+
+#: |d2_C - d2_NumPy| allowed at a refined minimum [m]: sqrt(eps) of the 12.5 mm cell, x100.
+FLAT_D2 = 100 * np.sqrt(np.finfo(float).eps) * 0.0125
+
+
+def constraint_sets(scenario):
+    """The two feasible sets the analyses search: the lower bound's, and the iteration's with
+    the stroke widened so that branch i = 2 is reachable too."""
+    lo, hi = scenario.limits.d2
+    return {"bound": optimum.bound_constraints(scenario),
+            "reach": optimum.reach_only(scenario, BRANCHES, (lo - 1.0, hi + 1.0))}
+
+
+@pytest.fixture(scope="module")
+def traj(short_scenario):
+    return plan(short_scenario)
+
+
+def agree(c, numpy_, rtol):
+    (d2c, cc), (d2n, cn) = c, numpy_
+    finite = np.isfinite(cn)
+    assert np.array_equal(finite, np.isfinite(cc))
+    assert np.array_equal(np.isnan(d2c), ~finite) and np.array_equal(np.isnan(d2n), ~finite)
+    np.testing.assert_allclose(cc[finite], cn[finite], rtol=rtol, atol=0)
+    return d2c[finite], d2n[finite]
+
+
+@pytest.mark.parametrize("kind", ["bound", "reach"])
+def test_grid_points_are_the_numpy_ones(short_scenario, traj, kind, monkeypatch):
+    monkeypatch.setattr(optimum, "GOLDEN_STEPS", 0)
+    for branch, sc in constraint_sets(short_scenario)[kind].items():
+        d2c, d2n = agree(optimum.branch_minimum(sc, traj.X, traj.F),
+                         optimum.branch_minimum_numpy(sc, traj.X, traj.F), 1e-12)
+        assert np.array_equal(d2c, d2n), branch
+
+
+@pytest.mark.parametrize("kind", ["bound", "reach"])
+def test_refined_minimum_is_the_numpy_one(short_scenario, traj, kind):
+    found = 0
+    for sc in constraint_sets(short_scenario)[kind].values():
+        d2c, d2n = agree(optimum.branch_minimum(sc, traj.X, traj.F),
+                         optimum.branch_minimum_numpy(sc, traj.X, traj.F), 1e-12)
+        assert np.abs(d2c - d2n).max(initial=0.0) <= FLAT_D2
+        found += d2c.size
+    assert found > traj.samples  # the branches i = 1 at least are reachable
+
+
+def test_peak_measure_is_the_numpy_one(root, traj):
+    """With ratings the cost is max |tau_i| / r_i; the torque rows (path_residuals) count."""
+    sc = load(root / "environment.toml",
+              [*SHORT, "limits.tau3_max=9", "limits.tau4_max=9", "limits.tau5_max=9"])
+    prob = statement(traj, sc, (1, 1))
+    assert max(g.rows[1] for g in prob.per_sample.groups) > optimum.POSE_ROWS
+    r = prob.ratings()
+    d2c, d2n = agree(optimum.branch_minimum(prob.per_sample, traj.X, traj.F, ratings=r),
+                     optimum.branch_minimum_numpy(prob.per_sample, traj.X, traj.F, ratings=r),
+                     1e-12)
+    assert np.abs(d2c - d2n).max() <= FLAT_D2
+
+
+def test_dwell_samples_are_copied_exactly(short_scenario, traj):
+    """A sample equal to the previous one gets its answer; the others are searched: the same
+    search on each sample alone gives the same bits."""
+    sc = constraint_sets(short_scenario)["bound"][(1, 1)]
+    d2, cost = optimum.branch_minimum(sc, traj.X, traj.F)
+    same = np.all(traj.X[:, 1:] == traj.X[:, :-1], axis=0)
+    assert same.sum() > traj.samples / 4  # the dwells
+    for k in [0, 1, *np.flatnonzero(same)[:3] + 1, traj.samples - 1]:
+        d2k, ck = optimum.branch_minimum(sc, traj.X[:, k:k + 1], traj.F[:, k:k + 1])
+        assert (d2k[0], ck[0]) == (d2[k], cost[k]) or (np.isnan(d2k[0]) and np.isnan(d2[k]))
+
+
+def test_certificate_branches_come_from_one_search(short_scenario, traj):
+    """The certificate's same-branch minimum is the all-branch search restricted to it: what a
+    search over that branch alone gives."""
+    everywhere = iteration_minimum(traj, short_scenario)
+    lo, hi = short_scenario.limits.d2
+    alone = optimum.global_minimum(optimum.reach_only(short_scenario, ((1, 1),),
+                                                      (lo - 1.0, hi + 1.0)), traj.X, traj.F)
+    mine = optimum.restrict(everywhere, ((1, 1),))
+    for a, b in ((mine.cost, alone.cost), (mine.d2, alone.d2), (mine.branch, alone.branch)):
+        assert np.array_equal(a, b, equal_nan=True)
+    assert np.all(everywhere.cost <= mine.cost)
