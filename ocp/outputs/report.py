@@ -304,6 +304,13 @@ def _bench_section(root: Path) -> list[str]:
                  f"{sw['local_cluster_s']:.1f} s on a Dask LocalCluster with {sw['workers']}",
                  f"workers (start-up included): speed-up {sw['speedup']:.2f}, same results:",
                  f"{sw['same_results']}.")
+        ceil = sw.get("machine_ceiling")
+        if ceil:
+            parts += ("The same number of copies of a fixed CPU-bound kernel, run at once, take",
+                      f"{ceil['together_s'] / ceil['alone_s']:.2f}x as long as one alone: this",
+                      f"machine's ceiling for {ceil['workers']} workers is a speed-up of",
+                      f"{ceil['speedup_ceiling']:.2f}, and the sweep reaches",
+                      f"{100 * sw['speedup_over_ceiling']:.0f} % of it.")
         out += ["", " ".join(parts)]
     nb = b.get("notebook", {})
     if "wall_s" in nb:

@@ -380,10 +380,35 @@ def sweep_speedup(env: str, overrides: list[str], quick: bool) -> dict[str, Any]
         t_cluster = time.perf_counter() - t0
     same = all(a.get("objective") == b.get("objective") and a["status"] == b["status"]
                for a, b in zip(serial, rows, strict=True))
+    ceiling = parallel_ceiling(os.cpu_count() or 1, 1 if quick else 3)
     return {"cases": len(grid), "params": list(SWEEP_PARAMS) if not quick else "quick",
             "workers": os.cpu_count(), "serial_s": t_serial, "local_cluster_s": t_cluster,
             "speedup": t_serial / t_cluster, "same_results": same,
-            "solved": sum(1 for r in rows if r["ok"])}
+            "solved": sum(1 for r in rows if r["ok"]),
+            "case_wall_s_sum": {"serial": sum(r["wall_s"] for r in serial),
+                                "local_cluster": sum(r["wall_s"] for r in rows)},
+            "machine_ceiling": ceiling,
+            "speedup_over_ceiling": t_serial / t_cluster / ceiling["speedup_ceiling"]}
+
+
+#: A fixed CPU-bound kernel (pure Python, about a second), for parallel_ceiling.
+SPIN = ("import math, time\nt = time.perf_counter()\ns = 0.0\n"
+        "for i in range(4_000_000):\n    s += math.sin(i)\nprint(time.perf_counter() - t)")
+
+
+def parallel_ceiling(workers: int = 2, repeats: int = 3) -> dict[str, Any]:
+    """What this machine gives a perfectly parallel job: SPIN alone against ``workers`` copies
+    at once (processes, no shared work). The speed-up ceiling is workers x t_alone / t_together;
+    below ``workers`` where the cores share a physical core or its caches."""
+    def spin_times(n: int) -> list[float]:
+        procs = [subprocess.Popen([sys.executable, "-c", SPIN], stdout=subprocess.PIPE,
+                                  text=True) for _ in range(n)]
+        return [float(p.communicate()[0]) for p in procs]
+
+    alone = median(t for _ in range(repeats) for t in spin_times(1))
+    together = median(t for _ in range(repeats) for t in spin_times(workers))
+    return {"workers": workers, "alone_s": alone, "together_s": together,
+            "speedup_ceiling": workers * alone / together}
 
 
 def machine() -> dict[str, Any]:
