@@ -60,9 +60,34 @@ def _label_torques(axes: np.ndarray) -> None:
     axes[0].legend(loc="upper right", ncol=4, fontsize=8)
 
 
-def _save(fig: plt.Figure, path: Path) -> Path:
-    fig.tight_layout()
-    fig.savefig(path, dpi=DPI)
+#: Figure margins [in] (left, right, bottom, top): room for two-line axis labels, five-digit
+#: ticks, and above the axes TITLE_LINE_IN per line of the titles. Fixed rather than
+#: tight_layout's, which took a third of a figure's time.
+MARGINS_IN = (0.95, 0.2, 0.55, 0.2)
+TITLE_LINE_IN = 0.24
+#: [in] more at the bottom for a legend placed below the axes.
+LEGEND_BELOW_IN = 0.45
+#: PNG compression: level 1 writes about 10 % faster than the default 6, files about 20 % larger.
+PNG_COMPRESSION = 1
+
+
+def _title_lines(fig: plt.Figure) -> int:
+    """Lines of text above the top axes: the figure's suptitle and the tallest axes title."""
+    def lines(text: str) -> int:
+        return text.count("\n") + 1 if text else 0
+
+    return lines(fig.get_suptitle()) + max((lines(ax.get_title()) for ax in fig.axes),
+                                           default=0)
+
+
+def _save(fig: plt.Figure, path: Path, legend_below: bool = False) -> Path:
+    w, h = fig.get_size_inches()
+    left, right, bottom, top = MARGINS_IN
+    top += TITLE_LINE_IN * _title_lines(fig)
+    bottom += LEGEND_BELOW_IN if legend_below else 0.0
+    fig.subplots_adjust(left=left / w, right=1 - right / w, bottom=bottom / h, top=1 - top / h,
+                        hspace=0.12)
+    fig.savefig(path, dpi=DPI, pil_kwargs={"compress_level": PNG_COMPRESSION})
     pyplot().close(fig)
     return path
 
@@ -84,7 +109,7 @@ def fig09_perturbation(traj: Trajectory, criterion: np.ndarray, perturbed: np.nd
                  f"{beaten} samples where a perturbation is better")
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=3, fontsize=8)
     ax.grid(alpha=0.3)
-    return _save(fig, path)
+    return _save(fig, path, legend_below=True)
 
 
 def fig_torques(traj: Trajectory, curves: dict[str, np.ndarray], title: str, path: Path,
@@ -158,7 +183,7 @@ def fig_criterion(traj: Trajectory, curves: dict[str, np.ndarray], title: str, p
     ax.set_title(title)
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=5, fontsize=8)
     ax.grid(alpha=0.3)
-    return _save(fig, path)
+    return _save(fig, path, legend_below=True)
 
 
 def fig_clearance(traj: Trajectory, curves: dict[str, np.ndarray], limit: float | None,
