@@ -212,7 +212,8 @@ def _targets_table(targets: dict[str, dict]) -> list[str]:
     for t in targets.values():
         unit = f" {t['unit']}" if t["unit"] not in ("", "ratio", "bool", "relative") else ""
         fmt = ".1e" if t["unit"] == "relative" else ".3g"
-        out.append(f"| {t['what']} | {_f(t['value'], fmt)}{unit} | "
+        what = t["what"].replace("|", "\\|")
+        out.append(f"| {what} | {_f(t['value'], fmt)}{unit} | "
                    f"{'≤' if t['at_most'] else '≥'} {t['limit']:g}{unit} | "
                    f"{'yes' if t['met'] else '**no**'} |")
     return out

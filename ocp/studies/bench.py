@@ -255,15 +255,16 @@ def targets(out: dict[str, Any]) -> dict[str, dict[str, Any]]:
             "OCP (branch auto) wall over the pointwise C iteration's at the default gain"),
         "ocp_objective_unchanged": target(
             change, 1e-6, "relative",
-            f"|J / J_committed - 1|, J_committed = {ref} from results/noload/summary.json"),
+            f"relative change of the OCP objective from the committed results/noload ({ref})"),
         "ocp_within_limits_default": target(
             float(bool(base["ocp"]["within_limits"])), 1.0, "bool", "every limit met",
             at_most=False),
         "ocp_over_pointwise_payload_3kg": target(
             heavy["ratios"]["ocp_wall_over_pointwise_wall"], 1.0, "ratio",
             "the same on the 3 kg payload"),
-        "full_head_ocp_wall": target(out["full_head"].get("wall_s_median"), 1.0, "s",
-                                     "OCP on the full head (whole process, median)"),
+        "full_head_ocp_wall": target(
+            out["full_head"].get("wall_s_median"), 1.0, "s",
+            "OCP on the full head (the solve, in a fresh process, median)"),
         "constrained_over_free": target(out["constrained"]["ratio"], 1.5, "ratio",
                                         "OCP with clearance and ratings over without"),
         "solve_command_wall": target(cmds.get("solve", {}).get("wall_s_median"), 2.5, "s",
