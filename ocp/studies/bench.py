@@ -299,6 +299,7 @@ def full_head(env: str, overrides: list[str], repeats: int) -> dict[str, Any]:
         "samples": ok[0]["samples"], "penetrations": ok[0]["penetrations"],
         "status": ok[0]["status"], "ok": all(r["ok"] for r in ok),
         "wall_s_median": median(walls), "wall_s": walls,
+        "plan_s_median": median(r["plan_s"] for r in ok),
         "peak_rss_mb_max": max(r["peak_rss_mb"] for r in ok),
         "targets": {"wall_at_most_10_s": median(walls) <= 10.0,
                     "peak_memory_at_most_2_gb": max(r["peak_rss_mb"] for r in ok) <= 2048},
@@ -318,6 +319,7 @@ def scaling(scenario: Scenario, env: str, overrides: list[str], sizes: tuple[int
         rows.append({"target_samples": n, "dt": dt,
                      "samples": ok[0]["samples"] if ok else None,
                      "wall_s_median": median(r["wall_s"] for r in ok) if ok else None,
+                     "plan_s_median": median(r["plan_s"] for r in ok) if ok else None,
                      "status": ok[0]["status"] if ok else runs[0].get("error"),
                      "ok": bool(ok) and all(r["ok"] for r in ok),
                      "peak_rss_mb": max(r["peak_rss_mb"] for r in ok) if ok else None})

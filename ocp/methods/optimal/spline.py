@@ -243,7 +243,9 @@ def transcribe(prob: Problem, ev: SplineEvaluator, rows: np.ndarray,
                          lambda c: list(ev.f_grad(c)))
     lam_f = ca.MX.sym("lam_f")
     hess = NumpyCallback("spline_hess", [dense(m, 1), dense(1, 1)], [ev.S],
-                         lambda c, lf: [ca.DM(ev.S, ev.hessian_nonzeros(c, float(lf[0])))])
+                         # from a list: CasADi takes it in 150 us, an ndarray in 250 us
+                         lambda c, lf: [ca.DM(ev.S, ev.hessian_nonzeros(c, float(lf[0]))
+                                              .tolist())])
     lo, hi = bounds
     if rows.size:
         r = np.repeat(np.arange(rows.size), 4)
