@@ -152,6 +152,9 @@ _OCP_SIGNATURES = {
     "headscan_ocp_stage_costs": (
         _INT, [_INT, _INT, _D, _D, _D, _D, _D, _DBL, _DBL, _INT, _INT, _D, _D]),
     "headscan_ocp_dp_path": (_INT, [_INT, _INT, _D, _INT, _INT, _D, _I, _I]),
+    "headscan_ocp_spline": (
+        _INT, [_INT, _INT, _D, _I, _D, _D, _I, _D, _INT, _D, _D, _D, _DBL, _DBL, _D, _D, _D, _D,
+               _D]),
     "headscan_ocp_windows": (
         _INT, [_INT, _D, _D, _D, _INT, _INT, _D, _D, _D, _D, _DBL, _DBL, _D, _D, _I]),
 }
@@ -213,17 +216,24 @@ def windowed_intervals(X: np.ndarray, F: np.ndarray, d2: np.ndarray, branch: tup
     return lo, hi, ok.astype(bool)
 
 
-def stage_batch(d2: np.ndarray, X: np.ndarray, F: np.ndarray, p: np.ndarray, si: float,
-                sj: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The criterion, its first and its second d2 derivative at n samples; X (n, 4), F (n, 3)."""
-    d2 = np.ascontiguousarray(d2, float)
-    n = d2.size
-    out = np.empty((3, n))
-    rc = ocp_stage_batch().headscan_ocp_batch(2, n, ptr(d2), ptr(X), ptr(F), ptr(p), si, sj,
-                                              ptr(out[0]), ptr(out[1]), ptr(out[2]))
+def spline_terms(c: np.ndarray, span: np.ndarray, bw: np.ndarray, w: np.ndarray,
+                 pos: np.ndarray, pv: np.ndarray, nnz: int, X: np.ndarray, F: np.ndarray,
+                 p: np.ndarray, si: float, sj: float
+                 ) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+    """headscan_ocp_spline: the spline NLP's criterion term at coefficients c, as (f, gradient,
+    Hessian nonzeros, d2): span (n,) int, bw (n, 4), w (n,), pos and pv (n, 10) C-contiguous
+    (ocp.methods.optimal.spline.SplineEvaluator), X (n, 4), F (n, 3)."""
+    c = np.ascontiguousarray(c, float)
+    n, m = span.size, c.size
+    terms, d2 = np.empty(3 * n), np.empty(n)
+    f, grad, hess = ctypes.c_double(), np.empty(m), np.empty(nnz)
+    rc = ocp_stage_batch().headscan_ocp_spline(
+        n, m, ptr(c), span.ctypes.data_as(_I), ptr(bw), ptr(w), pos.ctypes.data_as(_I),
+        ptr(pv), nnz, ptr(X), ptr(F), ptr(p), si, sj, ptr(terms), ptr(d2), ctypes.byref(f),
+        ptr(grad), ptr(hess))
     if rc:
-        raise RuntimeError(f"headscan_ocp_batch failed with {rc}")
-    return out[0], out[1], out[2]
+        raise RuntimeError(f"headscan_ocp_spline failed with {rc}")
+    return f.value, grad, hess, d2
 
 
 def ptr(a: np.ndarray) -> ctypes._Pointer:

@@ -95,11 +95,15 @@ def solve_into(stage: Staging, scenario: Scenario, methods: list[str], quiet: bo
                make_figures: bool) -> tuple[dict[str, Any], list[str]]:
     """Plan, solve with each method, validate, and write the outputs into the staged folder."""
     traj = plan(scenario)
-    # The pool's threads end before report_into forks the figure process.
-    with ThreadPoolExecutor(max_workers=2) as pool:
+    # The pool's threads end before report_into forks the figure process. matplotlib is
+    # imported meanwhile, once: the forked process inherits it.
+    with ThreadPoolExecutor(max_workers=3) as pool:
+        plotting = pool.submit(figures.pyplot) if make_figures else None
         early = early_analyses(pool, traj, scenario, methods)
         sols = solve_methods(traj, scenario, methods, quiet)
         analyses = {name: job.result() for name, job in early.items()}
+        if plotting is not None:
+            plotting.result()
     return report_into(stage, traj, sols, scenario, quiet, make_figures, analyses)
 
 

@@ -118,8 +118,10 @@ def knot_stride(dt: float, spacing: float) -> int:
 
 
 class SplineEvaluator:
-    """Objective, gradient and Hessian of the spline NLP in NumPy around the C batch (module
-    comment above): d2 = B c through the 4 basis values per sample, B^T v by bincount."""
+    """Objective, gradient and Hessian of the spline NLP (module comment above): the criterion
+    term in one C call per distinct c (clib.spline_terms: d2 = B c, the per-sample criterion and
+    its d2 derivatives, B^T (w c') and the band of B^T diag(w c'') B), the smoothness term in
+    NumPy."""
 
     def __init__(self, prob: Problem, stride: int):
         traj = prob.traj
@@ -137,17 +139,16 @@ class SplineEvaluator:
         G = spline_acceleration_gram(self.m, self.h) * self.rho
         self.hmap = hessian_map(self.span, self.bw, self.m, G)
         self.S = self.hmap.S
+        # The C call's layout: per sample its span, 4 basis values, 10 Hessian positions.
+        self._c_args = (np.ascontiguousarray(self.span, dtype=np.intc),
+                        np.ascontiguousarray(self.bw.T), self.w,
+                        np.ascontiguousarray(self.hmap.pos.T, dtype=np.intc),
+                        np.ascontiguousarray(self.hmap.vals.T), self.S.nnz())
         self._key: bytes | None = None
-        self._cached: tuple[np.ndarray, np.ndarray, np.ndarray] = ()
+        self._cached: tuple[float, np.ndarray, np.ndarray] = (0.0, np.zeros(0), np.zeros(0))
 
     def d2(self, c: np.ndarray) -> np.ndarray:
         return sum(self.bw[a] * c[self.span + a] for a in range(4))
-
-    def _bt(self, v: np.ndarray) -> np.ndarray:
-        out = np.zeros(self.m)
-        for a in range(4):
-            out += np.bincount(self.span + a, weights=self.bw[a] * v, minlength=self.m)
-        return out
 
     def _smooth(self, c: np.ndarray) -> tuple[float, np.ndarray]:
         acc = (c[:-2] - 2 * c[1:-1] + c[2:]) / self.h**2
@@ -161,25 +162,28 @@ class SplineEvaluator:
         grad[2:] += g
         return float(self.rho * acc @ Ta), grad
 
-    def _terms(self, c: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Criterion and its two d2 derivatives per sample at c, from one C call per distinct
-        c: IPOPT asks for f, its gradient and the Hessian at the same point."""
+    def _criterion(self, c: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+        """The criterion term's value, gradient and Hessian nonzeros (S's order) at c, from one
+        C call per distinct c: IPOPT asks for f, its gradient and the Hessian at the same
+        point."""
         key = c.tobytes()
         if key != self._key:
             self._key = key
-            self._cached = clib.stage_batch(self.d2(c), self.X, self.F, self.p, self.si, self.sj)
+            f, grad, hess, _ = clib.spline_terms(c, *self._c_args, self.X, self.F, self.p,
+                                                 self.si, self.sj)
+            self._cached = (f, grad, hess)
         return self._cached
 
     def f(self, c: np.ndarray) -> float:
-        return float(self.w @ self._terms(c)[0]) + self._smooth(c)[0]
+        return self._criterion(c)[0] + self._smooth(c)[0]
 
     def f_grad(self, c: np.ndarray) -> tuple[float, np.ndarray]:
-        cc, dc, _ = self._terms(c)
+        f, grad, _ = self._criterion(c)
         sv, sg = self._smooth(c)
-        return float(self.w @ cc) + sv, self._bt(self.w * dc) + sg
+        return f + sv, grad + sg
 
     def hessian_nonzeros(self, c: np.ndarray, lam_f: float) -> np.ndarray:
-        return lam_f * self.hmap.nonzeros(self.w * self._terms(c)[2])
+        return lam_f * (self._criterion(c)[2] + self.hmap.g2)
 
 
 class Spline:

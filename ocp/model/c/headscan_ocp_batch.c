@@ -1,6 +1,8 @@
 /* Batch evaluation of the CasADi-generated OCP stage functions (headscan_ocp.c) over n samples,
  * so the optimiser calls C once per NLP evaluation instead of once per sample. Not part of the
  * embeddable library (libheadscan); compiled together with headscan_ocp.c for the optimiser. */
+#include <stddef.h>
+
 typedef long long int hs_casadi_int; /* CasADi's default casadi_int in headscan_ocp.c */
 
 int headscan_ocp_c_dc(const double **arg, double **res, hs_casadi_int *iw, double *w, int mem);
@@ -58,5 +60,39 @@ int headscan_ocp_batch(int kind, int n, const double *d2, const double *X, const
         }
         if (rc) return rc;
     }
+    return 0;
+}
+
+/* The criterion term of the spline NLP (ocp/methods/optimal/spline.py) at its coefficients c
+ * (m), in one pass: d2 = B c at the n samples (sample k: coefficients span[k] .. span[k] + 3
+ * with the basis values bw[4k .. 4k + 3]), the criterion and its two d2 derivatives there
+ * (terms: 3 n doubles of work, left holding them), and
+ *   f = sum_k w_k c_k,   grad = B^T (w c'),   hess[pos[10k + i]] += pv[10k + i] w_k c''_k
+ * (i over the 10 basis pairs of sample k; hess has nnz entries, the band of B^T diag B).
+ * d2 (n) is written too. Returns 0, or headscan_ocp_batch's error. */
+int headscan_ocp_spline(int n, int m, const double *c, const int *span, const double *bw,
+                        const double *w, const int *pos, const double *pv, int nnz,
+                        const double *X, const double *F, const double *p, double si,
+                        double sj, double *terms, double *d2, double *f, double *grad,
+                        double *hess) {
+    const double *dc = terms + n, *ddc = terms + 2 * (size_t)n;
+    double sum = 0.0;
+    int k, a, rc;
+    for (k = 0; k < n; ++k) {
+        const double *b = bw + 4 * (size_t)k, *ck = c + span[k];
+        d2[k] = b[0] * ck[0] + b[1] * ck[1] + b[2] * ck[2] + b[3] * ck[3];
+    }
+    rc = headscan_ocp_batch(2, n, d2, X, F, p, si, sj, terms, terms + n, terms + 2 * (size_t)n);
+    if (rc) return rc;
+    for (a = 0; a < m; ++a) grad[a] = 0.0;
+    for (a = 0; a < nnz; ++a) hess[a] = 0.0;
+    for (k = 0; k < n; ++k) {
+        const double *b = bw + 4 * (size_t)k;
+        const double wd = w[k] * dc[k], wdd = w[k] * ddc[k];
+        sum += w[k] * terms[k];
+        for (a = 0; a < 4; ++a) grad[span[k] + a] += b[a] * wd;
+        for (a = 0; a < 10; ++a) hess[pos[10 * (size_t)k + a]] += pv[10 * (size_t)k + a] * wdd;
+    }
+    *f = sum;
     return 0;
 }
