@@ -9,7 +9,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ocp.base.scenario import BRANCHES, Branch, Scenario
-from ocp.methods.problem import POSE_ROWS, Problem, SampleConstraints, sample_constraints
+from ocp.methods.problem import Problem, SampleConstraints, sample_constraints
 from ocp.model import cgrid
 from ocp.model.poses import branch_signs, criterion, poses, torques
 
@@ -50,7 +50,7 @@ def branch_minimum(sc: SampleConstraints, X: np.ndarray, F: np.ndarray, grid: in
     rows = np.zeros(cgrid.NRESIDUAL, bool)
     for group in sc.groups:
         rows[group.rows[0]:group.rows[1]] = True
-    path = max(group.rows[1] for group in sc.groups) > POSE_ROWS
+    path = not sc.pose_only()
     return cgrid.grid_minimum(X.T, F.T, branch_signs(sc.branch), sc.params, sc.bounds, rows,
                               path, sc.stroke, np.linspace(*sc.stroke, grid), GOLDEN_STEPS,
                               ratings)

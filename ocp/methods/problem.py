@@ -241,6 +241,11 @@ class Intervals:
         self.prob, self.guess = prob, np.asarray(d2_guess, float)
         traj, per = prob.traj, prob.per_sample
         lo, hi = per.stroke
+        outside = np.flatnonzero(~((self.guess >= lo) & (self.guess <= hi)))  # NaN too
+        if outside.size:
+            k = int(outside[0])
+            raise InfeasibleError(f"the initial guess d2 = {self.guess[k]:.4f} m is outside the "
+                                  f"stroke {list(per.stroke)} m at {traj.describe(k)}")
         self.wlo = np.maximum(self.guess - self.NEAR_EDGE, lo)
         self.whi = np.minimum(self.guess + self.NEAR_EDGE, hi)
         a, b, ok = clib.windowed_intervals(traj.X.T, traj.F.T, self.guess, per.branch,
@@ -256,6 +261,9 @@ class Intervals:
 
     def near(self, distance: float) -> np.ndarray:
         """The samples whose guess is closer than distance (<= NEAR_EDGE) to an edge."""
+        if not 0 <= distance <= self.NEAR_EDGE:
+            raise ValueError(f"distance {distance} m is beyond the first search's "
+                             f"{self.NEAR_EDGE} m")
         k = np.flatnonzero(self.edged)
         lo, hi = self.bounds(k)
         return k[np.minimum(self.guess[k] - lo, hi - self.guess[k]) < distance]

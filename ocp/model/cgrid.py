@@ -1,6 +1,7 @@
 """The per-sample grid search for the global minimum over d2 (c/headscan_grid.c), compiled once
 with ``clib.compile_cached`` and loaded through ctypes. Not part of the C library: the analysis
-(ocp.analysis.optimum) calls it for the lower bound, the certificate and `headscan points`."""
+(ocp.analysis.optimum) calls it for the lower bound and the certificate; `headscan points`, a
+few samples, keeps the NumPy search."""
 
 from __future__ import annotations
 

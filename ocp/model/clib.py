@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 import symbolic.generated
-from symbolic.generated import BOUND_NAMES, OCP_STAGE
+from symbolic.generated import BOUND_NAMES, OCP_STAGE, PARAM_NAMES
 
 GENERATED = Path(symbolic.generated.__file__).parent
 HANDWRITTEN = Path(__file__).parent / "c"
@@ -128,14 +128,17 @@ def library() -> ctypes.CDLL:
 
 @cache
 def ocp_stage_library() -> Path:
-    """The CasADi-generated OCP stage functions (headscan_ocp.c), compiled, for ca.external."""
+    """The optimiser's library: the CasADi-generated stage functions (headscan_ocp.c, for
+    ca.external), their batch (headscan_ocp_batch.c), the DP's grid and the windowed interval
+    search (headscan_ocp_grid.c) and the library they call (headscan.c and the generated
+    model); built with -O2 only, since CasADi's code does not pass CFLAGS' warnings."""
     return build(sources=OCP_SOURCES, headers=HEADERS, cflags=("-O2", "-fPIC"),
                  name="libheadscan_ocp.so")
 
 
 @cache
 def ocp_stage_batch() -> ctypes.CDLL:
-    """headscan_ocp_batch from the OCP stage library, declared for ctypes."""
+    """The optimiser's library (ocp_stage_library) loaded, its functions declared for ctypes."""
     lib = ctypes.CDLL(str(ocp_stage_library()))
     fn = lib.headscan_ocp_batch
     fn.restype = ctypes.c_int
@@ -171,6 +174,9 @@ def stage_costs(X: np.ndarray, F: np.ndarray, grid: np.ndarray, signs: tuple[flo
     X, F = np.ascontiguousarray(X, float), np.ascontiguousarray(F, float)
     grid = np.ascontiguousarray(grid, float)
     S, G = X.shape[0], grid.size
+    _check_samples(X, F, S, p, b)
+    if ratings is not None and np.shape(ratings) != (3,):
+        raise ValueError(f"ratings {np.shape(ratings)} are not 3 values")
     cost = np.full((S, G), np.inf)
     r = np.ascontiguousarray(np.ones(3) if ratings is None else ratings, float)
     dead = ocp_stage_batch().headscan_ocp_stage_costs(
@@ -185,6 +191,8 @@ def dp_path(cost: np.ndarray, reach: int, bottleneck: bool) -> tuple[np.ndarray,
     |step| <= reach reaches)."""
     cost = np.ascontiguousarray(cost, float)
     S, G = cost.shape
+    if S < 1 or G < 1:
+        raise ValueError(f"cost {cost.shape}: the DP needs a stage and a grid point")
     work = np.empty(2 * G)
     back = np.empty((S, G), dtype=np.intc)
     path = np.zeros(S, dtype=np.intc)
@@ -204,6 +212,7 @@ def windowed_intervals(X: np.ndarray, F: np.ndarray, d2: np.ndarray, branch: tup
     d2 = np.ascontiguousarray(d2, float)
     wlo, whi = (np.ascontiguousarray(np.broadcast_to(w, d2.shape), float) for w in window)
     n = _c_int("samples", d2.size, 0)
+    _check_samples(X, F, n, p, b)
     lo, hi = np.full(n, np.nan), np.full(n, np.nan)
     ok = np.zeros(n, dtype=np.intc)
     status = ocp_stage_batch().headscan_ocp_windows(
@@ -234,6 +243,14 @@ def spline_terms(c: np.ndarray, span: np.ndarray, bw: np.ndarray, w: np.ndarray,
     if rc:
         raise RuntimeError(f"headscan_ocp_spline failed with {rc}")
     return f.value, grad, hess, d2
+
+
+def _check_samples(X: np.ndarray, F: np.ndarray, n: int, p: np.ndarray, b: np.ndarray) -> None:
+    """ValueError unless X is (n, 4), F (n, 3), p and b of the generated model's sizes."""
+    if X.shape != (n, 4) or F.shape != (n, 3):
+        raise ValueError(f"X {X.shape} and F {F.shape} are not ({n}, 4) and ({n}, 3)")
+    if np.size(p) != len(PARAM_NAMES) or np.size(b) != len(BOUND_NAMES):
+        raise ValueError(f"p ({np.size(p)}) or b ({np.size(b)}) do not fit the generated model")
 
 
 def ptr(a: np.ndarray) -> ctypes._Pointer:

@@ -131,7 +131,7 @@ def fig_d2(traj: Trajectory, sols: dict[str, np.ndarray], scenario: Scenario, ti
            path: Path) -> Path:
     """d2(t) of several methods with the stroke drawn, and d2's speed against its limit."""
     fig, (ax, av) = pyplot().subplots(2, 1, figsize=(11, 6.2), sharex=True,
-                                 gridspec_kw={"height_ratios": [2, 1]})
+                                      gridspec_kw={"height_ratios": [2, 1]})
     for a in (ax, av):
         shade_contact(a, traj)
     lo, hi = scenario.limits.d2

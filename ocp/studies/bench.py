@@ -219,11 +219,11 @@ def commands(env: str, overrides: list[str], repeats: int) -> dict[str, Any]:
                                      env={**os.environ, "PYTHONPATH": str(ROOT)})
                 walls.append(time.perf_counter() - t0)
                 codes.append(res.returncode)
+            # A run that failed measured nothing: the target is then not met.
             out[name] = {"command": "headscan " + " ".join(args).replace(tmp, "TMP"),
-                         "wall_s_median": median(walls), "wall_s": walls,
-                         "exit_codes": codes}
+                         "wall_s_median": median(walls) if not any(codes) else None,
+                         "wall_s": walls, "exit_codes": codes}
     return out
-
 
 
 def committed_objective() -> float | None:
@@ -242,10 +242,12 @@ def target(value: float | None, limit: float, unit: str, what: str, at_most: boo
             "at_most": at_most, "met": bool(met)}
 
 
-def targets(out: dict[str, Any]) -> dict[str, dict[str, Any]]:
-    """The targets of the speed issue, each with its measured value and whether it is met."""
+def targets(out: dict[str, Any], default: bool = True) -> dict[str, dict[str, Any]]:
+    """The targets of the speed issue, each with its measured value and whether it is met;
+    default: the bench ran the repository's environment.toml without overrides (else the
+    committed objective is not its reference, and that target is not measured)."""
     base, heavy = out["pointwise_vs_ocp"], out["pointwise_vs_ocp_payload_3kg"]
-    ref = committed_objective()
+    ref = committed_objective() if default else None
     J = base["ocp"]["objective"]
     change = abs(J / ref - 1) if ref and J is not None else None
     cmds = out.get("commands", {})
@@ -451,7 +453,8 @@ def run_all(env: str, overrides: list[str], quick: bool = False, quiet: bool = F
     prog.update(6)
     out["peak_rss_mb_bench_process"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     out["notebook"] = notebook_time()
-    out["targets"] = targets(out)
+    default = not overrides and Path(env).resolve() == ROOT / "environment.toml"
+    out["targets"] = targets(out, default)
     return out
 
 

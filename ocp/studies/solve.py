@@ -32,13 +32,6 @@ METHODS: dict[str, Method] = {"intuitive": intuitive.solve, "pointwise": pointwi
                               "ocp": optimal.solve}
 
 
-def solve_all(scenario: Scenario, methods: list[str], quiet: bool = False
-              ) -> tuple[Trajectory, dict[str, Solution]]:
-    """Plan the trajectory and run each method on it."""
-    traj = plan(scenario)
-    return traj, solve_methods(traj, scenario, methods, quiet)
-
-
 def solve_methods(traj: Trajectory, scenario: Scenario, methods: list[str], quiet: bool = False
                   ) -> dict[str, Solution]:
     """Each method on the planned trajectory."""
@@ -220,7 +213,8 @@ def start_drawing(stage: Staging, jobs: list[Job]) -> Callable[..., None]:
     with the caller, and return wait(check=True), which waits for it and, checking, raises if it
     failed. Where the system cannot fork, they are drawn now."""
     paths = [(stage.path(name), draw) for name, draw in jobs]
-    if not paths or "fork" not in multiprocessing.get_all_start_methods():
+    # Linux only: fork is unsafe on macOS (Python's default there is spawn for that reason).
+    if not paths or not sys.platform.startswith("linux"):
         for path, draw in paths:
             draw(path)
         return lambda check=True: None
@@ -230,6 +224,8 @@ def start_drawing(stage: Staging, jobs: list[Job]) -> Callable[..., None]:
     proc.start()
 
     def wait(check: bool = True) -> None:
+        if not check:  # the caller failed: its error is the one to report, the output is void
+            proc.terminate()
         proc.join()
         if check and proc.exitcode != 0:
             raise RuntimeError(f"drawing the figures failed (exit status {proc.exitcode})")

@@ -18,8 +18,8 @@ import hashlib
 import io
 import itertools
 import json
-import multiprocessing
 import os
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -344,10 +344,11 @@ def client_for(scheduler: str | None, workers: int | None):
         return client, None
     check_workers(workers)
     n = workers or os.cpu_count() or 1
-    # Forked workers start with this process's imports and loaded libraries: measured 1.52x
-    # against 1.32x for spawned ones on the bench's 32 cases (2 cores), where each spawned
-    # worker imports the toolkit again and its cases run 10 % slower.
-    method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
+    # Forked workers start with this process's imports and loaded libraries: on the bench's 32
+    # cases (2 cores) one A/B run measured 1.52x against 1.32x for spawned ones, which import
+    # the toolkit again; results/benchmark.json has the committed run's speed-up.
+    # Linux only: fork is unsafe on macOS, where Python's default is spawn for that reason.
+    method = "fork" if sys.platform.startswith("linux") else "spawn"
     with dask.config.set({"distributed.worker.multiprocessing-method": method}):
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                dashboard_address=None)

@@ -71,7 +71,7 @@ def test_peak_measure_is_the_numpy_one(root, traj):
     sc = load(root / "environment.toml",
               [*SHORT, "limits.tau3_max=9", "limits.tau4_max=9", "limits.tau5_max=9"])
     prob = statement(traj, sc, (1, 1))
-    assert max(g.rows[1] for g in prob.per_sample.groups) > optimum.POSE_ROWS
+    assert not prob.per_sample.pose_only()  # the torque rows decide validity
     r = prob.ratings()
     d2c, d2n = agree(optimum.branch_minimum(prob.per_sample, traj.X, traj.F, ratings=r),
                      optimum.branch_minimum_numpy(prob.per_sample, traj.X, traj.F, ratings=r),

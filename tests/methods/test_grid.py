@@ -171,3 +171,38 @@ def test_windowed_search_is_the_whole_interval_clipped(problem, guess_and_full):
     assert ok.all()
     np.testing.assert_allclose(a, np.maximum(lo, wlo), atol=2e-7)
     np.testing.assert_allclose(b, np.minimum(hi, whi), atol=2e-7)
+
+
+def test_bad_shapes_are_refused_before_c_reads_them(problem):
+    prob, traj = problem, problem.traj
+    per = prob.per_sample
+    X, F = traj.X[:, :50].T, traj.F[:, :50].T
+    with pytest.raises(ValueError, match="are not"):
+        clib.stage_costs(X[:, :3], F, np.linspace(0, 1, 5), (1.0, 1.0), per.params, per.bounds,
+                         None, True)
+    with pytest.raises(ValueError, match="ratings"):
+        clib.stage_costs(X, F, np.linspace(0, 1, 5), (1.0, 1.0), per.params, per.bounds,
+                         np.ones(2), True)
+    with pytest.raises(ValueError, match="are not"):
+        clib.windowed_intervals(X, F[:10], np.full(50, 0.5), (1, 1), per.params, per.bounds,
+                                (np.zeros(50), np.ones(50)))
+    with pytest.raises(ValueError, match="needs a stage"):
+        clib.dp_path(np.zeros((0, 3)), 1, False)
+
+
+def test_nan_costs_are_no_path():
+    path, stuck = clib.dp_path(np.array([[np.nan, 5.0, 1.0]]), 1, False)
+    assert stuck == -1 and path.tolist() == [2]
+    assert clib.dp_path(np.array([[np.nan, np.inf]]), 1, False)[1] == 0
+
+
+def test_a_guess_outside_the_stroke_is_infeasible_not_an_error(problem, guess_and_full):
+    from ocp.methods.problem import InfeasibleError
+
+    guess = guess_and_full[0].copy()
+    guess[3] = np.nan
+    with pytest.raises(InfeasibleError, match="outside the stroke"):
+        Intervals(problem, guess)
+    guess[3] = problem.stroke[1] + 0.2
+    with pytest.raises(InfeasibleError, match="outside the stroke"):
+        Intervals(problem, guess)

@@ -129,8 +129,8 @@ def test_pruning_keeps_the_best_branch(root, overrides):
 @pytest.mark.parametrize("overrides", [[], ["robot.payload_mass=3"], ["robot.L1=1.15"],
                                        ["robot.L1=1.5"]])
 def test_estimates_stay_within_half_the_prune_margin(root, overrides):
-    """On the whole default inspection: every feasible branch solved, and its DP estimate
-    within half the prune margin of its optimum, on either side."""
+    """On the whole default inspection, with no branch pruned: each solved branch's DP
+    estimate within half the prune margin of its optimum, on either side."""
     sc = load(root / "environment.toml", overrides)
     full = branches.solve_branches(plan(sc), sc, True, np.inf)
     solved = [v for v in full.info["branches"].values() if v["ok"]]

@@ -43,6 +43,25 @@ def test_a_failed_run_leaves_no_answer_of_the_earlier_run(root, tmp_path, capsys
     assert s["lower_bound"]["objective"] is None and "no valid d2" in s["lower_bound"]["status"]
 
 
+def test_a_failing_figure_fails_the_run_and_leaves_the_earlier_one(root, tmp_path,
+                                                                  monkeypatch):
+    """A figure drawn by the forked process raises: the run fails, and the folder keeps the
+    earlier run whole."""
+    from ocp.outputs import figures
+
+    out = tmp_path / "out"
+    assert solve(root, out) == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("a broken figure")
+
+    monkeypatch.setattr(figures, "fig_peak_torques", broken)  # drawn by the forked process
+    with pytest.raises(RuntimeError, match="exit status"):
+        solve(root, out)
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+
+
 def test_one_method_run_leaves_only_its_files(root, tmp_path, capsys):
     out = tmp_path / "out"
     assert solve(root, out, "--no-figures") == 0

@@ -50,10 +50,11 @@ class Guess:
     """The DP path at every sample, and its cost: the integral of the criterion along it, the
     optimum of a relaxation of the branch's OCP (speed limit only, on a grid, integrated on the
     0.2 s stages). Against each feasible branch's OCP optimum it measured -1.7 % to +1.8 % on
-    the default, 3 kg, L1 = 1.15 and 1.5 m and 15 s three-penetration cases
-    (tests/methods/test_ocp.py::test_estimates_stay_within_half_the_prune_margin): close enough
-    to rank branches and to prune those more than 5 % above the best (branches.py). At 0.1 s
-    stages it was -1.9 % to +0.7 %, for twice the grid work."""
+    the default, 3 kg, L1 = 1.15 and 1.5 m and 15 s three-penetration cases (at 0.1 s stages
+    -1.9 % to +0.7 %, for twice the grid work): close enough to rank branches and to prune
+    those more than 5 % above the best (branches.py). tests/methods/test_ocp.py holds every
+    estimate within half that margin on those cases (test_estimates_stay_within_half_the_
+    prune_margin, test_pruning_keeps_the_best_branch)."""
 
     d2: np.ndarray
     estimate: float

@@ -32,9 +32,9 @@ from ocp.methods.problem import Intervals, Problem
 from ocp.model import clib
 from ocp.model.poses import branch_signs
 
-#: [m] samples whose guess is this close to an interval edge get a row at once (at most
-#: Intervals.NEAR_EDGE, the first search's reach).
-NEAR_EDGE = 0.05
+#: [m] samples whose guess is this close to an interval edge get a row at once: as far as the
+#: first interval search reaches.
+NEAR_EDGE = Intervals.NEAR_EDGE
 
 
 def spline_weights(n: int, stride: int) -> tuple[np.ndarray, np.ndarray, int]:

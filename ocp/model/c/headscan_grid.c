@@ -1,6 +1,6 @@
 /* Per-sample global minimum of the criterion over d2 on one IGM branch, for a batch of samples:
  * the grid and golden-section search of ocp/analysis/optimum.py (branch_minimum_numpy states it
- * in NumPy), in C for the lower bound, the certificate and `headscan points`. Not part of the
+ * in NumPy), in C for the lower bound and the certificate. Not part of the
  * library (headscan.h); loaded by ocp/model/cgrid.py.
  *
  * Hand-written: the search. Every model expression comes from SymPy: headscan_model.c is

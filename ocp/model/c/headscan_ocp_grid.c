@@ -62,12 +62,14 @@ int headscan_ocp_stage_costs(int S, int G, const double *X, const double *F, con
 
 /* The cheapest path through cost (S x G) with |step| <= reach grid points per stage: by the
  * sum of its stage costs, or (bottleneck) by their maximum. Writes path (S) and returns -1, or
- * returns the first stage no path reaches. V and best: 2 G doubles of work; back: S x G ints.
- * Ties go to the step tried first (from -reach up), as in guess.dp_path. */
+ * returns the first stage no path reaches; -2 if S or G is below 1. V and best: 2 G doubles of
+ * work; back: S x G ints. Ties go to the step tried first (from -reach up); a NaN cost is no
+ * path. */
 int headscan_ocp_dp_path(int S, int G, const double *cost, int reach, int bottleneck,
                          double *work, int *back, int *path) {
     double *V = work, *best = work + G;
-    int s, g, d, any = 0;
+    int s, g, d, any = 0, end = -1;
+    if (S < 1 || G < 1) return -2;
     for (g = 0; g < G; ++g) {
         V[g] = cost[g];
         any |= V[g] < INFINITY;
@@ -94,9 +96,9 @@ int headscan_ocp_dp_path(int S, int G, const double *cost, int reach, int bottle
         }
         if (!any) return s;
     }
-    path[S - 1] = 0;
-    for (g = 1; g < G; ++g)
-        if (V[g] < V[path[S - 1]]) path[S - 1] = g;
+    for (g = 0; g < G; ++g)
+        if (V[g] < INFINITY && (end < 0 || V[g] < V[end])) end = g;
+    path[S - 1] = end;
     for (s = S - 1; s > 0; --s) path[s - 1] = back[(size_t)s * (size_t)G + (size_t)path[s]];
     return -1;
 }
