@@ -47,13 +47,9 @@ def branch_minimum(sc: SampleConstraints, X: np.ndarray, F: np.ndarray, grid: in
     generated model, the same grid and the same validity (SampleConstraints.valid: the rows of
     the groups, of pose_residuals where every group is a pose row).
     """
-    rows = np.zeros(cgrid.NRESIDUAL, bool)
-    for group in sc.groups:
-        rows[group.rows[0]:group.rows[1]] = True
-    path = not sc.pose_only()
-    return cgrid.grid_minimum(X.T, F.T, branch_signs(sc.branch), sc.params, sc.bounds, rows,
-                              path, sc.stroke, np.linspace(*sc.stroke, grid), GOLDEN_STEPS,
-                              ratings)
+    return cgrid.grid_minimum(X.T, F.T, branch_signs(sc.branch), sc.params, sc.bounds,
+                              sc.row_flags(), not sc.pose_only(), sc.stroke,
+                              np.linspace(*sc.stroke, grid), GOLDEN_STEPS, ratings)
 
 
 def branch_minimum_numpy(sc: SampleConstraints, X: np.ndarray, F: np.ndarray, grid: int = GRID,

@@ -97,6 +97,13 @@ class SampleConstraints:
     bounds: np.ndarray          # b of path_residuals (symbolic.generated.BOUND_NAMES)
     groups: tuple[SampleGroup, ...]
 
+    def row_flags(self) -> np.ndarray:
+        """True at the residual rows of the groups (the rows that decide validity)."""
+        rows = np.zeros(max(end for _, end in RESIDUAL_GROUPS.values()), bool)
+        for g in self.groups:
+            rows[g.rows[0]:g.rows[1]] = True
+        return rows
+
     def pose_only(self) -> bool:
         """True where no group beyond the pose rows (reach, theta1, joint ranges) binds."""
         return max(g.rows[1] for g in self.groups) <= POSE_ROWS
@@ -273,10 +280,9 @@ class Intervals:
         k = np.asarray(k, dtype=np.int64)
         todo = k[np.isnan(self.lo[k])]
         if todo.size:
-            traj, per = self.prob.traj, self.prob.per_sample
-            lo, hi, _ = clib.valid_intervals(traj.X[:, todo].T, traj.F[:, todo].T,
-                                             self.guess[todo], per.branch, per.params,
-                                             per.bounds, per.stroke, INTERVAL_STEP)
+            traj = self.prob.traj
+            lo, hi, _ = self.prob.per_sample.intervals_around(traj.X[:, todo], traj.F[:, todo],
+                                                              self.guess[todo])
             mid = 0.5 * (lo + hi)
             self.lo[todo] = np.minimum(lo + BOUND_INSET, mid)
             self.hi[todo] = np.maximum(hi - BOUND_INSET, mid)

@@ -11,7 +11,7 @@ from functools import cache
 import numpy as np
 
 from ocp.model import clib
-from symbolic.generated import BOUND_NAMES, RESIDUAL_GROUPS
+from symbolic.generated import BOUND_NAMES, PARAM_NAMES, RESIDUAL_GROUPS
 
 SOURCES = ((clib.HANDWRITTEN, "headscan_grid.c"),)
 #: headscan_grid.c includes the generated model whole; these are hashed into the build's key.
@@ -28,18 +28,47 @@ _D = ctypes.POINTER(ctypes.c_double)
 _I = ctypes.POINTER(ctypes.c_int)
 
 
+_INT, _DBL = ctypes.c_int, ctypes.c_double
+#: The arguments both functions share: n, X, F, si, sj, p, b, rows, path, lo, hi, grid, g.
+_COMMON = [_INT, _D, _D, _DBL, _DBL, _D, _D, _I, _INT, _DBL, _DBL, _INT, _D]
+
+
 @cache
 def library() -> ctypes.CDLL:
-    """headscan_grid.c built (cached by content) and its one function declared."""
+    """headscan_grid.c built (cached by content) and its functions declared."""
     path = clib.compile_cached(SOURCES, HEADERS, CFLAGS, "libheadscan_grid.so",
                                "the grid search")
     lib = ctypes.CDLL(str(path))
-    fn = lib.headscan_grid_minimum
-    fn.restype = ctypes.c_int
-    fn.argtypes = [ctypes.c_int, _D, _D, ctypes.c_double, ctypes.c_double, _D, _D, _I,
-                   ctypes.c_int, ctypes.c_double, ctypes.c_double, ctypes.c_int, _D,
-                   ctypes.c_int, _D, ctypes.c_char_p, _D, _D]
+    lib.headscan_grid_minimum.restype = _INT
+    lib.headscan_grid_minimum.argtypes = [*_COMMON, _INT, _D, ctypes.c_char_p, _D, _D]
+    lib.headscan_grid_costs.restype = _INT
+    lib.headscan_grid_costs.argtypes = [*_COMMON, _D, _D]
     return lib
+
+
+def _common(X: np.ndarray, F: np.ndarray, signs: tuple[float, float], p: np.ndarray,
+            b: np.ndarray, rows: np.ndarray, path: bool, stroke: tuple[float, float],
+            grid: np.ndarray, ratings: np.ndarray | None) -> tuple[list, list]:
+    """The checked, C-contiguous shared arguments and the ratings pointer (with the arrays,
+    which must outlive the call)."""
+    X, F = np.ascontiguousarray(X, float), np.ascontiguousarray(F, float)
+    n = X.shape[0]
+    if X.shape != (n, 4) or F.shape != (n, 3):
+        raise ValueError(f"X {X.shape} and F {F.shape} are not (n, 4) and (n, 3)")
+    p, b = np.ascontiguousarray(p, float), np.ascontiguousarray(b, float)
+    flags = np.ascontiguousarray(rows, dtype=np.intc)
+    if (p.shape != (len(PARAM_NAMES),) or b.shape != (len(BOUND_NAMES),)
+            or flags.shape != (NRESIDUAL,)):
+        raise ValueError(f"p {p.shape}, b {b.shape} or rows {flags.shape} do not fit the "
+                         f"generated model")
+    if ratings is not None and np.shape(ratings) != (3,):
+        raise ValueError(f"ratings {np.shape(ratings)} are not 3 values")
+    g = np.ascontiguousarray(grid, float)
+    r = None if ratings is None else np.ascontiguousarray(ratings, float)
+    keep = [X, F, p, b, flags, g, r]
+    args = [n, clib.ptr(X), clib.ptr(F), signs[0], signs[1], clib.ptr(p), clib.ptr(b),
+            flags.ctypes.data_as(_I), int(path), stroke[0], stroke[1], g.size, clib.ptr(g)]
+    return args, [None if r is None else clib.ptr(r), keep]
 
 
 def grid_minimum(X: np.ndarray, F: np.ndarray, signs: tuple[float, float], p: np.ndarray,
@@ -50,24 +79,28 @@ def grid_minimum(X: np.ndarray, F: np.ndarray, signs: tuple[float, float], p: np
     ``signs`` (si, sj); rows (NRESIDUAL,) flags the residual rows that count, ``path`` reads
     path_residuals instead of pose_residuals, ``grid`` is the ascending d2 grid [m], ``steps``
     the golden-section steps; ratings None: the criterion [N^2 m^2], else max |tau_i| / r_i."""
-    X, F = np.ascontiguousarray(X, float), np.ascontiguousarray(F, float)
-    n = X.shape[0]
-    if X.shape != (n, 4) or F.shape != (n, 3):
-        raise ValueError(f"X {X.shape} and F {F.shape} are not (n, 4) and (n, 3)")
-    b = np.ascontiguousarray(b, float)
-    flags = np.ascontiguousarray(rows, dtype=np.intc)
-    if b.shape != (len(BOUND_NAMES),) or flags.shape != (NRESIDUAL,):
-        raise ValueError(f"b {b.shape} or rows {flags.shape} do not fit the generated model")
-    g = np.ascontiguousarray(grid, float)
-    r = None if ratings is None else np.ascontiguousarray(ratings, float)
+    args, (r, _keep) = _common(X, F, signs, p, b, rows, path, stroke, grid, ratings)
+    n, size = args[0], args[11]
     d2, cost = np.empty(n), np.empty(n)
-    scratch = ctypes.create_string_buffer(max(g.size, 1))
-    status = library().headscan_grid_minimum(
-        n, clib.ptr(X), clib.ptr(F), signs[0], signs[1],
-        clib.ptr(np.ascontiguousarray(p, float)), clib.ptr(b), flags.ctypes.data_as(_I),
-        int(path), stroke[0], stroke[1], g.size, clib.ptr(g), int(steps),
-        None if r is None else clib.ptr(r), scratch, clib.ptr(d2), clib.ptr(cost))
+    scratch = ctypes.create_string_buffer(max(size, 1))
+    status = library().headscan_grid_minimum(*args, int(steps), r, scratch, clib.ptr(d2),
+                                             clib.ptr(cost))
     if status:
         raise ValueError(f"headscan_grid_minimum refused its arguments (signs {signs}, "
-                         f"{g.size} grid points, {steps} steps)")
+                         f"{size} grid points, {steps} steps)")
     return d2, cost
+
+
+def grid_costs(X: np.ndarray, F: np.ndarray, signs: tuple[float, float], p: np.ndarray,
+               b: np.ndarray, rows: np.ndarray, path: bool, stroke: tuple[float, float],
+               grid: np.ndarray, ratings: np.ndarray | None = None) -> tuple[np.ndarray, int]:
+    """headscan_grid_costs: the cost (N, G) of every sample at every grid d2, inf where d2 is
+    not valid (arguments as for grid_minimum), and the first sample with no valid grid point
+    (-1 if none), where the evaluation stops: the rows after it stay inf."""
+    args, (r, _keep) = _common(X, F, signs, p, b, rows, path, stroke, grid, ratings)
+    cost = np.full((args[0], args[11]), np.inf)
+    dead = library().headscan_grid_costs(*args, r, clib.ptr(cost))
+    if dead < -1:
+        raise ValueError(f"headscan_grid_costs refused its arguments (signs {signs}, "
+                         f"{args[11]} grid points)")
+    return cost, dead

@@ -129,7 +129,7 @@ def library() -> ctypes.CDLL:
 @cache
 def ocp_stage_library() -> Path:
     """The optimiser's library: the CasADi-generated stage functions (headscan_ocp.c, for
-    ca.external), their batch (headscan_ocp_batch.c), the DP's grid and the windowed interval
+    ca.external), their batch (headscan_ocp_batch.c), the DP's path and the windowed interval
     search (headscan_ocp_grid.c) and the library they call (headscan.c and the generated
     model); built with -O2 only, since CasADi's code does not pass CFLAGS' warnings."""
     return build(sources=OCP_SOURCES, headers=HEADERS, cflags=("-O2", "-fPIC"),
@@ -140,10 +140,6 @@ def ocp_stage_library() -> Path:
 def ocp_stage_batch() -> ctypes.CDLL:
     """The optimiser's library (ocp_stage_library) loaded, its functions declared for ctypes."""
     lib = ctypes.CDLL(str(ocp_stage_library()))
-    fn = lib.headscan_ocp_batch
-    fn.restype = ctypes.c_int
-    fn.argtypes = [ctypes.c_int, ctypes.c_int, _D, _D, _D, _D, ctypes.c_double, ctypes.c_double,
-                   _D, _D, _D]
     for name, (res, args) in _OCP_SIGNATURES.items():
         fn = getattr(lib, name)
         fn.restype, fn.argtypes = res, args
@@ -152,8 +148,6 @@ def ocp_stage_batch() -> ctypes.CDLL:
 
 #: The optimiser's grid functions (ocp/model/c/headscan_ocp_grid.c).
 _OCP_SIGNATURES = {
-    "headscan_ocp_stage_costs": (
-        _INT, [_INT, _INT, _D, _D, _D, _D, _D, _DBL, _DBL, _INT, _INT, _D, _D]),
     "headscan_ocp_dp_path": (_INT, [_INT, _INT, _D, _INT, _INT, _D, _I, _I]),
     "headscan_ocp_spline": (
         _INT, [_INT, _INT, _D, _I, _D, _D, _I, _D, _INT, _D, _D, _D, _DBL, _DBL, _D, _D, _D, _D,
@@ -161,29 +155,6 @@ _OCP_SIGNATURES = {
     "headscan_ocp_windows": (
         _INT, [_INT, _D, _D, _D, _INT, _INT, _D, _D, _D, _D, _DBL, _DBL, _D, _D, _I]),
 }
-
-
-def stage_costs(X: np.ndarray, F: np.ndarray, grid: np.ndarray, signs: tuple[float, float],
-                p: np.ndarray, b: np.ndarray, ratings: np.ndarray | None, pose_only: bool
-                ) -> tuple[np.ndarray, int]:
-    """The DP's stage costs (S, G) at tasks X (S, 4), forces F (S, 3) and the d2 grid: the
-    criterion, or max_i |tau_i| / ratings_i; inf where d2 is not valid under b; signs (si, sj)
-    of the branch (poses.branch_signs); pose_only where no row beyond the pose rows can bind
-    under b (the pose rows then decide, from the one IGM). Returns (cost,
-    the first stage with no valid grid point or -1); rows after that stage are not computed."""
-    X, F = np.ascontiguousarray(X, float), np.ascontiguousarray(F, float)
-    grid = np.ascontiguousarray(grid, float)
-    S, G = X.shape[0], grid.size
-    _check_samples(X, F, S, p, b)
-    if ratings is not None and np.shape(ratings) != (3,):
-        raise ValueError(f"ratings {np.shape(ratings)} are not 3 values")
-    cost = np.full((S, G), np.inf)
-    r = np.ascontiguousarray(np.ones(3) if ratings is None else ratings, float)
-    dead = ocp_stage_batch().headscan_ocp_stage_costs(
-        S, G, ptr(X), ptr(F), ptr(grid), ptr(np.ascontiguousarray(p, float)),
-        ptr(np.ascontiguousarray(b, float)), *signs, int(pose_only),
-        0 if ratings is None else 1, ptr(r), ptr(cost))
-    return cost, dead
 
 
 def dp_path(cost: np.ndarray, reach: int, bottleneck: bool) -> tuple[np.ndarray, int]:
@@ -228,9 +199,9 @@ def windowed_intervals(X: np.ndarray, F: np.ndarray, d2: np.ndarray, branch: tup
 def spline_terms(c: np.ndarray, span: np.ndarray, bw: np.ndarray, w: np.ndarray,
                  pos: np.ndarray, pv: np.ndarray, nnz: int, X: np.ndarray, F: np.ndarray,
                  p: np.ndarray, si: float, sj: float
-                 ) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+                 ) -> tuple[float, np.ndarray, np.ndarray]:
     """headscan_ocp_spline: the spline NLP's criterion term at coefficients c, as (f, gradient,
-    Hessian nonzeros, d2): span (n,) int, bw (n, 4), w (n,), pos and pv (n, 10) C-contiguous
+    Hessian nonzeros): span (n,) int, bw (n, 4), w (n,), pos and pv (n, 10) C-contiguous
     (ocp.methods.optimal.spline.SplineEvaluator), X (n, 4), F (n, 3)."""
     c = np.ascontiguousarray(c, float)
     n, m = span.size, c.size
@@ -242,7 +213,7 @@ def spline_terms(c: np.ndarray, span: np.ndarray, bw: np.ndarray, w: np.ndarray,
         ptr(grad), ptr(hess))
     if rc:
         raise RuntimeError(f"headscan_ocp_spline failed with {rc}")
-    return f.value, grad, hess, d2
+    return f.value, grad, hess
 
 
 def _check_samples(X: np.ndarray, F: np.ndarray, n: int, p: np.ndarray, b: np.ndarray) -> None:
@@ -308,8 +279,7 @@ def valid_intervals(X: np.ndarray, F: np.ndarray, d2: np.ndarray, branch: tuple[
     d2 = np.ascontiguousarray(d2, float)
     b = np.ascontiguousarray(b, float)
     n = _c_int("samples", d2.size, 0)
-    if X.shape != (n, 4) or F.shape != (n, 3) or b.shape != (len(BOUND_NAMES),):
-        raise ValueError(f"X {X.shape}, F {F.shape}, b {b.shape} do not fit {n} samples")
+    _check_samples(X, F, n, p, b)
     lo, hi = np.full(n, np.nan), np.full(n, np.nan)
     ok = np.zeros(n, dtype=np.intc)
     status = library().headscan_valid_intervals(

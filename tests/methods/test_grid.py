@@ -1,4 +1,5 @@
-"""The OCP's grid work in C (ocp/model/c/headscan_ocp_grid.c) against independent evaluations:
+"""The OCP's grid work in C (ocp/model/c/headscan_ocp_grid.c, and the stage costs of
+headscan_grid.c) against independent evaluations:
 the DP's stage costs against the generated NumPy model and the statement's own validity, the DP
 path against a brute-force search over every path, and the lazily searched intervals against
 the whole-interval search at every sample."""
@@ -16,7 +17,7 @@ from hypothesis import strategies as st
 from ocp.base.scenario import load
 from ocp.methods.optimal.guess import _grid, stage_costs
 from ocp.methods.problem import BOUND_INSET, INTERVAL_STEP, Intervals, statement
-from ocp.model import clib
+from ocp.model import cgrid, clib
 from ocp.model.poses import criterion, poses, torques
 from ocp.task.planner import plan
 
@@ -177,12 +178,11 @@ def test_bad_shapes_are_refused_before_c_reads_them(problem):
     prob, traj = problem, problem.traj
     per = prob.per_sample
     X, F = traj.X[:, :50].T, traj.F[:, :50].T
+    spec = (per.params, per.bounds, per.row_flags(), False, per.stroke, np.linspace(0, 1, 5))
     with pytest.raises(ValueError, match="are not"):
-        clib.stage_costs(X[:, :3], F, np.linspace(0, 1, 5), (1.0, 1.0), per.params, per.bounds,
-                         None, True)
+        cgrid.grid_costs(X[:, :3], F, (1.0, 1.0), *spec)
     with pytest.raises(ValueError, match="ratings"):
-        clib.stage_costs(X, F, np.linspace(0, 1, 5), (1.0, 1.0), per.params, per.bounds,
-                         np.ones(2), True)
+        cgrid.grid_costs(X, F, (1.0, 1.0), *spec, np.ones(2))
     with pytest.raises(ValueError, match="are not"):
         clib.windowed_intervals(X, F[:10], np.full(50, 0.5), (1, 1), per.params, per.bounds,
                                 (np.zeros(50), np.ones(50)))

@@ -165,6 +165,14 @@ def test_clearance_is_finite_and_silent_everywhere(scenario):
 
 # --- the per-sample group --------------------------------------------------------------------
 
+def random_samples(rng, n: int, half: float, z: tuple[float, float],
+                   d2: tuple[float, float]):
+    """n uniform tasks (x, y, alpha in +-half, z in z), forces in +-30 N and d2 in d2."""
+    X = np.stack([rng.uniform(-half, half, n), rng.uniform(-half, half, n),
+                  rng.uniform(*z, n), rng.uniform(-half, half, n)])
+    return X, rng.uniform(-30, 30, (3, n)), rng.uniform(*d2, n)
+
+
 def _residuals(X, F, d2, branch, p, b):
     si, sj = branch_signs(branch)
     return evaluate("path_residuals", X, F, d2[None], np.array([si]), np.array([sj]), p, b)
@@ -172,12 +180,7 @@ def _residuals(X, F, d2, branch, p, b):
 
 @pytest.mark.parametrize("branch", BRANCHES)
 def test_group_rows_are_the_clearances_at_the_igm_pose(scenario, branch):
-    rng = np.random.default_rng(14)
-    n = 5000
-    X = np.stack([rng.uniform(-1.5, 1.5, n), rng.uniform(-1.5, 1.5, n), rng.uniform(1.0, 2.2, n),
-                  rng.uniform(-1.5, 1.5, n)])
-    F = rng.uniform(-30, 30, (3, n))
-    d2 = rng.uniform(-0.5, 1.8, n)
+    X, F, d2 = random_samples(np.random.default_rng(14), 5000, 1.5, (1.0, 2.2), (-0.5, 1.8))
     p = scenario.robot.params()
     b = bound_vector(scenario)
     b[CLEARANCE_MIN] = 0.05
@@ -191,12 +194,7 @@ def test_group_rows_are_the_clearances_at_the_igm_pose(scenario, branch):
 def test_no_limit_leaves_every_other_row_and_the_valid_set_as_they_were(scenario):
     """clearance_min = -inf: the group's rows are -inf (valid everywhere, also in C), and the
     other rows do not depend on the new bounds."""
-    rng = np.random.default_rng(15)
-    n = 20000
-    X = np.stack([rng.uniform(-2, 2, n), rng.uniform(-2, 2, n), rng.uniform(0.0, 3.0, n),
-                  rng.uniform(-2, 2, n)])
-    F = rng.uniform(-30, 30, (3, n))
-    d2 = rng.uniform(-1.0, 2.0, n)
+    X, F, d2 = random_samples(np.random.default_rng(15), 20000, 2.0, (0.0, 3.0), (-1.0, 2.0))
     p = scenario.robot.params()
     b = bound_vector(scenario)
     assert b[CLEARANCE_MIN] == -np.inf

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ocp.methods.problem import InfeasibleError, Problem
-from ocp.model import clib
+from ocp.model import cgrid, clib
 from ocp.model.poses import branch_signs
 
 STAGE_SPACING = 0.2  # [s] between DP stages (at least one sample)
@@ -35,14 +35,16 @@ def _grid(prob: Problem, dt_stage: float) -> np.ndarray:
 
 
 def stage_costs(prob: Problem, k: np.ndarray, grid: np.ndarray) -> tuple[np.ndarray, int]:
-    """The leading term's stage cost (S, G) at samples k and grid d2, in C: the criterion, or
-    with a peak term max_i |tau_i| / r_i; inf where d2 is not valid. Also the first stage
-    without a valid grid point (-1 if none), where the evaluation stops."""
+    """The leading term's stage cost (S, G) at samples k and grid d2, in C (the lower bound's
+    grid search, ocp.model.cgrid): the criterion, or with a peak term max_i |tau_i| / r_i; inf
+    where d2 is not valid. Also the first stage without a valid grid point (-1 if none), where
+    the evaluation stops."""
     traj = prob.traj
     ratings = prob.ratings() if prob.weight("peak") else None
     per = prob.per_sample
-    return clib.stage_costs(traj.X[:, k].T, traj.F[:, k].T, grid, branch_signs(prob.branch),
-                            per.params, per.bounds, ratings, per.pose_only())
+    return cgrid.grid_costs(traj.X[:, k].T, traj.F[:, k].T, branch_signs(prob.branch),
+                            per.params, per.bounds, per.row_flags(), not per.pose_only(),
+                            per.stroke, grid, ratings)
 
 
 @dataclass(frozen=True)

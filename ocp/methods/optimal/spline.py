@@ -169,9 +169,8 @@ class SplineEvaluator:
         key = c.tobytes()
         if key != self._key:
             self._key = key
-            f, grad, hess, _ = clib.spline_terms(c, *self._c_args, self.X, self.F, self.p,
-                                                 self.si, self.sj)
-            self._cached = (f, grad, hess)
+            self._cached = clib.spline_terms(c, *self._c_args, self.X, self.F, self.p,
+                                             self.si, self.sj)
         return self._cached
 
     def f(self, c: np.ndarray) -> float:

@@ -1,7 +1,7 @@
 /* Per-sample global minimum of the criterion over d2 on one IGM branch, for a batch of samples:
  * the grid and golden-section search of ocp/analysis/optimum.py (branch_minimum_numpy states it
- * in NumPy), in C for the lower bound and the certificate. Not part of the
- * library (headscan.h); loaded by ocp/model/cgrid.py.
+ * in NumPy), in C for the lower bound and the certificate; and the DP guess's stage costs on
+ * the same validity. Not part of the library (headscan.h); loaded by ocp/model/cgrid.py.
  *
  * Hand-written: the search. Every model expression comes from SymPy: headscan_model.c is
  * included here, so that the compiler sees the generated functions whole. Built with
@@ -130,6 +130,35 @@ static void minimum(const Sample *s, const double *g, int grid, int steps, unsig
     *cost_out = c;
 }
 
+/* The sample's fixed part from the arguments; 0, or -1 for a bad argument. */
+static int sample_setup(Sample *smp, double si, double sj, const double *p, const double *b,
+                        const int *rows, int path, double lo, double hi,
+                        const double *ratings) {
+    int k;
+    if (!p || !b || !rows || (si != 1.0 && si != -1.0) || (sj != 1.0 && sj != -1.0)) return -1;
+    memcpy(smp->p, p, sizeof smp->p);
+    memcpy(smp->b, b, sizeof smp->b);
+    for (k = 0; k < HEADSCAN_NRESIDUAL; ++k) smp->rows[k] = rows[k] != 0;
+    smp->si = si;
+    smp->sj = sj;
+    smp->lo = lo;
+    smp->hi = hi;
+    smp->path = path != 0;
+    smp->ratings = ratings;
+    return 0;
+}
+
+/* Sample s of X (n x 4) and F (n x 3) into smp; 1 if it equals sample s - 1 (a dwell). */
+static int sample_at(Sample *smp, const double *X, const double *F, int s) {
+    const size_t at = (size_t)s;
+    if (s > 0 && !memcmp(X + 4 * at, X + 4 * (at - 1), sizeof smp->X) &&
+        !memcmp(F + 3 * at, F + 3 * (at - 1), sizeof smp->F))
+        return 1;
+    memcpy(smp->X, X + 4 * at, sizeof smp->X);
+    memcpy(smp->F, F + 3 * at, sizeof smp->F);
+    return 0;
+}
+
 /* For samples s < n (X n x 4, F n x 3, row-major) on branch (si, sj) = (+-1, +-1): d2[s] and
  * cost[s] of the minimum over the grid g (grid points, ascending) refined by `steps`
  * golden-section steps; cost +inf and d2 NaN where no d2 is valid. rows: HEADSCAN_NRESIDUAL
@@ -142,30 +171,47 @@ int headscan_grid_minimum(int n, const double *X, const double *F, double si, do
                           const double *ratings, unsigned char *ok, double *d2,
                           double *cost_out) {
     Sample smp;
-    int s, k;
-    if (n < 0 || grid < 1 || steps < 0 || (n > 0 && (!X || !F || !d2 || !cost_out)) || !p ||
-        !b || !rows || !g || !ok || (si != 1.0 && si != -1.0) || (sj != 1.0 && sj != -1.0))
+    int s;
+    if (n < 0 || grid < 1 || steps < 0 || (n > 0 && (!X || !F || !d2 || !cost_out)) || !g ||
+        !ok || sample_setup(&smp, si, sj, p, b, rows, path, lo, hi, ratings))
         return -1;
-    memcpy(smp.p, p, sizeof smp.p);
-    memcpy(smp.b, b, sizeof smp.b);
-    for (k = 0; k < HEADSCAN_NRESIDUAL; ++k) smp.rows[k] = rows[k] != 0;
-    smp.si = si;
-    smp.sj = sj;
-    smp.lo = lo;
-    smp.hi = hi;
-    smp.path = path != 0;
-    smp.ratings = ratings;
     for (s = 0; s < n; ++s) {
-        const size_t at = (size_t)s;
-        if (s > 0 && !memcmp(X + 4 * at, X + 4 * (at - 1), sizeof smp.X) &&
-            !memcmp(F + 3 * at, F + 3 * (at - 1), sizeof smp.F)) {
+        if (sample_at(&smp, X, F, s)) {
             d2[s] = d2[s - 1];
             cost_out[s] = cost_out[s - 1];
             continue;
         }
-        memcpy(smp.X, X + 4 * at, sizeof smp.X);
-        memcpy(smp.F, F + 3 * at, sizeof smp.F);
         minimum(&smp, g, grid, steps, ok, d2 + s, cost_out + s);
     }
     return 0;
+}
+
+/* The DP guess's stage costs (ocp/methods/optimal/guess.py): cost (n x grid, row-major) of
+ * sample s at every grid point, +inf where d2 is not valid; arguments as for
+ * headscan_grid_minimum. Stops at the first sample with no valid grid point and returns its
+ * index (the rows after it are not written); -1 if every sample has one; -2 for a bad
+ * argument (nothing written). */
+int headscan_grid_costs(int n, const double *X, const double *F, double si, double sj,
+                        const double *p, const double *b, const int *rows, int path,
+                        double lo, double hi, int grid, const double *g,
+                        const double *ratings, double *cost_out) {
+    Sample smp;
+    int s, k;
+    if (n < 0 || grid < 1 || (n > 0 && (!X || !F || !cost_out)) || !g ||
+        sample_setup(&smp, si, sj, p, b, rows, path, lo, hi, ratings))
+        return -2;
+    for (s = 0; s < n; ++s) {
+        double *row = cost_out + (size_t)s * (size_t)grid;
+        int any = 0;
+        if (sample_at(&smp, X, F, s)) {
+            memcpy(row, row - grid, (size_t)grid * sizeof *row);
+            continue; /* the previous row had a valid point */
+        }
+        for (k = 0; k < grid; ++k) {
+            row[k] = cost(&smp, g[k]);
+            any |= row[k] < INFINITY;
+        }
+        if (!any) return s;
+    }
+    return -1;
 }

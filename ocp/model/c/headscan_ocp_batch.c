@@ -1,16 +1,10 @@
-/* Batch evaluation of the CasADi-generated OCP stage functions (headscan_ocp.c) over n samples,
- * so the optimiser calls C once per NLP evaluation instead of once per sample. Not part of the
+/* The spline NLP's criterion term from the CasADi-generated OCP stage function (headscan_ocp.c)
+ * over all samples, so the optimiser calls C once per NLP point instead of once per sample. Not part of the
  * embeddable library (libheadscan); compiled together with headscan_ocp.c for the optimiser. */
 #include <stddef.h>
 
 typedef long long int hs_casadi_int; /* CasADi's default casadi_int in headscan_ocp.c */
 
-int headscan_ocp_c_dc(const double **arg, double **res, hs_casadi_int *iw, double *w, int mem);
-int headscan_ocp_c_dc_work(hs_casadi_int *sz_arg, hs_casadi_int *sz_res, hs_casadi_int *sz_iw,
-                           hs_casadi_int *sz_w);
-int headscan_ocp_ddc(const double **arg, double **res, hs_casadi_int *iw, double *w, int mem);
-int headscan_ocp_ddc_work(hs_casadi_int *sz_arg, hs_casadi_int *sz_res, hs_casadi_int *sz_iw,
-                          hs_casadi_int *sz_w);
 int headscan_ocp_all(const double **arg, double **res, hs_casadi_int *iw, double *w, int mem);
 int headscan_ocp_all_work(hs_casadi_int *sz_arg, hs_casadi_int *sz_res, hs_casadi_int *sz_iw,
                           hs_casadi_int *sz_w);
@@ -19,25 +13,20 @@ int headscan_ocp_all_work(hs_casadi_int *sz_arg, hs_casadi_int *sz_res, hs_casad
 #define HS_MAX_IW 64
 #define HS_MAX_W 1024
 
-/* kind 0: out0 = criterion, out1 = its d2 derivative; kind 1: out0 = second derivative;
- * kind 2: the three in out0, out1, out2. d2 (n), X (n x 4), F (n x 3), p (17), si/sj branch
- * signs. Returns 0, or -1 if the generated function needs more work memory than reserved here,
- * or the generated function's error. */
-int headscan_ocp_batch(int kind, int n, const double *d2, const double *X, const double *F,
-                       const double *p, double si, double sj, double *out0, double *out1,
-                       double *out2) {
+/* The criterion, its d2 derivative and its second d2 derivative (c, dc, ddc: n each) at n
+ * samples: d2 (n), X (n x 4), F (n x 3), p (17), si/sj branch signs. Returns 0, or -1 if the
+ * generated function needs more work memory than reserved here, or the generated function's
+ * error. */
+static int stage_terms(int n, const double *d2, const double *X, const double *F,
+                       const double *p, double si, double sj, double *c, double *dc,
+                       double *ddc) {
     hs_casadi_int sz_arg, sz_res, sz_iw, sz_w;
     hs_casadi_int iw[HS_MAX_IW];
     double w[HS_MAX_W];
     const double *arg[HS_MAX_ARG];
     double *res[HS_MAX_ARG];
     int k, rc;
-    if (kind == 0)
-        headscan_ocp_c_dc_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
-    else if (kind == 1)
-        headscan_ocp_ddc_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
-    else
-        headscan_ocp_all_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
+    headscan_ocp_all_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
     if (sz_arg > HS_MAX_ARG || sz_res > HS_MAX_ARG || sz_iw > HS_MAX_IW || sz_w > HS_MAX_W)
         return -1;
     arg[3] = p;
@@ -47,17 +36,10 @@ int headscan_ocp_batch(int kind, int n, const double *d2, const double *X, const
         arg[0] = d2 + k;
         arg[1] = X + 4 * k;
         arg[2] = F + 3 * k;
-        res[0] = out0 + k;
-        if (kind == 0) {
-            res[1] = out1 + k;
-            rc = headscan_ocp_c_dc(arg, res, iw, w, 0);
-        } else if (kind == 1) {
-            rc = headscan_ocp_ddc(arg, res, iw, w, 0);
-        } else {
-            res[1] = out1 + k;
-            res[2] = out2 + k;
-            rc = headscan_ocp_all(arg, res, iw, w, 0);
-        }
+        res[0] = c + k;
+        res[1] = dc + k;
+        res[2] = ddc + k;
+        rc = headscan_ocp_all(arg, res, iw, w, 0);
         if (rc) return rc;
     }
     return 0;
@@ -69,7 +51,7 @@ int headscan_ocp_batch(int kind, int n, const double *d2, const double *X, const
  * (terms: 3 n doubles of work, left holding them), and
  *   f = sum_k w_k c_k,   grad = B^T (w c'),   hess[pos[10k + i]] += pv[10k + i] w_k c''_k
  * (i over the 10 basis pairs of sample k; hess has nnz entries, the band of B^T diag B).
- * d2 (n) is written too. Returns 0, or headscan_ocp_batch's error. */
+ * d2 (n) is written too. Returns 0, or stage_terms' error. */
 int headscan_ocp_spline(int n, int m, const double *c, const int *span, const double *bw,
                         const double *w, const int *pos, const double *pv, int nnz,
                         const double *X, const double *F, const double *p, double si,
@@ -82,7 +64,7 @@ int headscan_ocp_spline(int n, int m, const double *c, const int *span, const do
         const double *b = bw + 4 * (size_t)k, *ck = c + span[k];
         d2[k] = b[0] * ck[0] + b[1] * ck[1] + b[2] * ck[2] + b[3] * ck[3];
     }
-    rc = headscan_ocp_batch(2, n, d2, X, F, p, si, sj, terms, terms + n, terms + 2 * (size_t)n);
+    rc = stage_terms(n, d2, X, F, p, si, sj, terms, terms + n, terms + 2 * (size_t)n);
     if (rc) return rc;
     for (a = 0; a < m; ++a) grad[a] = 0.0;
     for (a = 0; a < nnz; ++a) hess[a] = 0.0;
