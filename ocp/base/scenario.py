@@ -191,6 +191,9 @@ SCHEMA: tuple[Key, ...] = (
         doc='"spline": d2 a cubic B-spline; "samples": one d2 per sample'),
     Key("ocp", "objective", "choice", options=("integral", "peak"), default="integral",
         doc='"integral": of tau3^2 + tau4^2 + tau5^2; "peak": the largest |tau_i| / tau_i_max'),
+    Key("ocp", "solver", "choice", options=("auto", "interior", "ipopt"), default="auto",
+        doc='"interior": the banded interior point (spline transcription, integral objective); '
+            '"ipopt": IPOPT, the reference; "auto": interior where it applies, else IPOPT'),
     Key("ocp", "knot_spacing", "number", 1e-3, 10.0, "s", default=0.1,
         doc=f"time between spline knots (below dt: a knot per sample); at most "
             f"{MAX_NLP_VARIABLES} NLP variables"),
@@ -351,6 +354,7 @@ class OcpSettings:
     transcription: str = "spline"  # "spline" or "samples"
     knot_spacing: float = 0.1      # [s] between spline knots
     objective: str = "integral"    # "integral" or "peak"
+    solver: str = "auto"           # "auto", "interior" or "ipopt"
 
 
 @dataclass(frozen=True)
@@ -597,7 +601,14 @@ def from_dict(raw: dict[str, Any], where: str = "environment.toml",
 
 
 def validate(s: Scenario) -> Scenario:
-    """Checks that span tables: every penetration inside the head (r < a)."""
+    """Checks that span keys: every penetration inside the head (r < a); the interior solver
+    only on the banded NLP."""
+    if s.ocp.solver == "interior" and (s.ocp.transcription, s.ocp.objective) != ("spline",
+                                                                                "integral"):
+        raise ScenarioError(
+            f"{s.source}: [ocp] solver: \"interior\" needs transcription = \"spline\" and "
+            f"objective = \"integral\" (the banded NLP); use \"ipopt\" or \"auto\""
+            f"{s.origin('ocp.solver', 'ocp.transcription', 'ocp.objective')}")
     r = np.hypot(s.penetrations.cx, s.penetrations.cy)
     outside = np.flatnonzero(r >= s.head.a)
     if outside.size:

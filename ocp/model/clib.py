@@ -26,7 +26,8 @@ HANDWRITTEN = Path(__file__).parent / "c"
 SOURCES = ((HANDWRITTEN, "headscan.c"), (GENERATED, "headscan_model.c"))
 HEADERS = ((HANDWRITTEN, "headscan.h"), (GENERATED, "headscan_model.h"))
 OCP_SOURCES = ((GENERATED, f"{OCP_STAGE}.c"), (HANDWRITTEN, f"{OCP_STAGE}_batch.c"),
-               (HANDWRITTEN, f"{OCP_STAGE}_grid.c"), *SOURCES)
+               (HANDWRITTEN, f"{OCP_STAGE}_grid.c"), (HANDWRITTEN, f"{OCP_STAGE}_band.c"),
+               *SOURCES)
 INCLUDES = tuple(f"-I{d}" for d in (HANDWRITTEN, GENERATED))
 CFLAGS = ("-O2", "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-fPIC")
 
@@ -154,7 +155,43 @@ _OCP_SIGNATURES = {
                _D]),
     "headscan_ocp_windows": (
         _INT, [_INT, _D, _D, _D, _INT, _INT, _D, _D, _D, _D, _DBL, _DBL, _D, _D, _I]),
+    "headscan_ocp_band_add_rows": (_INT, [_INT, _INT, _INT, _I, _D, _D, _D]),
+    "headscan_ocp_band_factor": (_INT, [_INT, _INT, _D]),
+    "headscan_ocp_band_backsolve": (None, [_INT, _INT, _D, _D]),
 }
+
+
+def band_add_rows(ab: np.ndarray, start: np.ndarray, vals: np.ndarray, sigma: np.ndarray
+                  ) -> None:
+    """headscan_ocp_band_add_rows: ab (n, kd + 1), the lower band of a symmetric matrix by
+    rows, += A^T diag(sigma) A for the rows of A given as first column ``start`` (R,) int32
+    and the kd + 1 values ``vals`` (R, kd + 1) from there."""
+    n, w = ab.shape
+    if vals.shape != (start.size, w) or sigma.shape != (start.size,):
+        raise ValueError(f"rows {vals.shape}, sigma {sigma.shape} do not fit a band {ab.shape}")
+    rc = ocp_stage_batch().headscan_ocp_band_add_rows(
+        n, w - 1, start.size, start.ctypes.data_as(_I), ptr(vals), ptr(sigma), ptr(ab))
+    if rc:
+        raise ValueError(f"a row's first column is outside [0, {n - w}]")
+
+
+def band_factor(ab: np.ndarray) -> bool:
+    """headscan_ocp_band_factor: ab (n, kd + 1, as band_add_rows) overwritten by its Cholesky
+    factor; False if the matrix is not positive definite."""
+    if not (ab.dtype == np.float64 and ab.flags.c_contiguous and ab.ndim == 2):
+        raise ValueError(f"band {ab.shape} {ab.dtype} is not a C-contiguous float64 (n, kd + 1)")
+    n, w = ab.shape
+    return ocp_stage_batch().headscan_ocp_band_factor(n, w - 1, ptr(ab)) == 0
+
+
+def band_backsolve(factor: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """headscan_ocp_band_backsolve: x with L L^T x = rhs, L from band_factor."""
+    n, w = factor.shape
+    if rhs.shape != (n,):
+        raise ValueError(f"rhs {rhs.shape} does not fit the factor {factor.shape}")
+    x = np.array(rhs, float)
+    ocp_stage_batch().headscan_ocp_band_backsolve(n, w - 1, ptr(factor), ptr(x))
+    return x
 
 
 def dp_path(cost: np.ndarray, reach: int, bottleneck: bool) -> tuple[np.ndarray, int]:

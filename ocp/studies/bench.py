@@ -90,6 +90,8 @@ def pointwise_vs_ocp(scenario: Scenario, repeats: int) -> dict[str, Any]:
     t_ocp, ocp = timed(lambda: optimal.solve(traj, scenario), repeats)
     fixed = replace(scenario, ocp=replace(scenario.ocp, branch=ocp.branch))
     t_fix, _ = timed(lambda: optimal.solve(traj, fixed), repeats)
+    reference = replace(scenario, ocp=replace(scenario.ocp, solver="ipopt"))
+    t_ref, ref = timed(lambda: optimal.solve(traj, reference), repeats)
     m_pw, m_ocp = measures(pw, traj, scenario), measures(ocp, traj, scenario)
     lim = scenario.limits
     bound, _ = lower_bound(traj, scenario)
@@ -116,7 +118,12 @@ def pointwise_vs_ocp(scenario: Scenario, repeats: int) -> dict[str, Any]:
             "phases_s": {k: ocp.info.get(k) for k in ("guess_s", "intervals_s", "transcribe_s",
                                                       "build_s", "solve_s")},
             "breakdown": breakdown(ocp),
-            "ipopt_iterations": ocp.info.get("ipopt_iterations"),
+            "ipopt_reference": {
+                "wall_s_median": median(t_ref), "status": ref.status,
+                "objective": measures(ref, traj, scenario)["objective"],
+                "nlp_iterations": ref.info.get("nlp_iterations"), "breakdown": breakdown(ref)},
+            "solver": ocp.info.get("solver"),
+            "nlp_iterations": ocp.info.get("nlp_iterations"),
         },
         "ratios": {
             "ocp_objective_over_pointwise": m_ocp["objective"] / m_pw["objective"],
@@ -140,12 +147,14 @@ def pointwise_vs_ocp(scenario: Scenario, repeats: int) -> dict[str, Any]:
 
 
 def breakdown(sol) -> dict[str, Any]:
-    """Where one OCP solve's time goes: the DP guess of every branch, then per IPOPT iteration
-    the C evaluation of f (criterion, its d2 derivatives, all samples), the NumPy assembly of
-    the gradient and Hessian, and IPOPT itself (the solve less every evaluation) [ms]."""
+    """Where one OCP solve's time goes: the DP guess of every branch, the interval search, the
+    transcription, then per solver iteration the evaluations of f with its gradient and Hessian
+    (the C call over all samples and the assembly), the banded Newton systems (the interior
+    point) and the rest of the solver (its solve time less both) [ms]."""
     info = sol.info
-    ev = info.get("evaluations_s", {})
-    its = max(int(info.get("ipopt_iterations") or 0), 1)
+    ev = dict(info.get("evaluations_s", {}))
+    its = max(int(info.get("nlp_iterations") or 0), 1)
+    band = ev.pop("band_systems", 0.0)
     # An infeasible branch's wall time is its guess, which proved it infeasible.
     guesses = {k: 1e3 * v.get("guess_s", v["wall_s"])
                for k, v in (info.get("branches") or {}).items()}
@@ -154,13 +163,12 @@ def breakdown(sol) -> dict[str, Any]:
         "intervals_ms": 1e3 * info.get("intervals_s", 0.0),
         "transcribe_and_build_ms": 1e3 * (info.get("transcribe_s", 0.0)
                                           + info.get("build_s", 0.0)),
-        "ipopt_iterations": its,
+        "solver": info.get("solver"),
+        "iterations": its,
         "per_iteration_ms": {
-            "evaluate_f_in_c": 1e3 * ev.get("nlp_f", 0.0) / its,
-            "gradient_and_hessian_assembly": 1e3 * (ev.get("nlp_grad_f", 0.0)
-                                                    + ev.get("nlp_hess_l", 0.0)) / its,
-            "constraints": 1e3 * (ev.get("nlp_g", 0.0) + ev.get("nlp_jac_g", 0.0)) / its,
-            "ipopt_itself": 1e3 * (info.get("solve_s", 0.0) - sum(ev.values())) / its,
+            "evaluations": 1e3 * sum(ev.values()) / its,
+            "newton_systems": 1e3 * band / its,
+            "solver_itself": 1e3 * (info.get("solve_s", 0.0) - sum(ev.values()) - band) / its,
         },
     }
 
@@ -195,8 +203,8 @@ def constrained_ratio(scenario: Scenario, env: str, overrides: list[str], repeat
     m = measures(lim, traj, limited)
     return {"limits": list(CONSTRAINED), "status": lim.status, "ok": lim.ok,
             "within_limits": m.get("within_limits"), "objective": m.get("objective"),
-            "ipopt_iterations": {"free": free.info.get("ipopt_iterations"),
-                                 "constrained": lim.info.get("ipopt_iterations")},
+            "nlp_iterations": {"free": free.info.get("nlp_iterations"),
+                               "constrained": lim.info.get("nlp_iterations")},
             "wall_s_median": {"free": median(t_free), "constrained": median(t_lim)},
             "ratio": median(t_lim) / median(t_free)}
 

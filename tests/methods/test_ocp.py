@@ -14,7 +14,7 @@ from ocp.analysis.optimum import bound_constraints, global_minimum
 from ocp.base.scenario import load
 from ocp.methods import optimal, pointwise
 from ocp.methods.optimal import branches
-from ocp.methods.optimal import ipopt as solver
+from ocp.methods.optimal import solvers as solver
 from ocp.methods.optimal.guess import initial_guess
 from ocp.methods.problem import statement
 from ocp.methods.solution import objective
@@ -139,12 +139,17 @@ def test_estimates_stay_within_half_the_prune_margin(root, overrides):
         assert abs(v["dp_estimate"] / v["objective"] - 1) <= branches.PRUNE_MARGIN / 2
 
 
-def test_ipopt_failure_is_not_an_answer(short_scenario):
+@pytest.mark.parametrize(("name", "options", "status"), [
+    ("ipopt", {"ipopt.max_iter": 2}, "Maximum_Iterations_Exceeded"),
+    ("interior", {"interior.max_iter": 2}, "maximum iterations"),
+])
+def test_solver_failure_is_not_an_answer(short_scenario, name, options, status):
     traj = plan(short_scenario)
     prob = statement(traj, short_scenario, (1, 1))
-    sol = solver.solve(prob, initial_guess(prob).d2, {"ipopt.max_iter": 2})
+    sol = solver.solve(prob, initial_guess(prob).d2, options, solver=name)
     assert not sol.ok
-    assert "Maximum_Iterations_Exceeded" in sol.status and "worst constraint" in sol.status
+    assert status in sol.status and "worst constraint" in sol.status
+    assert sol.info["solver"] == name
 
 
 def test_stroke_too_short_fails_with_exit_1(root, tmp_path, capsys):

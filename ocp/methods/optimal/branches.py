@@ -1,7 +1,7 @@
 """The whole-trajectory method (`ocp`): the statement on each branch, the best feasible kept.
 
 Per branch: the statement (ocp.methods.problem), a dynamic-programming initial guess (guess),
-the transcription chosen in the scenario around it and IPOPT (ipopt). "auto" ranks the branches
+the transcription and the NLP solver chosen in the scenario (solvers). "auto" ranks the branches
 by their guess and keeps the feasible one with the lowest objective; every branch's outcome is
 reported.
 """
@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from ocp.base.scenario import BRANCHES, Branch, Scenario
-from ocp.methods.optimal import ipopt
+from ocp.methods.optimal import solvers
 from ocp.methods.optimal.guess import Guess, initial_guess
 from ocp.methods.problem import InfeasibleError, statement
 from ocp.methods.solution import Solution
@@ -44,8 +44,9 @@ def solve_branch(traj: Trajectory, scenario: Scenario, branch: Branch,
         return _failed(branch, traj, f"infeasible: {exc}", start)
     t_guess = time.perf_counter() - start
     try:
-        sol = ipopt.solve(prob, guess.d2, transcription=scenario.ocp.transcription,
-                          knot_spacing=scenario.ocp.knot_spacing)
+        sol = solvers.solve(prob, guess.d2, transcription=scenario.ocp.transcription,
+                            knot_spacing=scenario.ocp.knot_spacing,
+                            solver=scenario.ocp.solver)
     except InfeasibleError as exc:
         return _failed(branch, traj, f"infeasible: {exc}", start)
     info = {**sol.info, "guess_s": t_guess, "dp_estimate": guess.estimate}

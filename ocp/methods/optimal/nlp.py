@@ -39,12 +39,31 @@ class NLP:
     keep: tuple = ()  # Python callbacks the solver calls; they must outlive it
 
 
+@dataclass(frozen=True)
+class Outcome:
+    """What an NLP solver returned, before judging it."""
+
+    x: np.ndarray
+    solver: str
+    status: str
+    success: bool
+    iterations: int
+    objective: float
+    build_s: float
+    solve_s: float
+    worst: tuple[str, int, float]  # constraint group, row in it, violation
+    evaluations_s: dict[str, float]  # wall time per NLP function (nlp_f, ...)
+
+
 class Transcription(Protocol):
     """One way of turning a Problem into an NLP (see the module docstring)."""
 
     name: str
     options: dict[str, Any]   # IPOPT options measured best for it
     nlp: NLP
+
+    def banded(self) -> Any:
+        """The NLP as an interior.BandedNLP, or None if it has no banded form."""
 
     def x0(self) -> np.ndarray:
         """The NLP's initial point from the guess."""
@@ -74,25 +93,42 @@ def sparse(rows: np.ndarray, cols: np.ndarray, vals: np.ndarray, nrow: int, ncol
     return ca.DM(sp, summed)
 
 
-def difference_matrix(n: int, order: int) -> ca.DM:
-    """Sparse (n - order) x n matrix of forward (1) or second (2) differences."""
+Triplets = tuple[np.ndarray, np.ndarray, np.ndarray, int]  # rows, cols, values, row count
+
+
+def difference_triplets(n: int, order: int) -> Triplets:
+    """The (n - order) x n matrix of forward (1) or second (2) differences as triplets."""
     coeffs = {1: (-1.0, 1.0), 2: (1.0, -2.0, 1.0)}[order]
     m = n - order
     rows = np.repeat(np.arange(m), len(coeffs))
     cols = (np.arange(m)[:, None] + np.arange(len(coeffs))[None, :]).ravel()
-    return sparse(rows, cols, np.tile(coeffs, m), m, n)
+    return rows, cols, np.tile(coeffs, m), m
+
+
+def difference_matrix(n: int, order: int) -> ca.DM:
+    """Sparse (n - order) x n matrix of forward (1) or second (2) differences."""
+    rows, cols, vals, m = difference_triplets(n, order)
+    return sparse(rows, cols, vals, m, n)
+
+
+def rate_triplets(prob: Problem, n: int, h: float) -> tuple[list[Triplets], list[np.ndarray],
+                                                             list[tuple[str, int]]]:
+    """The statement's rate groups as rows on n equally spaced values h apart: triplets,
+    bounds (tightened by RATE_TIGHTENING) and (name, row count)."""
+    trips, bounds, names = [], [], []
+    for rate in prob.rates:
+        rows, cols, vals, m = difference_triplets(n, rate.order)
+        trips.append((rows, cols, vals / h**rate.order, m))
+        bounds.append(np.full(m, rate.bound * (1 - RATE_TIGHTENING)))
+        names.append((rate.name, m))
+    return trips, bounds, names
 
 
 def rate_rows(prob: Problem, n: int, h: float) -> tuple[list[ca.DM], list[np.ndarray],
                                                          list[tuple[str, int]]]:
-    """The statement's rate groups as rows on n equally spaced values h apart: matrices,
-    bounds (tightened by RATE_TIGHTENING) and (name, row count)."""
-    mats, bounds, names = [], [], []
-    for rate in prob.rates:
-        mats.append(difference_matrix(n, rate.order) / h**rate.order)
-        bounds.append(np.full(n - rate.order, rate.bound * (1 - RATE_TIGHTENING)))
-        names.append((rate.name, n - rate.order))
-    return mats, bounds, names
+    """rate_triplets as sparse matrices."""
+    trips, bounds, names = rate_triplets(prob, n, h)
+    return [sparse(r, c, v, m, n) for r, c, v, m in trips], bounds, names
 
 
 def row_groups(sizes: list[tuple[str, int]]) -> tuple[tuple[str, int, int], ...]:

@@ -175,6 +175,10 @@ class PeakSpline:
         return NLP(x, p, obj(x), g_sym, lbx, ubx, lbg, ubg, np.zeros(0), groups, derivatives,
                    keep=(obj, grad, gfun, jac, hess))
 
+    def banded(self) -> None:
+        """No banded form: solved by IPOPT."""
+        return None
+
     def x0(self) -> np.ndarray:
         return self.x0_
 

@@ -40,6 +40,10 @@ class Samples:
         self.guess = d2_guess
         self.nlp = transcribe(prob, *intervals.every())
 
+    def banded(self) -> None:
+        """No banded form: solved by IPOPT."""
+        return None
+
     def x0(self) -> np.ndarray:
         return self.guess
 

@@ -14,16 +14,20 @@ the C batch evaluation of the per-sample functions over all samples in one call.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any, ClassVar
 
 import casadi as ca
 import numpy as np
 
+from ocp.methods.optimal.interior import BandedNLP, band_rows
 from ocp.methods.optimal.nlp import (
     NLP,
     NumpyCallback,
+    Triplets,
     difference_matrix,
     rate_rows,
+    rate_triplets,
     row_groups,
     sparse,
     trapezoid_weights,
@@ -184,6 +188,22 @@ class SplineEvaluator:
     def hessian_nonzeros(self, c: np.ndarray, lam_f: float) -> np.ndarray:
         return lam_f * (self._criterion(c)[2] + self.hmap.g2)
 
+    @cached_property
+    def _band_index(self) -> np.ndarray:
+        """Where each nonzero of S (upper band by columns) goes in the (m, 4) lower band by
+        rows of interior.BandedNLP: S's (r, j) is the band's row j, column 3 - (j - r)."""
+        colind, rows = np.array(self.S.colind()), np.array(self.S.row())
+        j = np.repeat(np.arange(self.m), np.diff(colind))
+        return 4 * j + 3 - (j - rows)
+
+    def banded(self, c: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+        """f, its gradient and the lower band (m, 4) of its Hessian (interior.Evaluate)."""
+        f, grad, hess = self._criterion(c)
+        sv, sg = self._smooth(c)
+        band = np.zeros(4 * self.m)
+        band[self._band_index] = hess + self.hmap.g2
+        return f + sv, grad + sg, band.reshape(self.m, 4)
+
 
 class Spline:
     """The statement with d2 a cubic B-spline and an active set of interval rows."""
@@ -200,7 +220,25 @@ class Spline:
         self.rows = intervals.near(NEAR_EDGE)
         self.c0 = quasi_interpolant(d2_guess, self.stride, self.ev.m)
         self.rounds = 1
-        self.nlp = transcribe(prob, self.ev, self.rows, intervals.bounds(self.rows))
+        self._set_rows(self.rows)
+
+    def _set_rows(self, rows: np.ndarray) -> None:
+        self.rows, self._bounds = rows, self.intervals.bounds(rows)
+        self._nlp: NLP | None = None
+        self._banded: BandedNLP | None = None
+
+    @property
+    def nlp(self) -> NLP:
+        """The CasADi NLP for IPOPT, built on first use."""
+        if self._nlp is None:
+            self._nlp = transcribe(self.prob, self.ev, self.rows, self._bounds)
+        return self._nlp
+
+    def banded(self) -> BandedNLP:
+        """The same NLP for the interior point, built on first use."""
+        if self._banded is None:
+            self._banded = banded(self.prob, self.ev, self.rows, self._bounds)
+        return self._banded
 
     def x0(self) -> np.ndarray:
         return self.c0
@@ -218,18 +256,43 @@ class Spline:
         if not bad.size:
             return False
         near = (bad[:, None] + np.arange(-self.stride, self.stride + 1)[None, :]).ravel()
-        self.rows = np.union1d(self.rows, np.clip(near, 0, self.prob.traj.samples - 1))
-        self.nlp = transcribe(self.prob, self.ev, self.rows, self.intervals.bounds(self.rows))
+        self._set_rows(np.union1d(self.rows, np.clip(near, 0, self.prob.traj.samples - 1)))
         self.rounds += 1
         return True
 
     def info(self) -> dict[str, object]:
+        rates = sum(self.ev.m - r.order for r in self.prob.rates)
         return {"knot_stride_samples": self.stride, "active_set_rounds": self.rounds,
-                "interval_rows": int(self.rows.size), "variables": int(self.nlp.lbx.size),
-                "constraints": int(self.nlp.lbg.size)}
+                "interval_rows": int(self.rows.size), "variables": self.ev.m,
+                "constraints": int(rates + self.rows.size)}
 
 
 INTERVAL_GROUP = "valid d2 interval (per-sample groups)"
+
+
+def interval_triplets(ev: SplineEvaluator, rows: np.ndarray) -> Triplets:
+    """The rows (B c)_k for the samples k in ``rows``."""
+    r = np.repeat(np.arange(rows.size), 4)
+    cols = (ev.span[rows][:, None] + np.arange(4)[None, :]).ravel()
+    return r, cols, ev.bw[:, rows].T.ravel(), rows.size
+
+
+def banded(prob: Problem, ev: SplineEvaluator, rows: np.ndarray,
+           bounds: tuple[np.ndarray, np.ndarray]) -> BandedNLP:
+    """The B-spline NLP (transcribe's) as an interior.BandedNLP: the stroke, the rate rows and
+    the interval rows lo <= d2 <= hi at the samples ``rows``, each on at most 4 coefficients."""
+    m = ev.m
+    trips, ubs, sizes = rate_triplets(prob, m, ev.h)
+    parts = [(np.arange(m), np.arange(m), np.ones(m), m), *trips, interval_triplets(ev, rows)]
+    offsets = np.cumsum([0] + [t[3] for t in parts])
+    rows_all = np.concatenate([t[0] + o for t, o in zip(parts, offsets[:-1], strict=True)])
+    start, vals = band_rows(rows_all, np.concatenate([t[1] for t in parts]),
+                            np.concatenate([t[2] for t in parts]), int(offsets[-1]), m, 3)
+    ub = np.concatenate(ubs)
+    lo = np.concatenate([np.full(m, prob.stroke[0]), -ub, bounds[0]])
+    hi = np.concatenate([np.full(m, prob.stroke[1]), ub, bounds[1]])
+    groups = row_groups([("bounds", m), *sizes, (INTERVAL_GROUP, rows.size)])
+    return BandedNLP(m, start, vals, lo, hi, groups, ev.banded)
 
 
 def transcribe(prob: Problem, ev: SplineEvaluator, rows: np.ndarray,
@@ -250,12 +313,7 @@ def transcribe(prob: Problem, ev: SplineEvaluator, rows: np.ndarray,
                          lambda c, lf: [ca.DM(ev.S, ev.hessian_nonzeros(c, float(lf[0]))
                                               .tolist())])
     lo, hi = bounds
-    if rows.size:
-        r = np.repeat(np.arange(rows.size), 4)
-        cols = (ev.span[rows][:, None] + np.arange(4)[None, :]).ravel()
-        Br = sparse(r, cols, ev.bw[:, rows].T.ravel(), rows.size, m)
-    else:
-        Br = ca.DM(0, m)
+    Br = sparse(*interval_triplets(ev, rows)[:3], rows.size, m) if rows.size else ca.DM(0, m)
     mats, ubs, sizes = rate_rows(prob, m, h)
     J = ca.sparsify(ca.vertcat(*mats, Br))
     g = J @ x

@@ -1,0 +1,296 @@
+"""A primal-dual interior point for banded NLPs: min f(x) subject to lo <= A x <= hi.
+
+The spline NLP has this form (ocp.methods.optimal.spline): f's Hessian lies in a band of
+half-width kd = 3, and every row (stroke, speed, acceleration, valid d2 interval) touches at most
+kd + 1 consecutive coefficients. With slacks s_l = A x - lo >= 0 and s_u = hi - A x >= 0 and their
+multipliers z_l, z_u, one Newton step of the barrier KKT conditions reduces to the band system
+(H + A^T diag(z_l / s_l + z_u / s_u) A) dx = rhs, factored in C (clib.band_solve) in O(n kd^2).
+IPOPT solves the same NLP with a general sparse LDL^T (MUMPS), which measured 4 ms of its own per
+iteration on the default scenario against about 0.1 ms here (README, "Where the time goes").
+
+The method is IPOPT's in the parts that decide the answer, so the two are interchangeable
+(``ocp.solver``; tests/methods/test_interior.py holds them to the same optimum):
+- the same termination test, on the unscaled problem: dual infeasibility scaled by s_d,
+  complementarity by s_c (IPOPT's s_max = 100), both <= tol, the rows met to ``constr_tol``;
+- inertia correction: H + delta I until the band Cholesky succeeds (the condensed matrix of a
+  correct inertia is positive definite), delta grown and remembered as in IPOPT;
+- the fraction-to-the-boundary rule tau = max(0.99, 1 - mu), separate primal and dual steps;
+- a backtracking Armijo search on the l1 exact-penalty barrier merit.
+It differs in choosing mu: Mehrotra's predictor-corrector (one factorisation, two solves),
+which measured fewer iterations than IPOPT's monotone and adaptive rules on these problems.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from functools import cached_property
+from typing import Any
+
+import numpy as np
+
+from ocp.methods.optimal.nlp import Outcome
+from ocp.model import clib
+
+#: Evaluates f, its gradient (n,) and the lower band of its Hessian (n, kd + 1; row j holds
+#: H[j, j - kd .. j]) at x.
+Evaluate = Callable[[np.ndarray], tuple[float, np.ndarray, np.ndarray]]
+
+S_MAX = 100.0          # IPOPT's s_max for the scaled dual infeasibility and complementarity
+TAU_MIN = 0.99         # fraction to the boundary, at least
+ARMIJO = 1e-4          # sufficient decrease of the merit
+BACKTRACKS = 30        # halvings of the primal step before the line search gives up
+DELTA_FIRST, DELTA_MIN, DELTA_MAX = 1e-4, 1e-20, 1e40   # IPOPT's inertia correction
+ROUNDOFF = 10 * np.finfo(float).eps   # merit values this close (relative) compare equal
+KAPPA_EPS, KAPPA_MU, THETA_MU = 10.0, 0.2, 1.5        # IPOPT's monotone barrier update
+MU_MIN = 1e-11         # IPOPT's mu_min: smaller barriers only ill-condition the Newton matrix
+KAPPA_SIGMA = 1e10     # IPOPT's bound on z s / mu after each step
+STRATEGY = "mehrotra"   # or "monotone": IPOPT's rule throughout
+SLACK_PUSH = 1e-2      # initial slacks at least this fraction of min(1, half the row's range)
+
+
+@dataclass(frozen=True)
+class BandedNLP:
+    """min f(x) s.t. lo <= A x <= hi; row r of A holds vals[r] on columns start[r] ..
+    start[r] + kd (lo may be -inf, hi +inf)."""
+
+    n: int
+    start: np.ndarray        # (R,) int32
+    vals: np.ndarray         # (R, kd + 1)
+    lo: np.ndarray           # (R,)
+    hi: np.ndarray           # (R,)
+    groups: tuple[tuple[str, int, int], ...]   # (name, first row, end row)
+    evaluate: Evaluate
+
+    @property
+    def kd(self) -> int:
+        return self.vals.shape[1] - 1
+
+    @cached_property
+    def _cols(self) -> np.ndarray:
+        return self.start[:, None] + np.arange(self.kd + 1)[None, :]
+
+    def rows(self, x: np.ndarray) -> np.ndarray:
+        """A x."""
+        return np.einsum("ij,ij->i", self.vals, x[self._cols])
+
+    def rows_t(self, y: np.ndarray) -> np.ndarray:
+        """A^T y."""
+        return np.bincount(self._cols.ravel(), weights=(self.vals * y[:, None]).ravel(),
+                           minlength=self.n)
+
+
+def band_rows(rows: np.ndarray, cols: np.ndarray, vals: np.ndarray, nrow: int, n: int,
+              kd: int) -> tuple[np.ndarray, np.ndarray]:
+    """Triplets (duplicates summed) as (start, vals) of band_rows' format; ValueError if a row
+    spans more than kd + 1 columns."""
+    rows, cols = np.asarray(rows, np.int64), np.asarray(cols, np.int64)
+    first = np.full(nrow, n, np.int64)
+    np.minimum.at(first, rows, cols)
+    start = np.clip(first, 0, n - kd - 1)
+    off = cols - start[rows]
+    if off.size and (off.min() < 0 or off.max() > kd):
+        raise ValueError(f"a row spans more than {kd + 1} consecutive columns")
+    out = np.zeros((nrow, kd + 1))
+    np.add.at(out, (rows, off), vals)
+    return start.astype(np.intc), out
+
+
+@dataclass(frozen=True)
+class Result:
+    """What the interior point returned, before judging it."""
+
+    x: np.ndarray
+    status: str
+    success: bool
+    iterations: int
+    objective: float
+    evaluations: int
+    evaluate_s: float     # wall time inside nlp.evaluate
+    factor_s: float       # wall time assembling and solving the band systems
+
+
+CONVERGED = "converged"
+
+
+def run(nlp: BandedNLP, x0: np.ndarray, options: dict[str, Any] | None = None) -> Outcome:
+    """solve, as an Outcome (the worst row included) for ocp.methods.optimal.solve; options
+    are solve's keywords (tol, constr_tol, mu0, max_iter, strategy)."""
+    t = time.perf_counter()
+    r = solve(nlp, x0, **(options or {}))
+    wall = time.perf_counter() - t
+    return Outcome(r.x, "interior", r.status, r.success, r.iterations, r.objective, 0.0, wall,
+                   worst_row(nlp, r.x), {"nlp_f": r.evaluate_s, "band_systems": r.factor_s})
+
+
+def worst_row(nlp: BandedNLP, x: np.ndarray) -> tuple[str, int, float]:
+    """The group, row in it and size of the largest violation of lo <= A x <= hi."""
+    Ax = nlp.rows(x)
+    viol = np.maximum(nlp.lo - Ax, Ax - nlp.hi)
+    k = int(np.argmax(viol))
+    for name, a, b in nlp.groups:
+        if a <= k < b:
+            return name, k - a, float(max(viol[k], 0.0))
+    return "rows", k, float(max(viol[k], 0.0))
+
+
+def solve(nlp: BandedNLP, x0: np.ndarray, tol: float = 1e-8, constr_tol: float = 1e-9,
+          mu0: float = 1e-3, max_iter: int = 500, strategy: str = STRATEGY) -> Result:
+    """Minimise nlp from x0 (any x0: infeasibility is carried by the slacks)."""
+    if strategy not in ("mehrotra", "monotone"):
+        raise ValueError(f"unknown strategy {strategy!r}")
+    t_eval = t_fact = 0.0
+    n_eval = 0
+
+    def evaluate(x: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+        nonlocal t_eval, n_eval
+        t = time.perf_counter()
+        out = nlp.evaluate(x)
+        t_eval += time.perf_counter() - t
+        n_eval += 1
+        return out
+
+    # Each finite side of a row is one inequality sign (A x)_row - sign bound = s >= 0.
+    R = nlp.lo.size
+    L, U = np.flatnonzero(np.isfinite(nlp.lo)), np.flatnonzero(np.isfinite(nlp.hi))
+    row = np.concatenate([L, U])
+    sign = np.concatenate([np.ones(L.size), -np.ones(U.size)])
+    bound = sign * np.concatenate([nlp.lo[L], nlp.hi[U]])
+    both = np.isfinite(nlp.lo[row]) & np.isfinite(nlp.hi[row])
+    half = np.where(both, (nlp.hi[row] - nlp.lo[row]) / 2, 1.0)
+    push = SLACK_PUSH * np.minimum(1.0, half)
+
+    def per_row(v: np.ndarray) -> np.ndarray:
+        return np.bincount(row, weights=v, minlength=R)
+
+    x = np.array(x0, float)
+    Ax = nlp.rows(x)
+    s = np.maximum(sign * Ax[row] - bound, push)
+    z = mu0 / s
+    f, g, H = evaluate(x)
+    delta_last, nu, mu_bar = 0.0, 1.0, mu0
+    free = strategy == "mehrotra"
+    for it in range(max_iter + 1):
+        rp = sign * Ax[row] - bound - s          # primal residual of the slack rows
+        rd = g - nlp.rows_t(per_row(sign * z))   # dual residual
+        comp = s * z
+        s_d = max(S_MAX, float(z.sum()) / max(z.size, 1)) / S_MAX
+        if not (np.isfinite(f) and np.all(np.isfinite(rd)) and np.all(np.isfinite(H))):
+            return _result(x, "evaluation not finite", it, f, n_eval, t_eval, t_fact)
+        err_d, err_p = float(np.abs(rd).max()) / s_d, float(np.abs(rp).max(initial=0.0))
+        if (err_d <= tol and comp.max(initial=0.0) <= tol * s_d and err_p <= constr_tol):
+            return _result(x, CONVERGED, it, f, n_eval, t_eval, t_fact)
+        if it == max_iter:
+            break
+        mu = float(comp.mean()) if z.size else 0.0
+        t = time.perf_counter()
+        with np.errstate(over="ignore", divide="ignore"):
+            sig = z / s
+        if not np.all(np.isfinite(sig)):
+            return _result(x, "slacks underflowed", it, f, n_eval, t_eval, t_fact)
+        try:
+            factor, delta = _factor(nlp, H, per_row(sig), delta_last)
+        except FloatingPointError:
+            return _result(x, "Newton matrix indefinite", it, f, n_eval, t_eval, t_fact)
+        delta_last = delta or delta_last
+
+        def direction(target: float, corr: np.ndarray | float, factor=factor, sig=sig, rp=rp,
+                      rd=rd, s=s, z=z):
+            # s dz + z ds = target - s z - corr (corr: Mehrotra's second-order term)
+            q = (target - corr) / s - z - sig * rp
+            dx = clib.band_backsolve(factor, -rd + nlp.rows_t(per_row(sign * q)))
+            Adx = nlp.rows(dx)
+            ds = sign * Adx[row] + rp
+            dz = (target - corr) / s - z - sig * ds
+            return dx, Adx, ds, dz
+
+        kinds: list[tuple[str, float, np.ndarray | float]] = []
+        if free:
+            _, _, ds_a, dz_a = direction(0.0, 0.0)
+            ap, ad = _to_boundary(1.0, s, ds_a), _to_boundary(1.0, z, dz_a)
+            mu_aff = float(((s + ap * ds_a) * (z + ad * dz_a)).mean()) if z.size else 0.0
+            target = max(MU_MIN, mu * (mu_aff / mu) ** 3 if mu > 0 else 0.0)
+            kinds.append(("corrected", target, ds_a * dz_a))
+            mu_bar = max(MU_MIN, mu)   # the monotone rule's start if this step is rejected
+        else:
+            # IPOPT's monotone rule: a smaller mu once the barrier problem is solved to
+            # kappa_eps mu
+            while (mu_bar > tol / 10 and max(err_d, err_p, float(np.abs(comp - mu_bar).max(
+                    initial=0.0)) / s_d) <= KAPPA_EPS * mu_bar):
+                mu_bar = max(tol / 10, min(KAPPA_MU * mu_bar, mu_bar**THETA_MU))
+            target = mu_bar
+        kinds.append(("plain", mu_bar, 0.0))
+        t_fact += time.perf_counter() - t
+        tau = max(TAU_MIN, 1.0 - target)
+        r1 = float(np.abs(rp).sum())
+        for kind, target, corr in kinds:
+            t = time.perf_counter()
+            dx, Adx, ds, dz = direction(target, corr)
+            t_fact += time.perf_counter() - t
+            ap, ad = _to_boundary(tau, s, ds), _to_boundary(tau, z, dz)
+            nu = max(nu, 1.1 * float(np.abs(z + dz).max(initial=0.0)))
+            phi0 = _merit(f, s, r1, target, nu)
+            slope = float(g @ dx) - target * float((ds / s).sum()) - nu * r1
+            for _ in range(1 if kind == "corrected" else BACKTRACKS):
+                xt = x + ap * dx
+                ft, gt, Ht = evaluate(xt)
+                st = s + ap * ds
+                # IPOPT's comparison: equal within the round-off of the merit itself
+                if np.isfinite(ft) and (_merit(ft, st, (1 - ap) * r1, target, nu)
+                                        <= phi0 + ARMIJO * ap * min(slope, 0.0)
+                                        + ROUNDOFF * abs(phi0)):
+                    break
+                ap /= 2
+            else:
+                # The merit rejected Mehrotra's step: IPOPT's monotone rule from here on,
+                # from the present complementarity (IPOPT's adaptive strategy does the same).
+                free = False
+                continue
+            break
+        else:
+            return _result(x, "line search failed", it, f, n_eval, t_eval, t_fact)
+        x, f, g, H, s, Ax = xt, ft, gt, Ht, st, Ax + ap * Adx
+        # IPOPT's safeguard: z within a factor kappa_sigma of target / s
+        z = z + ad * dz
+        if not free:
+            z = np.clip(z, target / (KAPPA_SIGMA * s), KAPPA_SIGMA * target / s)
+    return _result(x, "maximum iterations", max_iter, f, n_eval, t_eval, t_fact)
+
+
+def _result(x: np.ndarray, status: str, it: int, f: float, n_eval: int, t_eval: float,
+            t_fact: float) -> Result:
+    return Result(x, status, status == CONVERGED, it, float(f), n_eval, t_eval, t_fact)
+
+
+def _factor(nlp: BandedNLP, H: np.ndarray, sigma: np.ndarray, delta_last: float
+            ) -> tuple[np.ndarray, float]:
+    """The band Cholesky factor of H + A^T diag(sigma) A + delta I for the first delta of
+    IPOPT's sequence that makes it positive definite; and that delta."""
+    base = np.array(H, float)
+    clib.band_add_rows(base, nlp.start, nlp.vals, sigma)
+    delta = 0.0
+    while True:
+        ab = base.copy()
+        ab[:, -1] += delta
+        if clib.band_factor(ab):
+            return ab, delta
+        if delta == 0.0:
+            delta = DELTA_FIRST if delta_last == 0.0 else max(DELTA_MIN, delta_last / 3)
+        else:
+            delta *= 100 if delta_last == 0.0 else 8
+        if delta > DELTA_MAX:
+            raise FloatingPointError("the Newton matrix stays indefinite")
+
+
+def _to_boundary(tau: float, v: np.ndarray, dv: np.ndarray) -> float:
+    """The largest alpha <= 1 with v + alpha dv >= (1 - tau) v."""
+    neg = dv < 0
+    return min(1.0, float((-tau * v[neg] / dv[neg]).min())) if neg.any() else 1.0
+
+
+def _merit(f: float, s: np.ndarray, r1: float, mu: float, nu: float) -> float:
+    """The l1 exact-penalty barrier merit f - mu sum log s + nu ||r||_1 (r1 = ||r||_1)."""
+    if np.any(s <= 0):
+        return np.inf
+    return f - mu * float(np.log(s).sum()) + nu * r1

@@ -1,0 +1,225 @@
+"""The banded interior point against independent references: the band linear algebra against
+NumPy's dense Cholesky and eigenvalues, the row format against dense matrices, and the solver
+against IPOPT (through CasADi) on random banded QPs and on the spline NLP itself."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import casadi as ca
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from ocp.base.scenario import load
+from ocp.methods import optimal
+from ocp.methods.optimal import interior, solvers
+from ocp.methods.optimal.guess import initial_guess
+from ocp.methods.optimal.spline import Spline
+from ocp.methods.problem import statement
+from ocp.model import clib
+from ocp.task.planner import plan
+from tests.conftest import SHORT
+
+
+def dense_band(ab: np.ndarray) -> np.ndarray:
+    """The symmetric matrix of a lower band stored by rows (interior.BandedNLP's format)."""
+    n, w = ab.shape
+    kd = w - 1
+    M = np.zeros((n, n))
+    for j in range(n):
+        for i in range(max(0, j - kd), j + 1):
+            M[j, i] = M[i, j] = ab[j, kd - (j - i)]
+    return M
+
+
+def random_rows(rng: np.random.Generator, n: int, kd: int, rows: int):
+    start = rng.integers(0, n - kd, rows).astype(np.intc)
+    vals = rng.normal(size=(rows, kd + 1))
+    A = np.zeros((rows, n))
+    for r in range(rows):
+        A[r, start[r]:start[r] + kd + 1] = vals[r]
+    return start, vals, A
+
+
+@settings(max_examples=60, deadline=None)
+@given(n=st.integers(4, 40), kd=st.integers(1, 3), rows=st.integers(0, 60),
+       shift=st.floats(-3.0, 3.0), seed=st.integers(0, 2**31 - 1))
+def test_band_cholesky_matches_numpy(n, kd, rows, shift, seed):
+    """Factor and solve against the dense solve; a matrix that is not positive definite (by
+    NumPy's eigenvalues) is refused."""
+    rng = np.random.default_rng(seed)
+    ab = np.zeros((n, kd + 1))
+    ab[:, :kd] = rng.normal(scale=0.3, size=(n, kd))
+    ab[:, kd] = 1.0 + shift
+    start, vals, A = random_rows(rng, n, kd, rows)
+    sigma = rng.random(rows)
+    expect = dense_band(ab) + A.T @ np.diag(sigma) @ A
+    clib.band_add_rows(ab, start, vals, sigma)
+    np.testing.assert_allclose(dense_band(ab), expect, atol=1e-12)
+    b = rng.normal(size=n)
+    eig = np.linalg.eigvalsh(expect)
+    fac = ab.copy()
+    ok = clib.band_factor(fac)
+    scale = max(1.0, np.abs(eig).max())
+    if eig.min() > 1e-8 * scale:
+        assert ok
+        ref = np.linalg.solve(expect, b)
+        np.testing.assert_allclose(clib.band_backsolve(fac, b), ref, rtol=1e-7,
+                                   atol=1e-9 * np.abs(ref).max())
+    elif eig.min() < -1e-8 * scale:
+        assert not ok
+
+
+def test_band_add_rows_is_a_t_sigma_a():
+    rng = np.random.default_rng(3)
+    start, vals, A = random_rows(rng, 30, 3, 80)
+    sigma = rng.random(80)
+    ab = np.zeros((30, 4))
+    clib.band_add_rows(ab, start, vals, sigma)
+    np.testing.assert_allclose(dense_band(ab), A.T @ np.diag(sigma) @ A, atol=1e-12)
+    with pytest.raises(ValueError, match="first column"):
+        clib.band_add_rows(ab, np.array([27], np.intc), vals[:1], sigma[:1])
+
+
+def test_band_rows_and_products_match_dense():
+    rng = np.random.default_rng(5)
+    n, R = 25, 40
+    width = rng.integers(1, 5, R)
+    first = rng.integers(0, n - width + 1)
+    rows = np.concatenate([np.full(w, r) for r, w in enumerate(width)])
+    cols = np.concatenate([np.arange(f, f + w) for f, w in zip(first, width, strict=True)])
+    vals = rng.normal(size=rows.size)
+    A = np.zeros((R, n))
+    np.add.at(A, (rows, cols), vals)
+    start, bvals = interior.band_rows(rows, cols, vals, R, n, 3)
+    nlp = interior.BandedNLP(n, start, bvals, np.zeros(R), np.ones(R), (), lambda x: None)
+    x, y = rng.normal(size=n), rng.normal(size=R)
+    np.testing.assert_allclose(nlp.rows(x), A @ x, atol=1e-12)
+    np.testing.assert_allclose(nlp.rows_t(y), A.T @ y, atol=1e-12)
+    with pytest.raises(ValueError, match="consecutive"):
+        interior.band_rows(np.array([0, 0]), np.array([0, 4]), np.ones(2), 1, n, 3)
+
+
+def ipopt_qp(Q: np.ndarray, c: np.ndarray, A: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+             x0: np.ndarray) -> tuple[np.ndarray, float]:
+    """The same QP by IPOPT, the reference."""
+    x = ca.SX.sym("x", c.size)
+    f = 0.5 * ca.mtimes([x.T, ca.DM(Q), x]) + ca.dot(ca.DM(c), x)
+    solver = ca.nlpsol("qp", "ipopt", {"x": x, "f": f, "g": ca.mtimes(ca.DM(A), x)},
+                       {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
+                        "ipopt.tol": 1e-10, "ipopt.bound_relax_factor": 0.0,
+                        "ipopt.constr_viol_tol": 1e-10})
+    res = solver(x0=x0, lbg=lo, ubg=hi)
+    assert solver.stats()["success"]
+    return np.array(res["x"]).ravel(), float(res["f"])
+
+
+@settings(max_examples=25, deadline=None)
+@given(n=st.integers(5, 30), rows=st.integers(1, 40), seed=st.integers(0, 2**31 - 1),
+       strategy=st.sampled_from(["mehrotra", "monotone"]))
+def test_banded_qp_matches_ipopt(n, rows, seed, strategy):
+    """Random strictly convex banded QPs with random two-sided rows, from an infeasible start:
+    the same optimum as IPOPT's."""
+    rng = np.random.default_rng(seed)
+    kd = 3
+    ab = np.zeros((n, kd + 1))
+    ab[:, :kd] = rng.normal(scale=0.2, size=(n, kd))
+    ab[:, kd] = 2.0
+    Q = dense_band(ab)
+    Q += (0.1 - min(0.0, np.linalg.eigvalsh(Q).min())) * np.eye(n)
+    band = ab.copy()
+    band[:, kd] = np.diag(Q)
+    c = rng.normal(size=n)
+    start, vals, A = random_rows(rng, n, kd, rows)
+    centre = rng.normal(size=n)            # the rows hold around a known point, so feasible
+    Ac = A @ centre
+    lo, hi = Ac - rng.random(rows) - 0.01, Ac + rng.random(rows) + 0.01
+    nlp = interior.BandedNLP(n, start, vals, lo, hi, (),
+                             lambda x: (0.5 * x @ Q @ x + c @ x, Q @ x + c, band))
+    x0 = centre + 3 * rng.normal(size=n)
+    res = interior.solve(nlp, x0, tol=1e-10, strategy=strategy)
+    assert res.success, res.status
+    x_ref, f_ref = ipopt_qp(Q, c, A, lo, hi, x0)
+    # Both stop at tol = 1e-10 on the scaled complementarity, a duality gap of that order per
+    # row side.
+    assert res.objective == pytest.approx(f_ref, rel=1e-8, abs=1e-8)
+    np.testing.assert_allclose(res.x, x_ref, atol=1e-4)
+    Ax = A @ res.x
+    assert np.all(Ax >= lo - 1e-9) and np.all(Ax <= hi + 1e-9)
+
+
+@pytest.fixture(scope="module")
+def spline_problem():
+    sc = load("environment.toml", SHORT)
+    prob = statement(plan(sc), sc, (1, 1))
+    guess = initial_guess(prob)
+    return prob, guess, Spline(prob, guess.d2, prob.valid_intervals(guess.d2))
+
+
+def test_banded_form_is_the_casadi_nlp(spline_problem):
+    """The interior point's rows and bounds are IPOPT's: the same matrix and limits."""
+    _, _, tr = spline_problem
+    nlp, band = tr.nlp, tr.banded()
+    m = band.n
+    rng = np.random.default_rng(0)
+    c = rng.normal(size=m)
+    J = ca.Function("J", [nlp.x], [ca.jacobian(nlp.g, nlp.x)])(c)
+    Jd = np.array(ca.DM(J))
+    A = np.vstack([np.eye(m), Jd])
+    y = rng.normal(size=A.shape[0])
+    np.testing.assert_allclose(band.rows(c), A @ c, rtol=1e-12, atol=1e-9)
+    np.testing.assert_allclose(band.rows_t(y), A.T @ y, rtol=1e-12, atol=1e-9)
+    np.testing.assert_array_equal(band.lo, np.concatenate([nlp.lbx, nlp.lbg]))
+    np.testing.assert_array_equal(band.hi, np.concatenate([nlp.ubx, nlp.ubg]))
+    # f, its gradient and Hessian band: the CasADi NLP's f and finite differences
+    f, g, H = band.evaluate(c)
+    assert f == pytest.approx(float(ca.Function("f", [nlp.x], [nlp.f])(c)), rel=1e-12)
+    e = np.zeros(m)
+    e[m // 2] = 1e-6
+    g_fd = (band.evaluate(c + e)[0] - band.evaluate(c - e)[0]) / 2e-6
+    assert g[m // 2] == pytest.approx(g_fd, rel=1e-5, abs=1e-6)
+    h_fd = (band.evaluate(c + e)[1] - band.evaluate(c - e)[1]) / 2e-6
+    Hd = dense_band(H)
+    np.testing.assert_allclose(Hd[m // 2], h_fd, rtol=1e-4, atol=1e-5 * np.abs(h_fd).max())
+
+
+@pytest.mark.parametrize("strategy", ["mehrotra", "monotone"])
+def test_interior_and_ipopt_reach_the_same_optimum(spline_problem, strategy):
+    """The spline NLP (nonconvex criterion, infeasible start) by both solvers: the same
+    objective to 1e-9 relative and the same d2 to 1 um."""
+    prob, guess, _ = spline_problem
+    opts = {"interior.strategy": strategy}
+    a = solvers.solve(prob, guess.d2, opts, solver="interior")
+    b = solvers.solve(prob, guess.d2, solver="ipopt")
+    assert a.ok and b.ok, (a.status, b.status)
+    assert a.info["solver"] == "interior" and b.info["solver"] == "ipopt"
+    assert prob.value(a.d2) == pytest.approx(prob.value(b.d2), rel=1e-9)
+    np.testing.assert_allclose(a.d2, b.d2, atol=1e-6)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("overrides", [[], ["robot.payload_mass=3"],
+                                       ["limits.head_clearance=0.08", "limits.tau3_max=12.5",
+                                        "limits.tau4_max=8.3", "limits.tau5_max=1.0"]])
+def test_whole_scenarios_agree_with_ipopt(root, overrides):
+    """The default scenario, the 3 kg payload and the clearance-and-ratings case (the bench's):
+    "auto" (the interior point) and IPOPT give the same branch and objective to 1e-8."""
+    sc = load(root / "environment.toml", overrides)
+    traj = plan(sc)
+    a = optimal.solve(traj, sc)
+    b = optimal.solve(traj, replace(sc, ocp=replace(sc.ocp, solver="ipopt")))
+    assert a.ok and b.ok, (a.status, b.status)
+    assert a.info["solver"] == "interior" and b.info["solver"] == "ipopt"
+    assert a.branch == b.branch
+    J = statement(traj, sc, a.branch).value
+    assert J(a.d2) == pytest.approx(J(b.d2), rel=1e-8)
+
+
+def test_interior_needs_the_banded_nlp(root):
+    from ocp.base.scenario import ScenarioError
+    with pytest.raises(ScenarioError, match="solver: \"interior\" needs"):
+        load(root / "environment.toml", ['ocp.solver="interior"', 'ocp.objective="peak"',
+                                         "limits.tau3_max=12.5", "limits.tau4_max=8.3",
+                                         "limits.tau5_max=1.0"])
