@@ -4,9 +4,10 @@ The spline NLP has this form (ocp.methods.optimal.spline): f's Hessian lies in a
 half-width kd = 3, and every row (stroke, speed, acceleration, valid d2 interval) touches at most
 kd + 1 consecutive coefficients. With slacks s_l = A x - lo >= 0 and s_u = hi - A x >= 0 and their
 multipliers z_l, z_u, one Newton step of the barrier KKT conditions reduces to the band system
-(H + A^T diag(z_l / s_l + z_u / s_u) A) dx = rhs, factored in C (clib.band_solve) in O(n kd^2).
-IPOPT solves the same NLP with a general sparse LDL^T (MUMPS), which measured 4 ms of its own per
-iteration on the default scenario against about 0.1 ms here (README, "Where the time goes").
+(H + A^T diag(z_l / s_l + z_u / s_u) A) dx = rhs, assembled and factored in C
+(clib.band_add_rows, band_factor, band_backsolve) in O(n kd^2). IPOPT solves the same NLP with a
+general sparse LDL^T (MUMPS): on the default scenario 4 ms of its own per iteration against under
+1 ms here, most of it NumPy (README, "Where the time goes").
 
 The method is IPOPT's in the parts that decide the answer, so the two are interchangeable
 (``ocp.solver``; tests/methods/test_interior.py holds them to the same optimum):
@@ -14,10 +15,14 @@ The method is IPOPT's in the parts that decide the answer, so the two are interc
   complementarity by s_c (IPOPT's s_max = 100), both <= tol, the rows met to ``constr_tol``;
 - inertia correction: H + delta I until the band Cholesky succeeds (the condensed matrix of a
   correct inertia is positive definite), delta grown and remembered as in IPOPT;
+- its initial multipliers (1), slack push, mu_min and the safeguard on z s / mu;
 - the fraction-to-the-boundary rule tau = max(0.99, 1 - mu), separate primal and dual steps;
-- a backtracking Armijo search on the l1 exact-penalty barrier merit.
+- a backtracking Armijo search on the l1 exact-penalty barrier merit, with IPOPT's round-off
+  tolerance.
 It differs in choosing mu: Mehrotra's predictor-corrector (one factorisation, two solves),
-which measured fewer iterations than IPOPT's monotone and adaptive rules on these problems.
+whose step is also accepted on a reduction of the KKT error (IPOPT's "kkt-error" rule for its
+free mode); once the merit rejects it, IPOPT's monotone rule takes over for the rest of the
+solve. ``headscan bench`` times both solvers on the default scenario.
 """
 
 from __future__ import annotations
@@ -44,9 +49,11 @@ BACKTRACKS = 30        # halvings of the primal step before the line search give
 DELTA_FIRST, DELTA_MIN, DELTA_MAX = 1e-4, 1e-20, 1e40   # IPOPT's inertia correction
 ROUNDOFF = 10 * np.finfo(float).eps   # merit values this close (relative) compare equal
 KAPPA_EPS, KAPPA_MU, THETA_MU = 10.0, 0.2, 1.5        # IPOPT's monotone barrier update
+KKT_REDUCTION = 0.9999  # IPOPT's adaptive_mu_kkterror_red_fact
 MU_MIN = 1e-11         # IPOPT's mu_min: smaller barriers only ill-condition the Newton matrix
 KAPPA_SIGMA = 1e10     # IPOPT's bound on z s / mu after each step
 STRATEGY = "mehrotra"   # or "monotone": IPOPT's rule throughout
+Z_INIT = 1.0           # IPOPT's bound_mult_init_val: 3x fewer iterations than mu0 / s at 3 kg
 SLACK_PUSH = 1e-2      # initial slacks at least this fraction of min(1, half the row's range)
 
 
@@ -167,7 +174,7 @@ def solve(nlp: BandedNLP, x0: np.ndarray, tol: float = 1e-8, constr_tol: float =
     x = np.array(x0, float)
     Ax = nlp.rows(x)
     s = np.maximum(sign * Ax[row] - bound, push)
-    z = mu0 / s
+    z = np.full_like(s, Z_INIT)
     f, g, H = evaluate(x)
     delta_last, nu, mu_bar = 0.0, 1.0, mu0
     free = strategy == "mehrotra"
@@ -236,10 +243,19 @@ def solve(nlp: BandedNLP, x0: np.ndarray, tol: float = 1e-8, constr_tol: float =
                 xt = x + ap * dx
                 ft, gt, Ht = evaluate(xt)
                 st = s + ap * ds
+                if not np.isfinite(ft):
+                    ap /= 2
+                    continue
                 # IPOPT's comparison: equal within the round-off of the merit itself
-                if np.isfinite(ft) and (_merit(ft, st, (1 - ap) * r1, target, nu)
-                                        <= phi0 + ARMIJO * ap * min(slope, 0.0)
-                                        + ROUNDOFF * abs(phi0)):
+                if (_merit(ft, st, (1 - ap) * r1, target, nu)
+                        <= phi0 + ARMIJO * ap * min(slope, 0.0) + ROUNDOFF * abs(phi0)):
+                    break
+                # Mehrotra's step may also pass on the KKT error (IPOPT's "kkt-error"
+                # globalisation of its free mu mode): near the solution the barrier merit
+                # of tiny slacks rejects good steps.
+                if kind == "corrected" and _kkt_error(
+                        nlp, gt, z + ad * dz, st, (1 - ap) * rp, per_row, sign) <= (
+                        KKT_REDUCTION * max(err_d, err_p, float(comp.max(initial=0.0)) / s_d)):
                     break
                 ap /= 2
             else:
@@ -287,6 +303,16 @@ def _to_boundary(tau: float, v: np.ndarray, dv: np.ndarray) -> float:
     """The largest alpha <= 1 with v + alpha dv >= (1 - tau) v."""
     neg = dv < 0
     return min(1.0, float((-tau * v[neg] / dv[neg]).min())) if neg.any() else 1.0
+
+
+def _kkt_error(nlp: BandedNLP, g: np.ndarray, z: np.ndarray, s: np.ndarray, rp: np.ndarray,
+               per_row: Callable[[np.ndarray], np.ndarray], sign: np.ndarray) -> float:
+    """The termination test's error: dual infeasibility and complementarity scaled by s_d,
+    primal infeasibility."""
+    s_d = max(S_MAX, float(z.sum()) / max(z.size, 1)) / S_MAX
+    rd = g - nlp.rows_t(per_row(sign * z))
+    return max(float(np.abs(rd).max()) / s_d, float(np.abs(rp).max(initial=0.0)),
+               float((s * z).max(initial=0.0)) / s_d)
 
 
 def _merit(f: float, s: np.ndarray, r1: float, mu: float, nu: float) -> float:
