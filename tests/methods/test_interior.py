@@ -24,7 +24,8 @@ from tests.conftest import SHORT
 
 
 def dense_band(ab: np.ndarray) -> np.ndarray:
-    """The symmetric matrix of a lower band stored by rows (interior.BandedNLP's format)."""
+    """The symmetric matrix of a lower band stored by rows, element by element: the
+    reference for interior.dense."""
     n, w = ab.shape
     kd = w - 1
     M = np.zeros((n, n))
@@ -32,6 +33,11 @@ def dense_band(ab: np.ndarray) -> np.ndarray:
         for i in range(max(0, j - kd), j + 1):
             M[j, i] = M[i, j] = ab[j, kd - (j - i)]
     return M
+
+
+def test_dense_matches_the_element_loop():
+    ab = np.random.default_rng(2).normal(size=(9, 4))
+    np.testing.assert_array_equal(interior.dense(ab), dense_band(ab))
 
 
 def random_rows(rng: np.random.Generator, n: int, kd: int, rows: int):

@@ -6,6 +6,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from ocp.methods.optimal.interior import dense
 from ocp.methods.optimal.spline import (
     SplineEvaluator,
     hessian_map,
@@ -44,7 +45,7 @@ def test_basis_is_a_partition_of_unity_and_interpolates_constants(m_spans, strid
 @given(st.integers(6, 30), st.floats(0.05, 0.5), st.integers(0, 2**31))
 def test_gram_is_the_integral_of_the_squared_acceleration(m, h, seed):
     c = np.random.default_rng(seed).normal(size=m)
-    G = np.array(spline_acceleration_gram(m, h).full())
+    G = dense(spline_acceleration_gram(m, h))
     # Gauss-Legendre on every span: exact for the (quadratic) integrand.
     xg, wg = np.polynomial.legendre.leggauss(3)
     spans = np.arange(m - 3)
@@ -76,14 +77,15 @@ def test_hessian_map_equals_dense_product():
     n, stride = 121, 10
     span, w, m = spline_weights(n, stride)
     B = np.array(spline_basis(np.arange(n) * 0.01, stride).full())
-    G = spline_acceleration_gram(m, stride * 0.01)
-    hmap = hessian_map(span, w, m, G)
+    G = dense(spline_acceleration_gram(m, stride * 0.01))
+    hmap = hessian_map(span, w, m, 2 * spline_acceleration_gram(m, stride * 0.01))
     v = rng.normal(size=n)
     import casadi as ca
 
+    expected = B.T @ np.diag(v) @ B + 2 * G
     H = np.array(ca.DM(hmap.S, hmap.nonzeros(v)).full())
-    expected = np.triu(B.T @ np.diag(v) @ B + 2 * np.array(G.full()))
-    np.testing.assert_allclose(H, expected, atol=1e-12)
+    np.testing.assert_allclose(H, np.triu(expected), atol=1e-12)
+    np.testing.assert_allclose(dense(hmap.band(v)), expected, atol=1e-12)
 
 
 def test_evaluator_gradient_and_hessian_by_finite_differences(short_scenario):

@@ -88,6 +88,17 @@ class BandedNLP:
                            minlength=self.n)
 
 
+def dense(ab: np.ndarray) -> np.ndarray:
+    """The symmetric matrix whose lower band by rows is ab (n, kd + 1): for checks."""
+    n, w = ab.shape
+    kd = w - 1
+    M = np.zeros((n, n))
+    for k in range(w):                     # band column k: the diagonal j - i = kd - k
+        j = np.arange(kd - k, n)
+        M[j, j - (kd - k)] = ab[j, k]
+    return np.tril(M) + np.tril(M, -1).T
+
+
 def band_rows(rows: np.ndarray, cols: np.ndarray, vals: np.ndarray, nrow: int, n: int,
               kd: int) -> tuple[np.ndarray, np.ndarray]:
     """Triplets (duplicates summed) as (start, vals) of band_rows' format; ValueError if a row

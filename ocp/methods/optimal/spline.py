@@ -25,7 +25,6 @@ from ocp.methods.optimal.nlp import (
     NLP,
     NumpyCallback,
     Triplets,
-    difference_matrix,
     rate_rows,
     rate_triplets,
     row_groups,
@@ -62,52 +61,78 @@ def spline_basis(t: np.ndarray, stride: int) -> ca.DM:
 
 @dataclass(frozen=True)
 class HessianMap:
-    """triu(B^T diag(v) B + 2 G) as a constant linear map of v: sample k adds
-    vals[:, k] * v[k] to the nonzeros pos[:, k] of the band pattern S."""
+    """B^T diag(v) B + 2 G as a constant linear map of v, in the lower band by rows (m, 4) of
+    interior.BandedNLP (row j holds columns j - 3 .. j): sample k adds vals[:, k] * v[k] at the
+    flat band positions pos[:, k]."""
 
-    S: ca.Sparsity
-    pos: np.ndarray   # (10, N) nonzero positions in S
-    vals: np.ndarray  # (10, N) products of two basis values
-    g2: np.ndarray    # nonzeros of triu(2 G) in S's order
+    pos: np.ndarray     # (10, N) flat positions in the (m, 4) band
+    vals: np.ndarray    # (10, N) products of two basis values
+    g_band: np.ndarray  # (m, 4) the band of 2 G
+
+    def band(self, v: np.ndarray) -> np.ndarray:
+        """The band (m, 4) of B^T diag(v) B + 2 G."""
+        m = self.g_band.shape[0]
+        return np.bincount(self.pos.ravel(), weights=(self.vals * v[None, :]).ravel(),
+                           minlength=4 * m).reshape(m, 4) + self.g_band
+
+    @cached_property
+    def _in_band(self) -> np.ndarray:
+        j = np.arange(self.g_band.shape[0])[:, None]
+        return j - 3 + np.arange(4)[None, :] >= 0
+
+    @cached_property
+    def s_index(self) -> np.ndarray:
+        """The flat band positions of S's nonzeros, in S's order."""
+        return np.flatnonzero(self._in_band)
+
+    @cached_property
+    def S(self) -> ca.Sparsity:
+        """The same band as CasADi's pattern of the upper triangle by columns (IPOPT's)."""
+        m = self.g_band.shape[0]
+        rows = (np.arange(m)[:, None] - 3 + np.arange(4)[None, :])[self._in_band]
+        colind = np.r_[0, np.cumsum(self._in_band.sum(axis=1))]
+        return ca.Sparsity(m, m, colind.tolist(), rows.tolist())
 
     def nonzeros(self, v: np.ndarray) -> np.ndarray:
         """Nonzeros of triu(B^T diag(v) B + 2 G) in S's order."""
-        return np.bincount(self.pos.ravel(), weights=(self.vals * v[None, :]).ravel(),
-                           minlength=self.S.nnz()) + self.g2
+        return self.band(v).ravel()[self.s_index]
+
+    @property
+    def g2(self) -> np.ndarray:
+        """Nonzeros of triu(2 G) in S's order."""
+        return self.g_band.ravel()[self.s_index]
 
 
-def hessian_map(spans: np.ndarray, weights: np.ndarray, m: int, G: ca.DM) -> HessianMap:
-    """The Hessian of sum_k v_k (B c)_k^2 / 2 + c^T G c as a constant linear map of v.
-
-    Sample k's basis values weights[:, k] multiply c[spans[k] : spans[k] + 4]; the pattern S is
-    the upper band (width 3) of the m x m Hessian, and G lies inside it.
-    """
-    cols = np.arange(m)
-    first = np.maximum(cols - 3, 0)
-    colind = np.r_[0, np.cumsum(cols - first + 1)]
-    rows_sp = np.concatenate([np.arange(f, j + 1) for f, j in zip(first, cols, strict=True)])
-    S = ca.Sparsity(m, m, colind.tolist(), rows_sp.tolist())
+def hessian_map(spans: np.ndarray, weights: np.ndarray, m: int, g_band: np.ndarray
+                ) -> HessianMap:
+    """The Hessian of sum_k v_k (B c)_k^2 / 2 + c^T G c as a constant linear map of v (g_band:
+    the band of 2 G). Sample k's basis values weights[:, k] multiply c[spans[k] : spans[k] + 4];
+    the pair (r, c), r <= c, is the band's row c, column 3 - (c - r)."""
     a, b = np.triu_indices(4)                 # the 10 basis pairs of one sample, a <= b
-    r = spans[None, :] + a[:, None]           # Hessian row (smaller index)
-    c = spans[None, :] + b[:, None]           # Hessian column
-    pos = colind[c] + (r - first[c])          # position of (r, c) in S's nonzeros
-    vals = weights[a] * weights[b]            # (10, N)
-    g2 = np.array(ca.DM(ca.project(ca.triu(2 * G), S)).nonzeros())
-    return HessianMap(S, pos, vals, g2)
+    r = spans[None, :] + a[:, None]           # Hessian column (smaller index)
+    c = spans[None, :] + b[:, None]           # Hessian row
+    return HessianMap(4 * c + 3 - (c - r), weights[a] * weights[b], g_band)
 
 
-def spline_acceleration_gram(m: int, h: float) -> ca.DM:
-    """G with c^T G c = integral of d2ddot^2 (d2ddot linear between its m - 2 knot values)."""
+def spline_acceleration_gram(m: int, h: float) -> np.ndarray:
+    """The lower band (m, 4) of G with c^T G c = integral of d2ddot^2: G = D^T T D, D the
+    second differences / h^2 (d2ddot at the m - 2 knots) and T the mass matrix of d2ddot
+    linear between them."""
     k = m - 2
     diag = np.full(k, 2 * h / 3)
     diag[[0, -1]] = h / 3
-    i = np.arange(k - 1)
-    rows = np.r_[np.arange(k), i, i + 1]
-    cols = np.r_[np.arange(k), i + 1, i]
-    vals = np.r_[diag, np.full(2 * (k - 1), h / 6)]
-    T = sparse(rows, cols, vals, k, k)
-    A = difference_matrix(m, 2) / h**2
-    return ca.sparsify(ca.mtimes([A.T, T, A]))
+    d = (1.0, -2.0, 1.0)
+    band = np.zeros((m, 4))
+    i = np.arange(k)
+    for o, t in ((0, diag), (1, np.full(k, h / 6)), (-1, np.full(k, h / 6))):  # T[i, i + o]
+        ii = i[(i + o >= 0) & (i + o < k)]
+        for a in range(3):
+            for b in range(3):
+                p, q = ii + a, ii + o + b      # G[p, q] += D[i, p] T[i, i + o] D[i + o, q]
+                keep = p >= q
+                np.add.at(band, (p[keep], 3 - (p[keep] - q[keep])),
+                          t[ii[keep]] * d[a] * d[b] / h**4)
+    return band
 
 
 def quasi_interpolant(d2: np.ndarray, stride: int, m: int) -> np.ndarray:
@@ -140,14 +165,13 @@ class SplineEvaluator:
         k = self.m - 2
         self.tdiag = np.full(k, 2 * self.h / 3)
         self.tdiag[[0, -1]] = self.h / 3
-        G = spline_acceleration_gram(self.m, self.h) * self.rho
-        self.hmap = hessian_map(self.span, self.bw, self.m, G)
-        self.S = self.hmap.S
+        self.hmap = hessian_map(self.span, self.bw, self.m,
+                                2 * self.rho * spline_acceleration_gram(self.m, self.h))
         # The C call's layout: per sample its span, 4 basis values, 10 Hessian positions.
         self._c_args = (np.ascontiguousarray(self.span, dtype=np.intc),
                         np.ascontiguousarray(self.bw.T), self.w,
                         np.ascontiguousarray(self.hmap.pos.T, dtype=np.intc),
-                        np.ascontiguousarray(self.hmap.vals.T), self.S.nnz())
+                        np.ascontiguousarray(self.hmap.vals.T), 4 * self.m)
         self._key: bytes | None = None
         self._cached: tuple[float, np.ndarray, np.ndarray] = (0.0, np.zeros(0), np.zeros(0))
 
@@ -167,7 +191,7 @@ class SplineEvaluator:
         return float(self.rho * acc @ Ta), grad
 
     def _criterion(self, c: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
-        """The criterion term's value, gradient and Hessian nonzeros (S's order) at c, from one
+        """The criterion term's value, gradient and Hessian band (flat) at c, from one
         C call per distinct c: IPOPT asks for f, its gradient and the Hessian at the same
         point."""
         key = c.tobytes()
@@ -185,24 +209,19 @@ class SplineEvaluator:
         sv, sg = self._smooth(c)
         return f + sv, grad + sg
 
-    def hessian_nonzeros(self, c: np.ndarray, lam_f: float) -> np.ndarray:
-        return lam_f * (self._criterion(c)[2] + self.hmap.g2)
+    @property
+    def S(self) -> ca.Sparsity:
+        return self.hmap.S
 
-    @cached_property
-    def _band_index(self) -> np.ndarray:
-        """Where each nonzero of S (upper band by columns) goes in the (m, 4) lower band by
-        rows of interior.BandedNLP: S's (r, j) is the band's row j, column 3 - (j - r)."""
-        colind, rows = np.array(self.S.colind()), np.array(self.S.row())
-        j = np.repeat(np.arange(self.m), np.diff(colind))
-        return 4 * j + 3 - (j - rows)
+    def hessian_nonzeros(self, c: np.ndarray, lam_f: float) -> np.ndarray:
+        """lam_f times the Hessian's nonzeros in S's order (IPOPT's)."""
+        return lam_f * (self._criterion(c)[2] + self.hmap.g_band.ravel())[self.hmap.s_index]
 
     def banded(self, c: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
         """f, its gradient and the lower band (m, 4) of its Hessian (interior.Evaluate)."""
         f, grad, hess = self._criterion(c)
         sv, sg = self._smooth(c)
-        band = np.zeros(4 * self.m)
-        band[self._band_index] = hess + self.hmap.g2
-        return f + sv, grad + sg, band.reshape(self.m, 4)
+        return f + sv, grad + sg, (hess + self.hmap.g_band.ravel()).reshape(self.m, 4)
 
 
 class Spline:
