@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 import numpy as np
@@ -26,6 +27,9 @@ from ocp.task.planner import Trajectory
 #: measured at most +1.8 % (guess.Guess;
 #: tests/methods/test_ocp.py::test_pruning_keeps_the_best_branch).
 PRUNE_MARGIN = 0.05
+#: Threads for the branches' DP guesses: the machine's two cores (measured 15 -> 8 ms on the
+#: default scenario's two feasible branches).
+GUESS_THREADS = 2
 
 
 def _failed(branch: Branch, traj: Trajectory, status: str, start: float) -> Solution:
@@ -54,6 +58,24 @@ def solve_branch(traj: Trajectory, scenario: Scenario, branch: Branch,
                     time.perf_counter() - start, info)
 
 
+def branch_guesses(traj: Trajectory, scenario: Scenario, branches: tuple[Branch, ...]
+                   ) -> list[tuple[Branch, Guess | InfeasibleError, float]]:
+    """Each branch's DP guess (or why it has none) and its wall time [s], on GUESS_THREADS
+    threads: the DP's work is C calls and NumPy, which release the GIL."""
+    def one(b: Branch) -> tuple[Branch, Guess | InfeasibleError, float]:
+        t0 = time.perf_counter()
+        try:
+            guess: Guess | InfeasibleError = initial_guess(statement(traj, scenario, b))
+        except InfeasibleError as exc:
+            guess = exc
+        return b, guess, time.perf_counter() - t0
+
+    if len(branches) == 1:
+        return [one(branches[0])]
+    with ThreadPoolExecutor(max_workers=GUESS_THREADS) as pool:
+        return list(pool.map(one, branches))
+
+
 def solve(traj: Trajectory, scenario: Scenario, quiet: bool = True) -> Solution:
     """The OCP on the configured branch, or ("auto") on every branch that can win."""
     return solve_branches(traj, scenario, quiet, PRUNE_MARGIN)
@@ -68,14 +90,12 @@ def solve_branches(traj: Trajectory, scenario: Scenario, quiet: bool, prune_marg
     tried: dict[str, dict[str, Any]] = {}
     guesses: dict[Branch, Guess] = {}
     guess_s: dict[Branch, float] = {}
-    for b in branches:
-        t0 = time.perf_counter()
-        try:
-            guesses[b] = initial_guess(statement(traj, scenario, b))
-            guess_s[b] = time.perf_counter() - t0
-        except InfeasibleError as exc:
-            tried[f"{b[0]}{b[1]}"] = {"status": f"infeasible: {exc}", "ok": False,
-                                      "wall_s": time.perf_counter() - t0}
+    for b, guess, wall in branch_guesses(traj, scenario, branches):
+        if isinstance(guess, InfeasibleError):
+            tried[f"{b[0]}{b[1]}"] = {"status": f"infeasible: {guess}", "ok": False,
+                                      "wall_s": wall}
+        else:
+            guesses[b], guess_s[b] = guess, wall
     best: Solution | None = None
     best_J = np.inf
     for b in sorted(guesses, key=lambda b: guesses[b].estimate):
