@@ -172,7 +172,7 @@ def solve(nlp: BandedNLP, x0: np.ndarray, tol: float = 1e-8, constr_tol: float =
     # Each finite side of a row is one inequality sign (A x)_row - sign bound = s >= 0.
     R = nlp.lo.size
     L, U = np.flatnonzero(np.isfinite(nlp.lo)), np.flatnonzero(np.isfinite(nlp.hi))
-    row = np.concatenate([L, U])
+    row = np.concatenate([L, U]).astype(np.intc)
     sign = np.concatenate([np.ones(L.size), -np.ones(U.size)])
     bound = sign * np.concatenate([nlp.lo[L], nlp.hi[U]])
     both = np.isfinite(nlp.lo[row]) & np.isfinite(nlp.hi[row])
@@ -204,29 +204,23 @@ def solve(nlp: BandedNLP, x0: np.ndarray, tol: float = 1e-8, constr_tol: float =
         mu = float(comp.mean()) if z.size else 0.0
         t = time.perf_counter()
         with np.errstate(over="ignore", divide="ignore"):
-            sig = z / s
-        if not np.all(np.isfinite(sig)):
-            return _result(x, "slacks underflowed", it, f, n_eval, t_eval, t_fact)
+            if not np.all(np.isfinite(z / s)):
+                return _result(x, "slacks underflowed", it, f, n_eval, t_eval, t_fact)
         try:
-            factor, delta = _factor(nlp, H, per_row(sig), delta_last)
+            factor, delta = _factor(nlp, H, row, s, z, delta_last)
         except FloatingPointError:
             return _result(x, "Newton matrix indefinite", it, f, n_eval, t_eval, t_fact)
         delta_last = delta or delta_last
 
-        def direction(target: float, corr: np.ndarray | float, factor=factor, sig=sig, rp=rp,
-                      rd=rd, s=s, z=z):
+        def direction(target: float, corr: np.ndarray | None, tau: float, factor=factor,
+                      rp=rp, rd=rd, s=s, z=z):
             # s dz + z ds = target - s z - corr (corr: Mehrotra's second-order term)
-            q = (target - corr) / s - z - sig * rp
-            dx = clib.band_backsolve(factor, -rd + nlp.rows_t(per_row(sign * q)))
-            Adx = nlp.rows(dx)
-            ds = sign * Adx[row] + rp
-            dz = (target - corr) / s - z - sig * ds
-            return dx, Adx, ds, dz
+            return clib.ipm_direction(factor, nlp.start, nlp.vals, row, sign, s, z, rp, rd,
+                                      target, corr, tau)
 
-        kinds: list[tuple[str, float, np.ndarray | float]] = []
+        kinds: list[tuple[str, float, np.ndarray | None]] = []
         if free:
-            _, _, ds_a, dz_a = direction(0.0, 0.0)
-            ap, ad = _to_boundary(1.0, s, ds_a), _to_boundary(1.0, z, dz_a)
+            _, _, ds_a, dz_a, ap, ad = direction(0.0, None, 1.0)
             mu_aff = float(((s + ap * ds_a) * (z + ad * dz_a)).mean()) if z.size else 0.0
             target = max(MU_MIN, mu * (mu_aff / mu) ** 3 if mu > 0 else 0.0)
             kinds.append(("corrected", target, ds_a * dz_a))
@@ -238,15 +232,14 @@ def solve(nlp: BandedNLP, x0: np.ndarray, tol: float = 1e-8, constr_tol: float =
                     initial=0.0)) / s_d) <= KAPPA_EPS * mu_bar):
                 mu_bar = max(tol / 10, min(KAPPA_MU * mu_bar, mu_bar**THETA_MU))
             target = mu_bar
-        kinds.append(("plain", mu_bar, 0.0))
+        kinds.append(("plain", mu_bar, None))
         t_fact += time.perf_counter() - t
         tau = max(TAU_MIN, 1.0 - target)
         r1 = float(np.abs(rp).sum())
         for kind, target, corr in kinds:
             t = time.perf_counter()
-            dx, Adx, ds, dz = direction(target, corr)
+            dx, Adx, ds, dz, ap, ad = direction(target, corr, tau)
             t_fact += time.perf_counter() - t
-            ap, ad = _to_boundary(tau, s, ds), _to_boundary(tau, z, dz)
             nu = max(nu, 1.1 * float(np.abs(z + dz).max(initial=0.0)))
             phi0 = _merit(f, s, r1, target, nu)
             slope = float(g @ dx) - target * float((ds / s).sum()) - nu * r1
@@ -290,17 +283,14 @@ def _result(x: np.ndarray, status: str, it: int, f: float, n_eval: int, t_eval: 
     return Result(x, status, status == CONVERGED, it, float(f), n_eval, t_eval, t_fact)
 
 
-def _factor(nlp: BandedNLP, H: np.ndarray, sigma: np.ndarray, delta_last: float
-            ) -> tuple[np.ndarray, float]:
-    """The band Cholesky factor of H + A^T diag(sigma) A + delta I for the first delta of
-    IPOPT's sequence that makes it positive definite; and that delta."""
-    base = np.array(H, float)
-    clib.band_add_rows(base, nlp.start, nlp.vals, sigma)
+def _factor(nlp: BandedNLP, H: np.ndarray, row: np.ndarray, s: np.ndarray, z: np.ndarray,
+            delta_last: float) -> tuple[np.ndarray, float]:
+    """The band Cholesky factor of H + A^T diag(z / s per row) A + delta I for the first delta
+    of IPOPT's sequence that makes it positive definite; and that delta."""
     delta = 0.0
     while True:
-        ab = base.copy()
-        ab[:, -1] += delta
-        if clib.band_factor(ab):
+        ab = clib.ipm_factor(H, nlp.start, nlp.vals, row, s, z, delta)
+        if ab is not None:
             return ab, delta
         if delta == 0.0:
             delta = DELTA_FIRST if delta_last == 0.0 else max(DELTA_MIN, delta_last / 3)
@@ -308,12 +298,6 @@ def _factor(nlp: BandedNLP, H: np.ndarray, sigma: np.ndarray, delta_last: float
             delta *= 100 if delta_last == 0.0 else 8
         if delta > DELTA_MAX:
             raise FloatingPointError("the Newton matrix stays indefinite")
-
-
-def _to_boundary(tau: float, v: np.ndarray, dv: np.ndarray) -> float:
-    """The largest alpha <= 1 with v + alpha dv >= (1 - tau) v."""
-    neg = dv < 0
-    return min(1.0, float((-tau * v[neg] / dv[neg]).min())) if neg.any() else 1.0
 
 
 def _kkt_error(nlp: BandedNLP, g: np.ndarray, z: np.ndarray, s: np.ndarray, rp: np.ndarray,

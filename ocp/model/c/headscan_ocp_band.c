@@ -73,3 +73,66 @@ void headscan_ocp_band_backsolve(int n, int kd, const double *ab, double *rhs) {
         rhs[j] = sum / ab[(size_t)w * j + kd];
     }
 }
+
+/* The interior point's Newton matrix (ocp/methods/optimal/interior.py): the side i of row
+ * row[i] (sign[i] = +1 for a lower bound, -1 for an upper one) with slack s[i] and multiplier
+ * z[i] adds z[i] / s[i] to the row's weight; ab = H + A^T diag(weight) A + delta I, factored
+ * in place (headscan_ocp_band_factor). weight (rows) is work memory. Returns 0, -1 for a
+ * row's start outside its range, or j + 1 if the matrix is not positive definite. */
+int headscan_ocp_ipm_factor(int n, int kd, int rows, const int *start, const double *vals,
+                            int sides, const int *row, const double *s, const double *z,
+                            const double *H, double delta, double *weight, double *ab) {
+    const int w = kd + 1;
+    int i, rc;
+    for (i = 0; i < rows; ++i) weight[i] = 0.0;
+    for (i = 0; i < sides; ++i) weight[row[i]] += z[i] / s[i];
+    for (i = 0; i < n * w; ++i) ab[i] = H[i];
+    for (i = 0; i < n; ++i) ab[(size_t)w * i + kd] += delta;
+    rc = headscan_ocp_band_add_rows(n, kd, rows, start, vals, weight, ab);
+    if (rc) return rc;
+    return headscan_ocp_band_factor(n, kd, ab);
+}
+
+/* One Newton direction of the barrier KKT conditions for the target mu and Mehrotra's term
+ * corr (sides, or NULL for none), from the factor L of headscan_ocp_ipm_factor: with
+ * q = (target - corr) / s - z - (z / s) rp per side,
+ *   L L^T dx = -rd + A^T (per row: sum of sign q),  Adx = A dx,
+ *   ds = sign Adx[row] + rp,  dz = (target - corr) / s - z - (z / s) ds.
+ * alpha[0], alpha[1]: the largest steps <= 1 with s + a ds >= (1 - tau) s and
+ * z + a dz >= (1 - tau) z. work: rows doubles. */
+void headscan_ocp_ipm_direction(int n, int kd, int rows, const int *start, const double *vals,
+                                int sides, const int *row, const double *sign,
+                                const double *s, const double *z, const double *rp,
+                                const double *rd, const double *L, double target,
+                                const double *corr, double tau, double *work, double *dx,
+                                double *Adx, double *ds, double *dz, double *alpha) {
+    const int w = kd + 1;
+    int i, a;
+    double ap = 1.0, ad = 1.0;
+    for (i = 0; i < rows; ++i) work[i] = 0.0;
+    for (i = 0; i < sides; ++i) {
+        const double t = target - (corr ? corr[i] : 0.0);
+        work[row[i]] += sign[i] * (t / s[i] - z[i] - z[i] / s[i] * rp[i]);
+    }
+    for (i = 0; i < n; ++i) dx[i] = -rd[i];
+    for (i = 0; i < rows; ++i) {
+        const double *v = vals + (size_t)w * i;
+        for (a = 0; a < w; ++a) dx[start[i] + a] += v[a] * work[i];
+    }
+    headscan_ocp_band_backsolve(n, kd, L, dx);
+    for (i = 0; i < rows; ++i) {
+        const double *v = vals + (size_t)w * i, *xs = dx + start[i];
+        double sum = 0.0;
+        for (a = 0; a < w; ++a) sum += v[a] * xs[a];
+        Adx[i] = sum;
+    }
+    for (i = 0; i < sides; ++i) {
+        const double t = target - (corr ? corr[i] : 0.0);
+        ds[i] = sign[i] * Adx[row[i]] + rp[i];
+        dz[i] = t / s[i] - z[i] - z[i] / s[i] * ds[i];
+        if (ds[i] < 0.0 && -tau * s[i] / ds[i] < ap) ap = -tau * s[i] / ds[i];
+        if (dz[i] < 0.0 && -tau * z[i] / dz[i] < ad) ad = -tau * z[i] / dz[i];
+    }
+    alpha[0] = ap;
+    alpha[1] = ad;
+}
