@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cached_property
 from typing import Any
 
@@ -54,6 +54,7 @@ MU_MIN = 1e-11         # IPOPT's mu_min: smaller barriers only ill-condition the
 KAPPA_SIGMA = 1e10     # IPOPT's bound on z s / mu after each step
 STRATEGY = "mehrotra"   # or "monotone": IPOPT's rule throughout
 Z_INIT = 1.0           # IPOPT's bound_mult_init_val: 3x fewer iterations than mu0 / s at 3 kg
+MODEL_ITER = 50        # iterations of the model phase at most (each about 0.5 ms)
 SLACK_PUSH = 1e-2      # initial slacks at least this fraction of min(1, half the row's range)
 
 
@@ -127,6 +128,8 @@ class Result:
     evaluations: int
     evaluate_s: float     # wall time inside nlp.evaluate
     factor_s: float       # wall time assembling and solving the band systems
+    sz: tuple[np.ndarray, np.ndarray]   # the slacks and multipliers of the row sides
+    model_iterations: int = 0           # of them, on the quadratic model (solve)
 
 
 CONVERGED = "converged"
@@ -154,10 +157,68 @@ def worst_row(nlp: BandedNLP, x: np.ndarray) -> tuple[str, int, float]:
 
 
 def solve(nlp: BandedNLP, x0: np.ndarray, tol: float = 1e-8, constr_tol: float = 1e-9,
-          mu0: float = 1e-3, max_iter: int = 500, strategy: str = STRATEGY) -> Result:
-    """Minimise nlp from x0 (any x0: infeasibility is carried by the slacks)."""
+          mu0: float = 1e-3, max_iter: int = 500, strategy: str = STRATEGY,
+          model_start: bool = True) -> Result:
+    """Minimise nlp from x0 (any x0: infeasibility is carried by the slacks). With
+    model_start, first the same method on the convexified quadratic model of f at x0 (no
+    evaluations of f), to the central point of mu0 (model_phase): the NLP then starts from
+    there, feasible and centred, with its slacks and multipliers."""
     if strategy not in ("mehrotra", "monotone"):
         raise ValueError(f"unknown strategy {strategy!r}")
+    if not model_start:
+        return _solve(nlp, x0, tol, constr_tol, mu0, max_iter, strategy)
+    t = time.perf_counter()
+    at_x0 = nlp.evaluate(x0)
+    t_model = time.perf_counter() - t
+    first = model_phase(nlp, x0, at_x0[1], at_x0[2], constr_tol, mu0)
+    if first is None or not first.success:
+        out = _solve(nlp, x0, tol, constr_tol, mu0, max_iter, strategy, at_x0=at_x0)
+        return replace(out, evaluations=out.evaluations + 1, evaluate_s=out.evaluate_s + t_model)
+    out = _solve(nlp, first.x, tol, constr_tol, mu0, max_iter, strategy, first.sz)
+    return replace(out, iterations=out.iterations + first.iterations,
+                   evaluations=out.evaluations + 1, evaluate_s=out.evaluate_s + t_model,
+                   factor_s=out.factor_s + first.factor_s + first.evaluate_s,
+                   model_iterations=first.iterations)
+
+
+def model_phase(nlp: BandedNLP, x0: np.ndarray, g0: np.ndarray, H0: np.ndarray,
+                constr_tol: float, mu0: float) -> Result | None:
+    """The interior point (IPOPT's monotone rule) on min g0 (x - x0) + (x - x0) H0 (x - x0) / 2
+    over nlp's rows, stopped once the KKT error is within KAPPA_EPS mu0: the point on that
+    model's central path of mu0. None where H0 is not positive definite: the model is then no
+    convex model of f (measured: on the 3 kg payload's branch [1, 2] it cost 30 % more
+    iterations). Measured on the default scenario: 7 cheap iterations, after which the NLP
+    needs 7 instead of 14."""
+    Hc = np.array(H0, float)
+    if not clib.band_factor(Hc.copy()):
+        return None
+
+    def model(x: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+        d = x - x0
+        Hd = band_times(Hc, d)
+        return float(g0 @ d + 0.5 * d @ Hd), g0 + Hd, Hc
+
+    quad = replace(nlp, evaluate=model)
+    return _solve(quad, x0, KAPPA_EPS * mu0, constr_tol, mu0, MODEL_ITER, "monotone")
+
+
+def band_times(ab: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """M x for the symmetric band matrix M whose lower band by rows is ab (n, kd + 1)."""
+    n, w = ab.shape
+    kd = w - 1
+    y = ab[:, kd] * x
+    for k in range(kd):
+        off = kd - k                       # band column k: M[j, j - off]
+        y[off:] += ab[off:, k] * x[:n - off]
+        y[:n - off] += ab[off:, k] * x[off:]
+    return y
+
+
+def _solve(nlp: BandedNLP, x0: np.ndarray, tol: float, constr_tol: float, mu0: float,
+           max_iter: int, strategy: str, sz0: tuple[np.ndarray, np.ndarray] | None = None,
+           at_x0: tuple[float, np.ndarray, np.ndarray] | None = None) -> Result:
+    """solve's interior point from x0, and from the slacks and multipliers sz0 if given
+    (at_x0: nlp.evaluate(x0) if the caller has it)."""
     t_eval = t_fact = 0.0
     n_eval = 0
 
@@ -186,7 +247,9 @@ def solve(nlp: BandedNLP, x0: np.ndarray, tol: float = 1e-8, constr_tol: float =
     Ax = nlp.rows(x)
     s = np.maximum(sign * Ax[row] - bound, push)
     z = np.full_like(s, Z_INIT)
-    f, g, H = evaluate(x)
+    if sz0 is not None:
+        s, z = sz0
+    f, g, H = at_x0 if at_x0 is not None else evaluate(x)
     delta_last, nu, mu_bar = 0.0, 1.0, mu0
     free = strategy == "mehrotra"
     for it in range(max_iter + 1):
@@ -195,21 +258,21 @@ def solve(nlp: BandedNLP, x0: np.ndarray, tol: float = 1e-8, constr_tol: float =
         comp = s * z
         s_d = max(S_MAX, float(z.sum()) / max(z.size, 1)) / S_MAX
         if not (np.isfinite(f) and np.all(np.isfinite(rd)) and np.all(np.isfinite(H))):
-            return _result(x, "evaluation not finite", it, f, n_eval, t_eval, t_fact)
+            return _result(x, "evaluation not finite", it, f, n_eval, t_eval, t_fact, (s, z))
         err_d, err_p = float(np.abs(rd).max()) / s_d, float(np.abs(rp).max(initial=0.0))
         if (err_d <= tol and comp.max(initial=0.0) <= tol * s_d and err_p <= constr_tol):
-            return _result(x, CONVERGED, it, f, n_eval, t_eval, t_fact)
+            return _result(x, CONVERGED, it, f, n_eval, t_eval, t_fact, (s, z))
         if it == max_iter:
             break
         mu = float(comp.mean()) if z.size else 0.0
         t = time.perf_counter()
         with np.errstate(over="ignore", divide="ignore"):
             if not np.all(np.isfinite(z / s)):
-                return _result(x, "slacks underflowed", it, f, n_eval, t_eval, t_fact)
+                return _result(x, "slacks underflowed", it, f, n_eval, t_eval, t_fact, (s, z))
         try:
             factor, delta = _factor(nlp, H, row, s, z, delta_last)
         except FloatingPointError:
-            return _result(x, "Newton matrix indefinite", it, f, n_eval, t_eval, t_fact)
+            return _result(x, "Newton matrix indefinite", it, f, n_eval, t_eval, t_fact, (s, z))
         delta_last = delta or delta_last
 
         def direction(target: float, corr: np.ndarray | None, tau: float, factor=factor,
@@ -269,18 +332,18 @@ def solve(nlp: BandedNLP, x0: np.ndarray, tol: float = 1e-8, constr_tol: float =
                 continue
             break
         else:
-            return _result(x, "line search failed", it, f, n_eval, t_eval, t_fact)
+            return _result(x, "line search failed", it, f, n_eval, t_eval, t_fact, (s, z))
         x, f, g, H, s, Ax = xt, ft, gt, Ht, st, Ax + ap * Adx
         # IPOPT's safeguard: z within a factor kappa_sigma of target / s
         z = z + ad * dz
         if not free:
             z = np.clip(z, target / (KAPPA_SIGMA * s), KAPPA_SIGMA * target / s)
-    return _result(x, "maximum iterations", max_iter, f, n_eval, t_eval, t_fact)
+    return _result(x, "maximum iterations", max_iter, f, n_eval, t_eval, t_fact, (s, z))
 
 
 def _result(x: np.ndarray, status: str, it: int, f: float, n_eval: int, t_eval: float,
-            t_fact: float) -> Result:
-    return Result(x, status, status == CONVERGED, it, float(f), n_eval, t_eval, t_fact)
+            t_fact: float, sz: tuple[np.ndarray, np.ndarray]) -> Result:
+    return Result(x, status, status == CONVERGED, it, float(f), n_eval, t_eval, t_fact, sz)
 
 
 def _factor(nlp: BandedNLP, H: np.ndarray, row: np.ndarray, s: np.ndarray, z: np.ndarray,
