@@ -233,7 +233,7 @@ def _bench_section(root: Path) -> list[str]:
            f"{m['load_avg_1min']:.2f} at the start, {m['date']}). All wall times are medians of "
            f"repeated runs in the same process; the compiled libraries were built beforehand "
            f"({b['warm_up']['compile_c_libraries_s']:.2f} s once).", "",
-           "| default scenario | pointwise (eq. 26, C) | OCP (IPOPT) | ratio OCP / pointwise |",
+           "| default scenario | pointwise (eq. 26, C) | OCP | ratio OCP / pointwise |",
            "|---|---|---|---|",
            f"| objective [N² m² s] | {r['pointwise']['objective']:.2f} | "
            f"{r['ocp']['objective']:.2f} | {r['ratios']['ocp_objective_over_pointwise']:.5f} |",
@@ -246,7 +246,12 @@ def _bench_section(root: Path) -> list[str]:
            f"k0 = {r['pointwise_tuned_k0']['k0']} | {r['ocp']['wall_s_median']:.3f} (auto, "
            f"{len(r['ocp']['branches'] or {})} branches tried); "
            f"{r['ocp']['fixed_branch_wall_s_median']:.3f} on branch {r['ocp']['branch']} | "
-           f"{r['ratios']['ocp_wall_over_pointwise_wall']:.1f} |",
+           f"{r['ratios']['ocp_wall_over_pointwise_wall']:.2f} |",
+           *([f"| wall time, OCP with IPOPT as the solver [s] | | "
+              f"{ref['wall_s_median']:.3f} ({ref['nlp_iterations']} iterations; the interior "
+              f"point: {r['ocp']['nlp_iterations']}) | "
+              f"{ref['wall_s_median'] / r['pointwise']['wall_s_median']:.2f} |"]
+             if (ref := r['ocp'].get('ipopt_reference')) else []),
            f"| above the lower bound {r['lower_bound']['objective']:.2f} | "
            f"{r['lower_bound']['percent_above']['pointwise']:+.2f} % | "
            f"{r['lower_bound']['percent_above']['ocp']:+.2f} % | |"]

@@ -78,6 +78,14 @@ def test_band_cholesky_matches_numpy(n, kd, rows, shift, seed):
         assert not ok
 
 
+@settings(max_examples=40, deadline=None)
+@given(n=st.integers(1, 30), kd=st.integers(1, 3), seed=st.integers(0, 2**31 - 1))
+def test_band_times_is_the_dense_product(n, kd, seed):
+    rng = np.random.default_rng(seed)
+    ab, x = rng.normal(size=(n, kd + 1)), rng.normal(size=n)
+    np.testing.assert_allclose(interior.band_times(ab, x), dense_band(ab) @ x, atol=1e-12)
+
+
 def test_band_add_rows_is_a_t_sigma_a():
     rng = np.random.default_rng(3)
     start, vals, A = random_rows(rng, 30, 3, 80)
@@ -191,12 +199,13 @@ def test_banded_form_is_the_casadi_nlp(spline_problem):
     np.testing.assert_allclose(Hd[m // 2], h_fd, rtol=1e-4, atol=1e-5 * np.abs(h_fd).max())
 
 
-@pytest.mark.parametrize("strategy", ["mehrotra", "monotone"])
-def test_interior_and_ipopt_reach_the_same_optimum(spline_problem, strategy):
-    """The spline NLP (nonconvex criterion, infeasible start) by both solvers: the same
-    objective to 1e-9 relative and the same d2 to 1 um."""
+@pytest.mark.parametrize(("strategy", "model_start"), [("mehrotra", True), ("mehrotra", False),
+                                                      ("monotone", True)])
+def test_interior_and_ipopt_reach_the_same_optimum(spline_problem, strategy, model_start):
+    """The spline NLP (nonconvex criterion, infeasible start) by both solvers, with and
+    without the model phase: the same objective to 1e-9 relative and the same d2 to 1 um."""
     prob, guess, _ = spline_problem
-    opts = {"interior.strategy": strategy}
+    opts = {"interior.strategy": strategy, "interior.model_start": model_start}
     a = solvers.solve(prob, guess.d2, opts, solver="interior")
     b = solvers.solve(prob, guess.d2, solver="ipopt")
     assert a.ok and b.ok, (a.status, b.status)
@@ -221,6 +230,23 @@ def test_whole_scenarios_agree_with_ipopt(root, overrides):
     assert a.branch == b.branch
     J = statement(traj, sc, a.branch).value
     assert J(a.d2) == pytest.approx(J(b.d2), rel=1e-8)
+
+
+def test_model_phase_ends_feasible_and_centred(spline_problem):
+    """The model phase's point meets every row to 1e-9 with slacks and multipliers near the
+    central path of mu0, and is skipped where the Hessian at the guess is indefinite."""
+    _, _, tr = spline_problem
+    nlp, x0 = tr.banded(), tr.x0()
+    _, g0, H0 = nlp.evaluate(x0)
+    first = interior.model_phase(nlp, x0, g0, H0, 1e-9, 1e-3)
+    assert first is not None and first.success
+    Ax = nlp.rows(first.x)
+    assert np.all(Ax >= nlp.lo - 1e-9) and np.all(Ax <= nlp.hi + 1e-9)
+    s, z = first.sz
+    assert np.all(s > 0) and np.all(z > 0) and np.mean(s * z) < 1e-2
+    indefinite = H0.copy()
+    indefinite[0, -1] = -1.0
+    assert interior.model_phase(nlp, x0, g0, indefinite, 1e-9, 1e-3) is None
 
 
 def test_interior_needs_the_banded_nlp(root):
