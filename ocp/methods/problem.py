@@ -264,16 +264,31 @@ class Intervals:
                                   f"at {traj.describe(k)} on branch {list(per.branch)}")
         #: Samples with an edge of their interval inside the window.
         self.edged = (a > self.wlo) | (b < self.whi)
+        # The window's interval, inset like the whole one; a side whose edge lies beyond the
+        # window is open.
+        mid = 0.5 * (a + b)
+        self.win_lo = np.where(a > self.wlo, np.minimum(a + BOUND_INSET, mid), -np.inf)
+        self.win_hi = np.where(b < self.whi, np.maximum(b - BOUND_INSET, mid), np.inf)
         self.lo, self.hi = np.full(a.size, np.nan), np.full(a.size, np.nan)
 
     def near(self, distance: float) -> np.ndarray:
-        """The samples whose guess is closer than distance (<= NEAR_EDGE) to an edge."""
+        """The samples whose guess is closer than distance (<= NEAR_EDGE) to an edge: an
+        edge inside the window, which the first search found exactly."""
         if not 0 <= distance <= self.NEAR_EDGE:
             raise ValueError(f"distance {distance} m is beyond the first search's "
                              f"{self.NEAR_EDGE} m")
         k = np.flatnonzero(self.edged)
-        lo, hi = self.bounds(k)
-        return k[np.minimum(self.guess[k] - lo, hi - self.guess[k]) < distance]
+        g = self.guess[k]
+        return k[np.minimum(g - self.win_lo[k], self.win_hi[k] - g) < distance]
+
+    def row_bounds(self, k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds for NLP rows at the samples k: the whole interval where it was searched,
+        else the window's with its far sides open. Either holds the solution inside the valid
+        set while it stays in the window, and ``outside`` finds it where it leaves."""
+        k = np.asarray(k, dtype=np.int64)
+        whole = ~np.isnan(self.lo[k])
+        return (np.where(whole, self.lo[k], self.win_lo[k]),
+                np.where(whole, self.hi[k], self.win_hi[k]))
 
     def bounds(self, k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(lo, hi) of the whole interval at the samples k (searched once, then kept)."""
@@ -293,12 +308,16 @@ class Intervals:
         return self.bounds(np.arange(self.guess.size))
 
     def outside(self, d2: np.ndarray) -> np.ndarray:
-        """The samples where d2 is not in its interval: outside the window, where it is whole,
-        and otherwise outside the interval itself."""
+        """The samples where d2 is not in its interval: outside the window, against the whole
+        interval; inside it, against the window's (exact there)."""
         d2 = np.asarray(d2, float)
-        k = np.flatnonzero(self.edged | (d2 < self.wlo) | (d2 > self.whi))
+        left = (d2 < self.wlo) | (d2 > self.whi)
+        k = np.flatnonzero(left)
         lo, hi = self.bounds(k)
-        return k[(d2[k] < lo) | (d2[k] > hi)]
+        out = k[(d2[k] < lo) | (d2[k] > hi)]
+        inside = np.flatnonzero(~left & self.edged)
+        bad = inside[(d2[inside] < self.win_lo[inside]) | (d2[inside] > self.win_hi[inside])]
+        return np.union1d(out, bad)
 
 
 def bound_vector(scenario: Scenario, reach_margin: float | None = None) -> np.ndarray:

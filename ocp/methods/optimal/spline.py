@@ -242,7 +242,7 @@ class Spline:
         self._set_rows(self.rows)
 
     def _set_rows(self, rows: np.ndarray) -> None:
-        self.rows, self._bounds = rows, self.intervals.bounds(rows)
+        self.rows, self._bounds = rows, self.intervals.row_bounds(rows)
         self._nlp: NLP | None = None
         self._banded: BandedNLP | None = None
 
