@@ -209,6 +209,8 @@ def band_times(ab: np.ndarray, x: np.ndarray) -> np.ndarray:
     y = ab[:, kd] * x
     for k in range(kd):
         off = kd - k                       # band column k: M[j, j - off]
+        if off >= n:
+            continue
         y[off:] += ab[off:, k] * x[:n - off]
         y[:n - off] += ab[off:, k] * x[off:]
     return y
