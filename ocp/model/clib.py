@@ -283,10 +283,11 @@ def windowed_intervals(X: np.ndarray, F: np.ndarray, d2: np.ndarray, branch: tup
 def spline_terms(c: np.ndarray, span: np.ndarray, bw: np.ndarray, w: np.ndarray,
                  pos: np.ndarray, pv: np.ndarray, nnz: int, X: np.ndarray, F: np.ndarray,
                  p: np.ndarray, si: float, sj: float
-                 ) -> tuple[float, np.ndarray, np.ndarray]:
+                 ) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
     """headscan_ocp_spline: the spline NLP's criterion term at coefficients c, as (f, gradient,
-    Hessian nonzeros): span (n,) int, bw (n, 4), w (n,), pos and pv (n, 10) C-contiguous
-    (ocp.methods.optimal.spline.SplineEvaluator), X (n, 4), F (n, 3)."""
+    Hessian nonzeros, the criterion's second d2 derivative per sample): span (n,) int, bw
+    (n, 4), w (n,), pos and pv (n, 10) C-contiguous (ocp.methods.optimal.spline.SplineEvaluator),
+    X (n, 4), F (n, 3)."""
     c = np.ascontiguousarray(c, float)
     n, m = span.size, c.size
     terms, d2 = np.empty(3 * n), np.empty(n)
@@ -297,7 +298,7 @@ def spline_terms(c: np.ndarray, span: np.ndarray, bw: np.ndarray, w: np.ndarray,
         ptr(grad), ptr(hess))
     if rc:
         raise RuntimeError(f"headscan_ocp_spline failed with {rc}")
-    return f.value, grad, hess
+    return f.value, grad, hess, terms[2 * n:]
 
 
 def _check_samples(X: np.ndarray, F: np.ndarray, n: int, p: np.ndarray, b: np.ndarray) -> None:

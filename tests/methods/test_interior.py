@@ -249,6 +249,22 @@ def test_model_phase_ends_feasible_and_centred(spline_problem):
     assert interior.model_phase(nlp, x0, g0, indefinite, 1e-9, 1e-3) is None
 
 
+def test_convex_model_drops_only_the_negative_curvature(spline_problem):
+    """The model phase's Hessian: positive semidefinite (NumPy's eigenvalues), the Hessian
+    itself where every sample curves upwards, and below it by exactly the negative part."""
+    _, _, tr = spline_problem
+    nlp, ev = tr.banded(), tr.ev
+    rng = np.random.default_rng(4)
+    for c in (tr.x0(), tr.x0() + 0.2 * rng.standard_normal(ev.m)):
+        _, _, H = nlp.evaluate(c)
+        M = nlp.convex_model(c)
+        ddc = ev._criterion(c)[3]
+        eig = np.linalg.eigvalsh(interior.dense(M))
+        assert eig.min() >= -1e-9 * eig.max()
+        expected = H - ev.hmap.band(ev.w * np.minimum(ddc, 0.0)) + ev.hmap.g_band
+        np.testing.assert_allclose(M, expected, atol=1e-9 * np.abs(H).max())
+
+
 def test_interior_needs_the_banded_nlp(root):
     from ocp.base.scenario import ScenarioError
     with pytest.raises(ScenarioError, match="solver: \"interior\" needs"):

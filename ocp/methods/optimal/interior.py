@@ -70,6 +70,9 @@ class BandedNLP:
     hi: np.ndarray           # (R,)
     groups: tuple[tuple[str, int, int], ...]   # (name, first row, end row)
     evaluate: Evaluate
+    #: A positive semidefinite model of f's Hessian band at x (after evaluate(x)), for the
+    #: model phase; None: the Hessian itself where positive definite.
+    convex_model: Callable[[np.ndarray], np.ndarray] | None = None
 
     @property
     def kd(self) -> int:
@@ -170,7 +173,8 @@ def solve(nlp: BandedNLP, x0: np.ndarray, tol: float = 1e-8, constr_tol: float =
     t = time.perf_counter()
     at_x0 = nlp.evaluate(x0)
     t_model = time.perf_counter() - t
-    first = model_phase(nlp, x0, at_x0[1], at_x0[2], constr_tol, mu0)
+    H_model = nlp.convex_model(x0) if nlp.convex_model is not None else at_x0[2]
+    first = model_phase(nlp, x0, at_x0[1], H_model, constr_tol, mu0)
     if first is None or not first.success:
         out = _solve(nlp, x0, tol, constr_tol, mu0, max_iter, strategy, at_x0=at_x0)
         return replace(out, evaluations=out.evaluations + 1, evaluate_s=out.evaluate_s + t_model)
@@ -185,10 +189,12 @@ def model_phase(nlp: BandedNLP, x0: np.ndarray, g0: np.ndarray, H0: np.ndarray,
                 constr_tol: float, mu0: float) -> Result | None:
     """The interior point (IPOPT's monotone rule) on min g0 (x - x0) + (x - x0) H0 (x - x0) / 2
     over nlp's rows, stopped once the KKT error is within KAPPA_EPS mu0: the point on that
-    model's central path of mu0. None where H0 is not positive definite: the model is then no
-    convex model of f (measured: on the 3 kg payload's branch [1, 2] it cost 30 % more
-    iterations). Measured on the default scenario: 7 cheap iterations, after which the NLP
-    needs 7 instead of 14."""
+    model's central path of mu0. None where H0 is not positive definite. Measured on the
+    default scenario: 7 cheap iterations, after which the NLP needs 7 instead of 14. H0 is
+    nlp.convex_model where given: on the 3 kg payload's branch [1, 2], where 644 samples curve
+    downwards at the guess, a shift of the Hessian to positive definite took more iterations
+    than no model phase, the spline's model with that curvature dropped 40 % fewer
+    evaluations."""
     Hc = np.array(H0, float)
     if not clib.band_factor(Hc.copy()):
         return None

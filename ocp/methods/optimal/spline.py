@@ -173,7 +173,8 @@ class SplineEvaluator:
                         np.ascontiguousarray(self.hmap.pos.T, dtype=np.intc),
                         np.ascontiguousarray(self.hmap.vals.T), 4 * self.m)
         self._key: bytes | None = None
-        self._cached: tuple[float, np.ndarray, np.ndarray] = (0.0, np.zeros(0), np.zeros(0))
+        self._cached: tuple[float, np.ndarray, np.ndarray, np.ndarray] = (
+            0.0, np.zeros(0), np.zeros(0), np.zeros(0))
 
     def d2(self, c: np.ndarray) -> np.ndarray:
         return sum(self.bw[a] * c[self.span + a] for a in range(4))
@@ -190,7 +191,7 @@ class SplineEvaluator:
         grad[2:] += g
         return float(self.rho * acc @ Ta), grad
 
-    def _criterion(self, c: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+    def _criterion(self, c: np.ndarray) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
         """The criterion term's value, gradient and Hessian band (flat) at c, from one
         C call per distinct c: IPOPT asks for f, its gradient and the Hessian at the same
         point."""
@@ -205,7 +206,7 @@ class SplineEvaluator:
         return self._criterion(c)[0] + self._smooth(c)[0]
 
     def f_grad(self, c: np.ndarray) -> tuple[float, np.ndarray]:
-        f, grad, _ = self._criterion(c)
+        f, grad, _, _ = self._criterion(c)
         sv, sg = self._smooth(c)
         return f + sv, grad + sg
 
@@ -219,9 +220,14 @@ class SplineEvaluator:
 
     def banded(self, c: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
         """f, its gradient and the lower band (m, 4) of its Hessian (interior.Evaluate)."""
-        f, grad, hess = self._criterion(c)
+        f, grad, hess, _ = self._criterion(c)
         sv, sg = self._smooth(c)
         return f + sv, grad + sg, (hess + self.hmap.g_band.ravel()).reshape(self.m, 4)
+
+    def convex_hessian(self, c: np.ndarray) -> np.ndarray:
+        """The band of B^T diag(w max(c'', 0)) B + 2 G: the Hessian with each sample's
+        negative curvature dropped, positive semidefinite (interior.BandedNLP.convex_model)."""
+        return self.hmap.band(self.w * np.maximum(self._criterion(c)[3], 0.0))
 
 
 class Spline:
@@ -311,7 +317,7 @@ def banded(prob: Problem, ev: SplineEvaluator, rows: np.ndarray,
     lo = np.concatenate([np.full(m, prob.stroke[0]), -ub, bounds[0]])
     hi = np.concatenate([np.full(m, prob.stroke[1]), ub, bounds[1]])
     groups = row_groups([("bounds", m), *sizes, (INTERVAL_GROUP, rows.size)])
-    return BandedNLP(m, start, vals, lo, hi, groups, ev.banded)
+    return BandedNLP(m, start, vals, lo, hi, groups, ev.banded, ev.convex_hessian)
 
 
 def transcribe(prob: Problem, ev: SplineEvaluator, rows: np.ndarray,
