@@ -305,9 +305,9 @@ def _solve(nlp: BandedNLP, x0: np.ndarray, tol: float, constr_tol: float, mu0: f
             target = mu_bar
         kinds.append(("plain", mu_bar, None))
         t_fact += time.perf_counter() - t
-        tau = max(TAU_MIN, 1.0 - target)
         r1 = float(np.abs(rp).sum())
         for kind, target, corr in kinds:
+            tau = max(TAU_MIN, 1.0 - target)
             t = time.perf_counter()
             dx, Adx, ds, dz, ap, ad = direction(target, corr, tau)
             t_fact += time.perf_counter() - t
