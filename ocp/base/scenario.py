@@ -38,6 +38,8 @@ BRANCHES: tuple[Branch, ...] = ((1, 1), (1, 2), (2, 1), (2, 2))
 MAX_SAMPLES = 250_000
 #: Decision variables of the OCP's NLP (spline coefficients, or samples with "samples").
 MAX_NLP_VARIABLES = 250_000
+#: ocp.solver's choices (ocp.methods.optimal.solvers).
+SOLVERS = ("auto", "interior", "ipopt")
 #: Penetrations of one inspection (the sector, or every sector with full_head); the planner
 #: and the sector deduplication grow with them.
 MAX_PENETRATIONS = 500
@@ -191,7 +193,7 @@ SCHEMA: tuple[Key, ...] = (
         doc='"spline": d2 a cubic B-spline; "samples": one d2 per sample'),
     Key("ocp", "objective", "choice", options=("integral", "peak"), default="integral",
         doc='"integral": of tau3^2 + tau4^2 + tau5^2; "peak": the largest |tau_i| / tau_i_max'),
-    Key("ocp", "solver", "choice", options=("auto", "interior", "ipopt"), default="auto",
+    Key("ocp", "solver", "choice", options=SOLVERS, default="auto",
         doc='"interior": the banded interior point (spline transcription, integral objective); '
             '"ipopt": IPOPT, the reference; "auto": interior where it applies, else IPOPT'),
     Key("ocp", "knot_spacing", "number", 1e-3, 10.0, "s", default=0.1,

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from ocp.base.scenario import SOLVERS
 from ocp.methods.optimal import interior, ipopt
 from ocp.methods.optimal.nlp import Outcome, Transcription
 from ocp.methods.optimal.peak import PeakSpline
@@ -24,8 +25,6 @@ from ocp.methods.solution import Solution
 from ocp.model.poses import poses
 
 TRANSCRIPTIONS: dict[str, type] = {"samples": Samples, "spline": Spline}
-#: "auto": the interior point where the NLP is banded, else IPOPT.
-SOLVERS = ("auto", "interior", "ipopt")
 MAX_ROUNDS = 6     # solves of one transcription that may refine itself (an active set)
 
 
