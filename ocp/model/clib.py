@@ -165,6 +165,8 @@ _OCP_SIGNATURES = {
 }
 
 
+# band_add_rows and band_backsolve are called by the tests only: with band_factor they expose
+# the C building blocks of ipm_factor and ipm_direction, which the tests hold against NumPy.
 def band_add_rows(ab: np.ndarray, start: np.ndarray, vals: np.ndarray, sigma: np.ndarray
                   ) -> None:
     """headscan_ocp_band_add_rows: ab (n, kd + 1), the lower band of a symmetric matrix by

@@ -5,7 +5,7 @@ half-width kd = 3, and every row (stroke, speed, acceleration, valid d2 interval
 kd + 1 consecutive coefficients. With slacks s_l = A x - lo >= 0 and s_u = hi - A x >= 0 and their
 multipliers z_l, z_u, one Newton step of the barrier KKT conditions reduces to the band system
 (H + A^T diag(z_l / s_l + z_u / s_u) A) dx = rhs, assembled and factored in C
-(clib.band_add_rows, band_factor, band_backsolve) in O(n kd^2). IPOPT solves the same NLP with a
+(clib.ipm_factor, ipm_direction) in O(n kd^2). IPOPT solves the same NLP with a
 general sparse LDL^T (MUMPS): on the default scenario 4 ms of its own per iteration against under
 1 ms here, most of it NumPy (README, "Where the time goes").
 
@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from ocp.methods.optimal.nlp import Outcome
+from ocp.methods.optimal.nlp import Outcome, group_row
 from ocp.model import clib
 
 #: Evaluates f, its gradient (n,) and the lower band of its Hessian (n, kd + 1; row j holds
@@ -139,8 +139,8 @@ CONVERGED = "converged"
 
 
 def run(nlp: BandedNLP, x0: np.ndarray, options: dict[str, Any] | None = None) -> Outcome:
-    """solve, as an Outcome (the worst row included) for ocp.methods.optimal.solve; options
-    are solve's keywords (tol, constr_tol, mu0, max_iter, strategy)."""
+    """solve, as an Outcome (the worst row included) for ocp.methods.optimal.solvers; options
+    are solve's keywords (tol, constr_tol, mu0, max_iter, strategy, model_start)."""
     t = time.perf_counter()
     r = solve(nlp, x0, **(options or {}))
     wall = time.perf_counter() - t
@@ -153,10 +153,7 @@ def worst_row(nlp: BandedNLP, x: np.ndarray) -> tuple[str, int, float]:
     Ax = nlp.rows(x)
     viol = np.maximum(nlp.lo - Ax, Ax - nlp.hi)
     k = int(np.argmax(viol))
-    for name, a, b in nlp.groups:
-        if a <= k < b:
-            return name, k - a, float(max(viol[k], 0.0))
-    return "rows", k, float(max(viol[k], 0.0))
+    return (*group_row(nlp.groups, k, "rows"), float(max(viol[k], 0.0)))
 
 
 def solve(nlp: BandedNLP, x0: np.ndarray, tol: float = 1e-8, constr_tol: float = 1e-9,
@@ -262,13 +259,11 @@ def _solve(nlp: BandedNLP, x0: np.ndarray, tol: float, constr_tol: float, mu0: f
     free = strategy == "mehrotra"
     for it in range(max_iter + 1):
         rp = sign * Ax[row] - bound - s          # primal residual of the slack rows
-        rd = g - nlp.rows_t(per_row(sign * z))   # dual residual
+        rd, s_d, err_d, err_p, comp_max = _kkt(nlp, g, z, s, rp, per_row, sign)
         comp = s * z
-        s_d = max(S_MAX, float(z.sum()) / max(z.size, 1)) / S_MAX
         if not (np.isfinite(f) and np.all(np.isfinite(rd)) and np.all(np.isfinite(H))):
             return _result(x, "evaluation not finite", it, f, n_eval, t_eval, t_fact, (s, z))
-        err_d, err_p = float(np.abs(rd).max()) / s_d, float(np.abs(rp).max(initial=0.0))
-        if (err_d <= tol and comp.max(initial=0.0) <= tol * s_d and err_p <= constr_tol):
+        if (err_d <= tol and comp_max <= tol * s_d and err_p <= constr_tol):
             return _result(x, CONVERGED, it, f, n_eval, t_eval, t_fact, (s, z))
         if it == max_iter:
             break
@@ -330,7 +325,7 @@ def _solve(nlp: BandedNLP, x0: np.ndarray, tol: float, constr_tol: float, mu0: f
                 # of tiny slacks rejects good steps.
                 if kind == "corrected" and _kkt_error(
                         nlp, gt, z + ad * dz, st, (1 - ap) * rp, per_row, sign) <= (
-                        KKT_REDUCTION * max(err_d, err_p, float(comp.max(initial=0.0)) / s_d)):
+                        KKT_REDUCTION * max(err_d, err_p, comp_max / s_d)):
                     break
                 ap /= 2
             else:
@@ -371,14 +366,23 @@ def _factor(nlp: BandedNLP, H: np.ndarray, row: np.ndarray, s: np.ndarray, z: np
             raise FloatingPointError("the Newton matrix stays indefinite")
 
 
+def _kkt(nlp: BandedNLP, g: np.ndarray, z: np.ndarray, s: np.ndarray, rp: np.ndarray,
+         per_row: Callable[[np.ndarray], np.ndarray], sign: np.ndarray
+         ) -> tuple[np.ndarray, float, float, float, float]:
+    """What the termination test reads: the dual residual rd, IPOPT's scale s_d, the scaled
+    dual infeasibility, the primal infeasibility and the largest complementarity s z."""
+    s_d = max(S_MAX, float(z.sum()) / max(z.size, 1)) / S_MAX
+    rd = g - nlp.rows_t(per_row(sign * z))
+    return (rd, s_d, float(np.abs(rd).max()) / s_d, float(np.abs(rp).max(initial=0.0)),
+            float((s * z).max(initial=0.0)))
+
+
 def _kkt_error(nlp: BandedNLP, g: np.ndarray, z: np.ndarray, s: np.ndarray, rp: np.ndarray,
                per_row: Callable[[np.ndarray], np.ndarray], sign: np.ndarray) -> float:
     """The termination test's error: dual infeasibility and complementarity scaled by s_d,
     primal infeasibility."""
-    s_d = max(S_MAX, float(z.sum()) / max(z.size, 1)) / S_MAX
-    rd = g - nlp.rows_t(per_row(sign * z))
-    return max(float(np.abs(rd).max()) / s_d, float(np.abs(rp).max(initial=0.0)),
-               float((s * z).max(initial=0.0)) / s_d)
+    _, s_d, err_d, err_p, comp_max = _kkt(nlp, g, z, s, rp, per_row, sign)
+    return max(err_d, err_p, comp_max / s_d)
 
 
 def _merit(f: float, s: np.ndarray, r1: float, mu: float, nu: float) -> float:

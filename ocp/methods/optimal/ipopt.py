@@ -10,7 +10,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from ocp.methods.optimal.nlp import NLP, Outcome
+from ocp.methods.optimal.nlp import NLP, Outcome, group_row
 
 IPOPT_OPTIONS: dict[str, Any] = {
     "ipopt.print_level": 0,
@@ -40,10 +40,8 @@ def worst_constraint(nlp: NLP, x: np.ndarray, g: np.ndarray) -> tuple[str, int, 
         k = int(np.argmax(viol_x))
         return "bounds", k, float(max(viol_x[k], 0.0))
     k = int(np.argmax(viol_g))
-    for name, a, b in nlp.groups:
-        if a <= k < b:
-            return name, k - a, float(max(viol_g[k], 0.0))
-    return "g", k, float(viol_g[k])
+    name, row = group_row(nlp.groups, k, "g")
+    return name, row, float(max(viol_g[k], 0.0) if name != "g" else viol_g[k])
 
 
 def run(nlp: NLP, x0: np.ndarray, options: dict[str, Any] | None = None) -> Outcome:

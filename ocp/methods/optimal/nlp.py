@@ -131,6 +131,15 @@ def rate_rows(prob: Problem, n: int, h: float) -> tuple[list[ca.DM], list[np.nda
     return [sparse(r, c, v, m, n) for r, c, v, m in trips], bounds, names
 
 
+def group_row(groups: tuple[tuple[str, int, int], ...], k: int, default: str
+              ) -> tuple[str, int]:
+    """The group of row k and the row's index in it; (default, k) outside every group."""
+    for name, a, b in groups:
+        if a <= k < b:
+            return name, k - a
+    return default, k
+
+
 def row_groups(sizes: list[tuple[str, int]]) -> tuple[tuple[str, int, int], ...]:
     """(name, first row, end row) for consecutive groups of rows."""
     out, start = [], 0
