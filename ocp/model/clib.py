@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 import symbolic.generated
+from ocp.base import parallel
 from symbolic.generated import BOUND_NAMES, OCP_STAGE, PARAM_NAMES
 
 GENERATED = Path(symbolic.generated.__file__).parent
@@ -264,19 +265,24 @@ def windowed_intervals(X: np.ndarray, F: np.ndarray, d2: np.ndarray, branch: tup
                        step: float = 0.01, tol: float = 1e-9
                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """valid_intervals with each sample searched only within its own window (lo_s, hi_s): the
-    interval around d2 clipped to the window, (lo, hi, ok)."""
+    interval around d2 clipped to the window, (lo, hi, ok); the samples' chunks
+    (ocp.base.parallel) in parallel."""
     X, F = np.ascontiguousarray(X, float), np.ascontiguousarray(F, float)
     d2 = np.ascontiguousarray(d2, float)
     wlo, whi = (np.ascontiguousarray(np.broadcast_to(w, d2.shape), float) for w in window)
     n = _c_int("samples", d2.size, 0)
     _check_samples(X, F, n, p, b)
+    p, b = np.ascontiguousarray(p, float), np.ascontiguousarray(b, float)
     lo, hi = np.full(n, np.nan), np.full(n, np.nan)
     ok = np.zeros(n, dtype=np.intc)
-    status = ocp_stage_batch().headscan_ocp_windows(
-        n, ptr(X), ptr(F), ptr(d2), int(branch[0]), int(branch[1]),
-        ptr(np.ascontiguousarray(p, float)), ptr(np.ascontiguousarray(b, float)), ptr(wlo),
-        ptr(whi), step, tol, ptr(lo), ptr(hi), ok.ctypes.data_as(_I))
-    if status == BAD_ARGUMENT:
+
+    def chunk(s: slice) -> int:
+        return ocp_stage_batch().headscan_ocp_windows(
+            s.stop - s.start, ptr(X[s]), ptr(F[s]), ptr(d2[s]), int(branch[0]), int(branch[1]),
+            ptr(p), ptr(b), ptr(wlo[s]), ptr(whi[s]), step, tol, ptr(lo[s]), ptr(hi[s]),
+            ok[s].ctypes.data_as(_I))
+
+    if BAD_ARGUMENT in parallel.map_chunks(chunk, n):
         raise ValueError(f"headscan_valid_interval refused its arguments (branch "
                          f"{list(branch)}, step {step}, tol {tol}, b {b.tolist()})")
     return lo, hi, ok.astype(bool)
@@ -289,18 +295,27 @@ def spline_terms(c: np.ndarray, span: np.ndarray, bw: np.ndarray, w: np.ndarray,
     """headscan_ocp_spline: the spline NLP's criterion term at coefficients c, as (f, gradient,
     Hessian nonzeros, the criterion's second d2 derivative per sample): span (n,) int, bw
     (n, 4), w (n,), pos and pv (n, 10) C-contiguous (ocp.methods.optimal.spline.SplineEvaluator),
-    X (n, 4), F (n, 3)."""
+    X (n, 4), F (n, 3). The samples' chunks (ocp.base.parallel) are summed in chunk order."""
     c = np.ascontiguousarray(c, float)
-    n, m = span.size, c.size
-    terms, d2 = np.empty(3 * n), np.empty(n)
-    f, grad, hess = ctypes.c_double(), np.empty(m), np.empty(nnz)
-    rc = ocp_stage_batch().headscan_ocp_spline(
-        n, m, ptr(c), span.ctypes.data_as(_I), ptr(bw), ptr(w), pos.ctypes.data_as(_I),
-        ptr(pv), nnz, ptr(X), ptr(F), ptr(p), si, sj, ptr(terms), ptr(d2), ctypes.byref(f),
-        ptr(grad), ptr(hess))
-    if rc:
-        raise RuntimeError(f"headscan_ocp_spline failed with {rc}")
-    return f.value, grad, hess, terms[2 * n:]
+    m = c.size
+
+    def chunk(s: slice) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+        n = s.stop - s.start
+        terms, d2 = np.empty(3 * n), np.empty(n)
+        f, grad, hess = ctypes.c_double(), np.empty(m), np.empty(nnz)
+        rc = ocp_stage_batch().headscan_ocp_spline(
+            n, m, ptr(c), span[s].ctypes.data_as(_I), ptr(bw[s]), ptr(w[s]),
+            pos[s].ctypes.data_as(_I), ptr(pv[s]), nnz, ptr(X[s]), ptr(F[s]), ptr(p), si, sj,
+            ptr(terms), ptr(d2), ctypes.byref(f), ptr(grad), ptr(hess))
+        if rc:
+            raise RuntimeError(f"headscan_ocp_spline failed with {rc}")
+        return f.value, grad, hess, terms[2 * n:]
+
+    parts = parallel.map_chunks(chunk, span.size)
+    f, grad, hess, _ = parts[0]
+    for part in parts[1:]:
+        f, grad, hess = f + part[0], grad + part[1], hess + part[2]
+    return f, grad, hess, np.concatenate([part[3] for part in parts])
 
 
 def _check_samples(X: np.ndarray, F: np.ndarray, n: int, p: np.ndarray, b: np.ndarray) -> None:

@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from ocp.base import parallel
 from ocp.base.errors import UserError
 from ocp.base.files import atomic_path, write_text
 from ocp.base.progress import Progress
@@ -350,8 +351,9 @@ def client_for(scheduler: str | None, workers: int | None):
     # Linux only: fork is unsafe on macOS, where Python's default is spawn for that reason.
     method = "fork" if sys.platform.startswith("linux") else "spawn"
     with dask.config.set({"distributed.worker.multiprocessing-method": method}):
+        # One thread per worker, and one per case (parallel.ENV): the workers take the cores.
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                               dashboard_address=None)
+                               dashboard_address=None, env={parallel.ENV: "1"})
     return Client(cluster), cluster
 
 

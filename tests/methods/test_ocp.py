@@ -202,3 +202,20 @@ def test_loosened_rate_rows_are_caught_by_the_check(root, monkeypatch):
     sol = optimal.solve(plan(sc), sc)
     assert not sol.ok
     assert "check on every sample fails" in sol.status and "d2_speed" in sol.status
+
+
+def test_the_answer_does_not_depend_on_the_thread_count(scenario, monkeypatch):
+    """The default scenario's samples split into ocp.base.parallel's chunks: one thread and two
+    give the same d2 bit for bit, and the same iterations."""
+    from ocp.base import parallel
+
+    traj = plan(scenario)
+    runs = {}
+    for threads in ("1", "2"):
+        monkeypatch.setenv(parallel.ENV, threads)
+        runs[threads] = optimal.solve(traj, scenario)
+    one, two = runs["1"], runs["2"]
+    assert one.ok and two.ok and one.branch == two.branch
+    assert traj.samples >= parallel.MIN_SAMPLES  # the chunks were used
+    np.testing.assert_array_equal(one.d2, two.d2)
+    assert one.info["nlp_iterations"] == two.info["nlp_iterations"]

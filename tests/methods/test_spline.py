@@ -107,3 +107,43 @@ def test_evaluator_gradient_and_hessian_by_finite_differences(short_scenario):
         H = np.array(ca.DM(ev.S, ev.hessian_nonzeros(c, 1.0)).full())
         H = H + np.triu(H, 1).T
         np.testing.assert_allclose(H[:, j], gd, rtol=1e-5, atol=1e-4)
+
+
+def test_split_samples_give_the_unsplit_terms_on_any_thread_count(short_scenario, monkeypatch):
+    """clib.spline_terms and clib.windowed_intervals over the samples' chunks: the unsplit
+    call's values (sums to rounding), and bit for bit the same on one thread and on two."""
+    from ocp.base import parallel
+    from ocp.model import clib
+
+    traj = plan(short_scenario)
+    prob = statement(traj, short_scenario, (1, 1))
+    ev = SplineEvaluator(prob, 10)
+    c = quasi_interpolant(np.full(traj.samples, 0.4), 10, ev.m) + 0.01 * np.sin(np.arange(ev.m))
+    d2 = ev.d2(c)
+    window = (d2 - 0.05, d2 + 0.05)
+
+    def both():
+        terms = clib.spline_terms(c, *ev._c_args, ev.X, ev.F, ev.p, ev.si, ev.sj)
+        per = prob.per_sample
+        spans = clib.windowed_intervals(ev.X, ev.F, d2, per.branch, per.params, per.bounds,
+                                        window)
+        return terms, spans
+
+    monkeypatch.setattr(parallel, "MIN_SAMPLES", traj.samples + 1)
+    (f1, g1, h1, dd1), spans1 = both()
+    monkeypatch.setattr(parallel, "MIN_SAMPLES", 0)
+    results = {}
+    for threads in ("1", "2"):
+        monkeypatch.setenv(parallel.ENV, threads)
+        results[threads] = both()
+    (f, g, h, dd), spans = results["2"]
+    assert np.isclose(f, f1, rtol=1e-14, atol=0)
+    np.testing.assert_allclose(g, g1, rtol=1e-13, atol=1e-13 * np.abs(g1).max())
+    np.testing.assert_allclose(h, h1, rtol=1e-13, atol=1e-13 * np.abs(h1).max())
+    np.testing.assert_array_equal(dd, dd1)
+    for a, b in zip(spans, spans1, strict=True):
+        np.testing.assert_array_equal(a, b)
+    (fa, ga, ha, dda), spans_a = results["1"]
+    assert fa == f
+    for a, b in zip((ga, ha, dda, *spans_a), (g, h, dd, *spans), strict=True):
+        np.testing.assert_array_equal(a, b)

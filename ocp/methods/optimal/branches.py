@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from ocp.base import parallel
 from ocp.base.scenario import BRANCHES, Branch, Scenario
 from ocp.methods.optimal import solvers
 from ocp.methods.optimal.guess import Guess, initial_guess
@@ -27,9 +28,6 @@ from ocp.task.planner import Trajectory
 #: measured at most +1.8 % (guess.Guess;
 #: tests/methods/test_ocp.py::test_pruning_keeps_the_best_branch).
 PRUNE_MARGIN = 0.05
-#: Threads for the branches' DP guesses: the machine's two cores (measured 15 -> 8 ms on the
-#: default scenario's two feasible branches).
-GUESS_THREADS = 2
 
 
 def _failed(branch: Branch, traj: Trajectory, status: str, start: float) -> Solution:
@@ -60,8 +58,9 @@ def solve_branch(traj: Trajectory, scenario: Scenario, branch: Branch,
 
 def branch_guesses(traj: Trajectory, scenario: Scenario, branches: tuple[Branch, ...]
                    ) -> list[tuple[Branch, Guess | InfeasibleError, float]]:
-    """Each branch's DP guess (or why it has none) and its wall time [s], on GUESS_THREADS
-    threads: the DP's work is C calls and NumPy, which release the GIL."""
+    """Each branch's DP guess (or why it has none) and its wall time [s], on parallel.threads()
+    threads (measured 15 -> 8 ms on the default scenario's two feasible branches): the DP's work
+    is C calls and NumPy, which release the GIL."""
     def one(b: Branch) -> tuple[Branch, Guess | InfeasibleError, float]:
         t0 = time.perf_counter()
         try:
@@ -70,9 +69,9 @@ def branch_guesses(traj: Trajectory, scenario: Scenario, branches: tuple[Branch,
             guess = exc
         return b, guess, time.perf_counter() - t0
 
-    if len(branches) == 1:
-        return [one(branches[0])]
-    with ThreadPoolExecutor(max_workers=GUESS_THREADS) as pool:
+    if len(branches) == 1 or parallel.threads() == 1:
+        return [one(b) for b in branches]
+    with ThreadPoolExecutor(max_workers=parallel.threads()) as pool:
         return list(pool.map(one, branches))
 
 

@@ -1,0 +1,70 @@
+"""Batch calls over samples split into fixed chunks and run on a few threads: the one home of
+the toolkit's thread count.
+
+The C batch functions release the GIL (ctypes does), so their chunks run in parallel. The
+chunks are fixed (CHUNKS, whatever the thread count), so that what a caller sums over them, and
+so every result, is the same bit for bit on one thread as on two.
+"""
+
+from __future__ import annotations
+
+import itertools
+import os
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from typing import TypeVar
+
+from ocp.base.errors import UserError
+
+T = TypeVar("T")
+
+#: The sample ranges a batch call is split into.
+CHUNKS = 2
+#: Environment variable of the thread count (default: min(CHUNKS, cores)); 1 runs every chunk
+#: in the caller's thread, as a process that shares the cores with others should.
+ENV = "HEADSCAN_THREADS"
+#: Below this many samples a batch is not split: a thread's hand-off costs more.
+MIN_SAMPLES = 2000
+
+_pool: tuple[int, ThreadPoolExecutor] | None = None
+
+
+def threads() -> int:
+    """The thread count: $HEADSCAN_THREADS (a whole number >= 1), else min(CHUNKS, cores)."""
+    raw = os.environ.get(ENV, "")
+    try:
+        n = int(raw) if raw else min(CHUNKS, os.cpu_count() or 1)
+    except ValueError:
+        raise UserError(f"${ENV} = {raw!r} is not a whole number of threads") from None
+    if n < 1:
+        raise UserError(f"${ENV} = {raw!r}: at least 1 thread")
+    return n
+
+
+def chunks(n: int) -> list[slice]:
+    """CHUNKS contiguous ranges covering range(n), one if n < MIN_SAMPLES."""
+    if n < MIN_SAMPLES:
+        return [slice(0, n)]
+    edges = [n * k // CHUNKS for k in range(CHUNKS + 1)]
+    return [slice(a, b) for a, b in itertools.pairwise(edges)]
+
+
+def _executor() -> ThreadPoolExecutor:
+    """The process's pool; a forked child makes its own (it inherits the parent's pool but not
+    its threads, and would wait on them for ever)."""
+    global _pool
+    if _pool is None or _pool[0] != os.getpid():
+        _pool = (os.getpid(), ThreadPoolExecutor(max_workers=CHUNKS - 1,
+                                                 thread_name_prefix="headscan"))
+    return _pool[1]
+
+
+def map_chunks(fn: Callable[[slice], T], n: int) -> list[T]:
+    """fn on each of chunks(n), in order; the first in the caller's thread, the others on the
+    pool when threads() > 1."""
+    parts = chunks(n)
+    if len(parts) == 1 or threads() == 1:
+        return [fn(s) for s in parts]
+    futures = [_executor().submit(fn, s) for s in parts[1:]]
+    first = fn(parts[0])
+    return [first, *(f.result() for f in futures)]

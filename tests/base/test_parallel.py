@@ -1,0 +1,61 @@
+"""The chunked batch calls: a partition of the samples, in order, the same on any thread count,
+and safe in a forked child."""
+
+from __future__ import annotations
+
+import itertools
+import multiprocessing
+import threading
+
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from ocp.base import parallel
+from ocp.base.errors import UserError
+
+
+@given(st.integers(0, 100_000))
+def test_chunks_partition_the_samples_in_order(n):
+    parts = parallel.chunks(n)
+    assert parts[0].start == 0 and parts[-1].stop == n
+    assert all(a.stop == b.start for a, b in itertools.pairwise(parts))
+    assert len(parts) == (1 if n < parallel.MIN_SAMPLES else parallel.CHUNKS)
+    assert all(s.stop > s.start for s in parts) or n == 0
+
+
+@pytest.mark.parametrize("threads", ["1", "2"])
+def test_map_chunks_returns_each_chunk_in_order(monkeypatch, threads):
+    monkeypatch.setenv(parallel.ENV, threads)
+    n = 10 * parallel.MIN_SAMPLES + 3
+    seen = parallel.map_chunks(lambda s: (s, threading.current_thread().name), n)
+    assert [s for s, _ in seen] == parallel.chunks(n)
+    workers = {name for _, name in seen}
+    assert (len(workers) == 1) == (threads == "1")
+
+
+@pytest.mark.parametrize("raw", ["two", "0", "-1", "1.5"])
+def test_a_bad_thread_count_is_one_clear_error(monkeypatch, raw):
+    monkeypatch.setenv(parallel.ENV, raw)
+    with pytest.raises(UserError, match=parallel.ENV):
+        parallel.threads()
+
+
+def _child(queue) -> None:
+    queue.put(len(parallel.map_chunks(lambda s: s, 10 * parallel.MIN_SAMPLES)))
+
+
+@pytest.mark.skipif("fork" not in multiprocessing.get_all_start_methods(), reason="no fork")
+def test_a_forked_child_gets_its_own_pool(monkeypatch):
+    # The parent's pool has a thread; the child inherits the pool object without it.
+    monkeypatch.setenv(parallel.ENV, "2")
+    parallel.map_chunks(lambda s: s, 10 * parallel.MIN_SAMPLES)
+    ctx = multiprocessing.get_context("fork")
+    queue = ctx.Queue()
+    proc = ctx.Process(target=_child, args=(queue,))
+    proc.start()
+    proc.join(timeout=30)
+    if proc.is_alive():
+        proc.kill()
+        pytest.fail("the forked child waited on its parent's pool")
+    assert proc.exitcode == 0 and queue.get(timeout=5) == parallel.CHUNKS
