@@ -8,9 +8,10 @@ so every result, is the same bit for bit on one thread as on two.
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from concurrent.futures import ThreadPoolExecutor
 from typing import TypeVar
 
@@ -68,3 +69,17 @@ def map_chunks(fn: Callable[[slice], T], n: int) -> list[T]:
     futures = [_executor().submit(fn, s) for s in parts[1:]]
     first = fn(parts[0])
     return [first, *(f.result() for f in futures)]
+
+
+@contextlib.contextmanager
+def single_threaded() -> Iterator[None]:
+    """Within the block threads() is 1 (for a measurement against one thread)."""
+    old = os.environ.get(ENV)
+    os.environ[ENV] = "1"
+    try:
+        yield
+    finally:
+        if old is None:
+            del os.environ[ENV]
+        else:
+            os.environ[ENV] = old

@@ -252,6 +252,10 @@ def _bench_section(root: Path) -> list[str]:
               f"point: {r['ocp']['nlp_iterations']}) | "
               f"{ref['wall_s_median'] / r['pointwise']['wall_s_median']:.2f} |"]
              if (ref := r['ocp'].get('ipopt_reference')) else []),
+           *([f"| wall time, OCP on one thread ({one['meaning']}) [s] | | "
+              f"{one['wall_s_median']:.3f} (the same d2: {one['same_d2']}) | "
+              f"{r['ratios']['ocp_one_thread_wall_over_pointwise_wall']:.2f} |"]
+             if (one := r['ocp'].get('one_thread')) else []),
            f"| above the lower bound {r['lower_bound']['objective']:.2f} | "
            f"{r['lower_bound']['percent_above']['pointwise']:+.2f} % | "
            f"{r['lower_bound']['percent_above']['ocp']:+.2f} % | |"]

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from ocp.analysis.validation import lower_bound
+from ocp.base import parallel
 from ocp.base.files import write_json
 from ocp.base.progress import Progress
 from ocp.base.scenario import Scenario, load
@@ -90,6 +91,8 @@ def pointwise_vs_ocp(scenario: Scenario, repeats: int) -> dict[str, Any]:
     t_ocp, ocp = timed(lambda: optimal.solve(traj, scenario), repeats)
     fixed = replace(scenario, ocp=replace(scenario.ocp, branch=ocp.branch))
     t_fix, _ = timed(lambda: optimal.solve(traj, fixed), repeats)
+    with parallel.single_threaded():
+        t_one, one = timed(lambda: optimal.solve(traj, scenario), repeats)
     reference = replace(scenario, ocp=replace(scenario.ocp, solver="ipopt"))
     t_ref, ref = timed(lambda: optimal.solve(traj, reference), repeats)
     m_pw, m_ocp = measures(pw, traj, scenario), measures(ocp, traj, scenario)
@@ -115,6 +118,9 @@ def pointwise_vs_ocp(scenario: Scenario, repeats: int) -> dict[str, Any]:
             "d2_max_speed": m_ocp["d2_max_speed"], "d2_max_accel": m_ocp["d2_max_accel"],
             "branches": ocp.info.get("branches"),
             "fixed_branch_wall_s_median": median(t_fix),
+            "one_thread": {"wall_s_median": median(t_one), "status": one.status,
+                           "same_d2": bool(np.array_equal(one.d2, ocp.d2)),
+                           "meaning": f"the same solve with {parallel.ENV}=1"},
             "phases_s": {k: ocp.info.get(k) for k in ("guess_s", "intervals_s", "transcribe_s",
                                                       "build_s", "solve_s")},
             "breakdown": breakdown(ocp),
@@ -129,6 +135,7 @@ def pointwise_vs_ocp(scenario: Scenario, repeats: int) -> dict[str, Any]:
             "ocp_objective_over_pointwise": m_ocp["objective"] / m_pw["objective"],
             "ocp_wall_over_pointwise_wall": median(t_ocp) / median(t_pw),
             "ocp_wall_over_tuned_pointwise_wall": median(t_ocp) / median(t_pt),
+            "ocp_one_thread_wall_over_pointwise_wall": median(t_one) / median(t_pw),
         },
         "lower_bound": {
             "objective": bound,

@@ -44,7 +44,10 @@ Evaluate = Callable[[np.ndarray], tuple[float, np.ndarray, np.ndarray]]
 
 S_MAX = 100.0          # IPOPT's s_max for the scaled dual infeasibility and complementarity
 TAU_MIN = 0.99         # fraction to the boundary, at least
-ARMIJO = 1e-4          # sufficient decrease of the merit
+# Sufficient decrease of the merit: IPOPT's eta_phi. The slope's barrier part -mu sum ds/s
+# overstates the decrease where a tiny slack grows many times over; with 1e-4 the steps
+# near the solution were halved 10-13 times (clearance and ratings: 64 evaluations, 33 now).
+ARMIJO = 1e-8
 BACKTRACKS = 30        # halvings of the primal step before the line search gives up
 DELTA_FIRST, DELTA_MIN, DELTA_MAX = 1e-4, 1e-20, 1e40   # IPOPT's inertia correction
 ROUNDOFF = 10 * np.finfo(float).eps   # merit values this close (relative) compare equal
