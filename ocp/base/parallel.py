@@ -11,6 +11,7 @@ from __future__ import annotations
 import contextlib
 import itertools
 import os
+import threading
 from collections.abc import Callable, Iterator
 from concurrent.futures import ThreadPoolExecutor
 from typing import TypeVar
@@ -28,6 +29,7 @@ ENV = "HEADSCAN_THREADS"
 MIN_SAMPLES = 2000
 
 _pool: tuple[int, ThreadPoolExecutor] | None = None
+_local = threading.local()
 
 
 def threads() -> int:
@@ -51,22 +53,30 @@ def chunks(n: int) -> list[slice]:
 
 
 def _executor() -> ThreadPoolExecutor:
-    """The process's pool; a forked child makes its own (it inherits the parent's pool but not
-    its threads, and would wait on them for ever)."""
+    """The process's pool: CHUNKS threads, so that two callers at once (a notebook's threads,
+    say) each hand off a chunk. A forked child makes its own (it inherits the parent's pool
+    but not its threads, and would wait on them for ever)."""
     global _pool
     if _pool is None or _pool[0] != os.getpid():
-        _pool = (os.getpid(), ThreadPoolExecutor(max_workers=CHUNKS - 1,
+        _pool = (os.getpid(), ThreadPoolExecutor(max_workers=CHUNKS,
                                                  thread_name_prefix="headscan"))
     return _pool[1]
 
 
+def _in_pool(fn: Callable[[slice], T], s: slice) -> T:
+    # A chunk that splits again runs its parts in place: pool threads waiting on the pool
+    # could wait for ever.
+    _local.in_pool = True
+    return fn(s)
+
+
 def map_chunks(fn: Callable[[slice], T], n: int) -> list[T]:
     """fn on each of chunks(n), in order; the first in the caller's thread, the others on the
-    pool when threads() > 1."""
+    pool when threads() > 1 (in place when called from the pool)."""
     parts = chunks(n)
-    if len(parts) == 1 or threads() == 1:
+    if len(parts) == 1 or threads() == 1 or getattr(_local, "in_pool", False):
         return [fn(s) for s in parts]
-    futures = [_executor().submit(fn, s) for s in parts[1:]]
+    futures = [_executor().submit(_in_pool, fn, s) for s in parts[1:]]
     first = fn(parts[0])
     return [first, *(f.result() for f in futures)]
 

@@ -59,3 +59,22 @@ def test_a_forked_child_gets_its_own_pool(monkeypatch):
         proc.kill()
         pytest.fail("the forked child waited on its parent's pool")
     assert proc.exitcode == 0 and queue.get(timeout=5) == parallel.CHUNKS
+
+
+def test_a_chunk_that_splits_again_does_not_wait_on_the_pool(monkeypatch):
+    monkeypatch.setenv(parallel.ENV, "2")
+    n = 10 * parallel.MIN_SAMPLES
+    out: list = []
+
+    def outer(s: slice) -> int:
+        return sum(len(parallel.map_chunks(lambda t: t, n)) for _ in range(3))
+
+    # Two callers at once: both pool threads busy with chunks that split again.
+    callers = [threading.Thread(target=lambda: out.append(parallel.map_chunks(outer, n)))
+               for _ in range(2)]
+    for t in callers:
+        t.start()
+    for t in callers:
+        t.join(timeout=30)
+        assert not t.is_alive(), "the nested split waited on the pool"
+    assert out == [[3 * parallel.CHUNKS] * parallel.CHUNKS] * 2
