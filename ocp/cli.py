@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import sys
 from collections.abc import Callable
@@ -160,5 +161,14 @@ def main(argv: list[str] | None = None) -> int:
         return 130
 
 
+def entry() -> None:
+    """The `headscan` executable: main, then exit without a last collection of the process's
+    objects, which took 0.13-0.16 s of each `headscan solve` (gc.freeze leaves them to the
+    exit; atexit handlers still run)."""
+    code = main()
+    gc.freeze()
+    sys.exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()

@@ -98,3 +98,18 @@ def test_move_through_the_head_axis_is_exit_2(root, tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "passes" in err[0] and "axis" in err[0]
     assert not (tmp_path / "o").exists()
+
+
+def test_the_executable_exits_with_the_status_of_main(root):
+    """`python -m ocp.cli` (cli.entry, which freezes the collector before the exit): success is
+    0, bad input 2 with one line on stderr."""
+    import subprocess
+    import sys
+
+    cmd = [sys.executable, "-m", "ocp.cli", "points", str(root / "environment.toml")]
+    ok = subprocess.run(cmd, capture_output=True, text=True, cwd=root, check=False)
+    bad = subprocess.run([*cmd, "--set", "robot.L1=-1"], capture_output=True, text=True,
+                         cwd=root, check=False)
+    assert ok.returncode == 0 and "reachable d2" in ok.stdout
+    assert bad.returncode == 2
+    assert len(bad.stderr.strip().splitlines()) == 1 and "L1" in bad.stderr
