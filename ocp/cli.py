@@ -162,9 +162,12 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def entry() -> None:
-    """The `headscan` executable: main, then exit without a last collection of the process's
-    objects, which took 0.13-0.16 s of each `headscan solve` (gc.freeze leaves them to the
-    exit; atexit handlers still run)."""
+    """The `headscan` executable: main, with the objects of the imports so far left out of
+    the collector's work (gc.freeze: `headscan solve` collected for 82 ms, 60 ms so), and an
+    exit without a last collection of the process's objects, which took 0.13-0.16 s of each
+    run. Not in main, which a long-lived process (tests, a notebook) may call: there the
+    frozen garbage would stay."""
+    gc.freeze()
     code = main()
     gc.freeze()
     sys.exit(code)
