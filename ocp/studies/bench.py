@@ -378,11 +378,12 @@ SWEEP_PARAMS = ("robot.L1=1.15:1.5:8", "robot.payload_mass=0,1,2,3")  # 32 cases
 
 
 def sweep_speedup(env: str, overrides: list[str], quick: bool) -> dict[str, Any]:
-    """A 32-case sweep on a LocalCluster (one worker per core) against the same cases solved
-    one after another in this process; the cluster's start-up is included in its time."""
+    """A 32-case sweep on a LocalCluster (one worker per core) against the same sweep solved
+    one after another in this process (run_sweep's serial mode: the same checks, journal, CSV
+    and figure); the cluster's start-up is included in its time."""
     import tempfile
 
-    from ocp.studies.sweep import cases, parse_param, run_sweep, solve_case
+    from ocp.studies.sweep import cases, parse_param, run_sweep
 
     params = [parse_param(p) for p in SWEEP_PARAMS]
     grid = cases(params)
@@ -391,10 +392,10 @@ def sweep_speedup(env: str, overrides: list[str], quick: bool) -> dict[str, Any]
         grid = cases(params)
     base = tuple(overrides)
     env_abs = str(Path(env).resolve())
-    t0 = time.perf_counter()
-    serial = [solve_case(env_abs, base, c) for c in grid]
-    t_serial = time.perf_counter() - t0
     with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        serial = run_sweep(env_abs, base, params, Path(tmp) / "serial", quiet=True, serial=True)
+        t_serial = time.perf_counter() - t0
         t0 = time.perf_counter()
         rows = run_sweep(env_abs, base, params, Path(tmp) / "sweep", quiet=True)
         t_cluster = time.perf_counter() - t0

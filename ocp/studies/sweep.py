@@ -13,6 +13,7 @@ other inputs. sweep.csv and sweep.png are written (atomically) when the sweep en
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import csv
 import hashlib
 import io
@@ -21,6 +22,7 @@ import json
 import os
 import sys
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -359,9 +361,12 @@ def client_for(scheduler: str | None, workers: int | None):
 
 def run_sweep(env: str, base: tuple[str, ...], params: list[Param], out: Path,
               scheduler: str | None = None, workers: int | None = None, resume: bool = False,
-              quiet: bool = False, with_pointwise: bool = True) -> list[dict[str, Any]]:
+              quiet: bool = False, with_pointwise: bool = True, serial: bool = False
+              ) -> list[dict[str, Any]]:
     """Solve every case not yet in the journal; returns all rows in grid order. Every input
-    is checked, and the scheduler reached, before anything is written."""
+    is checked, and the scheduler reached, before anything is written. serial: the cases one
+    after another in this process, without a cluster (the bench's baseline: the same work and
+    outputs)."""
     check_workers(workers)
     grid = cases(params)
     digests = check_cases(env, base, grid, with_pointwise)
@@ -376,18 +381,11 @@ def run_sweep(env: str, base: tuple[str, ...], params: list[Param], out: Path,
     failures = sum(1 for r in done.values() if not r.get("ok"))
     prog.update(len(done), f", {failures} failed")
     if todo:
-        from distributed import as_completed
-
-        client, cluster = client_for(scheduler, workers)
-        try:
+        env_abs = str(Path(env).resolve())
+        with _solved(env_abs, base, todo, with_pointwise, scheduler, workers, serial) as rows:
             out.mkdir(parents=True, exist_ok=True)
             drop_torn_line(journal)
-            env_abs = str(Path(env).resolve())
-            futures = [client.submit(solve_case, env_abs, base, c, with_pointwise, pure=False,
-                                     key=f"case-{i}-{abs(hash(case_id(c)))}")
-                       for i, c in enumerate(todo)]
-            for fut in as_completed(futures):
-                row = fut.result()
+            for row in rows:
                 # The digest of the inputs checked here, unless the worker's own reading of the
                 # file (changed meanwhile) differs: then a resume will refuse the row.
                 row.setdefault(DIGEST, digests[row["case"]])
@@ -395,15 +393,34 @@ def run_sweep(env: str, base: tuple[str, ...], params: list[Param], out: Path,
                 done[row["case"]] = row
                 failures += 0 if row.get("ok") else 1
                 prog.update(len(done), f", {failures} failed")
-        finally:
-            client.close()
-            if cluster is not None:
-                cluster.close()
     rows = [done[case_id(c)] for c in grid]
     keys = [p.key for p in params]
     write_csv(out / "sweep.csv", rows, keys)
     plot(out / "sweep.png", rows, params)
     return rows
+
+
+@contextlib.contextmanager
+def _solved(env: str, base: tuple[str, ...], todo: list[tuple[str, ...]], with_pointwise: bool,
+            scheduler: str | None, workers: int | None, serial: bool
+            ) -> Iterator[Iterator[dict[str, Any]]]:
+    """The rows of the cases in ``todo`` as they finish: on the cluster (client_for), closed
+    on leaving, or (serial) solved here one after another."""
+    if serial:
+        yield (solve_case(env, base, c, with_pointwise) for c in todo)
+        return
+    from distributed import as_completed
+
+    client, cluster = client_for(scheduler, workers)
+    try:
+        futures = [client.submit(solve_case, env, base, c, with_pointwise, pure=False,
+                                 key=f"case-{i}-{abs(hash(case_id(c)))}")
+                   for i, c in enumerate(todo)]
+        yield (fut.result() for fut in as_completed(futures))
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
 
 
 def main(args) -> int:

@@ -35,6 +35,11 @@ def test_local_cluster_equals_serial(root, tmp_path):
         table = list(csv.DictReader(fh))
     assert [r["robot.L1"] for r in table] == ["1.2", "1.2", "1.3", "1.3"]
     assert (tmp_path / "out" / "sweep.png").read_bytes()[:4] == b"\x89PNG"
+    alone = run_sweep(env, BASE, params, tmp_path / "serial", quiet=True, serial=True)
+    assert [[r.get(k) for k in COMPARE] for r in alone] == [[r.get(k) for k in COMPARE]
+                                                            for r in rows]
+    assert read_journal(tmp_path / "serial" / "sweep.jsonl").keys() == {r["case"] for r in rows}
+    assert (tmp_path / "serial" / "sweep.png").read_bytes()[:4] == b"\x89PNG"
 
 
 def test_failing_case_is_a_row(root, tmp_path):
