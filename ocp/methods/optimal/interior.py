@@ -187,14 +187,16 @@ def solve(nlp: BandedNLP, x0: np.ndarray, tol: float = 1e-8, constr_tol: float =
 
 def model_phase(nlp: BandedNLP, x0: np.ndarray, g0: np.ndarray, H0: np.ndarray,
                 constr_tol: float, mu0: float) -> Result | None:
-    """The interior point (IPOPT's monotone rule) on min g0 (x - x0) + (x - x0) H0 (x - x0) / 2
-    over nlp's rows, stopped once the KKT error is within KAPPA_EPS mu0: the point on that
-    model's central path of mu0. None where H0 is not positive definite. Measured on the
-    default scenario: 7 cheap iterations, after which the NLP needs 7 instead of 14. H0 is
-    nlp.convex_model where given: on the 3 kg payload's branch [1, 2], where 644 samples curve
-    downwards at the guess, a shift of the Hessian to positive definite took more iterations
-    than no model phase, the spline's model with that curvature dropped 40 % fewer
-    evaluations."""
+    """The interior point on min g0 (x - x0) + (x - x0) H0 (x - x0) / 2 over nlp's rows,
+    stopped once the KKT error is within KAPPA_EPS mu0: the point on that model's central path
+    of mu0. None where H0 is not positive definite. Mehrotra's rule with its targets floored
+    at mu0: on the 3 kg payload 16 iterations against IPOPT's monotone rule's 41 (which
+    targets mu0 from the first step, so that the fraction to the boundary cut the steps to a
+    few per cent while the complementarity was 0.1-0.2), on the default scenario 6 against 7.
+    The NLP then needs 8 instead of 14 there. H0 is nlp.convex_model where given: on the 3 kg
+    payload's branch [1, 2], where 644 samples curve downwards at the guess, a shift of the
+    Hessian to positive definite took more iterations than no model phase, the spline's model
+    with that curvature dropped 40 % fewer evaluations."""
     Hc = np.array(H0, float)
     if not clib.band_factor(Hc.copy()):
         return None
@@ -205,7 +207,8 @@ def model_phase(nlp: BandedNLP, x0: np.ndarray, g0: np.ndarray, H0: np.ndarray,
         return float(g0 @ d + 0.5 * d @ Hd), g0 + Hd, Hc
 
     quad = replace(nlp, evaluate=model)
-    return _solve(quad, x0, KAPPA_EPS * mu0, constr_tol, mu0, MODEL_ITER, "monotone")
+    return _solve(quad, x0, KAPPA_EPS * mu0, constr_tol, mu0, MODEL_ITER, "mehrotra",
+                  mu_floor=mu0)
 
 
 def band_times(ab: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -224,9 +227,10 @@ def band_times(ab: np.ndarray, x: np.ndarray) -> np.ndarray:
 
 def _solve(nlp: BandedNLP, x0: np.ndarray, tol: float, constr_tol: float, mu0: float,
            max_iter: int, strategy: str, sz0: tuple[np.ndarray, np.ndarray] | None = None,
-           at_x0: tuple[float, np.ndarray, np.ndarray] | None = None) -> Result:
+           at_x0: tuple[float, np.ndarray, np.ndarray] | None = None,
+           mu_floor: float = MU_MIN) -> Result:
     """solve's interior point from x0, and from the slacks and multipliers sz0 if given
-    (at_x0: nlp.evaluate(x0) if the caller has it)."""
+    (at_x0: nlp.evaluate(x0) if the caller has it; mu_floor: the least barrier target)."""
     t_eval = t_fact = 0.0
     n_eval = 0
 
@@ -291,9 +295,9 @@ def _solve(nlp: BandedNLP, x0: np.ndarray, tol: float, constr_tol: float, mu0: f
         if free:
             _, _, ds_a, dz_a, ap, ad = direction(0.0, None, 1.0)
             mu_aff = float(((s + ap * ds_a) * (z + ad * dz_a)).mean()) if z.size else 0.0
-            target = max(MU_MIN, mu * (mu_aff / mu) ** 3 if mu > 0 else 0.0)
+            target = max(mu_floor, mu * (mu_aff / mu) ** 3 if mu > 0 else 0.0)
             kinds.append(("corrected", target, ds_a * dz_a))
-            mu_bar = max(MU_MIN, mu)   # the monotone rule's start if this step is rejected
+            mu_bar = max(mu_floor, mu)   # the monotone rule's start if this step is rejected
         else:
             # IPOPT's monotone rule: a smaller mu once the barrier problem is solved to
             # kappa_eps mu
