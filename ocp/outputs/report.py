@@ -310,7 +310,8 @@ def _bench_section(root: Path) -> list[str]:
     sw = b.get("sweep", {})
     if "speedup" in sw:
         parts = (f"Design-study sweep ({sw['cases']} cases, {', '.join(sw['params'])}):",
-                 f"{sw['serial_s']:.1f} s solved one after another,",
+                 f"{sw['serial_s']:.1f} s solved one after another in one process (the same",
+                 "sweep without a cluster: the same checks, journal, CSV and figure),",
                  f"{sw['local_cluster_s']:.1f} s on a Dask LocalCluster with {sw['workers']}",
                  f"workers (start-up included): speed-up {sw['speedup']:.2f}, same results:",
                  f"{sw['same_results']}.")
