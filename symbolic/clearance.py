@@ -34,8 +34,12 @@ NEWTON_STEPS steps give the clearance to 2e-15 m for the default head and to 5e-
 a / b from 1/100 to 100 (against the converged iteration; tests/symbolic/test_clearance.py
 checks 1e-9 m against a brute-force search). The candidate is w normalised, a point exactly on
 the ellipse, so an error along the tangent changes the distance only to second order.
-|z1| <= TINY (a point on the major axis) takes c = min(1, ratio z0 / (ratio - 1)),
-s = sqrt(1 - c^2), Eberly's closed form. A point on the rotation axis and the centre need no
+|z1| <= FLAT (a point on the major axis, to rounding) takes c = min(1, ratio z0 / (ratio - 1)),
+s = sqrt(1 - c^2), Eberly's closed form for z1 = 0: a point of the ellipse whose distance is
+within |z1| e1 <= 1e-16 e1 of the nearest one's. The iteration needs it: exactly at the
+evolute's cusp with 0 < z1 < 1e-27, where delta rounds to either side of 0 and the start lies
+orders of magnitude from the root, its four steps left the distance 2e-5 m off for a = 1 m,
+b = 1.001 m (a property test drew this in CI). A point on the rotation axis and the centre need no
 special case. Each quantity of an iteration is a symbol of its own (a step): as one expression
 the iteration would be a tree exponential in NEWTON_STEPS. An iteration costs 2 divisions and
 1 square root.
@@ -58,6 +62,8 @@ JOINT_CENTRE_FRAMES: tuple[int, ...] = (2, 3, 4)
 NEWTON_STEPS = 4
 #: Guard against zero denominators: far below any length that matters, and its cube is normal.
 TINY = sp.Float("1e-100")
+#: |z1| (in units of the minor semi-axis) at or below which a point is on the major axis.
+FLAT = sp.Float("1e-16")
 
 #: Assignments (symbol, expression) to evaluate in order, each using the symbols before it.
 Steps = list[tuple[sp.Symbol, sp.Expr]]
@@ -166,7 +172,7 @@ def arc_point(u: sp.Symbol, v: sp.Symbol, a: sp.Expr, b: sp.Expr, tag: str
     m, q, inv = terms(NEWTON_STEPS, sigma)
     w0, w1 = assign("w0", rz0 * m * inv), assign("w1", sign * z1 * q * inv)  # both in [-1, 1]
     scale = assign("scale", 1 / _max(sp.sqrt(w0**2 + w1**2), TINY))
-    flat = _le(sp.Abs(z1), TINY)
+    flat = _le(sp.Abs(z1), FLAT)
     c_flat = _min(1, rz0 / _max(ratio - 1, TINY))
     c = assign("c", where(flat, c_flat, w0 * scale))
     s = assign("s", where(flat, sp.sqrt(_max(0, 1 - c_flat**2)), w1 * scale))

@@ -15,7 +15,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from reference import brute_force
 
@@ -128,12 +128,27 @@ def test_known_values(scenario, point, expected):
 
 @settings(max_examples=400, deadline=None)
 @given(placed())
+@example(((1.0, 1.001, 0.0), [(-3.1708989951348633e-81, 0.001999000999000697), (-0.0, -2.002),
+                              (-0.0, -2.002)], 0.0))  # drawn in CI: the evolute's cusp
 def test_clearance_equals_brute_force(scenario, case):
     head, points, theta1 = case
     q, p = pose_through(points, theta1, scenario.robot.params())
     got = clearances(q, p, head)
     ref = [brute_force(r, z, head) for r, z in joint_centres(q, p)]
     np.testing.assert_allclose(got, ref, rtol=0, atol=TOL)
+
+
+@pytest.mark.parametrize("head", [(1.0, 1.001, 0.0), (1.0, 1.00001, 0.0), (1.0, 0.999, 0.0)])
+def test_clearance_at_the_evolute_cusp_off_the_axis_by_a_hair(scenario, head):
+    """The point CI's property test drew: exactly at the cusp of the evolute, (b^2 - a^2) / b
+    on the axis (or (a^2 - b^2) / a on the major axis), a tiny distance off it. The iteration
+    alone was 2e-5 m off there for a = 1, b = 1.001; symbolic/clearance.py's FLAT."""
+    a, b, d = head
+    for off in 10.0 ** -np.arange(100.0, 4.0, -3.7):
+        point = (off * a, (b * b - a * a) / b + d) if a < b else ((a * a - b * b) / a, off * b + d)
+        q, p = pose_through([point] * 3, 0.3, scenario.robot.params())
+        ref = [brute_force(r, z, head) for r, z in joint_centres(q, p)]
+        np.testing.assert_allclose(clearances(q, p, head), ref, rtol=0, atol=TOL)
 
 
 def test_clearances_equal_brute_force_at_random_poses(scenario):
