@@ -54,13 +54,27 @@ def chunks(n: int) -> list[slice]:
 
 def _executor() -> ThreadPoolExecutor:
     """The process's pool: CHUNKS threads, so that two callers at once (a notebook's threads,
-    say) each hand off a chunk. A forked child makes its own (it inherits the parent's pool
-    but not its threads, and would wait on them for ever)."""
+    say) each hand off a chunk. It is shut down before a fork (_shutdown_before_fork) and made
+    again on the next use; a child forked past Python's hooks makes its own too (it would
+    inherit the parent's pool but not its threads, and wait on them for ever)."""
     global _pool
     if _pool is None or _pool[0] != os.getpid():
         _pool = (os.getpid(), ThreadPoolExecutor(max_workers=CHUNKS,
                                                  thread_name_prefix="headscan"))
     return _pool[1]
+
+
+def _shutdown_before_fork() -> None:
+    # A process forks with no thread of the pool alive (the figure process of `headscan solve`,
+    # a sweep's forked workers): the child inherits no lock a pool thread might hold, and
+    # Python 3.12 no longer warns about forking a threaded process.
+    global _pool
+    if _pool is not None and _pool[0] == os.getpid():
+        _pool[1].shutdown(wait=True)
+    _pool = None
+
+
+os.register_at_fork(before=_shutdown_before_fork)
 
 
 def _in_pool(fn: Callable[[slice], T], s: slice) -> T:

@@ -78,3 +78,32 @@ def test_a_chunk_that_splits_again_does_not_wait_on_the_pool(monkeypatch):
         t.join(timeout=30)
         assert not t.is_alive(), "the nested split waited on the pool"
     assert out == [[3 * parallel.CHUNKS] * parallel.CHUNKS] * 2
+
+
+def _nothing() -> None:
+    pass
+
+
+@pytest.mark.skipif("fork" not in multiprocessing.get_all_start_methods(), reason="no fork")
+def test_no_pool_thread_is_alive_across_a_fork(monkeypatch):
+    monkeypatch.setenv(parallel.ENV, "2")
+    parallel.map_chunks(lambda s: s, 10 * parallel.MIN_SAMPLES)
+    assert any(t.name.startswith("headscan") for t in threading.enumerate())
+    proc = multiprocessing.get_context("fork").Process(target=_nothing)
+    proc.start()
+    proc.join(timeout=30)
+    assert proc.exitcode == 0
+    assert not any(t.name.startswith("headscan") for t in threading.enumerate())
+    assert len(parallel.map_chunks(lambda s: s, 10 * parallel.MIN_SAMPLES)) == parallel.CHUNKS
+
+
+def test_a_pool_recorded_by_another_process_is_not_used(monkeypatch):
+    """A child forked past Python's at-fork hooks holds its parent's pool: not used there."""
+    import os
+    from concurrent.futures import ThreadPoolExecutor
+
+    monkeypatch.setenv(parallel.ENV, "2")
+    stale = ThreadPoolExecutor(max_workers=1)
+    stale.shutdown()  # a submission to it raises
+    monkeypatch.setattr(parallel, "_pool", (os.getpid() + 1, stale))
+    assert len(parallel.map_chunks(lambda s: s, 10 * parallel.MIN_SAMPLES)) == parallel.CHUNKS
