@@ -315,6 +315,10 @@ def _bench_section(root: Path) -> list[str]:
                  f"{sw['local_cluster_s']:.1f} s on a Dask LocalCluster with {sw['workers']}",
                  f"workers (start-up included): speed-up {sw['speedup']:.2f}, same results:",
                  f"{sw['same_results']}.")
+        if "serial_one_thread_s" in sw:
+            parts += ("Solved one after another on one thread each (HEADSCAN_THREADS=1, as a",
+                      f"worker solves them): {sw['serial_one_thread_s']:.1f} s, speed-up",
+                      f"{sw['speedup_over_one_thread_serial']:.2f}.")
         ceil = sw.get("machine_ceiling")
         if ceil:
             parts += ("The same number of copies of a fixed CPU-bound kernel, run at once, take",

@@ -396,6 +396,12 @@ def sweep_speedup(env: str, overrides: list[str], quick: bool) -> dict[str, Any]
         t0 = time.perf_counter()
         serial = run_sweep(env_abs, base, params, Path(tmp) / "serial", quiet=True, serial=True)
         t_serial = time.perf_counter() - t0
+        # Each case as a worker solves it: one thread (the cases' own threads compete with the
+        # cluster's workers for the same cores).
+        with parallel.single_threaded():
+            t0 = time.perf_counter()
+            run_sweep(env_abs, base, params, Path(tmp) / "serial1", quiet=True, serial=True)
+            t_serial_one = time.perf_counter() - t0
         t0 = time.perf_counter()
         rows = run_sweep(env_abs, base, params, Path(tmp) / "sweep", quiet=True)
         t_cluster = time.perf_counter() - t0
@@ -405,6 +411,8 @@ def sweep_speedup(env: str, overrides: list[str], quick: bool) -> dict[str, Any]
     return {"cases": len(grid), "params": list(SWEEP_PARAMS) if not quick else "quick",
             "workers": os.cpu_count(), "serial_s": t_serial, "local_cluster_s": t_cluster,
             "speedup": t_serial / t_cluster, "same_results": same,
+            "serial_one_thread_s": t_serial_one,
+            "speedup_over_one_thread_serial": t_serial_one / t_cluster,
             "solved": sum(1 for r in rows if r["ok"]),
             "case_wall_s_sum": {"serial": sum(r["wall_s"] for r in serial),
                                 "local_cluster": sum(r["wall_s"] for r in rows)},
