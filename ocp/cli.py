@@ -9,6 +9,7 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
+from ocp.base import parallel
 from ocp.base.errors import UserError
 from ocp.base.scenario import Scenario, ScenarioError, load
 from ocp.task.planner import PlanningError
@@ -149,6 +150,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
     run: Callable[[argparse.Namespace], int] = args.run
     try:
+        parallel.threads()  # a bad $HEADSCAN_THREADS is refused before any work
         return run(args)
     except (ScenarioError, PlanningError) as exc:
         print(f"headscan: error: {exc}", file=sys.stderr)

@@ -113,3 +113,14 @@ def test_the_executable_exits_with_the_status_of_main(root):
     assert ok.returncode == 0 and "reachable d2" in ok.stdout
     assert bad.returncode == 2
     assert len(bad.stderr.strip().splitlines()) == 1 and "L1" in bad.stderr
+
+
+def test_a_bad_thread_count_is_refused_before_any_work(root, tmp_path, monkeypatch, capsys):
+    from ocp.base import parallel
+
+    monkeypatch.setenv(parallel.ENV, "many")
+    out = tmp_path / "out"
+    assert cli.main(["solve", str(root / "environment.toml"), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and parallel.ENV in err[0]
+    assert not out.exists()
