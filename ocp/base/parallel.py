@@ -90,7 +90,10 @@ def map_chunks(fn: Callable[[slice], T], n: int) -> list[T]:
     parts = chunks(n)
     if len(parts) == 1 or threads() == 1 or getattr(_local, "in_pool", False):
         return [fn(s) for s in parts]
-    futures = [_executor().submit(_in_pool, fn, s) for s in parts[1:]]
+    try:
+        futures = [_executor().submit(_in_pool, fn, s) for s in parts[1:]]
+    except RuntimeError:  # another thread forked meanwhile and shut the pool down
+        return [fn(s) for s in parts]
     first = fn(parts[0])
     return [first, *(f.result() for f in futures)]
 

@@ -107,3 +107,15 @@ def test_a_pool_recorded_by_another_process_is_not_used(monkeypatch):
     stale.shutdown()  # a submission to it raises
     monkeypatch.setattr(parallel, "_pool", (os.getpid() + 1, stale))
     assert len(parallel.map_chunks(lambda s: s, 10 * parallel.MIN_SAMPLES)) == parallel.CHUNKS
+
+
+def test_a_pool_shut_down_by_a_fork_meanwhile_runs_the_chunks_in_place(monkeypatch):
+    import os
+    from concurrent.futures import ThreadPoolExecutor
+
+    monkeypatch.setenv(parallel.ENV, "2")
+    closed = ThreadPoolExecutor(max_workers=1)
+    closed.shutdown()
+    monkeypatch.setattr(parallel, "_pool", (os.getpid(), closed))
+    n = 10 * parallel.MIN_SAMPLES
+    assert parallel.map_chunks(lambda s: s, n) == parallel.chunks(n)
