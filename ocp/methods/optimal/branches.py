@@ -69,9 +69,10 @@ def branch_guesses(traj: Trajectory, scenario: Scenario, branches: tuple[Branch,
             guess = exc
         return b, guess, time.perf_counter() - t0
 
-    if len(branches) == 1 or parallel.threads() == 1:
+    threads = parallel.threads()
+    if len(branches) == 1 or threads == 1:
         return [one(b) for b in branches]
-    with ThreadPoolExecutor(max_workers=parallel.threads()) as pool:
+    with ThreadPoolExecutor(max_workers=threads) as pool:
         return list(pool.map(one, branches))
 
 

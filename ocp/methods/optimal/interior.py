@@ -135,7 +135,6 @@ class Result:
     evaluate_s: float     # wall time inside nlp.evaluate
     factor_s: float       # wall time assembling and solving the band systems
     sz: tuple[np.ndarray, np.ndarray]   # the slacks and multipliers of the row sides
-    model_iterations: int = 0           # of them, on the quadratic model (solve)
 
 
 CONVERGED = "converged"
@@ -181,8 +180,7 @@ def solve(nlp: BandedNLP, x0: np.ndarray, tol: float = 1e-8, constr_tol: float =
     out = _solve(nlp, first.x, tol, constr_tol, mu0, max_iter, strategy, first.sz)
     return replace(out, iterations=out.iterations + first.iterations,
                    evaluations=out.evaluations + 1, evaluate_s=out.evaluate_s + t_model,
-                   factor_s=out.factor_s + first.factor_s + first.evaluate_s,
-                   model_iterations=first.iterations)
+                   factor_s=out.factor_s + first.factor_s + first.evaluate_s)
 
 
 def model_phase(nlp: BandedNLP, x0: np.ndarray, g0: np.ndarray, H0: np.ndarray,

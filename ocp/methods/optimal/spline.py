@@ -203,7 +203,7 @@ class SplineEvaluator:
         return self._cached
 
     def f(self, c: np.ndarray) -> float:
-        return self._criterion(c)[0] + self._smooth(c)[0]
+        return self.f_grad(c)[0]
 
     def f_grad(self, c: np.ndarray) -> tuple[float, np.ndarray]:
         f, grad, _, _ = self._criterion(c)
@@ -214,15 +214,18 @@ class SplineEvaluator:
     def S(self) -> ca.Sparsity:
         return self.hmap.S
 
+    def _hessian_band(self, c: np.ndarray) -> np.ndarray:
+        """The Hessian's lower band at c, flat (m * 4): the criterion's and the smoothness's."""
+        return self._criterion(c)[2] + self.hmap.g_band.ravel()
+
     def hessian_nonzeros(self, c: np.ndarray, lam_f: float) -> np.ndarray:
         """lam_f times the Hessian's nonzeros in S's order (IPOPT's)."""
-        return lam_f * (self._criterion(c)[2] + self.hmap.g_band.ravel())[self.hmap.s_index]
+        return lam_f * self._hessian_band(c)[self.hmap.s_index]
 
     def banded(self, c: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
         """f, its gradient and the lower band (m, 4) of its Hessian (interior.Evaluate)."""
-        f, grad, hess, _ = self._criterion(c)
-        sv, sg = self._smooth(c)
-        return f + sv, grad + sg, (hess + self.hmap.g_band.ravel()).reshape(self.m, 4)
+        f, grad = self.f_grad(c)
+        return f, grad, self._hessian_band(c).reshape(self.m, 4)
 
     def convex_hessian(self, c: np.ndarray) -> np.ndarray:
         """The band of B^T diag(w max(c'', 0)) B + 2 G: the Hessian with each sample's
