@@ -414,10 +414,165 @@ def c_source(functions: list[Generated], reduced: list[Eliminated]) -> tuple[str
                 body.append(f"    out[{k}] = {pr.doprint(e)};")
         body += _skip_blocks(pr, g, insides, [pr.doprint(e) for e in exprs], C_SKIP)
         body += ["}", ""]
-    protos += ["", "#endif", ""]
+    split_body, split_protos = c_split_source(functions, reduced)
+    body += split_body
+    protos += ["", *split_protos, "", "#endif", ""]
     code = "\n".join(body[4:])
     helpers = [h for h in C_HELPERS if h.split("(")[0].split()[-1] + "(" in code]
     return "\n".join([*body[:4], *helpers, *([""] if helpers else []), code]), "\n".join(protos)
+
+
+#: The functions the per-sample searches (ocp/model/c/headscan_grid.c) evaluate at many d2 of
+#: one sample, and per input the elements fixed within a sample (None: all of them). Each gets
+#: headscan_<name>_fixed, the temporaries of the fixed inputs alone, once per sample, and
+#: headscan_<name>_at, the rest at each d2: the same C expressions, so *_eval's values bit for
+#: bit, without recomputing the sample's atan2, sincos and sqrt at each d2. theta1 (q[0]) is
+#: the IGM's row 0, which needs no d2.
+SAMPLE_FIXED: dict[str, dict[str, tuple[int, ...] | None]] = {
+    "igm": {"X": None, "si": None, "sj": None, "p": None},
+    "criterion": {"q": (0,), "F": None, "p": None},
+    "static_torques": {"q": (0,), "F": None, "p": None},
+    "path_residuals": {"X": None, "F": None, "si": None, "sj": None, "p": None, "b": None},
+}
+
+Assign = tuple[sp.Symbol, sp.Expr]
+
+
+@dataclass(frozen=True)
+class FixedPart:
+    """What headscan_<name>_fixed computes: the temporaries (outside the skips) that need the
+    fixed inputs alone, the rows that need them alone, and the stored values: those rows, the
+    fixed temporaries the rest reads, and the calls (sin, sqrt, ...) of fixed arguments inside
+    the rest's expressions."""
+
+    temporaries: list[Assign]
+    varying: list[Assign]
+    rows: list[int]
+    stored: list[sp.Expr]
+
+
+def _is_call(e: sp.Basic) -> bool:
+    return isinstance(e, sp.Function) or (e.is_Pow and not e.exp.is_Integer)
+
+
+def _fixed_calls(exprs: list[sp.Basic], known: set[sp.Symbol]) -> list[sp.Expr]:
+    """The outermost calls in exprs whose arguments need ``known`` symbols alone, in order of
+    first appearance."""
+    found: list[sp.Expr] = []
+    todo = list(reversed([sp.sympify(e) for e in exprs]))
+    while todo:
+        e = todo.pop()
+        if _is_call(e) and e.free_symbols <= known:
+            if e not in found:
+                found.append(e)
+            continue
+        todo += reversed(e.args)
+    return found
+
+
+def _fixed_part(g: Generated, reps: list[Assign], exprs: list[sp.Expr],
+                fixed: dict[str, tuple[int, ...] | None]) -> FixedPart:
+    """Split g's code at the inputs ``fixed`` names (SAMPLE_FIXED): see FixedPart."""
+    known = {s for n, vec in g.inputs if n in fixed
+             for k, s in enumerate(vec) if fixed[n] is None or k in fixed[n]}
+    outside, insides = _split(g, reps, exprs)
+    still, varying = [], []
+    for sym, e in outside:
+        if e.free_symbols <= known:
+            still.append((sym, e))
+            known.add(sym)
+        else:
+            varying.append((sym, e))
+    skipped = {k for _, rows, _ in g.skips for k in rows}
+    rows = [k for k, e in enumerate(exprs)
+            if k not in skipped and sp.sympify(e).free_symbols <= known]
+    rest = _rest(g, varying, insides, exprs, rows)
+    calls = _fixed_calls(rest, known)
+    read = _used_symbols([], [_hoisted(e, calls) for e in rest])
+    temps = [sym for sym, _ in still if sym in read]
+    return FixedPart(still, varying, rows, [*(exprs[k] for k in rows), *temps, *calls])
+
+
+def _rest(g: Generated, varying: list[Assign], insides: list[list[Assign]],
+          exprs: list[sp.Expr], rows: list[int]) -> list[sp.Expr]:
+    """Every expression headscan_<name>_at evaluates."""
+    return [*(e for _, e in varying), *(e for inside in insides for _, e in inside),
+            *(e for k, e in enumerate(exprs) if k not in rows),
+            *(x for cond, _, value in g.skips for x in (cond, value))]
+
+
+def _hoisted(e: sp.Basic, calls: list[sp.Expr]) -> sp.Basic:
+    """e with each of calls replaced by a placeholder: what the rest reads besides pre."""
+    return sp.sympify(e).xreplace({c: sp.Dummy() for c in calls})
+
+
+class _AtPrinter(_CPrinter):
+    """The C printer, with the stored calls and temporaries read from pre. Only whole nodes are
+    replaced, so every other operation is printed, and evaluated, as in *_eval."""
+
+    def __init__(self, stored: dict[sp.Basic, int]) -> None:
+        super().__init__({"math_macros": {}})
+        self._stored = stored
+
+    def _print(self, expr, **kwargs) -> str:
+        at = self._stored.get(expr)
+        return f"pre[{at}]" if at is not None else super()._print(expr, **kwargs)
+
+
+def _c_loads(g: Generated, used: set[sp.Symbol]) -> list[str]:
+    """The C lines reading g's inputs that ``used`` holds, (void) for an input it does not."""
+    out = []
+    for n, vec in g.inputs:
+        if not any(s in used for s in vec):
+            out.append(f"    (void){n};")
+        elif n not in ("d2", "si", "sj"):
+            out += [f"    const double {s} = {n}[{k}];" for k, s in enumerate(vec) if s in used]
+    return out
+
+
+def c_split_source(functions: list[Generated], reduced: list[Eliminated]
+                   ) -> tuple[list[str], list[str]]:
+    """(body, prototypes): headscan_<name>_fixed and _at of each SAMPLE_FIXED function, with
+    HEADSCAN_<NAME>_NFIXED, the length of the array pre they share."""
+    pr = _CPrinter({"math_macros": {}})
+    body: list[str] = []
+    protos: list[str] = []
+    for g, (reps, exprs) in zip(functions, reduced, strict=True):
+        if g.name not in SAMPLE_FIXED:
+            continue
+        part = _fixed_part(g, reps, exprs, SAMPLE_FIXED[g.name])
+        size = len(part.stored)
+        sig = _c_signature(g)
+        fixed_sig = sig.replace("_eval(", "_fixed(").replace(", double *out)", ", double *pre)")
+        at_sig = sig.replace("_eval(", "_at(const double *pre, ")
+        protos += [f"#define HEADSCAN_{g.name.upper()}_NFIXED {size}",
+                   f"/* headscan_{g.name}_eval's part that needs the sample alone, into pre "
+                   f"({size}); the other inputs are not read. */", fixed_sig + ";",
+                   f"/* headscan_{g.name}_eval from the sample's pre. */", at_sig + ";"]
+        body += [f"/* headscan_{g.name}_eval's part that needs the sample alone. */",
+                 fixed_sig + " {",
+                 *_c_loads(g, _used_symbols(part.temporaries, part.stored)),
+                 *(f"    const double {s} = {pr.doprint(e)};" for s, e in part.temporaries),
+                 *(f"    pre[{i}] = {pr.doprint(e)};" for i, e in enumerate(part.stored)),
+                 "}", ""]
+        # The rows are copied whole; the temporaries and calls are read wherever they occur.
+        at = _AtPrinter({e: i for i, e in enumerate(part.stored) if i >= len(part.rows)})
+        _, insides = _split(g, reps, exprs)
+        rest = _rest(g, part.varying, insides, exprs, part.rows)
+        calls = [e for e in part.stored[len(part.rows):] if _is_call(e)]
+        used = _used_symbols([], [_hoisted(e, calls) for e in rest])
+        body += [f"/* headscan_{g.name}_eval from the sample's pre (headscan_{g.name}_fixed). */",
+                 at_sig + " {", *_c_loads(g, used),
+                 *(f"    const double {s} = {at.doprint(e)};" for s, e in part.varying)]
+        skipped = {k for _, skip_rows, _ in g.skips for k in skip_rows}
+        for k, e in enumerate(exprs):
+            if k in part.rows:
+                body.append(f"    out[{k}] = pre[{part.rows.index(k)}];")
+            elif k not in skipped:
+                body.append(f"    out[{k}] = {at.doprint(e)};")
+        body += _skip_blocks(at, g, insides, [at.doprint(e) for e in exprs], C_SKIP)
+        body += ["}", ""]
+    return body, protos
 
 
 OCP_STAGE = "headscan_ocp"

@@ -4,6 +4,7 @@ beat, and the certificate of the pointwise optimum."""
 from __future__ import annotations
 
 from collections.abc import Callable
+from concurrent.futures import Future
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -90,13 +91,21 @@ def branch_minimum_numpy(sc: SampleConstraints, X: np.ndarray, F: np.ndarray, gr
     return np.where(np.isfinite(c), d2, np.nan), c
 
 
+#: Runs a search elsewhere: concurrent.futures.Executor.submit's signature.
+Submit = Callable[..., Future]
+
+
 def global_minimum(per_sample: dict[Branch, SampleConstraints], X: np.ndarray, F: np.ndarray,
-                   search: Callable[..., tuple[np.ndarray, np.ndarray]] | None = None
-                   ) -> Optimum:
+                   search: Callable[..., tuple[np.ndarray, np.ndarray]] | None = None,
+                   submit: Submit | None = None) -> Optimum:
     """Per-sample global minimum over the given branches' valid sets (no rates, no smoothness);
-    ``search`` is branch_minimum (C, the default) or branch_minimum_numpy."""
+    ``search`` is branch_minimum (C, the default) or branch_minimum_numpy; with ``submit`` (an
+    executor's, not one this call runs on) the branches are searched there, concurrently."""
     search = search or branch_minimum
-    return best_of({b: search(sc, X, F) for b, sc in per_sample.items()})
+    if submit is None:
+        return best_of({b: search(sc, X, F) for b, sc in per_sample.items()})
+    jobs = {b: submit(search, sc, X, F) for b, sc in per_sample.items()}
+    return best_of({b: job.result() for b, job in jobs.items()})
 
 
 def best_of(per: dict[Branch, tuple[np.ndarray, np.ndarray]]) -> Optimum:

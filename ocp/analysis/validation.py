@@ -6,7 +6,14 @@ from typing import Any
 
 import numpy as np
 
-from ocp.analysis.optimum import Optimum, bound_constraints, global_minimum, reach_only, restrict
+from ocp.analysis.optimum import (
+    Optimum,
+    Submit,
+    bound_constraints,
+    global_minimum,
+    reach_only,
+    restrict,
+)
 from ocp.base.scenario import BRANCHES, Scenario
 from ocp.methods.solution import Solution
 from ocp.model.functions import evaluate
@@ -45,12 +52,15 @@ def perturbation(traj: Trajectory, sol: Solution, scenario: Scenario, draws: int
     }
 
 
-def iteration_minimum(traj: Trajectory, scenario: Scenario) -> Optimum:
+def iteration_minimum(traj: Trajectory, scenario: Scenario, submit: Submit | None = None
+                      ) -> Optimum:
     """Per-sample global minimum on every branch over the feasible set the iteration sees
     (reachability only, d2 within 1 m of the stroke): what certificate compares with. It needs
-    no solution, so a caller may compute it while the methods run."""
+    no solution, so a caller may compute it while the methods run (``submit``: see
+    optimum.global_minimum)."""
     lo, hi = scenario.limits.d2
-    return global_minimum(reach_only(scenario, BRANCHES, (lo - 1.0, hi + 1.0)), traj.X, traj.F)
+    return global_minimum(reach_only(scenario, BRANCHES, (lo - 1.0, hi + 1.0)), traj.X, traj.F,
+                          submit=submit)
 
 
 def certificate(traj: Trajectory, sol: Solution, scenario: Scenario,
@@ -78,11 +88,13 @@ def certificate(traj: Trajectory, sol: Solution, scenario: Scenario,
     return out
 
 
-def lower_bound(traj: Trajectory, scenario: Scenario) -> tuple[float, np.ndarray]:
+def lower_bound(traj: Trajectory, scenario: Scenario, submit: Submit | None = None
+                ) -> tuple[float, np.ndarray]:
     """Per-sample global minimum of the criterion over the stroke, the joint ranges and every
     branch, with no rate limits and no smoothness, and its time integral: no method can be below
-    it. Returns (integral [N^2 m^2 s], per-sample minimum [N^2 m^2])."""
-    cost = global_minimum(bound_constraints(scenario), traj.X, traj.F).cost
+    it. Returns (integral [N^2 m^2 s], per-sample minimum [N^2 m^2]); ``submit``: see
+    optimum.global_minimum."""
+    cost = global_minimum(bound_constraints(scenario), traj.X, traj.F, submit=submit).cost
     return float(np.trapezoid(cost, traj.t)), cost
 
 

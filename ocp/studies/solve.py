@@ -14,6 +14,7 @@ import numpy as np
 
 from ocp.analysis import validation
 from ocp.analysis.optimum import Optimum, peak_lower_bound
+from ocp.base import parallel
 from ocp.base.files import Staging
 from ocp.base.scenario import Scenario
 from ocp.methods import intuitive, optimal, pointwise
@@ -38,16 +39,19 @@ def solve_methods(traj: Trajectory, scenario: Scenario, methods: list[str], quie
     return {name: METHODS[name](traj, scenario, quiet) for name in methods}
 
 
-def early_analyses(pool: ThreadPoolExecutor, traj: Trajectory, scenario: Scenario,
-                   methods: list[str]) -> dict[str, Future]:
+def early_analyses(pool: ThreadPoolExecutor, searches: ThreadPoolExecutor, traj: Trajectory,
+                   scenario: Scenario, methods: list[str]) -> dict[str, Future]:
     """The analyses that need no solution, started on ``pool`` so that they run while the
-    methods do (their work is one C call per branch, which releases the GIL): the lower bound
-    (with the OCP) and the minimum the pointwise certificate compares with."""
+    methods do: the lower bound (with the OCP) and the minimum the pointwise certificate
+    compares with. Their work, one C call per branch (which releases the GIL), is queued on
+    ``searches``, so that its threads stay busy until the last branch of either is done."""
     early = {}
     if "ocp" in methods:
-        early["lower_bound"] = pool.submit(validation.lower_bound, traj, scenario)
+        early["lower_bound"] = pool.submit(validation.lower_bound, traj, scenario,
+                                           searches.submit)
     if "pointwise" in methods:
-        early["iteration_minimum"] = pool.submit(validation.iteration_minimum, traj, scenario)
+        early["iteration_minimum"] = pool.submit(validation.iteration_minimum, traj, scenario,
+                                                 searches.submit)
     return early
 
 
@@ -88,11 +92,12 @@ def solve_into(stage: Staging, scenario: Scenario, methods: list[str], quiet: bo
                make_figures: bool) -> tuple[dict[str, Any], list[str]]:
     """Plan, solve with each method, validate, and write the outputs into the staged folder."""
     traj = plan(scenario)
-    # The pool's threads end before report_into forks the figure process. matplotlib is
+    # The pools' threads end before report_into forks the figure process. matplotlib is
     # imported meanwhile, once: the forked process inherits it.
-    with ThreadPoolExecutor(max_workers=3) as pool:
+    with (ThreadPoolExecutor(max_workers=3) as pool,
+          ThreadPoolExecutor(max_workers=parallel.threads()) as searches):
         plotting = pool.submit(figures.pyplot) if make_figures else None
-        early = early_analyses(pool, traj, scenario, methods)
+        early = early_analyses(pool, searches, traj, scenario, methods)
         sols = solve_methods(traj, scenario, methods, quiet)
         analyses = {name: job.result() for name, job in early.items()}
         if plotting is not None:

@@ -44,4 +44,25 @@ void headscan_dh_table_eval(const double *q, const double *p, double *out);
 /* x5 in F0: direction of the last link. out: 3x1. */
 void headscan_probe_axis_eval(const double *q, const double *p, double *out);
 
+#define HEADSCAN_IGM_NFIXED 7
+/* headscan_igm_eval's part that needs the sample alone, into pre (7); the other inputs are not read. */
+void headscan_igm_fixed(const double *X, double d2, double si, double sj, const double *p, double *pre);
+/* headscan_igm_eval from the sample's pre. */
+void headscan_igm_at(const double *pre, const double *X, double d2, double si, double sj, const double *p, double *out);
+#define HEADSCAN_STATIC_TORQUES_NFIXED 6
+/* headscan_static_torques_eval's part that needs the sample alone, into pre (6); the other inputs are not read. */
+void headscan_static_torques_fixed(const double *q, const double *F, const double *p, double *pre);
+/* headscan_static_torques_eval from the sample's pre. */
+void headscan_static_torques_at(const double *pre, const double *q, const double *F, const double *p, double *out);
+#define HEADSCAN_CRITERION_NFIXED 6
+/* headscan_criterion_eval's part that needs the sample alone, into pre (6); the other inputs are not read. */
+void headscan_criterion_fixed(const double *q, const double *F, const double *p, double *pre);
+/* headscan_criterion_eval from the sample's pre. */
+void headscan_criterion_at(const double *pre, const double *q, const double *F, const double *p, double *out);
+#define HEADSCAN_PATH_RESIDUALS_NFIXED 21
+/* headscan_path_residuals_eval's part that needs the sample alone, into pre (21); the other inputs are not read. */
+void headscan_path_residuals_fixed(const double *X, const double *F, double d2, double si, double sj, const double *p, const double *b, double *pre);
+/* headscan_path_residuals_eval from the sample's pre. */
+void headscan_path_residuals_at(const double *pre, const double *X, const double *F, double d2, double si, double sj, const double *p, const double *b, double *out);
+
 #endif

@@ -10,6 +10,8 @@ bracket by about sqrt(eps) of the cell).
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
+
 import numpy as np
 import pytest
 from conftest import SHORT
@@ -102,3 +104,16 @@ def test_certificate_branches_come_from_one_search(short_scenario, traj):
     for a, b in ((mine.cost, alone.cost), (mine.d2, alone.d2), (mine.branch, alone.branch)):
         assert np.array_equal(a, b, equal_nan=True)
     assert np.all(everywhere.cost <= mine.cost)
+
+
+def test_branches_searched_on_a_pool_give_the_serial_minimum(short_scenario, traj):
+    """global_minimum with ``submit`` (what `headscan solve` does while the methods run) is the
+    serial search, whichever branch finishes first."""
+    per = optimum.bound_constraints(short_scenario)
+    serial = optimum.global_minimum(per, traj.X, traj.F)
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        pooled = optimum.global_minimum(per, traj.X, traj.F, submit=pool.submit)
+    for a, b in ((serial.cost, pooled.cost), (serial.d2, pooled.d2),
+                 (serial.branch, pooled.branch)):
+        assert np.array_equal(a, b, equal_nan=True)
+    assert list(pooled.per_branch) == list(per)

@@ -2,13 +2,21 @@
 
 from __future__ import annotations
 
+import ctypes
+import re
+
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from ocp.base.scenario import BRANCHES
-from ocp.model import clib
+from ocp.methods.problem import sample_constraints
+from ocp.model import cgrid, clib
 from ocp.model.functions import function
 from symbolic.codegen import GENERATED, derive
+from symbolic.generated import BOUND_NAMES, PARAM_NAMES
+from symbolic.generated.model import SHAPES
 
 
 @pytest.mark.slow
@@ -99,3 +107,60 @@ def test_c_pointwise_step_is_eq26(lib, scenario):
         expected = q + Jp @ (K * (Xd - X)) + (np.eye(5) - Jp @ J) @ (k0 * dw)
         np.testing.assert_allclose(got, expected, rtol=1e-10, atol=1e-12)
 
+
+
+#: The split functions' signatures after pre: for each input, "v" a vector, "s" a scalar.
+SPLIT_INPUTS = {"igm": "vsssv", "criterion": "vvv", "static_torques": "vvv",
+                "path_residuals": "vvsssvv"}
+
+
+def _nfixed(name: str) -> int:
+    header = (GENERATED / "headscan_model.h").read_text()
+    return int(re.search(rf"#define HEADSCAN_{name.upper()}_NFIXED (\d+)", header).group(1))
+
+
+def _call(fn, kinds: str, args: list, out: np.ndarray, pre: np.ndarray | None = None) -> None:
+    conv = [clib.ptr(a) if k == "v" else ctypes.c_double(a)
+            for k, a in zip(kinds, args, strict=True)]
+    fn(*([clib.ptr(pre)] if pre is not None else []), *conv, clib.ptr(out))
+
+
+def _split_inputs(name: str, scenario, rng) -> tuple[list, list]:
+    """(inputs, what *_fixed gets): the varying inputs (d2; q[1:] for the pose functions)
+    replaced by NaN, which *_fixed must not read."""
+    p = scenario.robot.params() * rng.uniform(0.8, 1.2, len(PARAM_NAMES))
+    X = np.array([rng.uniform(-1.5, 1.5), rng.uniform(-1.5, 1.5), rng.uniform(1.0, 2.2),
+                  rng.uniform(-1.5, 1.5)])
+    F = rng.uniform(-30, 30, 3) * rng.integers(0, 2)
+    d2, si, sj = rng.uniform(-0.5, 1.8), rng.choice([-1.0, 1.0]), rng.choice([-1.0, 1.0])
+    if name == "igm":
+        return [X, d2, si, sj, p], [X, np.nan, si, sj, p]
+    if name in ("criterion", "static_torques"):
+        q = rng.uniform(-3, 3, 5)
+        blind = q.copy()
+        blind[1:] = np.nan
+        return [q, F, p], [blind, F, p]
+    b = sample_constraints(scenario, (1, 1)).bounds.copy()
+    if rng.integers(0, 2):  # the torque and clearance rows on, else skipped
+        b[BOUND_NAMES.index("tau3_max"):BOUND_NAMES.index("clearance_min") + 1] = (
+            rng.uniform(1, 20), rng.uniform(1, 20), rng.uniform(0.5, 5), rng.uniform(0, 0.1))
+    return [X, F, d2, si, sj, p, b], [X, F, np.nan, si, sj, p, b]
+
+
+@settings(max_examples=300, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), name=st.sampled_from(sorted(SPLIT_INPUTS)))
+def test_split_functions_give_the_eval_bit_for_bit_without_reading_the_varying_inputs(
+        seed, name, scenario):
+    """headscan_<name>_fixed then _at (the grid search's per-sample split, SAMPLE_FIXED)
+    equals headscan_<name>_eval exactly, with *_fixed blind to d2 and the pose's q[1:]."""
+    lib = cgrid.library()
+    rng = np.random.default_rng(seed)
+    args, blind = _split_inputs(name, scenario, rng)
+    kinds = SPLIT_INPUTS[name]
+    n_out = int(np.prod(SHAPES[name]))
+    whole, split = np.full(n_out, 7.0), np.full(n_out, -7.0)
+    pre = np.full(_nfixed(name), np.nan)
+    _call(getattr(lib, f"headscan_{name}_eval"), kinds, args, whole)
+    _call(getattr(lib, f"headscan_{name}_fixed"), kinds, blind, pre)
+    _call(getattr(lib, f"headscan_{name}_at"), kinds, args, split, pre)
+    assert np.array_equal(whole.view(np.int64), split.view(np.int64)), (name, whole, split)

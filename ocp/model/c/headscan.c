@@ -181,12 +181,13 @@ int headscan_pointwise_trajectory(int n, const double *X, int i, const double *F
     return failed;
 }
 
-/* 1 where every per-sample constraint row (headscan_path_residuals_eval) is <= 0. */
-static int pose_valid(const double *X, const double *F, double d2, double si, double sj,
-                      const double *p, const double *b) {
+/* 1 where every per-sample constraint row (headscan_path_residuals_eval) is <= 0; pre: the
+ * sample's headscan_path_residuals_fixed, computed once for all its d2. */
+static int pose_valid(const double *pre, const double *X, const double *F, double d2, double si,
+                      double sj, const double *p, const double *b) {
     double r[HEADSCAN_NRESIDUAL];
     int k;
-    headscan_path_residuals_eval(X, F, d2, si, sj, p, b, r);
+    headscan_path_residuals_at(pre, X, F, d2, si, sj, p, b, r);
     for (k = 0; k < HEADSCAN_NRESIDUAL; ++k)
         if (!(r[k] <= 0.0)) return 0;
     return 1;
@@ -195,8 +196,9 @@ static int pose_valid(const double *X, const double *F, double d2, double si, do
 /* From a valid d2 towards `limit`: the last valid point before the first invalid step. At most
  * HEADSCAN_MAX_MARCH + 1 steps (the points d2 + k step, k = 1, 2, ...), then a bisection that
  * halves a finite interval and stops at adjacent doubles. */
-static double march(const double *X, const double *F, double d2, double limit, double si,
-                    double sj, const double *p, const double *b, double step, double tol) {
+static double march(const double *pre, const double *X, const double *F, double d2,
+                    double limit, double si, double sj, const double *p, const double *b,
+                    double step, double tol) {
     double dir = limit > d2 ? 1.0 : -1.0, good = d2, bad = limit;
     double shortest = fabs(limit - d2) / HEADSCAN_MAX_MARCH; /* inf for a huge stroke: fine */
     long k;
@@ -205,12 +207,12 @@ static double march(const double *X, const double *F, double d2, double limit, d
     for (k = 1;; ++k) {
         double next = d2 + dir * ((double)k * step);
         if (k > HEADSCAN_MAX_MARCH || dir * (next - limit) >= 0.0) {
-            if (pose_valid(X, F, limit, si, sj, p, b)) return limit;
+            if (pose_valid(pre, X, F, limit, si, sj, p, b)) return limit;
             bad = limit;
             break;
         }
         if (next == good) continue; /* step below the resolution of doubles at d2 */
-        if (!pose_valid(X, F, next, si, sj, p, b)) {
+        if (!pose_valid(pre, X, F, next, si, sj, p, b)) {
             bad = next;
             break;
         }
@@ -221,7 +223,7 @@ static double march(const double *X, const double *F, double d2, double limit, d
     for (halvings = 0; halvings < 2200 && fabs(bad - good) > tol; ++halvings) {
         double mid = 0.5 * good + 0.5 * bad; /* no overflow for |good|, |bad| near DBL_MAX */
         if (mid == good || mid == bad) break; /* adjacent doubles: tol below the resolution */
-        if (pose_valid(X, F, mid, si, sj, p, b))
+        if (pose_valid(pre, X, F, mid, si, sj, p, b))
             good = mid;
         else
             bad = mid;
@@ -257,10 +259,12 @@ static int interval_arguments(int i, int j, const double *p, const double *b, do
 static int interval(const double *X, const double *F, double d2, double si, double sj,
                     const double *p, const double *b, double d2_min, double d2_max, double step,
                     double tol, double *lo, double *hi) {
+    double pre[HEADSCAN_PATH_RESIDUALS_NFIXED];
+    headscan_path_residuals_fixed(X, F, d2, si, sj, p, b, pre);
     /* NaN d2 fails pose_valid: every residual row is NaN. */
-    if (d2 < d2_min || d2 > d2_max || !pose_valid(X, F, d2, si, sj, p, b)) return 1;
-    *lo = march(X, F, d2, d2_min, si, sj, p, b, step, tol);
-    *hi = march(X, F, d2, d2_max, si, sj, p, b, step, tol);
+    if (d2 < d2_min || d2 > d2_max || !pose_valid(pre, X, F, d2, si, sj, p, b)) return 1;
+    *lo = march(pre, X, F, d2, d2_min, si, sj, p, b, step, tol);
+    *hi = march(pre, X, F, d2, d2_max, si, sj, p, b, step, tol);
     return 0;
 }
 

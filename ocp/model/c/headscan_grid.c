@@ -15,9 +15,11 @@
 
 #include "headscan_model.c"
 
-/* One sample on one branch, with what decides its validity (SampleConstraints.valid). Copies,
- * not pointers into the caller's arrays: the compiler then knows that no store in the search
- * changes them, and computes what depends on the sample alone once per sample. */
+/* One sample on one branch, with what decides its validity (SampleConstraints.valid), and the
+ * parts of the model that need the sample alone, computed once per sample (the generated
+ * headscan_*_fixed; symbolic/codegen.py SAMPLE_FIXED): a grid point then costs two atan2 and
+ * three sincos, not three and five, and a reach test no libm call at all. The compiler did not
+ * hoist them itself (libm calls under a condition stay in the loop). */
 typedef struct {
     double X[4], F[3], p[HEADSCAN_NPARAM], b[HEADSCAN_NBOUND];
     double si, sj, lo, hi;
@@ -25,16 +27,19 @@ typedef struct {
     int path;              /* 1: rows of path_residuals, 0: of pose_residuals at the pose
                             * (the caller flags none of the rows beyond those) */
     const double *ratings; /* NULL: the criterion; else max_i |tau_i| / ratings[i] */
+    /* The generated functions' parts that need the sample alone (headscan_*_fixed). */
+    double igm[HEADSCAN_IGM_NFIXED], criterion[HEADSCAN_CRITERION_NFIXED];
+    double torques[HEADSCAN_STATIC_TORQUES_NFIXED], residuals[HEADSCAN_PATH_RESIDUALS_NFIXED];
 } Sample;
 
 /* Row 0 (reach) of the residuals the sample's validity reads, and nothing else of them. */
 static double reach_row(const Sample *s, double d2) {
     double q[6], r[HEADSCAN_NRESIDUAL];
     if (s->path) {
-        headscan_path_residuals_eval(s->X, s->F, d2, s->si, s->sj, s->p, s->b, r);
+        headscan_path_residuals_at(s->residuals, s->X, s->F, d2, s->si, s->sj, s->p, s->b, r);
         return r[0];
     }
-    headscan_igm_eval(s->X, d2, s->si, s->sj, s->p, q);
+    headscan_igm_at(s->igm, s->X, d2, s->si, s->sj, s->p, q);
     headscan_pose_residuals_eval(q, q + 5, s->b, r);
     return r[0];
 }
@@ -49,18 +54,18 @@ static int reachable(const Sample *s, double d2) {
 static double reachable_cost(const Sample *s, double d2) {
     double q[6], r[HEADSCAN_NRESIDUAL] = {0}, tau[3], c;
     int k;
-    headscan_igm_eval(s->X, d2, s->si, s->sj, s->p, q);
+    headscan_igm_at(s->igm, s->X, d2, s->si, s->sj, s->p, q);
     if (s->path)
-        headscan_path_residuals_eval(s->X, s->F, d2, s->si, s->sj, s->p, s->b, r);
+        headscan_path_residuals_at(s->residuals, s->X, s->F, d2, s->si, s->sj, s->p, s->b, r);
     else
         headscan_pose_residuals_eval(q, q + 5, s->b, r); /* its rows first; the rest stay 0 */
     for (k = 0; k < HEADSCAN_NRESIDUAL; ++k)
         if (s->rows[k] && !(r[k] <= 0.0)) return INFINITY;
     if (!s->ratings) {
-        headscan_criterion_eval(q, s->F, s->p, &c);
+        headscan_criterion_at(s->criterion, q, s->F, s->p, &c);
         return c;
     }
-    headscan_static_torques_eval(q, s->F, s->p, tau);
+    headscan_static_torques_at(s->torques, q, s->F, s->p, tau);
     c = fabs(tau[0] / s->ratings[0]);
     for (k = 1; k < 3; ++k) {
         double v = fabs(tau[k] / s->ratings[k]);
@@ -148,14 +153,23 @@ static int sample_setup(Sample *smp, double si, double sj, const double *p, cons
     return 0;
 }
 
-/* Sample s of X (n x 4) and F (n x 3) into smp; 1 if it equals sample s - 1 (a dwell). */
+/* Sample s of X (n x 4) and F (n x 3) into smp, with its fixed parts; 1 if it equals sample
+ * s - 1 (a dwell). theta1 is the IGM's at any d2 (its row 0 needs none). */
 static int sample_at(Sample *smp, const double *X, const double *F, int s) {
     const size_t at = (size_t)s;
+    double q[6];
     if (s > 0 && !memcmp(X + 4 * at, X + 4 * (at - 1), sizeof smp->X) &&
         !memcmp(F + 3 * at, F + 3 * (at - 1), sizeof smp->F))
         return 1;
     memcpy(smp->X, X + 4 * at, sizeof smp->X);
     memcpy(smp->F, F + 3 * at, sizeof smp->F);
+    headscan_igm_fixed(smp->X, smp->lo, smp->si, smp->sj, smp->p, smp->igm);
+    headscan_igm_at(smp->igm, smp->X, smp->lo, smp->si, smp->sj, smp->p, q);
+    headscan_criterion_fixed(q, smp->F, smp->p, smp->criterion);
+    headscan_static_torques_fixed(q, smp->F, smp->p, smp->torques);
+    if (smp->path)
+        headscan_path_residuals_fixed(smp->X, smp->F, smp->lo, smp->si, smp->sj, smp->p, smp->b,
+                                      smp->residuals);
     return 0;
 }
 
