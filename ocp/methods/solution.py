@@ -65,23 +65,47 @@ def limit_report(prob: Problem, d2: np.ndarray) -> dict[str, Any]:
     }
 
 
-def clearance_report(sol: Solution, traj: Trajectory, scenario: Scenario) -> dict[str, Any]:
+@dataclass(frozen=True)
+class Along:
+    """What the measures, tables and figures read along a solution, computed once."""
+
+    tau: np.ndarray        # (3, N) static torques tau3..tau5 [N m] (eq. 23)
+    clearance: np.ndarray  # (3, N) clearances of joints 3-5 from the head [m], positive inside
+
+    @property
+    def least_clearance(self) -> np.ndarray:
+        """(N,) the least of the three [m]."""
+        return self.clearance.min(axis=0)
+
+
+def along(sol: Solution, traj: Trajectory, scenario: Scenario) -> Along:
+    """The torques and clearances along sol."""
+    p = scenario.robot.params()
+    return Along(torques(sol.Q, traj.F, p), clearances(sol.Q, p, scenario.head))
+
+
+def clearance_report(sol: Solution, traj: Trajectory, scenario: Scenario,
+                     c: np.ndarray | None = None) -> dict[str, Any]:
     """The least clearance of joints 3-5 from the head, where and which joint, and whether a
-    joint left the head."""
-    c = clearances(sol.Q, scenario.robot.params(), scenario.head)
+    joint left the head; c: the clearances (3, N) if already computed (Along.clearance)."""
+    if c is None:
+        c = clearances(sol.Q, scenario.robot.params(), scenario.head)
     k = int(np.argmin(c.min(axis=0)))
     return {"min_clearance_m": float(c[:, k].min()),
             "min_clearance_joint": int(3 + c[:, k].argmin()),
             "min_clearance_at": traj.describe(k), "outside_head": bool(c.min() < 0)}
 
 
-def measures(sol: Solution, traj: Trajectory, scenario: Scenario) -> dict[str, Any]:
-    """The summary.json entry of one method (status only if it produced no trajectory)."""
+def measures(sol: Solution, traj: Trajectory, scenario: Scenario, on: Along | None = None
+             ) -> dict[str, Any]:
+    """The summary.json entry of one method (status only if it produced no trajectory); on:
+    along(sol, ...) if already computed."""
     if not np.isfinite(sol.Q).all():
         return {"status": sol.status, "ok": sol.ok, "branch": list(sol.branch),
                 "wall_s": sol.wall_s, **sol.info}
     p = scenario.robot.params()
-    tau = torques(sol.Q, traj.F, p)
+    on = on if on is not None else along(sol, traj, scenario)
+    tau = on.tau
     prob = statement(traj, scenario, sol.branch)
     peak = np.abs(tau).max(axis=1)
     out: dict[str, Any] = {
@@ -91,7 +115,7 @@ def measures(sol: Solution, traj: Trajectory, scenario: Scenario) -> dict[str, A
         "peak_torque_Nm": [float(x) for x in peak],
         # The peak objective's value: max_i |tau_i| / tau_i_max (1 N m where no rating).
         "peak_over_rating": float((peak / prob.ratings()).max()),
-        **clearance_report(sol, traj, scenario),
+        **clearance_report(sol, traj, scenario, on.clearance),
         "wall_s": sol.wall_s,
         "status": sol.status,
         "ok": sol.ok,

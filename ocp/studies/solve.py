@@ -19,8 +19,8 @@ from ocp.base.files import Staging
 from ocp.base.scenario import Scenario
 from ocp.methods import intuitive, optimal, pointwise
 from ocp.methods.problem import statement
-from ocp.methods.solution import Solution, measures
-from ocp.model.poses import clearances, criterion, torques
+from ocp.methods.solution import Along, Solution, along, measures
+from ocp.model.poses import criterion
 from ocp.outputs import figures
 from ocp.outputs.tables import trajectory_table, write_csv
 from ocp.task.planner import Trajectory, plan
@@ -123,20 +123,22 @@ def report_into(stage: Staging, traj: Trajectory, sols: dict[str, Solution],
         "methods": {},
     }
     failures = []
+    ons = {name: along(sol, traj, scenario) for name, sol in sols.items()
+           if sol.ok or np.isfinite(sol.Q).all()}
     for name, sol in sols.items():
-        summary["methods"][name] = measures(sol, traj, scenario)
+        summary["methods"][name] = measures(sol, traj, scenario, ons.get(name))
         if not sol.ok:
             failures.append(f"{name}: {sol.status}")
     case = figures.case_label(scenario)
     # The figures of the solutions alone are drawn by another process meanwhile.
-    wait = start_drawing(stage, solution_figures(traj, sols, scenario, case) if make_figures
-                         else [])
+    wait = start_drawing(stage, solution_figures(traj, sols, ons, scenario, case)
+                         if make_figures else [])
     try:
         late: list[Job] = []
-        _analyse_into(stage, traj, sols, scenario, quiet, make_figures, early, summary, case,
-                      late)
+        _analyse_into(stage, traj, sols, ons, scenario, quiet, make_figures, early, summary,
+                      case, late)
         if make_figures:
-            late += criterion_figure(traj, sols, scenario, case, summary.get("lower_bound"))
+            late += criterion_figure(traj, sols, ons, case, summary.get("lower_bound"))
         for name, draw in late:
             stage.write(name, draw)
     except BaseException:
@@ -147,19 +149,18 @@ def report_into(stage: Staging, traj: Trajectory, sols: dict[str, Solution],
 
 
 def _analyse_into(stage: Staging, traj: Trajectory, sols: dict[str, Solution],
-                  scenario: Scenario, quiet: bool, make_figures: bool, early: dict[str, Any],
-                  summary: dict[str, Any], case: str, late: list[Job]) -> None:
+                  ons: dict[str, Along], scenario: Scenario, quiet: bool, make_figures: bool,
+                  early: dict[str, Any], summary: dict[str, Any], case: str, late: list[Job]
+                  ) -> None:
     """The CSVs, the validation and the bounds into summary; the figures they need to late."""
-    p = scenario.robot.params()
     for name, sol in sols.items():
         if sol.ok:
-            tau = torques(sol.Q, traj.F, p)
-            least = clearances(sol.Q, p, scenario.head).min(axis=0)
-            stage.write(f"trajectory_{name}.csv", lambda path, s=sol, t=tau, c=least: write_csv(
-                path, trajectory_table(traj.t, traj.X, s.Q, t, traj.F, c)))
+            stage.write(f"trajectory_{name}.csv", lambda path, s=sol, on=ons[name]: write_csv(
+                path, trajectory_table(traj.t, traj.X, s.Q, on.tau, traj.F,
+                                       on.least_clearance)))
     if "pointwise" in sols and sols["pointwise"].ok:
-        summary["validation"] = validate_pointwise(traj, sols, scenario, late, case,
-                                                   make_figures, quiet,
+        summary["validation"] = validate_pointwise(traj, sols, ons["pointwise"], scenario,
+                                                   late, case, make_figures, quiet,
                                                    early.get("iteration_minimum"))
     if "ocp" in sols:
         summary["lower_bound"] = lower_bound(traj, scenario, summary, early.get("lower_bound"))
@@ -171,12 +172,12 @@ def _analyse_into(stage: Staging, traj: Trajectory, sols: dict[str, Solution],
                            "d2 of the sample allows (rates ignored): no trajectory is lower"}
 
 
-def validate_pointwise(traj: Trajectory, sols: dict[str, Solution], scenario: Scenario,
-                       jobs: list[Job], case: str, make_figures: bool, quiet: bool,
-                       everywhere: Optimum | None = None) -> dict[str, Any]:
-    """The report's validation of the pointwise optimum and the certificates (against
-    ``everywhere``, validation.iteration_minimum, if already computed); Figs. 9 and 12 are
-    appended to ``jobs``."""
+def validate_pointwise(traj: Trajectory, sols: dict[str, Solution], on: Along,
+                       scenario: Scenario, jobs: list[Job], case: str, make_figures: bool,
+                       quiet: bool, everywhere: Optimum | None = None) -> dict[str, Any]:
+    """The report's validation of the pointwise optimum (``on``: along it) and the certificates
+    (against ``everywhere``, validation.iteration_minimum, if already computed); Figs. 9 and 12
+    are appended to ``jobs``."""
     sol = sols["pointwise"]
     p = scenario.robot.params()
     pert = validation.perturbation(traj, sol, scenario)
@@ -192,9 +193,8 @@ def validate_pointwise(traj: Trajectory, sols: dict[str, Solution], scenario: Sc
         crit = criterion(sol.Q, traj.F, p)
         jobs.append(("fig09_perturbation.png", lambda path: figures.fig09_perturbation(
             traj, crit, pert["_cost"], case, pert["samples_beaten"], path)))
-        static = torques(sol.Q, traj.F, p)
         jobs.append(("fig12_static_vs_dynamic.png", lambda path: figures.fig12_static_vs_dynamic(
-            traj, static, dyn["_dynamic"], case, dyn, path)))
+            traj, on.tau, dyn["_dynamic"], case, dyn, path)))
     return out
 
 
@@ -243,13 +243,13 @@ def _draw_all(paths: list[tuple[Path, Callable[[Path], Any]]]) -> None:
         draw(path)
 
 
-def solution_figures(traj: Trajectory, sols: dict[str, Solution], scenario: Scenario, case: str
-                     ) -> list[Job]:
+def solution_figures(traj: Trajectory, sols: dict[str, Solution], ons: dict[str, Along],
+                     scenario: Scenario, case: str) -> list[Job]:
     """Figs. 10-11 (pointwise against intuitive), the three-way comparison of d2 and torques,
-    the clearance and the peak torques: the figures that need the solutions alone."""
-    p = scenario.robot.params()
+    the clearance and the peak torques: the figures that need the solutions alone (ons: along
+    each of them)."""
     ok = {n: s for n, s in sols.items() if s.ok}
-    tau = {n: torques(s.Q, traj.F, p) for n, s in ok.items()}
+    tau = {n: ons[n].tau for n in ok}
     jobs: list[Job] = []
     pair = [n for n in ("pointwise", "intuitive") if n in ok]
     if pair:
@@ -268,7 +268,7 @@ def solution_figures(traj: Trajectory, sols: dict[str, Solution], scenario: Scen
             traj, {n: tau[n] for n in names},
             f"Torques and criterion of the three methods ({case})", path)))
     if ok:
-        least = {n: clearances(s.Q, p, scenario.head).min(axis=0) for n, s in ok.items()}
+        least = {n: ons[n].least_clearance for n in ok}
         jobs.append(("clearance.png", lambda path: figures.fig_clearance(
             traj, least, scenario.limits.head_clearance,
             f"Least clearance of joints 3-5 from the head ({case})", path)))
@@ -280,15 +280,14 @@ def solution_figures(traj: Trajectory, sols: dict[str, Solution], scenario: Scen
     return jobs
 
 
-def criterion_figure(traj: Trajectory, sols: dict[str, Solution], scenario: Scenario, case: str,
-                     bound: dict[str, Any] | None = None) -> list[Job]:
+def criterion_figure(traj: Trajectory, sols: dict[str, Solution], ons: dict[str, Along],
+                     case: str, bound: dict[str, Any] | None = None) -> list[Job]:
     """The criterion over time of the three methods and the lower bound, with the OCP."""
-    p = scenario.robot.params()
     ok = {n: s for n, s in sols.items() if s.ok}
     if "ocp" not in ok:
         return []
     names = [n for n in ("intuitive", "pointwise", "ocp") if n in ok]
-    crit = {n: np.sum(torques(ok[n].Q, traj.F, p) ** 2, axis=0) for n in names}
+    crit = {n: np.sum(ons[n].tau ** 2, axis=0) for n in names}
     if bound is not None and bound["objective"] is not None:
         crit["lower bound"] = bound["_cost"]
     return [("ocp_criterion.png", lambda path: figures.fig_criterion(
