@@ -530,11 +530,58 @@ def _c_loads(g: Generated, used: set[sp.Symbol]) -> list[str]:
     return out
 
 
+#: Row subsets of SAMPLE_FIXED functions with an _at of their own: headscan_<name>_<subset>_at
+#: evaluates those rows alone (the rest of out is not written). The reach test of a grid
+#: search reads row 0 of path_residuals, which needs none of the clearances.
+SAMPLE_ROWS: dict[str, tuple[tuple[str, tuple[int, ...]], ...]] = {
+    "path_residuals": (("reach", (0,)),),
+}
+
+
+def _c_fixed_function(g: Generated, part: FixedPart, sig: str) -> list[str]:
+    """headscan_<name>_fixed: the fixed temporaries, and the stored values into pre."""
+    pr = _CPrinter({"math_macros": {}})
+    return [f"/* headscan_{g.name}_eval's part that needs the sample alone. */", sig + " {",
+            *_c_loads(g, _used_symbols(part.temporaries, part.stored)),
+            *(f"    const double {s} = {pr.doprint(e)};" for s, e in part.temporaries),
+            *(f"    pre[{i}] = {pr.doprint(e)};" for i, e in enumerate(part.stored)),
+            "}", ""]
+
+
+def _c_at_function(g: Generated, part: FixedPart, reps: list[Assign], exprs: list[sp.Expr],
+                   sig: str, only: tuple[int, ...] | None = None) -> list[str]:
+    """headscan_<name>_at from pre: every row, or the rows ``only`` (none of them skipped)
+    with the temporaries they need."""
+    # The rows are copied whole; the temporaries and calls are read wherever they occur.
+    at = _AtPrinter({e: i for i, e in enumerate(part.stored) if i >= len(part.rows)})
+    calls = [e for e in part.stored[len(part.rows):] if _is_call(e)]
+    _, insides = _split(g, reps, exprs)
+    skipped = {k for _, skip_rows, _ in g.skips for k in skip_rows}
+    rows = [k for k in range(len(exprs)) if k not in skipped and (only is None or k in only)]
+    if only is None:
+        varying, blocks = part.varying, insides
+        rest = _rest(g, varying, insides, exprs, part.rows)
+    else:
+        need = _needs(dict(part.varying), [exprs[k] for k in rows if k not in part.rows])
+        varying, blocks = [a for a in part.varying if a[0] in need], []
+        rest = [*(e for _, e in varying), *(exprs[k] for k in rows if k not in part.rows)]
+    used = _used_symbols([], [_hoisted(e, calls) for e in rest])
+    out = [f"/* headscan_{g.name}_eval from the sample's pre (headscan_{g.name}_fixed)"
+           f"{'' if only is None else f', rows {list(only)} alone'}. */", sig + " {",
+           *_c_loads(g, used), *(f"    const double {s} = {at.doprint(e)};" for s, e in varying)]
+    for k in rows:
+        out.append(f"    out[{k}] = pre[{part.rows.index(k)}];" if k in part.rows
+                   else f"    out[{k}] = {at.doprint(exprs[k])};")
+    if blocks:
+        out += _skip_blocks(at, g, blocks, [at.doprint(e) for e in exprs], C_SKIP)
+    return [*out, "}", ""]
+
+
 def c_split_source(functions: list[Generated], reduced: list[Eliminated]
                    ) -> tuple[list[str], list[str]]:
-    """(body, prototypes): headscan_<name>_fixed and _at of each SAMPLE_FIXED function, with
-    HEADSCAN_<NAME>_NFIXED, the length of the array pre they share."""
-    pr = _CPrinter({"math_macros": {}})
+    """(body, prototypes): headscan_<name>_fixed and _at of each SAMPLE_FIXED function (and
+    the SAMPLE_ROWS subsets), with HEADSCAN_<NAME>_NFIXED, the length of the array pre they
+    share."""
     body: list[str] = []
     protos: list[str] = []
     for g, (reps, exprs) in zip(functions, reduced, strict=True):
@@ -549,29 +596,12 @@ def c_split_source(functions: list[Generated], reduced: list[Eliminated]
                    f"/* headscan_{g.name}_eval's part that needs the sample alone, into pre "
                    f"({size}); the other inputs are not read. */", fixed_sig + ";",
                    f"/* headscan_{g.name}_eval from the sample's pre. */", at_sig + ";"]
-        body += [f"/* headscan_{g.name}_eval's part that needs the sample alone. */",
-                 fixed_sig + " {",
-                 *_c_loads(g, _used_symbols(part.temporaries, part.stored)),
-                 *(f"    const double {s} = {pr.doprint(e)};" for s, e in part.temporaries),
-                 *(f"    pre[{i}] = {pr.doprint(e)};" for i, e in enumerate(part.stored)),
-                 "}", ""]
-        # The rows are copied whole; the temporaries and calls are read wherever they occur.
-        at = _AtPrinter({e: i for i, e in enumerate(part.stored) if i >= len(part.rows)})
-        _, insides = _split(g, reps, exprs)
-        rest = _rest(g, part.varying, insides, exprs, part.rows)
-        calls = [e for e in part.stored[len(part.rows):] if _is_call(e)]
-        used = _used_symbols([], [_hoisted(e, calls) for e in rest])
-        body += [f"/* headscan_{g.name}_eval from the sample's pre (headscan_{g.name}_fixed). */",
-                 at_sig + " {", *_c_loads(g, used),
-                 *(f"    const double {s} = {at.doprint(e)};" for s, e in part.varying)]
-        skipped = {k for _, skip_rows, _ in g.skips for k in skip_rows}
-        for k, e in enumerate(exprs):
-            if k in part.rows:
-                body.append(f"    out[{k}] = pre[{part.rows.index(k)}];")
-            elif k not in skipped:
-                body.append(f"    out[{k}] = {at.doprint(e)};")
-        body += _skip_blocks(at, g, insides, [at.doprint(e) for e in exprs], C_SKIP)
-        body += ["}", ""]
+        body += _c_fixed_function(g, part, fixed_sig)
+        body += _c_at_function(g, part, reps, exprs, at_sig)
+        for subset, only in SAMPLE_ROWS.get(g.name, ()):
+            sub_sig = at_sig.replace("_at(", f"_{subset}_at(")
+            protos += [f"/* headscan_{g.name}_at's rows {list(only)} alone. */", sub_sig + ";"]
+            body += _c_at_function(g, part, reps, exprs, sub_sig, only)
     return body, protos
 
 

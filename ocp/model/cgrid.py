@@ -40,7 +40,7 @@ def library() -> ctypes.CDLL:
                                "the grid search")
     lib = ctypes.CDLL(str(path))
     lib.headscan_grid_minimum.restype = _INT
-    lib.headscan_grid_minimum.argtypes = [*_COMMON, _INT, _D, ctypes.c_char_p, _D, _D]
+    lib.headscan_grid_minimum.argtypes = [*_COMMON, _INT, _D, _D, _D]
     lib.headscan_grid_costs.restype = _INT
     lib.headscan_grid_costs.argtypes = [*_COMMON, _D, _D]
     return lib
@@ -82,9 +82,7 @@ def grid_minimum(X: np.ndarray, F: np.ndarray, signs: tuple[float, float], p: np
     args, (r, _keep) = _common(X, F, signs, p, b, rows, path, stroke, grid, ratings)
     n, size = args[0], args[11]
     d2, cost = np.empty(n), np.empty(n)
-    scratch = ctypes.create_string_buffer(max(size, 1))
-    status = library().headscan_grid_minimum(*args, int(steps), r, scratch, clib.ptr(d2),
-                                             clib.ptr(cost))
+    status = library().headscan_grid_minimum(*args, int(steps), r, clib.ptr(d2), clib.ptr(cost))
     if status:
         raise ValueError(f"headscan_grid_minimum refused its arguments (signs {signs}, "
                          f"{size} grid points, {steps} steps)")

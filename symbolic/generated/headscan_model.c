@@ -2040,3 +2040,17 @@ void headscan_path_residuals_at(const double *pre, const double *X, const double
         out[14] = clearance_min - ((larger(t72, smaller(o4_v, o4_u*o4_u*t64 + o4_v*o4_v*t65 - 1)) <= 0) ? (t73) : (-t73));
     }
 }
+
+/* headscan_path_residuals_eval from the sample's pre (headscan_path_residuals_fixed), rows [0] alone. */
+void headscan_path_residuals_reach_at(const double *pre, const double *X, const double *F, double d2, double si, double sj, const double *p, const double *b, double *out) {
+    (void)X;
+    (void)F;
+    (void)sj;
+    const double L4 = p[3];
+    const double c4_max = b[0];
+    const double t5 = L4*pre[6] + d2 - si*pre[16];
+    const double t6 = t5*t5;
+    const double t10 = -pre[12] - t6 + pre[9];
+    const double t13 = t10*pre[11];
+    out[0] = -c4_max + (1.0/2.0)*fabs(t13);
+}

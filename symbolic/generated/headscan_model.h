@@ -64,5 +64,7 @@ void headscan_criterion_at(const double *pre, const double *q, const double *F, 
 void headscan_path_residuals_fixed(const double *X, const double *F, double d2, double si, double sj, const double *p, const double *b, double *pre);
 /* headscan_path_residuals_eval from the sample's pre. */
 void headscan_path_residuals_at(const double *pre, const double *X, const double *F, double d2, double si, double sj, const double *p, const double *b, double *out);
+/* headscan_path_residuals_at's rows [0] alone. */
+void headscan_path_residuals_reach_at(const double *pre, const double *X, const double *F, double d2, double si, double sj, const double *p, const double *b, double *out);
 
 #endif

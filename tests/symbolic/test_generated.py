@@ -14,7 +14,7 @@ from ocp.base.scenario import BRANCHES
 from ocp.methods.problem import sample_constraints
 from ocp.model import cgrid, clib
 from ocp.model.functions import function
-from symbolic.codegen import GENERATED, derive
+from symbolic.codegen import GENERATED, SAMPLE_ROWS, derive
 from symbolic.generated import BOUND_NAMES, PARAM_NAMES
 from symbolic.generated.model import SHAPES
 
@@ -164,3 +164,10 @@ def test_split_functions_give_the_eval_bit_for_bit_without_reading_the_varying_i
     _call(getattr(lib, f"headscan_{name}_fixed"), kinds, blind, pre)
     _call(getattr(lib, f"headscan_{name}_at"), kinds, args, split, pre)
     assert np.array_equal(whole.view(np.int64), split.view(np.int64)), (name, whole, split)
+    for subset, rows in SAMPLE_ROWS.get(name, ()):
+        alone = np.full(n_out, -9.0)
+        _call(getattr(lib, f"headscan_{name}_{subset}_at"), kinds, args, alone, pre)
+        rows = list(rows)
+        assert np.array_equal(whole[rows].view(np.int64), alone[rows].view(np.int64)), subset
+        assert np.all(np.delete(alone, rows) == -9.0), f"{subset} wrote other rows"
+

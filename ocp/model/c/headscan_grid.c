@@ -8,9 +8,11 @@
  * -fno-math-errno (libm's results are unchanged, only errno is not set), the compiler may then
  * drop what a caller never reads: the reach test of a grid point reads row 0 of the residuals
  * alone, which needs c4 and not the joint angles, so the atan2s of an unreachable pose are never
- * computed. Samples equal to the previous one (a dwell) are copied, not searched again. */
+ * computed (and path_residuals' reach row alone is headscan_path_residuals_reach_at). Samples
+ * equal to the previous one (a dwell) are copied, not searched again. */
 #include <math.h>
 #include <stddef.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "headscan_model.c"
@@ -36,7 +38,8 @@ typedef struct {
 static double reach_row(const Sample *s, double d2) {
     double q[6], r[HEADSCAN_NRESIDUAL];
     if (s->path) {
-        headscan_path_residuals_at(s->residuals, s->X, s->F, d2, s->si, s->sj, s->p, s->b, r);
+        headscan_path_residuals_reach_at(s->residuals, s->X, s->F, d2, s->si, s->sj, s->p, s->b,
+                                         r);
         return r[0];
     }
     headscan_igm_at(s->igm, s->X, d2, s->si, s->sj, s->p, q);
@@ -49,18 +52,10 @@ static int reachable(const Sample *s, double d2) {
     return d2 >= s->lo && d2 <= s->hi && (!s->rows[0] || reach_row(s, d2) <= 0.0); /* NaN: 0 */
 }
 
-/* optimum.cost at a reachable d2: the criterion (or the largest torque over its rating) where
- * every row of the groups is <= 0, +inf elsewhere. */
-static double reachable_cost(const Sample *s, double d2) {
-    double q[6], r[HEADSCAN_NRESIDUAL] = {0}, tau[3], c;
+/* The criterion (or the largest torque over its rating) at the pose q, valid or not. */
+static double pose_cost(const Sample *s, const double *q) {
+    double tau[3], c;
     int k;
-    headscan_igm_at(s->igm, s->X, d2, s->si, s->sj, s->p, q);
-    if (s->path)
-        headscan_path_residuals_at(s->residuals, s->X, s->F, d2, s->si, s->sj, s->p, s->b, r);
-    else
-        headscan_pose_residuals_eval(q, q + 5, s->b, r); /* its rows first; the rest stay 0 */
-    for (k = 0; k < HEADSCAN_NRESIDUAL; ++k)
-        if (s->rows[k] && !(r[k] <= 0.0)) return INFINITY;
     if (!s->ratings) {
         headscan_criterion_at(s->criterion, q, s->F, s->p, &c);
         return c;
@@ -74,38 +69,79 @@ static double reachable_cost(const Sample *s, double d2) {
     return c;
 }
 
+/* Whether every row of the groups is <= 0 at d2, q its IGM pose. */
+static int valid(const Sample *s, double d2, const double *q) {
+    double r[HEADSCAN_NRESIDUAL] = {0};
+    int k;
+    if (s->path)
+        headscan_path_residuals_at(s->residuals, s->X, s->F, d2, s->si, s->sj, s->p, s->b, r);
+    else
+        headscan_pose_residuals_eval(q, q + 5, s->b, r); /* its rows first; the rest stay 0 */
+    for (k = 0; k < HEADSCAN_NRESIDUAL; ++k)
+        if (s->rows[k] && !(r[k] <= 0.0)) return 0;
+    return 1;
+}
+
+/* optimum.cost at a reachable d2: pose_cost where d2 is valid, +inf elsewhere. */
+static double reachable_cost(const Sample *s, double d2) {
+    double q[6];
+    headscan_igm_at(s->igm, s->X, d2, s->si, s->sj, s->p, q);
+    return valid(s, d2, q) ? pose_cost(s, q) : INFINITY;
+}
+
 /* optimum.cost at one d2: +inf where d2 is not valid. */
 static double cost(const Sample *s, double d2) {
     return reachable(s, d2) ? reachable_cost(s, d2) : INFINITY;
 }
 
-/* np.argmin of the costs on the grid: the first NaN, else the first smallest. Two passes: the
- * reach test on every grid point (cheap), then the costs of the reachable ones. */
-static int argmin(const Sample *s, const double *g, int grid, unsigned char *ok, double *best) {
-    double low = INFINITY;
-    int k, at = -1;
-    for (k = 0; k < grid; ++k) ok[k] = (unsigned char)reachable(s, g[k]);
+/* A reachable grid point k and its pose_cost c, its validity not yet known. */
+typedef struct {
+    double c;
+    int k;
+} Candidate;
+
+/* np.argmin's order: NaN first, then the smaller cost, then the first index. */
+static int candidate_order(const void *pa, const void *pb) {
+    const Candidate *a = pa, *b = pb;
+    const int na = isnan(a->c), nb = isnan(b->c);
+    if (na != nb) return na ? -1 : 1;
+    if (!na && a->c != b->c) return a->c < b->c ? -1 : 1;
+    return (a->k > b->k) - (a->k < b->k);
+}
+
+/* np.argmin of the costs on the grid: the first NaN, else the first smallest (index 0 with
+ * best +inf where no point is valid). The reach test on every grid point (cheap), the costs of
+ * the reachable ones, then the validity of those in np.argmin's order until one holds: the
+ * rows beyond reach (the clearances above all) are evaluated where they can decide the
+ * minimum, not at every point. cand: scratch of grid Candidates. */
+static int argmin(const Sample *s, const double *g, int grid, Candidate *cand, double *best) {
+    double q[6];
+    int k, n = 0;
     for (k = 0; k < grid; ++k) {
-        double c;
-        if (!ok[k]) continue;
-        c = reachable_cost(s, g[k]);
-        if (c < low || isnan(c)) {
-            low = c;
-            at = k;
-            if (isnan(c)) break;
+        if (!reachable(s, g[k])) continue;
+        headscan_igm_at(s->igm, s->X, g[k], s->si, s->sj, s->p, q);
+        cand[n].c = pose_cost(s, q);
+        cand[n++].k = k;
+    }
+    qsort(cand, (size_t)n, sizeof *cand, candidate_order);
+    for (k = 0; k < n; ++k) {
+        headscan_igm_at(s->igm, s->X, g[cand[k].k], s->si, s->sj, s->p, q);
+        if (valid(s, g[cand[k].k], q)) {
+            *best = cand[k].c;
+            return cand[k].k;
         }
     }
-    *best = low;
-    return at < 0 ? 0 : at; /* every cost +inf: the first */
+    *best = INFINITY;
+    return 0;
 }
 
 /* branch_minimum_numpy for one sample: the best grid point, then golden-section steps on the
  * cell of its two neighbours; the refined point where it is better. */
-static void minimum(const Sample *s, const double *g, int grid, int steps, unsigned char *ok,
+static void minimum(const Sample *s, const double *g, int grid, int steps, Candidate *cand,
                     double *d2_out, double *cost_out) {
     const double ratio = (sqrt(5.0) - 1.0) / 2.0;
     double best, a, b, x1, x2, f1, f2, xm, fm, d2, c;
-    int k = argmin(s, g, grid, ok, &best), n;
+    int k = argmin(s, g, grid, cand, &best), n;
     a = g[k - 1 < 0 ? 0 : k - 1];
     b = g[k + 1 > grid - 1 ? grid - 1 : k + 1];
     x1 = b - ratio * (b - a);
@@ -177,26 +213,29 @@ static int sample_at(Sample *smp, const double *X, const double *F, int s) {
  * cost[s] of the minimum over the grid g (grid points, ascending) refined by `steps`
  * golden-section steps; cost +inf and d2 NaN where no d2 is valid. rows: HEADSCAN_NRESIDUAL
  * flags of the rows that count; path: 1 to read path_residuals (needed where a group has rows
- * beyond the pose rows), 0 for pose_residuals; ratings: NULL for the criterion; ok: scratch of
- * `grid` bytes. Returns 0, or -1 for a bad argument (nothing written). */
+ * beyond the pose rows), 0 for pose_residuals; ratings: NULL for the criterion. Returns 0, or -1
+ * for a bad argument or no memory for the grid's scratch (nothing written). */
 int headscan_grid_minimum(int n, const double *X, const double *F, double si, double sj,
                           const double *p, const double *b, const int *rows, int path,
                           double lo, double hi, int grid, const double *g, int steps,
-                          const double *ratings, unsigned char *ok, double *d2,
-                          double *cost_out) {
+                          const double *ratings, double *d2, double *cost_out) {
     Sample smp;
+    Candidate *cand;
     int s;
     if (n < 0 || grid < 1 || steps < 0 || (n > 0 && (!X || !F || !d2 || !cost_out)) || !g ||
-        !ok || sample_setup(&smp, si, sj, p, b, rows, path, lo, hi, ratings))
+        sample_setup(&smp, si, sj, p, b, rows, path, lo, hi, ratings))
         return -1;
+    cand = malloc((size_t)grid * sizeof *cand);
+    if (!cand) return -1;
     for (s = 0; s < n; ++s) {
         if (sample_at(&smp, X, F, s)) {
             d2[s] = d2[s - 1];
             cost_out[s] = cost_out[s - 1];
             continue;
         }
-        minimum(&smp, g, grid, steps, ok, d2 + s, cost_out + s);
+        minimum(&smp, g, grid, steps, cand, d2 + s, cost_out + s);
     }
+    free(cand);
     return 0;
 }
 
