@@ -284,6 +284,14 @@ def _bench_section(root: Path) -> list[str]:
                     f"last step, {_f(sc.get('largest_step_exponent'), '.2f')}, is judged (target "
                     f"at most 1.2: {sc['target_exponent_at_most_1_2']}), since fixed costs "
                     f"dominate the smallest size."]
+    bd = b.get("bounds", {})
+    if "default" in bd:
+        def pair(x: dict) -> str:
+            return (f"{x['lower_bound_wall_s_median']:.2f} s for the lower bound, "
+                    f"{x['iteration_minimum_wall_s_median']:.2f} s for the certificate's minimum")
+        out += ["", f"Per-sample global searches (one thread each; `headscan solve` runs them "
+                    f"beside the methods): {pair(bd['default'])} on the default scenario; with "
+                    f"limits.head_clearance, {pair(bd['clearance'])}."]
     c = b.get("c_library", {})
     if "c" in c:
         cc = c["c"]
@@ -326,6 +334,12 @@ def _bench_section(root: Path) -> list[str]:
                       f"machine's ceiling for {ceil['workers']} workers is a speed-up of",
                       f"{ceil['speedup_ceiling']:.2f}, and the sweep reaches",
                       f"{100 * sw['speedup_over_ceiling']:.0f} % of it.")
+        if "same_work_ceiling" in sw:
+            walls = sw["case_wall_s_sum"]
+            parts += ("The cases themselves took",
+                      f"{walls['local_cluster'] / walls['serial']:.2f}x as long on the cluster as",
+                      "one after another (their C and NumPy work slows when both cores run):",
+                      f"at that pace the ceiling for this work is {sw['same_work_ceiling']:.2f}.")
         out += ["", " ".join(parts)]
     nb = b.get("notebook", {})
     if "wall_s" in nb:

@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from ocp.analysis.validation import lower_bound
+from ocp.analysis.validation import iteration_minimum, lower_bound
 from ocp.base import parallel
 from ocp.base.files import write_json
 from ocp.base.progress import Progress
@@ -408,14 +408,20 @@ def sweep_speedup(env: str, overrides: list[str], quick: bool) -> dict[str, Any]
     same = all(a.get("objective") == b.get("objective") and a["status"] == b["status"]
                for a, b in zip(serial, rows, strict=True))
     ceiling = parallel_ceiling(os.cpu_count() or 1, 1 if quick else 3)
+    walls = {"serial": sum(r["wall_s"] for r in serial),
+             "local_cluster": sum(r["wall_s"] for r in rows)}
+    workers = os.cpu_count() or 1
     return {"cases": len(grid), "params": list(SWEEP_PARAMS) if not quick else "quick",
-            "workers": os.cpu_count(), "serial_s": t_serial, "local_cluster_s": t_cluster,
+            "workers": workers, "serial_s": t_serial, "local_cluster_s": t_cluster,
             "speedup": t_serial / t_cluster, "same_results": same,
             "serial_one_thread_s": t_serial_one,
             "speedup_over_one_thread_serial": t_serial_one / t_cluster,
             "solved": sum(1 for r in rows if r["ok"]),
-            "case_wall_s_sum": {"serial": sum(r["wall_s"] for r in serial),
-                                "local_cluster": sum(r["wall_s"] for r in rows)},
+            "case_wall_s_sum": walls,
+            # The speed-up with no start-up and the workers never idle, at the pace the cases
+            # keep on the cluster (each slower while the other worker runs): the ceiling for
+            # this work, where machine_ceiling is the one for pure Python.
+            "same_work_ceiling": workers * walls["serial"] / walls["local_cluster"],
             "machine_ceiling": ceiling,
             "speedup_over_ceiling": t_serial / t_cluster / ceiling["speedup_ceiling"]}
 
@@ -440,6 +446,21 @@ def parallel_ceiling(workers: int = 2, repeats: int = 3) -> dict[str, Any]:
             "speedup_ceiling": workers * alone / together}
 
 
+def bounds(env: str, overrides: list[str], repeats: int) -> dict[str, Any]:
+    """The two per-sample global searches `headscan solve` runs beside the methods (the lower
+    bound, the pointwise certificate's minimum), one after the other on one thread: wall-time
+    medians on the default scenario and with the head clearance."""
+    def case(sc: Scenario) -> dict[str, Any]:
+        traj = plan(sc)
+        t_lb, (J, _) = timed(lambda: lower_bound(traj, sc), repeats)
+        t_im, _ = timed(lambda: iteration_minimum(traj, sc), repeats)
+        return {"lower_bound_wall_s_median": median(t_lb),
+                "iteration_minimum_wall_s_median": median(t_im), "lower_bound": J}
+
+    return {name: case(load(env, [*overrides, *extra]))
+            for name, extra in (("default", []), ("clearance", ["limits.head_clearance=0.08"]))}
+
+
 def machine() -> dict[str, Any]:
     return {"python": platform.python_version(), "machine": platform.machine(),
             "cpus": os.cpu_count(), "load_avg_1min": os.getloadavg()[0],
@@ -461,6 +482,7 @@ def run_all(env: str, overrides: list[str], quick: bool = False, quiet: bool = F
     prog.update(2)
     out["full_head"] = full_head(env, overrides, 1 if quick else 3)
     out["constrained"] = constrained_ratio(scenario, env, overrides, repeats)
+    out["bounds"] = bounds(env, overrides, repeats)
     out["commands"] = commands(env, overrides, 2 if quick else COMMAND_REPEATS)
     prog.update(3)
     sizes = SCALING_SAMPLES[:2] if quick else SCALING_SAMPLES
