@@ -22,7 +22,7 @@ from ocp.methods.problem import statement
 from ocp.methods.solution import Along, Solution, along, measures
 from ocp.model.poses import criterion
 from ocp.outputs import figures
-from ocp.outputs.tables import trajectory_table, write_csv
+from ocp.outputs.tables import shared_columns, write_trajectory_csv
 from ocp.task.planner import Trajectory, plan
 
 Method = Callable[[Trajectory, Scenario, bool], Solution]
@@ -153,11 +153,12 @@ def _analyse_into(stage: Staging, traj: Trajectory, sols: dict[str, Solution],
                   early: dict[str, Any], summary: dict[str, Any], case: str, late: list[Job]
                   ) -> None:
     """The CSVs, the validation and the bounds into summary; the figures they need to late."""
+    shared = shared_columns(traj.t, traj.X, traj.F)
     for name, sol in sols.items():
         if sol.ok:
-            stage.write(f"trajectory_{name}.csv", lambda path, s=sol, on=ons[name]: write_csv(
-                path, trajectory_table(traj.t, traj.X, s.Q, on.tau, traj.F,
-                                       on.least_clearance)))
+            stage.write(f"trajectory_{name}.csv",
+                        lambda path, s=sol, on=ons[name]: write_trajectory_csv(
+                            path, shared, s.Q, on.tau, on.least_clearance))
     if "pointwise" in sols and sols["pointwise"].ok:
         summary["validation"] = validate_pointwise(traj, sols, ons["pointwise"], scenario,
                                                    late, case, make_figures, quiet,
