@@ -2,9 +2,10 @@
 
 ``derive`` writes ``symbolic/generated/``: ``model.py`` (each function takes a math namespace
 ``m``, so the same code builds CasADi SX graphs or evaluates NumPy arrays), ``headscan_model.c``
-and ``.h`` (plain C99, libm only, no allocation, no state), ``headscan_ocp.c`` (CasADi's code
-generator) and ``__init__.py`` with the names the run time needs (the parameter order, the stage
-functions' prefix). The hand-written C API around them lives in ocp/model/c/. Output is
+and ``.h`` (plain C99, libm only, no allocation, no state; for the per-sample searches also each
+SAMPLE_FIXED function split into the part that needs the sample alone and the rest),
+``headscan_ocp.c`` (CasADi's code generator) and ``__init__.py`` with the names the run time
+needs (the parameter order, the stage functions' prefix). The hand-written C API around them lives in ocp/model/c/. Output is
 deterministic, so a regenerate-and-diff test can guard it.
 """
 

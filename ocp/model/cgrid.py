@@ -84,8 +84,8 @@ def grid_minimum(X: np.ndarray, F: np.ndarray, signs: tuple[float, float], p: np
     d2, cost = np.empty(n), np.empty(n)
     status = library().headscan_grid_minimum(*args, int(steps), r, clib.ptr(d2), clib.ptr(cost))
     if status:
-        raise ValueError(f"headscan_grid_minimum refused its arguments (signs {signs}, "
-                         f"{size} grid points, {steps} steps)")
+        raise ValueError(f"headscan_grid_minimum refused its arguments or found no memory "
+                         f"for its scratch (signs {signs}, {size} grid points, {steps} steps)")
     return d2, cost
 
 
