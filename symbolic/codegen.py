@@ -5,8 +5,8 @@
 and ``.h`` (plain C99, libm only, no allocation, no state; for the per-sample searches also each
 SAMPLE_FIXED function split into the part that needs the sample alone and the rest),
 ``headscan_ocp.c`` (CasADi's code generator) and ``__init__.py`` with the names the run time
-needs (the parameter order, the stage functions' prefix). The hand-written C API around them lives in ocp/model/c/. Output is
-deterministic, so a regenerate-and-diff test can guard it.
+needs (the parameter order, the stage functions' prefix). The hand-written C API around them
+lives in ocp/model/c/. Output is deterministic, so a regenerate-and-diff test can guard it.
 """
 
 from __future__ import annotations
