@@ -125,15 +125,15 @@ def report_into(stage: Staging, traj: Trajectory, sols: dict[str, Solution],
     failures = []
     ons = {name: along(sol, traj, scenario) for name, sol in sols.items()
            if sol.ok or np.isfinite(sol.Q).all()}
-    for name, sol in sols.items():
-        summary["methods"][name] = measures(sol, traj, scenario, ons.get(name))
-        if not sol.ok:
-            failures.append(f"{name}: {sol.status}")
     case = figures.case_label(scenario)
-    # The figures of the solutions alone are drawn by another process meanwhile.
+    # The figures of the solutions alone are drawn by another process meanwhile, started first.
     wait = start_drawing(stage, solution_figures(traj, sols, ons, scenario, case)
                          if make_figures else [])
     try:
+        for name, sol in sols.items():
+            summary["methods"][name] = measures(sol, traj, scenario, ons.get(name))
+            if not sol.ok:
+                failures.append(f"{name}: {sol.status}")
         late: list[Job] = []
         _analyse_into(stage, traj, sols, ons, scenario, quiet, make_figures, early, summary,
                       case, late)
