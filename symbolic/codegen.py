@@ -441,15 +441,21 @@ Assign = tuple[sp.Symbol, sp.Expr]
 
 @dataclass(frozen=True)
 class FixedPart:
-    """What headscan_<name>_fixed computes: the temporaries (outside the skips) that need the
-    fixed inputs alone, the rows that need them alone, and the stored values: those rows, the
-    fixed temporaries the rest reads, and the calls (sin, sqrt, ...) of fixed arguments inside
-    the rest's expressions."""
+    """g's code split at its fixed inputs: the temporaries (outside the skips) that need them
+    alone, the others, and each skip's own temporaries (_split); the rows that need them alone;
+    and what headscan_<name>_fixed stores besides those rows: the fixed temporaries the rest
+    reads, and the calls (sin, sqrt, ...) of fixed arguments inside the rest's expressions."""
 
     temporaries: list[Assign]
     varying: list[Assign]
+    insides: list[list[Assign]]
     rows: list[int]
-    stored: list[sp.Expr]
+    temps: list[sp.Symbol]
+    calls: list[sp.Expr]
+
+    def stored(self, exprs: list[sp.Expr]) -> list[sp.Expr]:
+        """pre's values in order: the fixed rows of exprs, then temps, then calls."""
+        return [*(exprs[k] for k in self.rows), *self.temps, *self.calls]
 
 
 def _is_call(e: sp.Basic) -> bool:
@@ -491,7 +497,7 @@ def _fixed_part(g: Generated, reps: list[Assign], exprs: list[sp.Expr],
     calls = _fixed_calls(rest, known)
     read = _used_symbols([], [_hoisted(e, calls) for e in rest])
     temps = [sym for sym, _ in still if sym in read]
-    return FixedPart(still, varying, rows, [*(exprs[k] for k in rows), *temps, *calls])
+    return FixedPart(still, varying, insides, rows, temps, calls)
 
 
 def _rest(g: Generated, varying: list[Assign], insides: list[list[Assign]],
@@ -539,34 +545,34 @@ SAMPLE_ROWS: dict[str, tuple[tuple[str, tuple[int, ...]], ...]] = {
 }
 
 
-def _c_fixed_function(g: Generated, part: FixedPart, sig: str) -> list[str]:
+def _c_fixed_function(g: Generated, part: FixedPart, exprs: list[sp.Expr], sig: str
+                      ) -> list[str]:
     """headscan_<name>_fixed: the fixed temporaries, and the stored values into pre."""
     pr = _CPrinter({"math_macros": {}})
+    stored = part.stored(exprs)
     return [f"/* headscan_{g.name}_eval's part that needs the sample alone. */", sig + " {",
-            *_c_loads(g, _used_symbols(part.temporaries, part.stored)),
+            *_c_loads(g, _used_symbols(part.temporaries, stored)),
             *(f"    const double {s} = {pr.doprint(e)};" for s, e in part.temporaries),
-            *(f"    pre[{i}] = {pr.doprint(e)};" for i, e in enumerate(part.stored)),
+            *(f"    pre[{i}] = {pr.doprint(e)};" for i, e in enumerate(stored)),
             "}", ""]
 
 
-def _c_at_function(g: Generated, part: FixedPart, reps: list[Assign], exprs: list[sp.Expr],
-                   sig: str, only: tuple[int, ...] | None = None) -> list[str]:
+def _c_at_function(g: Generated, part: FixedPart, exprs: list[sp.Expr], sig: str,
+                   only: tuple[int, ...] | None = None) -> list[str]:
     """headscan_<name>_at from pre: every row, or the rows ``only`` (none of them skipped)
     with the temporaries they need."""
     # The rows are copied whole; the temporaries and calls are read wherever they occur.
-    at = _AtPrinter({e: i for i, e in enumerate(part.stored) if i >= len(part.rows)})
-    calls = [e for e in part.stored[len(part.rows):] if _is_call(e)]
-    _, insides = _split(g, reps, exprs)
+    at = _AtPrinter({e: len(part.rows) + i for i, e in enumerate([*part.temps, *part.calls])})
     skipped = {k for _, skip_rows, _ in g.skips for k in skip_rows}
     rows = [k for k in range(len(exprs)) if k not in skipped and (only is None or k in only)]
     if only is None:
-        varying, blocks = part.varying, insides
-        rest = _rest(g, varying, insides, exprs, part.rows)
+        varying, blocks = part.varying, part.insides
+        rest = _rest(g, varying, blocks, exprs, part.rows)
     else:
         need = _needs(dict(part.varying), [exprs[k] for k in rows if k not in part.rows])
         varying, blocks = [a for a in part.varying if a[0] in need], []
         rest = [*(e for _, e in varying), *(exprs[k] for k in rows if k not in part.rows)]
-    used = _used_symbols([], [_hoisted(e, calls) for e in rest])
+    used = _used_symbols([], [_hoisted(e, part.calls) for e in rest])
     out = [f"/* headscan_{g.name}_eval from the sample's pre (headscan_{g.name}_fixed)"
            f"{'' if only is None else f', rows {list(only)} alone'}. */", sig + " {",
            *_c_loads(g, used), *(f"    const double {s} = {at.doprint(e)};" for s, e in varying)]
@@ -589,7 +595,7 @@ def c_split_source(functions: list[Generated], reduced: list[Eliminated]
         if g.name not in SAMPLE_FIXED:
             continue
         part = _fixed_part(g, reps, exprs, SAMPLE_FIXED[g.name])
-        size = len(part.stored)
+        size = len(part.stored(exprs))
         sig = _c_signature(g)
         fixed_sig = sig.replace("_eval(", "_fixed(").replace(", double *out)", ", double *pre)")
         at_sig = sig.replace("_eval(", "_at(const double *pre, ")
@@ -597,12 +603,12 @@ def c_split_source(functions: list[Generated], reduced: list[Eliminated]
                    f"/* headscan_{g.name}_eval's part that needs the sample alone, into pre "
                    f"({size}); the other inputs are not read. */", fixed_sig + ";",
                    f"/* headscan_{g.name}_eval from the sample's pre. */", at_sig + ";"]
-        body += _c_fixed_function(g, part, fixed_sig)
-        body += _c_at_function(g, part, reps, exprs, at_sig)
+        body += _c_fixed_function(g, part, exprs, fixed_sig)
+        body += _c_at_function(g, part, exprs, at_sig)
         for subset, only in SAMPLE_ROWS.get(g.name, ()):
             sub_sig = at_sig.replace("_at(", f"_{subset}_at(")
             protos += [f"/* headscan_{g.name}_at's rows {list(only)} alone. */", sub_sig + ";"]
-            body += _c_at_function(g, part, reps, exprs, sub_sig, only)
+            body += _c_at_function(g, part, exprs, sub_sig, only)
     return body, protos
 
 

@@ -201,8 +201,10 @@ static int sample_at(Sample *smp, const double *X, const double *F, int s) {
     memcpy(smp->F, F + 3 * at, sizeof smp->F);
     headscan_igm_fixed(smp->X, smp->lo, smp->si, smp->sj, smp->p, smp->igm);
     headscan_igm_at(smp->igm, smp->X, smp->lo, smp->si, smp->sj, smp->p, q);
-    headscan_criterion_fixed(q, smp->F, smp->p, smp->criterion);
-    headscan_static_torques_fixed(q, smp->F, smp->p, smp->torques);
+    if (smp->ratings) /* pose_cost reads the one it needs */
+        headscan_static_torques_fixed(q, smp->F, smp->p, smp->torques);
+    else
+        headscan_criterion_fixed(q, smp->F, smp->p, smp->criterion);
     if (smp->path)
         headscan_path_residuals_fixed(smp->X, smp->F, smp->lo, smp->si, smp->sj, smp->p, smp->b,
                                       smp->residuals);
