@@ -11,6 +11,7 @@ from __future__ import annotations
 import contextlib
 import itertools
 import os
+import sys
 import threading
 from collections.abc import Callable, Iterator
 from concurrent.futures import ThreadPoolExecutor
@@ -96,6 +97,21 @@ def map_chunks(fn: Callable[[slice], T], n: int) -> list[T]:
         return [fn(s) for s in parts]
     first = fn(parts[0])
     return [first, *(f.result() for f in futures)]
+
+
+#: Nice value of background threads (background): CFS then gives them about a tenth of a core
+#: that a normal thread also wants.
+BACKGROUND_NICE = 10
+
+
+def background() -> None:
+    """Lower the calling thread's scheduling priority (Linux, where nice is per thread; a no-op
+    elsewhere): for a pool whose work should fill the cores the foreground leaves idle, not
+    slow it. Only for threads that run C with the GIL released: one descheduled while it holds
+    the GIL would stall the foreground."""
+    if sys.platform.startswith("linux"):
+        with contextlib.suppress(OSError):
+            os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), BACKGROUND_NICE)
 
 
 @contextlib.contextmanager

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import io
+import zlib
 from pathlib import Path
 from types import ModuleType
 from typing import TYPE_CHECKING
@@ -67,8 +69,11 @@ MARGINS_IN = (0.95, 0.2, 0.55, 0.2)
 TITLE_LINE_IN = 0.24
 #: [in] more at the bottom for a legend placed below the axes.
 LEGEND_BELOW_IN = 0.45
-#: PNG compression: level 1 writes about 10 % faster than the default 6, files about 20 % larger.
+#: PNG encoding (write_png): zlib level 1 with its run-length strategy on RGB, the plots'
+#: long runs of one colour. On ocp_torques.png (1210 x 990) Pillow took 30 ms and 149 kB so,
+#: against 65 ms and 185 kB for savefig's RGBA at level 1 and 56 ms and 157 kB at level 6.
 PNG_COMPRESSION = 1
+PNG_STRATEGY = zlib.Z_RLE
 
 
 def _title_lines(fig: plt.Figure) -> int:
@@ -87,9 +92,32 @@ def _save(fig: plt.Figure, path: Path, legend_below: bool = False) -> Path:
     bottom += LEGEND_BELOW_IN if legend_below else 0.0
     fig.subplots_adjust(left=left / w, right=1 - right / w, bottom=bottom / h, top=1 - top / h,
                         hspace=0.12)
-    fig.savefig(path, dpi=DPI, pil_kwargs={"compress_level": PNG_COMPRESSION})
+    write_png(fig, path, DPI)
     pyplot().close(fig)
     return path
+
+
+def write_png(fig: plt.Figure, path: Path | str, dpi: float) -> None:
+    """fig rendered at dpi into the PNG file path: the pixels of fig.savefig(path, dpi=dpi),
+    written as RGB where every pixel is opaque (else RGBA), with matplotlib's metadata."""
+    import matplotlib
+    from PIL import Image, PngImagePlugin
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="rgba", dpi=dpi)
+    # Agg's canvas: the figure's size in pixels, truncated (RendererAgg)
+    size = (int(fig.get_figwidth() * dpi), int(fig.get_figheight() * dpi))
+    if buf.getbuffer().nbytes != 4 * size[0] * size[1]:
+        raise RuntimeError(f"matplotlib rendered {buf.getbuffer().nbytes} bytes, not "
+                           f"{size[0]} x {size[1]} RGBA pixels")
+    img = Image.frombuffer("RGBA", size, buf.getbuffer(), "raw", "RGBA", 0, 1)
+    if img.getextrema()[3] == (255, 255):
+        img = img.convert("RGB")
+    info = PngImagePlugin.PngInfo()
+    info.add_text("Software", f"Matplotlib version{matplotlib.__version__}, "
+                              "https://matplotlib.org/")
+    img.save(path, format="png", dpi=(dpi, dpi), pnginfo=info,
+             compress_level=PNG_COMPRESSION, compress_type=PNG_STRATEGY)
 
 
 def fig09_perturbation(traj: Trajectory, criterion: np.ndarray, perturbed: np.ndarray,

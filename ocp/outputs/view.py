@@ -38,7 +38,7 @@ from ocp.base.progress import Progress
 from ocp.base.scenario import Head, Scenario, load
 from ocp.model.functions import evaluate
 from ocp.model.poses import clearances
-from ocp.outputs.figures import case_label
+from ocp.outputs.figures import case_label, write_png
 from ocp.task.head import surface_height
 from ocp.task.planner import PlanningError, Trajectory, plan
 
@@ -465,7 +465,7 @@ def main(args: argparse.Namespace) -> int:
     _make_out(out)
     with Staging(out, merge=True) as stage:
         fig, _ = draw_instants(sc, traj, sol.Q, ks, sol.branch)
-        fig.savefig(stage.path("view.png"), dpi=PNG_DPI, format="png")
+        write_png(fig, stage.path("view.png"), PNG_DPI)
         plt.close(fig)
         if args.animate:
             animate(sc, traj, sol.Q, stage.path("inspection.gif"), sol.branch, args.quiet)

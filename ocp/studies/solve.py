@@ -92,13 +92,17 @@ def solve_into(stage: Staging, scenario: Scenario, methods: list[str], quiet: bo
                make_figures: bool) -> tuple[dict[str, Any], list[str]]:
     """Plan, solve with each method, validate, and write the outputs into the staged folder."""
     traj = plan(scenario)
-    # The pools' threads end before report_into forks the figure process. matplotlib is
-    # imported meanwhile, once: the forked process inherits it.
+    # The pools' threads end before report_into forks the figure process. The searches run at
+    # a lower priority (parallel.background), so that the methods keep the cores they ask for,
+    # and matplotlib is imported (once: the forked process inherits it) after the methods, not
+    # beside them: beside them the import held the GIL while each of their many short C calls
+    # waited for it, and the OCP took 0.3-0.6 s instead of its 0.07 s alone.
     with (ThreadPoolExecutor(max_workers=3) as pool,
-          ThreadPoolExecutor(max_workers=parallel.threads()) as searches):
-        plotting = pool.submit(figures.pyplot) if make_figures else None
+          ThreadPoolExecutor(max_workers=parallel.threads(),
+                             initializer=parallel.background) as searches):
         early = early_analyses(pool, searches, traj, scenario, methods)
         sols = solve_methods(traj, scenario, methods, quiet)
+        plotting = pool.submit(figures.pyplot) if make_figures else None
         analyses = {name: job.result() for name, job in early.items()}
         if plotting is not None:
             plotting.result()
@@ -216,8 +220,9 @@ def lower_bound(traj: Trajectory, scenario: Scenario, summary: dict[str, Any],
 
 def start_drawing(stage: Staging, jobs: list[Job]) -> Callable[..., None]:
     """Draw each job (name, draw(path)) into the staged folder in a forked process, in parallel
-    with the caller, and return wait(check=True), which waits for it and, checking, raises if it
-    failed. Where the system cannot fork, they are drawn now."""
+    with the caller, and return wait(check=True): checking, the caller draws the jobs the
+    process has not started yet (from the last), then waits for it and raises if it failed;
+    not checking, it stops the process. Where the system cannot fork, they are drawn now."""
     paths = [(stage.path(name), draw) for name, draw in jobs]
     # Linux only: fork is unsafe on macOS (Python's default there is spawn for that reason).
     if not paths or not sys.platform.startswith("linux"):
@@ -226,12 +231,25 @@ def start_drawing(stage: Staging, jobs: list[Job]) -> Callable[..., None]:
         return lambda check=True: None
     sys.stdout.flush()  # else the child writes the parent's pending output a second time
     sys.stderr.flush()
-    proc = multiprocessing.get_context("fork").Process(target=_draw_all, args=(paths,))
+    ctx = multiprocessing.get_context("fork")
+    # The jobs not yet taken are [ends[0], ends[1]): the process takes from the front, the
+    # caller from the back once its own work is done, so both end together.
+    ends = ctx.Array("i", [0, len(paths)])
+    proc = ctx.Process(target=_draw_all, args=(paths, ends))
     proc.start()
 
     def wait(check: bool = True) -> None:
         if not check:  # the caller failed: its error is the one to report, the output is void
             proc.terminate()
+        else:
+            try:
+                while (k := _take(ends, front=False)) is not None:
+                    path, draw = paths[k]
+                    draw(path)
+            except BaseException:
+                proc.terminate()
+                proc.join()
+                raise
         proc.join()
         if check and proc.exitcode != 0:
             raise RuntimeError(f"drawing the figures failed (exit status {proc.exitcode})")
@@ -239,8 +257,21 @@ def start_drawing(stage: Staging, jobs: list[Job]) -> Callable[..., None]:
     return wait
 
 
-def _draw_all(paths: list[tuple[Path, Callable[[Path], Any]]]) -> None:
-    for path, draw in paths:
+def _take(ends: Any, front: bool) -> int | None:
+    """The index of the next job not yet taken, from the front or the back; None if none."""
+    with ends.get_lock():
+        if ends[0] >= ends[1]:
+            return None
+        if front:
+            ends[0] += 1
+            return ends[0] - 1
+        ends[1] -= 1
+        return ends[1]
+
+
+def _draw_all(paths: list[tuple[Path, Callable[[Path], Any]]], ends: Any) -> None:
+    while (k := _take(ends, front=True)) is not None:
+        path, draw = paths[k]
         draw(path)
 
 

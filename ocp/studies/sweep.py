@@ -42,6 +42,7 @@ from ocp.base.scenario import (
     parse_value,
     read_raw,
 )
+from ocp.outputs.figures import pyplot, write_png
 from ocp.task.planner import PlanningError, schedule
 
 FIELDS = ("case", "status", "ok", "objective", "peak_tau3", "peak_tau4", "peak_tau5",
@@ -245,11 +246,7 @@ def label(key: str, value: Any = None) -> str:
 def plot(path: Path, rows: list[dict[str, Any]], params: list[Param]) -> None:
     """OCP objective and peak torque against the first parameter, one line per value of the
     others; parameter values without a feasible solution are marked along the bottom."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     first, rest = params[0], params[1:]
     fig, (ax, ax2) = plt.subplots(1, 2, figsize=(12, 4.8))
     groups: dict[tuple, list[dict[str, Any]]] = {}
@@ -279,7 +276,7 @@ def plot(path: Path, rows: list[dict[str, Any]], params: list[Param]) -> None:
     ax2.legend(fontsize=8)
     fig.tight_layout()
     with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110)
+        write_png(fig, tmp, 110)
     plt.close(fig)
 
 

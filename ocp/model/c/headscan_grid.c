@@ -109,6 +109,23 @@ static int candidate_order(const void *pa, const void *pb) {
     return (a->k > b->k) - (a->k < b->k);
 }
 
+/* Candidates picked one by one before the rest are sorted: usually the first one picked is
+ * valid, and a linear pick is cheaper than sorting all of them (qsort was 14 % of the lower
+ * bound's time); where the clearances reject many, the sort keeps it O(n log n). */
+#define ARGMIN_PICKS 4
+
+/* Moves the first of cand[0 .. n) in candidate_order to cand[0]. */
+static void pick_first(Candidate *cand, int n) {
+    int k, best = 0;
+    for (k = 1; k < n; ++k)
+        if (candidate_order(cand + k, cand + best) < 0) best = k;
+    if (best) {
+        const Candidate t = cand[0];
+        cand[0] = cand[best];
+        cand[best] = t;
+    }
+}
+
 /* np.argmin of the costs on the grid: the first NaN, else the first smallest (index 0 with
  * best +inf where no point is valid). The reach test on every grid point (cheap), the costs of
  * the reachable ones, then the validity of those in np.argmin's order until one holds: the
@@ -123,8 +140,11 @@ static int argmin(const Sample *s, const double *g, int grid, Candidate *cand, d
         cand[n].c = pose_cost(s, q);
         cand[n++].k = k;
     }
-    qsort(cand, (size_t)n, sizeof *cand, candidate_order);
     for (k = 0; k < n; ++k) {
+        if (k < ARGMIN_PICKS)
+            pick_first(cand + k, n - k);
+        else if (k == ARGMIN_PICKS)
+            qsort(cand + k, (size_t)(n - k), sizeof *cand, candidate_order);
         headscan_igm_at(s->igm, s->X, g[cand[k].k], s->si, s->sj, s->p, q);
         if (valid(s, g[cand[k].k], q)) {
             *best = cand[k].c;
