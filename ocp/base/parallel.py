@@ -99,19 +99,22 @@ def map_chunks(fn: Callable[[slice], T], n: int) -> list[T]:
     return [first, *(f.result() for f in futures)]
 
 
-#: Nice value of background threads (background): CFS then gives them about a tenth of a core
-#: that a normal thread also wants.
+#: How much nicer than the foreground background threads run: Linux's scheduler then gives
+#: them about a tenth of a core that a foreground thread also wants.
 BACKGROUND_NICE = 10
+NICE_MAX = 19
 
 
 def background() -> None:
-    """Lower the calling thread's scheduling priority (Linux, where nice is per thread; a no-op
-    elsewhere): for a pool whose work should fill the cores the foreground leaves idle, not
-    slow it. Only for threads that run C with the GIL released: one descheduled while it holds
-    the GIL would stall the foreground."""
+    """Lower the calling thread's scheduling priority by BACKGROUND_NICE (Linux, where nice is
+    per thread; a no-op elsewhere): for a pool whose work should fill the cores the foreground
+    leaves idle, not slow it. Only for threads that run C with the GIL released: one
+    descheduled while it holds the GIL would stall the foreground."""
     if sys.platform.startswith("linux"):
+        tid = threading.get_native_id()
         with contextlib.suppress(OSError):
-            os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), BACKGROUND_NICE)
+            now = os.getpriority(os.PRIO_PROCESS, tid)
+            os.setpriority(os.PRIO_PROCESS, tid, min(NICE_MAX, now + BACKGROUND_NICE))
 
 
 @contextlib.contextmanager

@@ -243,7 +243,7 @@ def start_drawing(stage: Staging, jobs: list[Job]) -> Callable[..., None]:
             proc.terminate()
         else:
             try:
-                while (k := _take(ends, front=False)) is not None:
+                while proc.exitcode in (None, 0) and (k := _take(ends, front=False)) is not None:
                     path, draw = paths[k]
                     draw(path)
             except BaseException:

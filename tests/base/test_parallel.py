@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import itertools
 import multiprocessing
+import os
+import sys
 import threading
 
 import pytest
@@ -119,3 +121,21 @@ def test_a_pool_shut_down_by_a_fork_meanwhile_runs_the_chunks_in_place(monkeypat
     monkeypatch.setattr(parallel, "_pool", (os.getpid(), closed))
     n = 10 * parallel.MIN_SAMPLES
     assert parallel.map_chunks(lambda s: s, n) == parallel.chunks(n)
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="nice is per thread on Linux")
+def test_a_background_thread_is_nicer_and_the_caller_is_not():
+    """background lowers the priority of the calling thread alone, by BACKGROUND_NICE (at most
+    to the least priority)."""
+    mine = os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
+    seen = []
+
+    def work():
+        parallel.background()
+        seen.append(os.getpriority(os.PRIO_PROCESS, threading.get_native_id()))
+
+    t = threading.Thread(target=work)
+    t.start()
+    t.join()
+    assert seen == [min(parallel.NICE_MAX, mine + parallel.BACKGROUND_NICE)]
+    assert os.getpriority(os.PRIO_PROCESS, threading.get_native_id()) == mine
