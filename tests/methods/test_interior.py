@@ -217,10 +217,13 @@ def test_interior_and_ipopt_reach_the_same_optimum(spline_problem, strategy, mod
 @pytest.mark.slow
 @pytest.mark.parametrize("overrides", [[], ["robot.payload_mass=3"],
                                        ["limits.head_clearance=0.08", "limits.tau3_max=12.5",
-                                        "limits.tau4_max=8.3", "limits.tau5_max=1.0"]])
+                                        "limits.tau4_max=8.3", "limits.tau5_max=1.0"],
+                                       ["robot.L1=1.4", "robot.payload_mass=3"]])
 def test_whole_scenarios_agree_with_ipopt(root, overrides):
-    """The default scenario, the 3 kg payload and the clearance-and-ratings case (the bench's):
-    "auto" (the interior point) and IPOPT give the same branch and objective to 1e-8."""
+    """The default scenario, the 3 kg payload and the clearance-and-ratings case (the bench's),
+    and the sweep's case whose free mode, at the barrier's floor without IPOPT's test of
+    progress, cycled between two points until the iteration limit: "auto" (the interior point)
+    and IPOPT give the same branch and objective to 1e-8."""
     sc = load(root / "environment.toml", overrides)
     traj = plan(sc)
     a = optimal.solve(traj, sc)

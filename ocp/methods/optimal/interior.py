@@ -15,14 +15,16 @@ The method is IPOPT's in the parts that decide the answer, so the two are interc
   complementarity by s_c (IPOPT's s_max = 100), both <= tol, the rows met to ``constr_tol``;
 - inertia correction: H + delta I until the band Cholesky succeeds (the condensed matrix of a
   correct inertia is positive definite), delta grown and remembered as in IPOPT;
-- its initial multipliers (1), slack push, mu_min and the safeguard on z s / mu;
+- its initial multipliers (1), slack push and the safeguard on z s / mu;
 - the fraction-to-the-boundary rule tau = max(0.99, 1 - mu), separate primal and dual steps;
 - a backtracking Armijo search on the l1 exact-penalty barrier merit, with IPOPT's round-off
   tolerance.
 It differs in choosing mu: Mehrotra's predictor-corrector (one factorisation, two solves),
 whose step is also accepted on a reduction of the KKT error (IPOPT's "kkt-error" rule for its
-free mode); once the merit rejects it, IPOPT's monotone rule takes over for the rest of the
-solve. ``headscan bench`` times both solvers on the default scenario.
+free mode), and IPOPT's test of progress in that mode (the KKT error below one of the last
+four); once the merit rejects the step or that test fails, IPOPT's monotone rule takes over for
+the rest of the solve. Both modes floor the barrier where IPOPT's monotone rule does (mu_min),
+not at IPOPT's free-mode 1e-11. ``headscan bench`` times both solvers on the default scenario.
 """
 
 from __future__ import annotations
@@ -53,7 +55,8 @@ DELTA_FIRST, DELTA_MIN, DELTA_MAX = 1e-4, 1e-20, 1e40   # IPOPT's inertia correc
 ROUNDOFF = 10 * np.finfo(float).eps   # merit values this close (relative) compare equal
 KAPPA_EPS, KAPPA_MU, THETA_MU = 10.0, 0.2, 1.5        # IPOPT's monotone barrier update
 KKT_REDUCTION = 0.9999  # IPOPT's adaptive_mu_kkterror_red_fact
-MU_MIN = 1e-11         # IPOPT's mu_min: smaller barriers only ill-condition the Newton matrix
+KKT_REFS = 4            # IPOPT's adaptive_mu_kkterror_red_iters
+COMPL_INF_TOL = 1e-4   # IPOPT's compl_inf_tol, in its floor of the barrier (mu_min)
 KAPPA_SIGMA = 1e10     # IPOPT's bound on z s / mu after each step
 STRATEGY = "mehrotra"   # or "monotone": IPOPT's rule throughout
 Z_INIT = 1.0           # IPOPT's bound_mult_init_val: 3x fewer iterations than mu0 / s at 3 kg
@@ -191,10 +194,11 @@ def model_phase(nlp: BandedNLP, x0: np.ndarray, g0: np.ndarray, H0: np.ndarray,
     at mu0: on the 3 kg payload 16 iterations against IPOPT's monotone rule's 41 (which
     targets mu0 from the first step, so that the fraction to the boundary cut the steps to a
     few per cent while the complementarity was 0.1-0.2), on the default scenario 6 against 7.
-    The NLP then needs 8 instead of 14 there. H0 is nlp.convex_model where given: on the 3 kg
-    payload's branch [1, 2], where 644 samples curve downwards at the guess, a shift of the
-    Hessian to positive definite took more iterations than no model phase, the spline's model
-    with that curvature dropped 40 % fewer evaluations."""
+    The NLP then needs 7 iterations there and the solve 9 evaluations of f, against 12
+    iterations and 13 evaluations without the model phase. H0 is nlp.convex_model where given:
+    on the 3 kg payload's branch [1, 2], where 644 samples curve downwards at the guess, a shift
+    of the Hessian to positive definite took more iterations than no model phase, the spline's
+    model with that curvature dropped 40 % fewer evaluations."""
     Hc = np.array(H0, float)
     if not clib.band_factor(Hc.copy()):
         return None
@@ -223,12 +227,25 @@ def band_times(ab: np.ndarray, x: np.ndarray) -> np.ndarray:
     return y
 
 
+def mu_min(tol: float) -> float:
+    """The least barrier target: the floor of IPOPT's monotone rule, min(tol, compl_inf_tol) /
+    (barrier_tol_factor + 1), 9.1e-10 at tol 1e-8, in both modes here. IPOPT 3.14's free mode
+    floors at 1e-11 instead, a barrier below what the termination test needs: its tiny slacks
+    cut the steps, and the last iterations are spent there. Over the 18 feasible cases of the
+    committed sweep, with IPOPT's test of progress in the free mode (KKT_REFS), 478 iterations
+    against 553 (the 3 kg payload 33 against 39, the constrained case 32 against 38; the
+    objectives within 4e-10 relative)."""
+    return min(tol, COMPL_INF_TOL) / (KAPPA_EPS + 1.0)
+
+
 def _solve(nlp: BandedNLP, x0: np.ndarray, tol: float, constr_tol: float, mu0: float,
            max_iter: int, strategy: str, sz0: tuple[np.ndarray, np.ndarray] | None = None,
            at_x0: tuple[float, np.ndarray, np.ndarray] | None = None,
-           mu_floor: float = MU_MIN) -> Result:
+           mu_floor: float | None = None) -> Result:
     """solve's interior point from x0, and from the slacks and multipliers sz0 if given
-    (at_x0: nlp.evaluate(x0) if the caller has it; mu_floor: the least barrier target)."""
+    (at_x0: nlp.evaluate(x0) if the caller has it; mu_floor: the least barrier target, by
+    default mu_min(tol))."""
+    floor = mu_min(tol) if mu_floor is None else mu_floor
     t_eval = t_fact = 0.0
     n_eval = 0
 
@@ -262,6 +279,7 @@ def _solve(nlp: BandedNLP, x0: np.ndarray, tol: float, constr_tol: float, mu0: f
     f, g, H = at_x0 if at_x0 is not None else evaluate(x)
     delta_last, nu, mu_bar = 0.0, 1.0, mu0
     free = strategy == "mehrotra"
+    refs: list[float] = []
     for it in range(max_iter + 1):
         rp = sign * Ax[row] - bound - s          # primal residual of the slack rows
         rd, s_d, err_d, err_p, comp_max = _kkt(nlp, g, z, s, rp, per_row, sign)
@@ -273,6 +291,14 @@ def _solve(nlp: BandedNLP, x0: np.ndarray, tol: float, constr_tol: float, mu0: f
         if it == max_iter:
             break
         mu = float(comp.mean()) if z.size else 0.0
+        if free:
+            # IPOPT's test of sufficient progress in its free mode: the KKT error below all but
+            # KKT_REDUCTION of one of the last KKT_REFS; else its monotone mode from here on
+            kkt = max(err_d, err_p, comp_max / s_d)
+            if len(refs) == KKT_REFS and not any(kkt <= KKT_REDUCTION * r for r in refs):
+                free = False
+                mu_bar = max(floor, mu)
+            refs = [*refs[1 - KKT_REFS:], kkt]
         t = time.perf_counter()
         with np.errstate(over="ignore", divide="ignore"):
             if not np.all(np.isfinite(z / s)):
@@ -293,15 +319,15 @@ def _solve(nlp: BandedNLP, x0: np.ndarray, tol: float, constr_tol: float, mu0: f
         if free:
             _, _, ds_a, dz_a, ap, ad = direction(0.0, None, 1.0)
             mu_aff = float(((s + ap * ds_a) * (z + ad * dz_a)).mean()) if z.size else 0.0
-            target = max(mu_floor, mu * (mu_aff / mu) ** 3 if mu > 0 else 0.0)
+            target = max(floor, mu * (mu_aff / mu) ** 3 if mu > 0 else 0.0)
             kinds.append(("corrected", target, ds_a * dz_a))
-            mu_bar = max(mu_floor, mu)   # the monotone rule's start if this step is rejected
+            mu_bar = max(floor, mu)   # the monotone rule's start if this step is rejected
         else:
             # IPOPT's monotone rule: a smaller mu once the barrier problem is solved to
             # kappa_eps mu
-            while (mu_bar > tol / 10 and max(err_d, err_p, float(np.abs(comp - mu_bar).max(
+            while (mu_bar > floor and max(err_d, err_p, float(np.abs(comp - mu_bar).max(
                     initial=0.0)) / s_d) <= KAPPA_EPS * mu_bar):
-                mu_bar = max(tol / 10, min(KAPPA_MU * mu_bar, mu_bar**THETA_MU))
+                mu_bar = max(floor, min(KAPPA_MU * mu_bar, mu_bar**THETA_MU))
             target = mu_bar
         kinds.append(("plain", mu_bar, None))
         t_fact += time.perf_counter() - t
