@@ -234,7 +234,7 @@ def mu_min(tol: float) -> float:
     cut the steps, and the last iterations are spent there. Over the 18 feasible cases of the
     committed sweep, with IPOPT's test of progress in the free mode (KKT_REFS), 478 iterations
     against 553 (the 3 kg payload 33 against 39, the constrained case 32 against 38; the
-    objectives within 4e-10 relative)."""
+    objectives within 5e-10 relative)."""
     return min(tol, COMPL_INF_TOL) / (KAPPA_EPS + 1.0)
 
 
