@@ -105,12 +105,13 @@ def write_png(fig: plt.Figure, path: Path | str, dpi: float) -> None:
 
     buf = io.BytesIO()
     fig.savefig(buf, format="rgba", dpi=dpi)
+    raw = buf.getbuffer()
     # Agg's canvas: the figure's size in pixels, truncated (RendererAgg)
     size = (int(fig.get_figwidth() * dpi), int(fig.get_figheight() * dpi))
-    if buf.getbuffer().nbytes != 4 * size[0] * size[1]:
-        raise RuntimeError(f"matplotlib rendered {buf.getbuffer().nbytes} bytes, not "
-                           f"{size[0]} x {size[1]} RGBA pixels")
-    img = Image.frombuffer("RGBA", size, buf.getbuffer(), "raw", "RGBA", 0, 1)
+    if raw.nbytes != 4 * size[0] * size[1]:
+        raise RuntimeError(f"matplotlib rendered {raw.nbytes} bytes, not {size[0]} x {size[1]} "
+                           f"RGBA pixels")
+    img = Image.frombuffer("RGBA", size, raw, "raw", "RGBA", 0, 1)
     if img.getextrema()[3] == (255, 255):
         img = img.convert("RGB")
     info = PngImagePlugin.PngInfo()

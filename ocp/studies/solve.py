@@ -235,7 +235,7 @@ def start_drawing(stage: Staging, jobs: list[Job]) -> Callable[..., None]:
     # The jobs not yet taken are [ends[0], ends[1]): the process takes from the front, the
     # caller from the back once its own work is done, so both end together.
     ends = ctx.Array("i", [0, len(paths)])
-    proc = ctx.Process(target=_draw_all, args=(paths, ends))
+    proc = ctx.Process(target=_draw_taken, args=(paths, ends, True))
     proc.start()
 
     def wait(check: bool = True) -> None:
@@ -243,9 +243,7 @@ def start_drawing(stage: Staging, jobs: list[Job]) -> Callable[..., None]:
             proc.terminate()
         else:
             try:
-                while proc.exitcode in (None, 0) and (k := _take(ends, front=False)) is not None:
-                    path, draw = paths[k]
-                    draw(path)
+                _draw_taken(paths, ends, False, lambda: proc.exitcode in (None, 0))
             except BaseException:
                 proc.terminate()
                 proc.join()
@@ -269,8 +267,10 @@ def _take(ends: Any, front: bool) -> int | None:
         return ends[1]
 
 
-def _draw_all(paths: list[tuple[Path, Callable[[Path], Any]]], ends: Any) -> None:
-    while (k := _take(ends, front=True)) is not None:
+def _draw_taken(paths: list[tuple[Path, Callable[[Path], Any]]], ends: Any, front: bool,
+                going: Callable[[], bool] = lambda: True) -> None:
+    """Draw the jobs not yet taken, one at a time from the front or the back, while going()."""
+    while going() and (k := _take(ends, front)) is not None:
         path, draw = paths[k]
         draw(path)
 
