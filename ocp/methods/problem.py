@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ocp.base.scenario import Branch, Range, Scenario
-from ocp.model import clib
+from ocp.model import cgrid, clib
 from ocp.model.functions import evaluate
 from ocp.model.poses import branch_signs, poses, torques
 from ocp.task.planner import Trajectory
@@ -129,6 +129,12 @@ class SampleConstraints:
         for g in self.groups:
             ok &= (r[g.rows[0]:g.rows[1]] <= 0).all(axis=0)
         return ok
+
+    def first_valid(self, X: np.ndarray, F: np.ndarray, d2: np.ndarray) -> np.ndarray:
+        """Per sample of X (4, N), F (3, N), the index of the first valid value in its row of
+        d2 (N, m), -1 where none is: valid's test in C (ocp.model.cgrid.first_valid)."""
+        return cgrid.first_valid(X.T, F.T, branch_signs(self.branch), self.params, self.bounds,
+                                 self.row_flags(), not self.pose_only(), self.stroke, d2)
 
     def intervals_around(self, X: np.ndarray, F: np.ndarray, d2: np.ndarray,
                          step: float = INTERVAL_STEP) -> tuple[np.ndarray, np.ndarray,

@@ -43,6 +43,8 @@ def library() -> ctypes.CDLL:
     lib.headscan_grid_minimum.argtypes = [*_COMMON, _INT, _D, _D, _D]
     lib.headscan_grid_costs.restype = _INT
     lib.headscan_grid_costs.argtypes = [*_COMMON, _D, _D]
+    lib.headscan_grid_first_valid.restype = _INT
+    lib.headscan_grid_first_valid.argtypes = [*_COMMON[:11], _INT, _D, _I]
     return lib
 
 
@@ -102,3 +104,21 @@ def grid_costs(X: np.ndarray, F: np.ndarray, signs: tuple[float, float], p: np.n
         raise ValueError(f"headscan_grid_costs refused its arguments (signs {signs}, "
                          f"{args[11]} grid points)")
     return cost, dead
+
+
+def first_valid(X: np.ndarray, F: np.ndarray, signs: tuple[float, float], p: np.ndarray,
+                b: np.ndarray, rows: np.ndarray, path: bool, stroke: tuple[float, float],
+                d2: np.ndarray) -> np.ndarray:
+    """headscan_grid_first_valid: per sample of X (N, 4), F (N, 3), the index of the first
+    valid d2 among its row of d2 (N, m), -1 where none is (arguments as for grid_minimum)."""
+    d2 = np.ascontiguousarray(d2, float)
+    if d2.ndim != 2:
+        raise ValueError(f"d2 {d2.shape} is not (samples, values)")
+    args, (_, _keep) = _common(X, F, signs, p, b, rows, path, stroke, d2.ravel(), None)
+    if d2.shape[0] != args[0]:
+        raise ValueError(f"d2 {d2.shape} does not have a row per sample ({args[0]})")
+    first = np.empty(d2.shape[0], dtype=np.intc)
+    if library().headscan_grid_first_valid(*args[:11], d2.shape[1], clib.ptr(d2),
+                                           first.ctypes.data_as(_I)):
+        raise ValueError(f"headscan_grid_first_valid refused its arguments (signs {signs})")
+    return first.astype(np.int64)

@@ -83,6 +83,47 @@ def test_stage_costs_stop_at_the_first_stage_without_a_valid_point(problem):
     np.testing.assert_allclose(cost[:dead], ref_k[:dead], rtol=1e-12)
 
 
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), m=st.integers(1, 9), dwell=st.booleans())
+def test_first_valid_is_the_numpy_validity_first_true(problem, seed, m, dwell):
+    """The repair's C test (cgrid.first_valid) against the statement's NumPy validity at
+    random d2, beyond the stroke and NaN included; a run of equal samples (a dwell) keeps each
+    sample's own d2."""
+    prob, traj = problem, problem.traj
+    rng = np.random.default_rng(seed)
+    k = rng.choice(traj.samples, 40)
+    if dwell:
+        k[10:20] = k[10]
+    lo, hi = prob.stroke
+    d2 = rng.uniform(lo - 0.05, hi + 0.05, (k.size, m))
+    d2[rng.random(d2.shape) < 0.05] = np.nan
+    X, F = traj.X[:, k], traj.F[:, k]
+    ok = prob.valid(X[:, :, None], F[:, :, None], d2)
+    ref = np.where(ok.any(axis=1), np.argmax(ok, axis=1), -1)
+    np.testing.assert_array_equal(prob.per_sample.first_valid(X, F, d2), ref)
+
+
+def test_first_valid_finds_both_valid_and_invalid_points(problem):
+    """The property above sees both outcomes: on a grid over the stroke some samples have
+    their first valid point beyond the first grid point, and every sample has one."""
+    traj = problem.traj
+    d2 = np.broadcast_to(np.linspace(*problem.stroke, 31), (traj.samples, 31))
+    first = problem.per_sample.first_valid(traj.X, traj.F, d2)
+    assert (first >= 0).all() and (first > 0).any()
+
+
+def test_first_valid_keeps_to_the_stroke():
+    """With a stroke narrower than the valid set, the points outside it are not valid."""
+    sc = load("environment.toml", [*SHORT, "limits.d2=[0.5, 0.9]"])
+    prob = statement(plan(sc), sc, (1, 1))
+    traj = prob.traj
+    d2 = np.broadcast_to(np.linspace(0.0, 1.5, 31), (traj.samples, 31))
+    ok = prob.valid(traj.X[:, :, None], traj.F[:, :, None], d2)
+    ref = np.where(ok.any(axis=1), np.argmax(ok, axis=1), -1)
+    assert (d2[np.arange(traj.samples), ref] >= 0.5).all() and (ref > 0).all()
+    np.testing.assert_array_equal(prob.per_sample.first_valid(traj.X, traj.F, d2), ref)
+
+
 def brute_force(cost: np.ndarray, reach: int, bottleneck: bool) -> tuple[float, int]:
     """(least path cost, -1), or (inf, first stage no path reaches), over every path."""
     S, G = cost.shape
@@ -186,6 +227,10 @@ def test_bad_shapes_are_refused_before_c_reads_them(problem):
     with pytest.raises(ValueError, match="are not"):
         clib.windowed_intervals(X, F[:10], np.full(50, 0.5), (1, 1), per.params, per.bounds,
                                 (np.zeros(50), np.ones(50)))
+    with pytest.raises(ValueError, match="a row per sample"):
+        prob.per_sample.first_valid(traj.X[:, :50], traj.F[:, :50], np.zeros((49, 2)))
+    with pytest.raises(ValueError, match="not \\(samples, values\\)"):
+        prob.per_sample.first_valid(traj.X[:, :50], traj.F[:, :50], np.zeros(50))
     with pytest.raises(ValueError, match="needs a stage"):
         clib.dp_path(np.zeros((0, 3)), 1, False)
 

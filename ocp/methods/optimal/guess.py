@@ -92,18 +92,18 @@ def initial_guess(prob: Problem) -> Guess:
 
 def repair(prob: Problem, guess: np.ndarray, h: float, where: str) -> np.ndarray:
     """Move samples between DP stages that fell outside the valid set to the nearest valid d2."""
-    traj = prob.traj
-    bad = np.flatnonzero(~prob.valid(traj.X, traj.F, guess))
+    traj, per = prob.traj, prob.per_sample
+    bad = np.flatnonzero(per.first_valid(traj.X, traj.F, guess[:, None]) < 0)
     if not bad.size:
         return guess
     offsets = np.linspace(-2 * h, 2 * h, 81)
     offsets = offsets[np.argsort(np.abs(offsets))]
     lo, hi = prob.stroke
     cand = np.clip(guess[bad, None] + offsets[None, :], lo, hi)
-    okc = prob.valid(traj.X[:, bad, None], traj.F[:, bad, None], cand)
-    if not okc.any(axis=1).all():
-        s = int(bad[np.flatnonzero(~okc.any(axis=1))[0]])
+    first = per.first_valid(traj.X[:, bad], traj.F[:, bad], cand)
+    if (first < 0).any():
+        s = int(bad[np.flatnonzero(first < 0)[0]])
         raise InfeasibleError(f"no valid d2 near the DP path {where} at {traj.describe(s)}")
     out = guess.copy()
-    out[bad] = cand[np.arange(bad.size), np.argmax(okc, axis=1)]
+    out[bad] = cand[np.arange(bad.size), first]
     return out

@@ -15,7 +15,8 @@ The method is IPOPT's in the parts that decide the answer, so the two are interc
   complementarity by s_c (IPOPT's s_max = 100), both <= tol, the rows met to ``constr_tol``;
 - inertia correction: H + delta I until the band Cholesky succeeds (the condensed matrix of a
   correct inertia is positive definite), delta grown and remembered as in IPOPT;
-- its initial multipliers (1), slack push and the safeguard on z s / mu;
+- its initial multipliers (1), slack push and the safeguard on z s / mu (and, at a cold
+  start, Mehrotra's shift of the slacks, initial_slacks);
 - the fraction-to-the-boundary rule tau = max(0.99, 1 - mu), separate primal and dual steps;
 - a backtracking Armijo search on the l1 exact-penalty barrier merit, with IPOPT's round-off
   tolerance.
@@ -62,6 +63,7 @@ STRATEGY = "mehrotra"   # or "monotone": IPOPT's rule throughout
 Z_INIT = 1.0           # IPOPT's bound_mult_init_val: 3x fewer iterations than mu0 / s at 3 kg
 MODEL_ITER = 50        # iterations of the model phase at most (each about 0.5 ms)
 SLACK_PUSH = 1e-2      # initial slacks at least this fraction of min(1, half the row's range)
+SLACK_SHIFT = 0.5      # then all moved out by this times s^T z / sum z (initial_slacks)
 
 
 @dataclass(frozen=True)
@@ -193,8 +195,9 @@ def model_phase(nlp: BandedNLP, x0: np.ndarray, g0: np.ndarray, H0: np.ndarray,
     of mu0. None where H0 is not positive definite. Mehrotra's rule with its targets floored
     at mu0: on the 3 kg payload 16 iterations against IPOPT's monotone rule's 41 (which
     targets mu0 from the first step, so that the fraction to the boundary cut the steps to a
-    few per cent while the complementarity was 0.1-0.2), on the default scenario 6 against 7.
-    The NLP then needs 7 iterations there and the solve 9 evaluations of f, against 12
+    few per cent while the complementarity was 0.1-0.2), on the default scenario 6 against 7
+    (both before the slacks' shift, initial_slacks; with it 13 and 3). The NLP then needs 6
+    iterations on the default scenario and the solve 8 evaluations of f, against 12
     iterations and 13 evaluations without the model phase. H0 is nlp.convex_model where given:
     on the 3 kg payload's branch [1, 2], where 644 samples curve downwards at the guess, a shift
     of the Hessian to positive definite took more iterations than no model phase, the spline's
@@ -272,10 +275,10 @@ def _solve(nlp: BandedNLP, x0: np.ndarray, tol: float, constr_tol: float, mu0: f
 
     x = np.array(x0, float)
     Ax = nlp.rows(x)
-    s = np.maximum(sign * Ax[row] - bound, push)
-    z = np.full_like(s, Z_INIT)
     if sz0 is not None:
         s, z = sz0
+    else:
+        s, z = initial_slacks(np.maximum(sign * Ax[row] - bound, push))
     f, g, H = at_x0 if at_x0 is not None else evaluate(x)
     delta_last, nu, mu_bar = 0.0, 1.0, mu0
     free = strategy == "mehrotra"
@@ -373,6 +376,19 @@ def _solve(nlp: BandedNLP, x0: np.ndarray, tol: float, constr_tol: float, mu0: f
         if not free:
             z = np.clip(z, target / (KAPPA_SIGMA * s), KAPPA_SIGMA * target / s)
     return _result(x, "maximum iterations", max_iter, f, n_eval, t_eval, t_fact, (s, z))
+
+
+def initial_slacks(s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The cold start's slacks and multipliers: IPOPT's z = 1, and every slack moved out by
+    SLACK_SHIFT times s^T z / sum z, Mehrotra's shift of the starting point: with z = 1 the
+    pushed slacks of rows the guess nearly meets (1e-3 of the mean) cut the first steps of the
+    model phase to a few per cent. Over the committed sweep's 32 cases 776 iterations against
+    873 unshifted (0.25: 779, 1.0: 836); the default scenario 9 against 13, 3 kg 29 against 33,
+    the constrained case 27 against 32."""
+    z = np.full_like(s, Z_INIT)
+    if not s.size:
+        return s, z
+    return s + SLACK_SHIFT * float(s @ z) / float(z.sum()), z
 
 
 def _result(x: np.ndarray, status: str, it: int, f: float, n_eval: int, t_eval: float,

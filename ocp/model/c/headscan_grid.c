@@ -290,3 +290,33 @@ int headscan_grid_costs(int n, const double *X, const double *F, double si, doub
     }
     return -1;
 }
+
+/* For each sample s (d2: n x m, row-major, m values per sample), first[s] = the first k with
+ * d2[s][k] valid (SampleConstraints.valid: in the stroke and every row of the groups <= 0; NaN
+ * is not), or -1 where none is; the DP guess's repair (ocp/methods/optimal/guess.py). Returns
+ * 0, or -1 for a bad argument (nothing written). */
+int headscan_grid_first_valid(int n, const double *X, const double *F, double si, double sj,
+                              const double *p, const double *b, const int *rows, int path,
+                              double lo, double hi, int m, const double *d2, int *first) {
+    Sample smp;
+    int s, k;
+    if (n < 0 || m < 0 || (n > 0 && (!X || !F || !first || (m > 0 && !d2))) ||
+        sample_setup(&smp, si, sj, p, b, rows, path, lo, hi, NULL))
+        return -1;
+    for (s = 0; s < n; ++s) {
+        const double *x = d2 + (size_t)s * (size_t)m;
+        first[s] = -1;
+        if (m == 0) continue;
+        sample_at(&smp, X, F, s); /* a dwell keeps the previous sample's fixed parts */
+        for (k = 0; k < m; ++k) {
+            double q[6];
+            if (!reachable(&smp, x[k])) continue;
+            headscan_igm_at(smp.igm, smp.X, x[k], smp.si, smp.sj, smp.p, q);
+            if (valid(&smp, x[k], q)) {
+                first[s] = k;
+                break;
+            }
+        }
+    }
+    return 0;
+}
