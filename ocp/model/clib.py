@@ -133,8 +133,13 @@ def ocp_stage_library() -> Path:
     """The optimiser's library: the CasADi-generated stage functions (headscan_ocp.c, for
     ca.external), their batch (headscan_ocp_batch.c), the DP's path and the windowed interval
     search (headscan_ocp_grid.c) and the library they call (headscan.c and the generated
-    model); built with -O2 only, since CasADi's code does not pass CFLAGS' warnings."""
-    return build(sources=OCP_SOURCES, headers=HEADERS, cflags=("-O2", "-fPIC"),
+    model). Not with CFLAGS, since CasADi's code does not pass their warnings; -fno-math-errno
+    (libm's values unchanged, only errno unset) and -fno-semantic-interposition let the
+    compiler inline CasADi's casadi_sq, called through the PLT 72 times a sample before: the
+    batch evaluation 10 % faster (2.40 against 2.62 ms at 3 kg, one thread, medians of
+    alternated runs), its results the same bit for bit."""
+    return build(sources=OCP_SOURCES, headers=HEADERS,
+                 cflags=("-O2", "-fPIC", "-fno-math-errno", "-fno-semantic-interposition"),
                  name="libheadscan_ocp.so")
 
 
