@@ -163,10 +163,11 @@ _OCP_SIGNATURES = {
         _INT, [_INT, _D, _D, _D, _INT, _INT, _D, _D, _D, _D, _DBL, _DBL, _D, _D, _I]),
     "headscan_ocp_band_add_rows": (_INT, [_INT, _INT, _INT, _I, _D, _D, _D]),
     "headscan_ocp_band_factor": (_INT, [_INT, _INT, _D]),
-    "headscan_ocp_ipm_factor": (_INT, [_INT, _INT, _INT, _I, _D, _INT, _I, _D, _D, _D, _DBL,
-                                       _D, _D]),
+    "headscan_ocp_ipm_factor": (_INT, [_INT, _INT, _INT, _I, _D, _INT, _I, _D, _D, _DBL, _D,
+                                       _D]),
     "headscan_ocp_ipm_direction": (None, [_INT, _INT, _INT, _I, _D, _INT, _I, _D, _D, _D, _D,
-                                          _D, _D, _DBL, _D, _DBL, _D, _D, _D, _D, _D, _D]),
+                                          _D, _D, _D, _DBL, _D, _DBL, _D, _D, _D, _D, _D, _D,
+                                          _D, _INT, _D]),
     "headscan_ocp_band_backsolve": (None, [_INT, _INT, _D, _D]),
 }
 
@@ -197,45 +198,48 @@ def band_factor(ab: np.ndarray) -> bool:
 
 
 def ipm_factor(H: np.ndarray, start: np.ndarray, vals: np.ndarray, row: np.ndarray,
-               s: np.ndarray, z: np.ndarray, delta: float) -> np.ndarray | None:
+               zs: np.ndarray, delta: float) -> np.ndarray | None:
     """headscan_ocp_ipm_factor: the Cholesky factor (band, as band_add_rows) of
     H + A^T diag(sum over each row's sides of z / s) A + delta I, or None if that matrix is not
     positive definite. H (n, kd + 1); rows start (R,) int32, vals (R, kd + 1); sides row (S,)
-    int32, s and z (S,)."""
+    int32 and zs = z / s (S,)."""
     n, w = H.shape
     R, S = start.size, row.size
-    if vals.shape != (R, w) or s.shape != (S,) or z.shape != (S,):
-        raise ValueError(f"H {H.shape}, rows {vals.shape}, sides {row.shape} {s.shape} "
-                         f"{z.shape} do not fit")
+    if vals.shape != (R, w) or zs.shape != (S,):
+        raise ValueError(f"H {H.shape}, rows {vals.shape}, sides {row.shape} {zs.shape} do "
+                         f"not fit")
     ab, weight = np.empty((n, w)), np.empty(R)
     rc = ocp_stage_batch().headscan_ocp_ipm_factor(
-        n, w - 1, R, start.ctypes.data_as(_I), ptr(vals), S, row.ctypes.data_as(_I), ptr(s),
-        ptr(z), ptr(np.ascontiguousarray(H, float)), delta, ptr(weight), ptr(ab))
+        n, w - 1, R, start.ctypes.data_as(_I), ptr(vals), S, row.ctypes.data_as(_I), ptr(zs),
+        ptr(np.ascontiguousarray(H, float)), delta, ptr(weight), ptr(ab))
     if rc == BAD_ARGUMENT:
         raise ValueError(f"a row's first column is outside [0, {n - w}]")
     return None if rc else ab
 
 
 def ipm_direction(L: np.ndarray, start: np.ndarray, vals: np.ndarray, row: np.ndarray,
-                  sign: np.ndarray, s: np.ndarray, z: np.ndarray, rp: np.ndarray,
-                  rd: np.ndarray, target: float, corr: np.ndarray | None, tau: float
+                  sign: np.ndarray, s: np.ndarray, z: np.ndarray, zs: np.ndarray,
+                  rp: np.ndarray, rd: np.ndarray, target: float, corr: np.ndarray | None,
+                  tau: float, correctors: int = 0
                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float, float]:
     """headscan_ocp_ipm_direction: (dx, A dx, ds, dz, primal and dual step to the boundary)
     of one Newton step for the barrier target (corr: Mehrotra's term per side, or None), from
-    the factor L of ipm_factor and the residuals rp (sides) and rd (n)."""
+    the factor L of ipm_factor, zs = z / s as for it, and the residuals rp (sides) and rd (n);
+    then up to ``correctors`` of Gondzio's centrality correctors."""
     n, w = L.shape
     R, S = start.size, row.size
     if (vals.shape != (R, w) or rd.shape != (n,) or (corr is not None and corr.shape != (S,))
-            or any(a.shape != (S,) for a in (sign, s, z, rp))):
+            or any(a.shape != (S,) for a in (sign, s, z, zs, rp))):
         raise ValueError(f"factor {L.shape}, rows {vals.shape}, sides {row.shape} do not fit "
                          f"the vectors")
     dx, Adx, ds, dz = np.empty(n), np.empty(R), np.empty(S), np.empty(S)
-    work, alpha = np.empty(R), np.empty(2)
+    work, ts, alpha = np.empty(R), np.empty(S), np.empty(2)
+    spare = np.empty(n + R + 3 * S if correctors > 0 else 1)
     ocp_stage_batch().headscan_ocp_ipm_direction(
         n, w - 1, R, start.ctypes.data_as(_I), ptr(vals), S, row.ctypes.data_as(_I), ptr(sign),
-        ptr(s), ptr(z), ptr(rp), ptr(rd), ptr(L), target,
-        None if corr is None else ptr(corr), tau, ptr(work), ptr(dx), ptr(Adx), ptr(ds),
-        ptr(dz), ptr(alpha))
+        ptr(s), ptr(z), ptr(zs), ptr(rp), ptr(rd), ptr(L), target,
+        None if corr is None else ptr(corr), tau, ptr(work), ptr(ts), ptr(dx), ptr(Adx),
+        ptr(ds), ptr(dz), ptr(alpha), _c_int("correctors", correctors, 0), ptr(spare))
     return dx, Adx, ds, dz, float(alpha[0]), float(alpha[1])
 
 

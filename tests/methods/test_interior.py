@@ -97,6 +97,55 @@ def test_band_add_rows_is_a_t_sigma_a():
         clib.band_add_rows(ab, np.array([27], np.intc), vals[:1], sigma[:1])
 
 
+def newton_case(seed: int, n: int = 25, kd: int = 3, rows: int = 40):
+    """A random barrier Newton system: H (band, positive definite), rows A, sides on both
+    bounds of every row with slacks s and multipliers z spread over decades, residuals rp and
+    rd, and ipm_factor's factor of it."""
+    rng = np.random.default_rng(seed)
+    start, vals, A = random_rows(rng, n, kd, rows)
+    H = np.zeros((n, kd + 1))
+    H[:, :kd] = rng.normal(scale=0.2, size=(n, kd))
+    H[:, kd] = 2.0 + rng.random(n)
+    row = np.r_[np.arange(rows), np.arange(rows)].astype(np.intc)
+    sign = np.r_[np.ones(rows), -np.ones(rows)]
+    s, z = 10.0 ** rng.uniform(-4, 0, 2 * rows), 10.0 ** rng.uniform(-4, 0, 2 * rows)
+    rp, rd = rng.normal(scale=1e-2, size=2 * rows), rng.normal(size=n)
+    zs = z / s
+    L = clib.ipm_factor(H, start, vals, row, zs, 0.0)
+    return H, start, vals, A, row, sign, s, z, zs, rp, rd, L
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), correctors=st.integers(0, 3))
+def test_direction_solves_the_newton_equations(seed, correctors):
+    """ipm_direction against the dense Newton equations: the primal rows ds = sign A dx + rp
+    and the dual rows H dx - A^T (sign dz per row) = -rd hold with or without Gondzio's
+    correctors, which change only the complementarity rows s dz + z ds = target - s z - corr;
+    the correctors' steps are at least the plain ones, and the steps to the boundary are the
+    largest <= 1 that keep s and z above (1 - tau) of themselves."""
+    H, start, vals, A, row, sign, s, z, zs, rp, rd, L = newton_case(seed)
+    target, tau = 0.5 * float((s * z).mean()), 0.99
+    corr = np.random.default_rng(seed + 1).normal(scale=target, size=s.size)
+    plain = clib.ipm_direction(L, start, vals, row, sign, s, z, zs, rp, rd, target, corr, tau)
+    dx, Adx, ds, dz, ap, ad = clib.ipm_direction(L, start, vals, row, sign, s, z, zs, rp, rd,
+                                                 target, corr, tau, correctors)
+    Hd = dense_band(H)
+    np.testing.assert_allclose(Adx, A @ dx, atol=1e-12)
+    np.testing.assert_allclose(ds, sign * (A @ dx)[row] + rp, atol=1e-12)
+    dual = Hd @ dx - A.T @ np.bincount(row, sign * dz, minlength=A.shape[0])
+    np.testing.assert_allclose(dual, -rd, atol=1e-8 * (1 + np.abs(dz).max()))
+    comp = target - s * z - (s * dz + z * ds)
+    if correctors == 0:
+        np.testing.assert_allclose(comp, corr, atol=1e-9 * (1 + np.abs(z / s).max()))
+        assert (ap, ad) == plain[4:]
+    assert min(ap, ad) >= min(plain[4], plain[5])
+    for v, dv, a in ((s, ds, ap), (z, dz, ad)):
+        assert np.all(v + a * dv >= (1 - tau) * v * (1 - 1e-12))
+        if a < 1:  # one side stops it there
+            assert np.isclose((v + a * dv - (1 - tau) * v).min() / v[np.argmin(
+                (v + a * dv - (1 - tau) * v) / v)], 0.0, atol=1e-9)
+
+
 def test_band_rows_and_products_match_dense():
     rng = np.random.default_rng(5)
     n, R = 25, 40
@@ -274,3 +323,29 @@ def test_interior_needs_the_banded_nlp(root):
         load(root / "environment.toml", ['ocp.solver="interior"', 'ocp.objective="peak"',
                                          "limits.tau3_max=12.5", "limits.tau4_max=8.3",
                                          "limits.tau5_max=1.0"])
+
+
+def test_correctors_lengthen_the_steps_of_a_solve(monkeypatch):
+    """On the Newton systems of a solve (the spline NLP's at 3 kg, recorded), Gondzio's
+    correctors lengthen the shorter step by at least 1 % on some, and shorten it on none, so
+    the property above sees corrected directions too."""
+    sc = load("environment.toml", [*SHORT, "robot.payload_mass=3"])
+    prob = statement(plan(sc), sc, (1, 2))
+    guess = initial_guess(prob).d2
+    tr = Spline(prob, guess, prob.valid_intervals(guess))
+    calls = []
+    real = clib.ipm_direction
+
+    def record(*args):
+        if args[-1]:
+            calls.append(args)
+        return real(*args)
+
+    monkeypatch.setattr(interior.clib, "ipm_direction", record)
+    assert interior.solve(tr.banded(), tr.x0()).success
+    monkeypatch.undo()
+    plain = [min(real(*a[:-1], 0)[4:]) for a in calls]
+    corrected = [min(real(*a)[4:]) for a in calls]
+    assert len(calls) > 5
+    assert all(c >= p for c, p in zip(corrected, plain, strict=True))
+    assert sum(c >= 1.01 * p for c, p in zip(corrected, plain, strict=True)) >= 3

@@ -20,12 +20,13 @@ The method is IPOPT's in the parts that decide the answer, so the two are interc
 - the fraction-to-the-boundary rule tau = max(0.99, 1 - mu), separate primal and dual steps;
 - a backtracking Armijo search on the l1 exact-penalty barrier merit, with IPOPT's round-off
   tolerance.
-It differs in choosing mu: Mehrotra's predictor-corrector (one factorisation, two solves),
-whose step is also accepted on a reduction of the KKT error (IPOPT's "kkt-error" rule for its
-free mode), and IPOPT's test of progress in that mode (the KKT error below one of the last
-four); once the merit rejects the step or that test fails, IPOPT's monotone rule takes over for
-the rest of the solve. Both modes floor the barrier where IPOPT's monotone rule does (mu_min),
-not at IPOPT's free-mode 1e-11. ``headscan bench`` times both solvers on the default scenario.
+It differs in choosing mu: Mehrotra's predictor-corrector (one factorisation, two solves, then
+up to CORRECTORS of Gondzio's centrality correctors, a solve each), whose step is also
+accepted on a reduction of the KKT error (IPOPT's "kkt-error" rule for its free mode), and
+IPOPT's test of progress in that mode (the KKT error below one of the last four); once the
+merit rejects the step or that test fails, IPOPT's monotone rule takes over for the rest of
+the solve. Both modes floor the barrier where IPOPT's monotone rule does (mu_min), not at
+IPOPT's free-mode 1e-11. ``headscan bench`` times both solvers on the default scenario.
 """
 
 from __future__ import annotations
@@ -64,6 +65,11 @@ Z_INIT = 1.0           # IPOPT's bound_mult_init_val: 3x fewer iterations than m
 MODEL_ITER = 50        # iterations of the model phase at most (each about 0.5 ms)
 SLACK_PUSH = 1e-2      # initial slacks at least this fraction of min(1, half the row's range)
 SLACK_SHIFT = 0.5      # then all moved out by this times s^T z / sum z (initial_slacks)
+# Gondzio's centrality correctors after Mehrotra's direction, at most (OOQP's default; in C,
+# headscan_ocp_ipm_direction, with PIPS-IPM's enlarged steps 1.5 a + 0.3): over the committed
+# sweep's 32 cases and 7 more 622 iterations against 870 without, the objectives within 5e-10
+# relative; 3 kg 20 against 29, the constrained case 19 against 27.
+CORRECTORS = 3
 
 
 @dataclass(frozen=True)
@@ -304,19 +310,20 @@ def _solve(nlp: BandedNLP, x0: np.ndarray, tol: float, constr_tol: float, mu0: f
             refs = [*refs[1 - KKT_REFS:], kkt]
         t = time.perf_counter()
         with np.errstate(over="ignore", divide="ignore"):
-            if not np.all(np.isfinite(z / s)):
-                return _result(x, "slacks underflowed", it, f, n_eval, t_eval, t_fact, (s, z))
+            zs = z / s
+        if not np.all(np.isfinite(zs)):
+            return _result(x, "slacks underflowed", it, f, n_eval, t_eval, t_fact, (s, z))
         try:
-            factor, delta = _factor(nlp, H, row, s, z, delta_last)
+            factor, delta = _factor(nlp, H, row, zs, delta_last)
         except FloatingPointError:
             return _result(x, "Newton matrix indefinite", it, f, n_eval, t_eval, t_fact, (s, z))
         delta_last = delta or delta_last
 
-        def direction(target: float, corr: np.ndarray | None, tau: float, factor=factor,
-                      rp=rp, rd=rd, s=s, z=z):
+        def direction(target: float, corr: np.ndarray | None, tau: float, correctors: int = 0,
+                      factor=factor, rp=rp, rd=rd, s=s, z=z, zs=zs):
             # s dz + z ds = target - s z - corr (corr: Mehrotra's second-order term)
-            return clib.ipm_direction(factor, nlp.start, nlp.vals, row, sign, s, z, rp, rd,
-                                      target, corr, tau)
+            return clib.ipm_direction(factor, nlp.start, nlp.vals, row, sign, s, z, zs, rp, rd,
+                                      target, corr, tau, correctors)
 
         kinds: list[tuple[str, float, np.ndarray | None]] = []
         if free:
@@ -338,7 +345,8 @@ def _solve(nlp: BandedNLP, x0: np.ndarray, tol: float, constr_tol: float, mu0: f
         for kind, target, corr in kinds:
             tau = max(TAU_MIN, 1.0 - target)
             t = time.perf_counter()
-            dx, Adx, ds, dz, ap, ad = direction(target, corr, tau)
+            dx, Adx, ds, dz, ap, ad = direction(target, corr, tau,
+                                                CORRECTORS if kind == "corrected" else 0)
             t_fact += time.perf_counter() - t
             nu = max(nu, 1.1 * float(np.abs(z + dz).max(initial=0.0)))
             phi0 = _merit(f, s, r1, target, nu)
@@ -396,13 +404,13 @@ def _result(x: np.ndarray, status: str, it: int, f: float, n_eval: int, t_eval: 
     return Result(x, status, status == CONVERGED, it, float(f), n_eval, t_eval, t_fact, sz)
 
 
-def _factor(nlp: BandedNLP, H: np.ndarray, row: np.ndarray, s: np.ndarray, z: np.ndarray,
+def _factor(nlp: BandedNLP, H: np.ndarray, row: np.ndarray, zs: np.ndarray,
             delta_last: float) -> tuple[np.ndarray, float]:
-    """The band Cholesky factor of H + A^T diag(z / s per row) A + delta I for the first delta
-    of IPOPT's sequence that makes it positive definite; and that delta."""
+    """The band Cholesky factor of H + A^T diag(zs = z / s per row) A + delta I for the first
+    delta of IPOPT's sequence that makes it positive definite; and that delta."""
     delta = 0.0
     while True:
-        ab = clib.ipm_factor(H, nlp.start, nlp.vals, row, s, z, delta)
+        ab = clib.ipm_factor(H, nlp.start, nlp.vals, row, zs, delta)
         if ab is not None:
             return ab, delta
         if delta == 0.0:

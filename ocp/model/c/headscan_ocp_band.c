@@ -8,6 +8,7 @@
  * This is LAPACK's lower band storage transposed, so one row is contiguous. */
 #include <math.h>
 #include <stddef.h>
+#include <string.h>
 
 /* ab += sum_r sigma[r] a_r a_r^T, where row r of A has the kd + 1 values vals[(kd + 1) r ..]
  * on the columns start[r] .. start[r] + kd (each start in [0, n - kd - 1]). Returns 0, or -1
@@ -75,17 +76,17 @@ void headscan_ocp_band_backsolve(int n, int kd, const double *ab, double *rhs) {
 }
 
 /* The interior point's Newton matrix (ocp/methods/optimal/interior.py): the side i of row
- * row[i] (sign[i] = +1 for a lower bound, -1 for an upper one) with slack s[i] and multiplier
- * z[i] adds z[i] / s[i] to the row's weight; ab = H + A^T diag(weight) A + delta I, factored
- * in place (headscan_ocp_band_factor). weight (rows) is work memory. Returns 0, -1 for a
- * row's start outside its range, or j + 1 if the matrix is not positive definite. */
+ * row[i] with zs[i] = z[i] / s[i] (multiplier over slack, computed once per iteration by the
+ * caller) adds zs[i] to the row's weight; ab = H + A^T diag(weight) A + delta I, factored in
+ * place (headscan_ocp_band_factor). weight (rows) is work memory. Returns 0, -1 for a row's
+ * start outside its range, or j + 1 if the matrix is not positive definite. */
 int headscan_ocp_ipm_factor(int n, int kd, int rows, const int *start, const double *vals,
-                            int sides, const int *row, const double *s, const double *z,
-                            const double *H, double delta, double *weight, double *ab) {
+                            int sides, const int *row, const double *zs, const double *H,
+                            double delta, double *weight, double *ab) {
     const int w = kd + 1;
     int i, rc;
     for (i = 0; i < rows; ++i) weight[i] = 0.0;
-    for (i = 0; i < sides; ++i) weight[row[i]] += z[i] / s[i];
+    for (i = 0; i < sides; ++i) weight[row[i]] += zs[i];
     for (i = 0; i < n * w; ++i) ab[i] = H[i];
     for (i = 0; i < n; ++i) ab[(size_t)w * i + kd] += delta;
     rc = headscan_ocp_band_add_rows(n, kd, rows, start, vals, weight, ab);
@@ -95,24 +96,27 @@ int headscan_ocp_ipm_factor(int n, int kd, int rows, const int *start, const dou
 
 /* One Newton direction of the barrier KKT conditions for the target mu and Mehrotra's term
  * corr (sides, or NULL for none), from the factor L of headscan_ocp_ipm_factor: with
- * q = (target - corr) / s - z - (z / s) rp per side,
+ * zs = z / s (as for the factor) and q = (target - corr) / s - z - zs rp per side,
  *   L L^T dx = -rd + A^T (per row: sum of sign q),  Adx = A dx,
- *   ds = sign Adx[row] + rp,  dz = (target - corr) / s - z - (z / s) ds.
+ *   ds = sign Adx[row] + rp,  dz = (target - corr) / s - z - zs ds.
  * alpha[0], alpha[1]: the largest steps <= 1 with s + a ds >= (1 - tau) s and
- * z + a dz >= (1 - tau) z. work: rows doubles. */
-void headscan_ocp_ipm_direction(int n, int kd, int rows, const int *start, const double *vals,
-                                int sides, const int *row, const double *sign,
-                                const double *s, const double *z, const double *rp,
-                                const double *rd, const double *L, double target,
-                                const double *corr, double tau, double *work, double *dx,
-                                double *Adx, double *ds, double *dz, double *alpha) {
+ * z + a dz >= (1 - tau) z. work: rows doubles; ts: sides doubles. One division per side
+ * (the divisions were most of the time): (target - corr) / s once, kept in ts, and a step's
+ * quotient only where it may be the least (the products' test keeps a margin of 1e-12 over
+ * their rounding, so the steps are the ones every quotient would give). */
+static void direction(int n, int kd, int rows, const int *start, const double *vals, int sides,
+                      const int *row, const double *sign, const double *s, const double *z,
+                      const double *zs, const double *rp, const double *rd, const double *L,
+                      double target, const double *corr, double tau, double *work, double *ts,
+                      double *dx, double *Adx, double *ds, double *dz, double *alpha) {
     const int w = kd + 1;
+    const double margin = 1.0 + 1e-12;
     int i, a;
     double ap = 1.0, ad = 1.0;
     for (i = 0; i < rows; ++i) work[i] = 0.0;
     for (i = 0; i < sides; ++i) {
-        const double t = target - (corr ? corr[i] : 0.0);
-        work[row[i]] += sign[i] * (t / s[i] - z[i] - z[i] / s[i] * rp[i]);
+        ts[i] = (target - (corr ? corr[i] : 0.0)) / s[i];
+        work[row[i]] += sign[i] * (ts[i] - z[i] - zs[i] * rp[i]);
     }
     for (i = 0; i < n; ++i) dx[i] = -rd[i];
     for (i = 0; i < rows; ++i) {
@@ -127,12 +131,69 @@ void headscan_ocp_ipm_direction(int n, int kd, int rows, const int *start, const
         Adx[i] = sum;
     }
     for (i = 0; i < sides; ++i) {
-        const double t = target - (corr ? corr[i] : 0.0);
         ds[i] = sign[i] * Adx[row[i]] + rp[i];
-        dz[i] = t / s[i] - z[i] - z[i] / s[i] * ds[i];
-        if (ds[i] < 0.0 && -tau * s[i] / ds[i] < ap) ap = -tau * s[i] / ds[i];
-        if (dz[i] < 0.0 && -tau * z[i] / dz[i] < ad) ad = -tau * z[i] / dz[i];
+        dz[i] = ts[i] - z[i] - zs[i] * ds[i];
+        /* -tau s / ds < ap needs tau s < -ap ds (ds < 0): no quotient where that fails by more
+         * than the products' rounding */
+        if (ds[i] < 0.0 && tau * s[i] <= -ap * ds[i] * margin && -tau * s[i] / ds[i] < ap)
+            ap = -tau * s[i] / ds[i];
+        if (dz[i] < 0.0 && tau * z[i] <= -ad * dz[i] * margin && -tau * z[i] / dz[i] < ad)
+            ad = -tau * z[i] / dz[i];
     }
     alpha[0] = ap;
     alpha[1] = ad;
+}
+
+/* Gondzio's centrality correctors (as OOQP's GondzioSolver: beta 0.1 and 10, accepted on 1 %
+ * longer steps; the enlarged steps of PIPS-IPM's GondzioStochSolver, which took fewer
+ * iterations here than OOQP's 1.08 a + 0.08 and than 1.5 a or 2 a): the step lengths enlarged
+ * to min(1, GONDZIO_GROW a + GONDZIO_REACH), the products (s + a ds)(z + a dz) at them moved
+ * into [GONDZIO_BETA_MIN, GONDZIO_BETA_MAX] x target (a decrease at most GONDZIO_BETA_MAX x
+ * target) by the complementarity term of another solve with the same factor; kept while the
+ * shorter step grows by the factor GONDZIO_ACCEPT. */
+#define GONDZIO_GROW 1.5
+#define GONDZIO_REACH 0.3
+#define GONDZIO_BETA_MIN 0.1
+#define GONDZIO_BETA_MAX 10.0
+#define GONDZIO_ACCEPT 1.01
+
+/* The direction of `direction` above, then up to `correctors` of Gondzio's correctors (0:
+ * none). spare: n + rows + 3 sides doubles, for a corrected direction and its term. */
+void headscan_ocp_ipm_direction(int n, int kd, int rows, const int *start, const double *vals,
+                                int sides, const int *row, const double *sign,
+                                const double *s, const double *z, const double *zs,
+                                const double *rp, const double *rd, const double *L,
+                                double target, const double *corr, double tau, double *work,
+                                double *ts, double *dx, double *Adx, double *ds, double *dz,
+                                double *alpha, int correctors, double *spare) {
+    double *cdx = spare, *cAdx = cdx + n, *cds = cAdx + rows, *cdz = cds + sides;
+    double *ccorr = cdz + sides, calpha[2];
+    const double lo = GONDZIO_BETA_MIN * target, hi = GONDZIO_BETA_MAX * target;
+    const double *cur = corr;
+    int k, i;
+    direction(n, kd, rows, start, vals, sides, row, sign, s, z, zs, rp, rd, L, target, corr,
+              tau, work, ts, dx, Adx, ds, dz, alpha);
+    for (k = 0; k < correctors; ++k) {
+        const double ap = fmin(1.0, GONDZIO_GROW * alpha[0] + GONDZIO_REACH);
+        const double ad = fmin(1.0, GONDZIO_GROW * alpha[1] + GONDZIO_REACH);
+        for (i = 0; i < sides; ++i) {
+            const double v = (s[i] + ap * ds[i]) * (z[i] + ad * dz[i]);
+            double t = 0.0;
+            if (v < lo)
+                t = lo - v;
+            else if (v > hi)
+                t = fmax(hi - v, -hi);
+            ccorr[i] = (cur ? cur[i] : 0.0) - t; /* in place once cur is ccorr: same i */
+        }
+        direction(n, kd, rows, start, vals, sides, row, sign, s, z, zs, rp, rd, L, target,
+                  ccorr, tau, work, ts, cdx, cAdx, cds, cdz, calpha);
+        if (!(fmin(calpha[0], calpha[1]) >= GONDZIO_ACCEPT * fmin(alpha[0], alpha[1]))) break;
+        memcpy(dx, cdx, (size_t)n * sizeof *dx);
+        memcpy(Adx, cAdx, (size_t)rows * sizeof *Adx);
+        memcpy(ds, cds, (size_t)sides * sizeof *ds);
+        memcpy(dz, cdz, (size_t)sides * sizeof *dz);
+        alpha[0] = calpha[0];
+        alpha[1] = calpha[1];
+        cur = ccorr;
+    }
 }
