@@ -140,7 +140,7 @@ plt.show()
 # ## Head clearance against the criterion at one sample
 # At a sample the task and the contact force are fixed, so the least clearance of joints 3-5
 # from the head and the criterion are functions of d2 alone. Shaded: the valid d2 intervals of
-# the statement with `limits.head_clearance = 0.08` m (edges found in C by bisection).
+# the statement with `limits.head_clearance = 0.08` m (edges found in C to 1e-9 m).
 
 # %%
 from ocp.methods.problem import statement  # noqa: E402

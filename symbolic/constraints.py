@@ -4,8 +4,8 @@ At a sample the task X and the contact force F are fixed, so every per-sample li
 problem is a function of d2 alone through the IGM (eq. 7-10). Each limit here is one or two
 residual rows, in its own unit, feasible where the row is <= 0; an absent limit is an infinite
 bound (or, for theta1, a range at least 2 pi wide), which makes its rows -inf or <= 0. The run
-time finds the valid d2 interval of a sample (C bisection), the DP guess's valid grid points
-and the check after a solve from this one function.
+time finds the valid d2 interval of a sample (the C march and edge search), the DP guess's
+valid grid points and the check after a solve from this one function.
 
 The bound vector b, in order (BOUND_NAMES):
   c4_max                                         reach: |c4| <= c4_max (1 - reach margin)

@@ -35,7 +35,7 @@ CHECK_TOL = 1e-9
 NO_THETA1_RANGE = (-2 * np.pi, 2 * np.pi)
 
 
-#: March step of the valid-interval search [m] (then bisected to 1e-9 m).
+#: March step of the valid-interval search [m] (then the edge refined to 1e-9 m).
 INTERVAL_STEP = 0.02
 #: Interval bounds are moved this far inside [m]: IPOPT relaxes bounds by about 1e-8.
 BOUND_INSET = 1e-7
@@ -140,7 +140,7 @@ class SampleConstraints:
                          step: float = INTERVAL_STEP) -> tuple[np.ndarray, np.ndarray,
                                                                np.ndarray]:
         """(lo, hi, ok) per sample: the valid interval containing d2, found in C by marching
-        in ``step`` and bisecting to 1e-9 m; X (4, N), F (3, N), d2 (N,)."""
+        in ``step`` and refining the edges to 1e-9 m; X (4, N), F (3, N), d2 (N,)."""
         return clib.valid_intervals(X.T, F.T, d2, self.branch, self.params, self.bounds,
                                     self.stroke, step)
 
@@ -244,7 +244,7 @@ class Intervals:
     First only a window of +-NEAR_EDGE around the guess is searched (a few evaluations per
     sample); the whole interval is searched only where asked (``bounds``), which a transcription
     needs where the guess is near an edge or a solve went outside the window. The C search
-    marches in INTERVAL_STEP and bisects to 1e-9 m.
+    marches in INTERVAL_STEP and refines an edge to 1e-9 m.
     """
 
     #: [m] half-width of the first search.

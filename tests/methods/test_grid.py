@@ -195,7 +195,7 @@ def test_outside_finds_exactly_the_samples_out_of_their_interval(problem, guess_
     d2 = guess + shift * rng.choice([-1.0, 1.0], guess.size)
     ref = np.flatnonzero((d2 < lo - 2e-9) | (d2 > hi + 2e-9))
     out = iv.outside(d2)
-    # Agreement up to the 1e-9 m bisection at the edges.
+    # Agreement up to the 1e-9 m edge search.
     edge = np.flatnonzero((np.abs(d2 - lo) < 2e-9) | (np.abs(d2 - hi) < 2e-9))
     assert set(ref) - set(out) <= set(edge)
     assert set(out) - set(ref) <= set(edge)
@@ -213,6 +213,25 @@ def test_windowed_search_is_the_whole_interval_clipped(problem, guess_and_full):
     assert ok.all()
     np.testing.assert_allclose(a, np.maximum(lo, wlo), atol=2e-7)
     np.testing.assert_allclose(b, np.minimum(hi, whi), atol=2e-7)
+
+
+def test_interval_edges_are_found_to_tol(problem, guess_and_full):
+    """Each edge of the whole search (the library's march, then regula falsi on the largest
+    row) is the edge to tol by the statement's NumPy validity: valid there, invalid 2 tol
+    beyond; ratings and a clearance included (the fixture's second case)."""
+    prob, traj = problem, problem.traj
+    guess = guess_and_full[0]
+    tol = 1e-9
+    per = prob.per_sample
+    lo, hi, ok = clib.valid_intervals(traj.X.T, traj.F.T, guess, per.branch, per.params,
+                                      per.bounds, per.stroke, INTERVAL_STEP, tol)
+    assert ok.all()
+    s0, s1 = per.stroke
+    for edge, out, inside in ((lo, lo - 2 * tol, lo > s0), (hi, hi + 2 * tol, hi < s1)):
+        k = np.flatnonzero(inside)
+        assert k.size > 100
+        assert prob.valid(traj.X[:, k], traj.F[:, k], edge[k]).all()
+        assert not prob.valid(traj.X[:, k], traj.F[:, k], out[k]).any()
 
 
 def test_bad_shapes_are_refused_before_c_reads_them(problem):

@@ -182,51 +182,79 @@ int headscan_pointwise_trajectory(int n, const double *X, int i, const double *F
 }
 
 /* 1 where every per-sample constraint row (headscan_path_residuals_eval) is <= 0; pre: the
- * sample's headscan_path_residuals_fixed, computed once for all its d2. */
+ * sample's headscan_path_residuals_fixed, computed once for all its d2. *worst: the largest
+ * finite row (NaN if none is), what the edge search interpolates. */
 static int pose_valid(const double *pre, const double *X, const double *F, double d2, double si,
-                      double sj, const double *p, const double *b) {
-    double r[HEADSCAN_NRESIDUAL];
-    int k;
+                      double sj, const double *p, const double *b, double *worst) {
+    double r[HEADSCAN_NRESIDUAL], w = NAN;
+    int k, valid = 1;
     headscan_path_residuals_at(pre, X, F, d2, si, sj, p, b, r);
-    for (k = 0; k < HEADSCAN_NRESIDUAL; ++k)
-        if (!(r[k] <= 0.0)) return 0;
-    return 1;
+    for (k = 0; k < HEADSCAN_NRESIDUAL; ++k) {
+        if (!(r[k] <= 0.0)) valid = 0;
+        if (isfinite(r[k]) && !(r[k] <= w)) w = r[k]; /* NaN w: the first finite row */
+    }
+    *worst = w;
+    return valid;
 }
 
 /* From a valid d2 towards `limit`: the last valid point before the first invalid step. At most
- * HEADSCAN_MAX_MARCH + 1 steps (the points d2 + k step, k = 1, 2, ...), then a bisection that
- * halves a finite interval and stops at adjacent doubles. */
+ * HEADSCAN_MAX_MARCH + 1 steps (the points d2 + k step, k = 1, 2, ...), then the edge inside
+ * the first invalid step, to tol or to adjacent doubles: regula falsi (Illinois) on the largest
+ * row, which the rows' smoothness in d2 makes converge in a few evaluations where bisection
+ * took 24 from a 0.02 m step to 1e-9 m; a trial point is kept at least tol / 2 inside the
+ * bracket, and bisection takes a step wherever the largest row is not finite or the bracket
+ * did not halve over the last two steps. */
 static double march(const double *pre, const double *X, const double *F, double d2,
-                    double limit, double si, double sj, const double *p, const double *b,
-                    double step, double tol) {
-    double dir = limit > d2 ? 1.0 : -1.0, good = d2, bad = limit;
+                    double f_d2, double limit, double si, double sj, const double *p,
+                    const double *b, double step, double tol) {
+    double dir = limit > d2 ? 1.0 : -1.0, good = d2, bad = limit, fg = f_d2, fb = NAN;
     double shortest = fabs(limit - d2) / HEADSCAN_MAX_MARCH; /* inf for a huge stroke: fine */
+    double width, w1 = INFINITY, w2 = INFINITY;
     long k;
-    int halvings;
+    int steps, kept = 0;
     if (step < shortest) step = shortest;
     for (k = 1;; ++k) {
-        double next = d2 + dir * ((double)k * step);
+        double next = d2 + dir * ((double)k * step), f;
         if (k > HEADSCAN_MAX_MARCH || dir * (next - limit) >= 0.0) {
-            if (pose_valid(pre, X, F, limit, si, sj, p, b)) return limit;
+            if (pose_valid(pre, X, F, limit, si, sj, p, b, &fb)) return limit;
             bad = limit;
             break;
         }
         if (next == good) continue; /* step below the resolution of doubles at d2 */
-        if (!pose_valid(pre, X, F, next, si, sj, p, b)) {
+        if (!pose_valid(pre, X, F, next, si, sj, p, b, &f)) {
             bad = next;
+            fb = f;
             break;
         }
         good = next;
+        fg = f;
     }
-    /* Each halving at least halves |bad - good| until the two are adjacent; 2200 bounds the
-     * halvings from DBL_MAX to the smallest subnormal. */
-    for (halvings = 0; halvings < 2200 && fabs(bad - good) > tol; ++halvings) {
-        double mid = 0.5 * good + 0.5 * bad; /* no overflow for |good|, |bad| near DBL_MAX */
+    /* At least every third step halves |bad - good| (a bisection where the two before did
+     * not), until the two are adjacent; 6600 bounds the steps from DBL_MAX to the smallest
+     * subnormal. */
+    for (steps = 0; steps < 6600 && (width = fabs(bad - good)) > tol; ++steps) {
+        double mid = 0.5 * good + 0.5 * bad, x = mid, f; /* no overflow near DBL_MAX */
         if (mid == good || mid == bad) break; /* adjacent doubles: tol below the resolution */
-        if (pose_valid(pre, X, F, mid, si, sj, p, b))
-            good = mid;
-        else
-            bad = mid;
+        if (isfinite(fg) && isfinite(fb) && fg <= 0.0 && fb > 0.0 && !(width > 0.5 * w2)) {
+            /* the secant's root, at least tol / 2 (or a quarter of the bracket) inside it */
+            const double margin = fmin(0.5 * tol, 0.25 * width) / width;
+            const double frac = fmin(fmax(fg / (fg - fb), margin), 1.0 - margin);
+            x = good + frac * (bad - good);
+            if (x == good || x == bad) x = mid;
+        }
+        w2 = w1;
+        w1 = width;
+        if (pose_valid(pre, X, F, x, si, sj, p, b, &f)) {
+            good = x;
+            fg = f;
+            if (kept == 1) fb *= 0.5; /* Illinois: an end kept twice in a row weighs half */
+            kept = 1;
+        } else {
+            bad = x;
+            fb = f;
+            if (kept == -1) fg *= 0.5;
+            kept = -1;
+        }
     }
     return good;
 }
@@ -262,9 +290,10 @@ static int interval(const double *X, const double *F, double d2, double si, doub
     double pre[HEADSCAN_PATH_RESIDUALS_NFIXED];
     headscan_path_residuals_fixed(X, F, d2, si, sj, p, b, pre);
     /* NaN d2 fails pose_valid: every residual row is NaN. */
-    if (d2 < d2_min || d2 > d2_max || !pose_valid(pre, X, F, d2, si, sj, p, b)) return 1;
-    *lo = march(pre, X, F, d2, d2_min, si, sj, p, b, step, tol);
-    *hi = march(pre, X, F, d2, d2_max, si, sj, p, b, step, tol);
+    double worst;
+    if (d2 < d2_min || d2 > d2_max || !pose_valid(pre, X, F, d2, si, sj, p, b, &worst)) return 1;
+    *lo = march(pre, X, F, d2, worst, d2_min, si, sj, p, b, step, tol);
+    *hi = march(pre, X, F, d2, worst, d2_max, si, sj, p, b, step, tol);
     return 0;
 }
 

@@ -154,9 +154,10 @@ int headscan_pointwise_trajectory(int n, const double *X, int i, const double *F
  *   the generated residuals define them
  * NaN is refused in every entry. The stroke d2_min <= d2_max is finite; step > 0 and tol >= 0
  * are finite. Marches outward in steps of `step` [m] (at most HEADSCAN_MAX_MARCH per direction:
- * a shorter step is lengthened to the distance over HEADSCAN_MAX_MARCH) and bisects the first
- * invalid step to `tol` [m] or to adjacent doubles; an invalid gap narrower than the step can
- * be missed. X, F, d2 may hold any doubles (non-finite: not valid).
+ * a shorter step is lengthened to the distance over HEADSCAN_MAX_MARCH) and refines the first
+ * invalid step to `tol` [m] or to adjacent doubles (regula falsi on the largest residual row,
+ * Illinois, with bisection steps where that stalls or a row is not finite); an invalid gap
+ * narrower than the step can be missed. X, F, d2 may hold any doubles (non-finite: not valid).
  * Returns 0 (lo, hi finite, d2_min <= lo <= d2 <= hi <= d2_max, valid at both), 1 if d2 itself
  * is not valid (or not in the stroke), HEADSCAN_BAD_ARGUMENT for an argument outside its range
  * (a branch not in {1, 2}, a NULL pointer, b, stroke, step or tol as above); lo and hi are left
