@@ -202,12 +202,13 @@ def model_phase(nlp: BandedNLP, x0: np.ndarray, g0: np.ndarray, H0: np.ndarray,
     at mu0: on the 3 kg payload 16 iterations against IPOPT's monotone rule's 41 (which
     targets mu0 from the first step, so that the fraction to the boundary cut the steps to a
     few per cent while the complementarity was 0.1-0.2), on the default scenario 6 against 7
-    (both before the slacks' shift, initial_slacks; with it 13 and 3). The NLP then needs 6
-    iterations on the default scenario and the solve 8 evaluations of f, against 12
-    iterations and 13 evaluations without the model phase. H0 is nlp.convex_model where given:
-    on the 3 kg payload's branch [1, 2], where 644 samples curve downwards at the guess, a shift
-    of the Hessian to positive definite took more iterations than no model phase, the spline's
-    model with that curvature dropped 40 % fewer evaluations."""
+    (both before the slacks' shift, initial_slacks, and the correctors; with them 8 and 3).
+    The solve then takes 8 iterations in all on the default scenario and 7 evaluations of f,
+    against 8 and 9 without the model phase; at 3 kg 20 and 14 against 59 and 60. H0 is
+    nlp.convex_model where given: on the 3 kg payload's branch [1, 2], where 644 samples curve
+    downwards at the guess, a shift of the Hessian to positive definite took more iterations
+    than no model phase, the spline's model with that curvature dropped 40 % fewer
+    evaluations."""
     Hc = np.array(H0, float)
     if not clib.band_factor(Hc.copy()):
         return None
@@ -389,10 +390,10 @@ def _solve(nlp: BandedNLP, x0: np.ndarray, tol: float, constr_tol: float, mu0: f
 def initial_slacks(s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The cold start's slacks and multipliers: IPOPT's z = 1, and every slack moved out by
     SLACK_SHIFT times s^T z / sum z, Mehrotra's shift of the starting point: with z = 1 the
-    pushed slacks of rows the guess nearly meets (1e-3 of the mean) cut the first steps of the
-    model phase to a few per cent. Over the committed sweep's 32 cases 776 iterations against
-    873 unshifted (0.25: 779, 1.0: 836); the default scenario 9 against 13, 3 kg 29 against 33,
-    the constrained case 27 against 32."""
+    pushed slacks of rows the guess nearly meets (about 1/250 of the mean) cut the first steps
+    of the model phase to a few per cent. Over the committed sweep's 32 cases 776 iterations
+    against 873 unshifted (0.25: 779, 1.0: 836); the default scenario 9 against 13, 3 kg 29
+    against 33, the constrained case 27 against 32 (all without the correctors)."""
     z = np.full_like(s, Z_INIT)
     if not s.size:
         return s, z
