@@ -287,10 +287,9 @@ static int interval_arguments(int i, int j, const double *p, const double *b, do
 static int interval(const double *X, const double *F, double d2, double si, double sj,
                     const double *p, const double *b, double d2_min, double d2_max, double step,
                     double tol, double *lo, double *hi) {
-    double pre[HEADSCAN_PATH_RESIDUALS_NFIXED];
+    double pre[HEADSCAN_PATH_RESIDUALS_NFIXED], worst;
     headscan_path_residuals_fixed(X, F, d2, si, sj, p, b, pre);
     /* NaN d2 fails pose_valid: every residual row is NaN. */
-    double worst;
     if (d2 < d2_min || d2 > d2_max || !pose_valid(pre, X, F, d2, si, sj, p, b, &worst)) return 1;
     *lo = march(pre, X, F, d2, worst, d2_min, si, sj, p, b, step, tol);
     *hi = march(pre, X, F, d2, worst, d2_max, si, sj, p, b, step, tol);
