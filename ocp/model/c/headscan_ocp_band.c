@@ -173,7 +173,8 @@ void headscan_ocp_ipm_direction(int n, int kd, int rows, const int *start, const
     int k, i;
     direction(n, kd, rows, start, vals, sides, row, sign, s, z, zs, rp, rd, L, target, corr,
               tau, work, ts, dx, Adx, ds, dz, alpha);
-    for (k = 0; k < correctors; ++k) {
+    /* none where the shorter step cannot grow by GONDZIO_ACCEPT any more (steps are <= 1) */
+    for (k = 0; k < correctors && GONDZIO_ACCEPT * fmin(alpha[0], alpha[1]) <= 1.0; ++k) {
         const double ap = fmin(1.0, GONDZIO_GROW * alpha[0] + GONDZIO_REACH);
         const double ad = fmin(1.0, GONDZIO_GROW * alpha[1] + GONDZIO_REACH);
         for (i = 0; i < sides; ++i) {
