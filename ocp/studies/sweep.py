@@ -42,7 +42,7 @@ from ocp.base.scenario import (
     parse_value,
     read_raw,
 )
-from ocp.outputs.figures import pyplot, write_png
+from ocp.outputs.figures import DPI, pyplot, write_png
 from ocp.task.planner import PlanningError, schedule
 
 FIELDS = ("case", "status", "ok", "objective", "peak_tau3", "peak_tau4", "peak_tau5",
@@ -276,7 +276,7 @@ def plot(path: Path, rows: list[dict[str, Any]], params: list[Param]) -> None:
     ax2.legend(fontsize=8)
     fig.tight_layout()
     with atomic_path(path) as tmp:
-        write_png(fig, tmp, 110)
+        write_png(fig, tmp, DPI)
     plt.close(fig)
 
 

@@ -82,6 +82,13 @@ static int valid(const Sample *s, double d2, const double *q) {
     return 1;
 }
 
+/* valid at d2 and its IGM pose. */
+static int valid_at(const Sample *s, double d2) {
+    double q[6];
+    headscan_igm_at(s->igm, s->X, d2, s->si, s->sj, s->p, q);
+    return valid(s, d2, q);
+}
+
 /* optimum.cost at a reachable d2: pose_cost where d2 is valid, +inf elsewhere. */
 static double reachable_cost(const Sample *s, double d2) {
     double q[6];
@@ -145,8 +152,7 @@ static int argmin(const Sample *s, const double *g, int grid, Candidate *cand, d
             pick_first(cand + k, n - k);
         else if (k == ARGMIN_PICKS)
             qsort(cand + k, (size_t)(n - k), sizeof *cand, candidate_order);
-        headscan_igm_at(s->igm, s->X, g[cand[k].k], s->si, s->sj, s->p, q);
-        if (valid(s, g[cand[k].k], q)) {
+        if (valid_at(s, g[cand[k].k])) {
             *best = cand[k].c;
             return cand[k].k;
         }
@@ -308,15 +314,8 @@ int headscan_grid_first_valid(int n, const double *X, const double *F, double si
         first[s] = -1;
         if (m == 0) continue;
         sample_at(&smp, X, F, s); /* a dwell keeps the previous sample's fixed parts */
-        for (k = 0; k < m; ++k) {
-            double q[6];
-            if (!reachable(&smp, x[k])) continue;
-            headscan_igm_at(smp.igm, smp.X, x[k], smp.si, smp.sj, smp.p, q);
-            if (valid(&smp, x[k], q)) {
-                first[s] = k;
-                break;
-            }
-        }
+        for (k = 0; k < m && first[s] < 0; ++k)
+            if (reachable(&smp, x[k]) && valid_at(&smp, x[k])) first[s] = k;
     }
     return 0;
 }
