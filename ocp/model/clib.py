@@ -169,6 +169,8 @@ _OCP_SIGNATURES = {
                                           _D, _D, _D, _DBL, _D, _DBL, _D, _D, _D, _D, _D, _D,
                                           _D, _INT, _D]),
     "headscan_ocp_band_backsolve": (None, [_INT, _INT, _D, _D]),
+    "headscan_ocp_ipm_dual_residual": (None, [_INT, _INT, _INT, _I, _D, _INT, _I, _D, _D, _D, _D,
+                                              _D]),
 }
 
 
@@ -241,6 +243,22 @@ def ipm_direction(L: np.ndarray, start: np.ndarray, vals: np.ndarray, row: np.nd
         None if corr is None else ptr(corr), tau, ptr(work), ptr(ts), ptr(dx), ptr(Adx),
         ptr(ds), ptr(dz), ptr(alpha), _c_int("correctors", correctors, 0), ptr(spare))
     return dx, Adx, ds, dz, float(alpha[0]), float(alpha[1])
+
+
+def ipm_dual_residual(start: np.ndarray, vals: np.ndarray, row: np.ndarray, sign: np.ndarray,
+                      z: np.ndarray, g: np.ndarray) -> np.ndarray:
+    """headscan_ocp_ipm_dual_residual: rd = g - A^T y, y per row the sum of sign z over its
+    sides (rows start (R,) int32, vals (R, kd + 1); sides row (S,) int32, sign and z (S,); g
+    (n,)), bit for bit as g - A^T np.bincount(row, sign z)."""
+    R, w = vals.shape
+    S, n = row.size, g.size
+    if start.shape != (R,) or sign.shape != (S,) or z.shape != (S,):
+        raise ValueError(f"rows {vals.shape}, sides {row.shape} do not fit the vectors")
+    rd, work = np.empty(n), np.empty(R)
+    ocp_stage_batch().headscan_ocp_ipm_dual_residual(
+        n, w - 1, R, start.ctypes.data_as(_I), ptr(vals), S, row.ctypes.data_as(_I), ptr(sign),
+        ptr(z), ptr(np.ascontiguousarray(g, float)), ptr(work), ptr(rd))
+    return rd
 
 
 def band_backsolve(factor: np.ndarray, rhs: np.ndarray) -> np.ndarray:

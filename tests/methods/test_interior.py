@@ -97,6 +97,125 @@ def test_band_add_rows_is_a_t_sigma_a():
         clib.band_add_rows(ab, np.array([27], np.intc), vals[:1], sigma[:1])
 
 
+def spline_like_rows(rng: np.random.Generator, n: int, kd: int, groups: int, rows: int):
+    """Groups of rows as the spline NLP orders them: in each, a start that stays or moves on
+    by one column from row to row, with now and then a jump, and some zero weights."""
+    parts = []
+    for _ in range(groups):
+        steps = rng.choice([0, 1, 1, 2, 5], size=rows)
+        parts.append(np.minimum(np.cumsum(steps) + rng.integers(0, 3), n - kd - 1))
+    start = np.concatenate(parts).astype(np.intc)
+    vals = rng.normal(size=(start.size, kd + 1))
+    vals[rng.random(vals.shape) < 0.1] = 0.0
+    sigma = rng.random(start.size)
+    sigma[rng.random(start.size) < 0.1] = 0.0
+    return start, vals, sigma
+
+
+def add_rows_in_order(ab: np.ndarray, start: np.ndarray, vals: np.ndarray,
+                      sigma: np.ndarray) -> np.ndarray:
+    """headscan_ocp_band_add_rows' sums element by element, each term in the rows' order."""
+    out, kd = ab.copy(), ab.shape[1] - 1
+    for r, s0 in enumerate(start):
+        for a in range(kd + 1):
+            sa = sigma[r] * vals[r, a]
+            for b in range(a + 1):
+                if sigma[r] != 0.0 and sa != 0.0:
+                    out[s0 + a, kd - (a - b)] += sa * vals[r, b]
+    return out
+
+
+def backsolve_in_order(L: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """headscan_ocp_band_backsolve's two sweeps element by element."""
+    n, kd = L.shape[0], L.shape[1] - 1
+    x = [float(v) for v in rhs]
+    for j in range(n):
+        acc = x[j]
+        for k in range(max(0, j - kd), j):
+            acc -= L[j, kd - (j - k)] * x[k]
+        x[j] = acc / L[j, kd]
+    for j in range(n - 1, -1, -1):
+        acc = x[j]
+        for k in range(j + 1, min(j + kd, n - 1) + 1):
+            acc -= L[k, kd - (k - j)] * x[k]
+        x[j] = acc / L[j, kd]
+    return np.array(x)
+
+
+@settings(max_examples=60, deadline=None)
+@given(n=st.integers(4, 40), kd=st.integers(1, 3), groups=st.integers(1, 4),
+       rows=st.integers(1, 30), seed=st.integers(0, 2**31 - 1))
+def test_band_kernels_add_in_the_order_of_the_rows(n, kd, groups, rows, seed):
+    """The band kernels bit for bit against their element loops, on rows ordered as the
+    spline's (kd = 3 holds a window of them in registers) and on the rows reversed: each
+    entry's terms in the same order, so the optimiser's results do not depend on how the
+    kernels keep their sums."""
+    rng = np.random.default_rng(seed)
+    start, vals, sigma = spline_like_rows(rng, n, kd, groups, rows)
+    for order in (slice(None), slice(None, None, -1)):
+        ab = np.zeros((n, kd + 1))
+        ab[:, kd] = 1.0 + rng.random(n)
+        ab[:, :kd] = rng.normal(scale=0.1, size=(n, kd))
+        expect = add_rows_in_order(ab, start[order], vals[order], sigma[order])
+        clib.band_add_rows(ab, np.ascontiguousarray(start[order]),
+                           np.ascontiguousarray(vals[order]), np.ascontiguousarray(sigma[order]))
+        np.testing.assert_array_equal(ab, expect)
+        if clib.band_factor(ab):
+            b = rng.normal(size=n)
+            np.testing.assert_array_equal(clib.band_backsolve(ab, b), backsolve_in_order(ab, b))
+
+
+def test_direction_adds_in_the_order_of_the_rows():
+    """The direction's A^T product (kd = 3: a window of rows in registers) bit for bit against
+    the element loop: with no correctors, dx solves L L^T dx = -rd + A^T (per row: sum of
+    sign q) with q = (target - corr) / s - z - zs rp per side."""
+    rng = np.random.default_rng(11)
+    n, kd = 40, 3
+    start, vals, _ = spline_like_rows(rng, n, kd, 3, 25)
+    R = start.size
+    H = np.zeros((n, kd + 1))
+    H[:, kd] = 2.0 + rng.random(n)
+    row = np.r_[np.arange(R), np.arange(R)].astype(np.intc)
+    sign = np.r_[np.ones(R), -np.ones(R)]
+    s, z = 10.0 ** rng.uniform(-3, 0, 2 * R), 10.0 ** rng.uniform(-3, 0, 2 * R)
+    rp, rd = rng.normal(scale=1e-2, size=2 * R), rng.normal(size=n)
+    zs = z / s
+    L = clib.ipm_factor(H, start, vals, row, zs, 0.0)
+    target, corr = 0.3, rng.normal(scale=0.1, size=2 * R)
+    dx = clib.ipm_direction(L, start, vals, row, sign, s, z, zs, rp, rd, target, corr, 0.99)[0]
+    work = [0.0] * R
+    for i in range(2 * R):
+        work[row[i]] += sign[i] * ((target - corr[i]) / s[i] - z[i] - zs[i] * rp[i])
+    rhs = [-float(v) for v in rd]
+    for i in range(R):
+        for a in range(kd + 1):
+            rhs[start[i] + a] += vals[i, a] * work[i]
+    np.testing.assert_array_equal(dx, backsolve_in_order(L, np.array(rhs)))
+
+
+@settings(max_examples=40, deadline=None)
+@given(n=st.integers(4, 40), kd=st.integers(1, 3), groups=st.integers(1, 4),
+       rows=st.integers(1, 30), seed=st.integers(0, 2**31 - 1))
+def test_dual_residual_is_numpys(n, kd, groups, rows, seed):
+    """The interior point's dual residual in C bit for bit against g - A^T bincount(row,
+    sign z), and A^T against the dense product."""
+    rng = np.random.default_rng(seed)
+    start, vals, _ = spline_like_rows(rng, n, kd, groups, rows)
+    R = start.size
+    A = np.zeros((R, n))
+    for r in range(R):
+        A[r, start[r]:start[r] + kd + 1] = vals[r]
+    keep = rng.random(2 * R) < 0.8                     # some rows with one side only
+    row = np.r_[np.arange(R), np.arange(R)][keep].astype(np.intc)
+    sign = np.r_[np.ones(R), -np.ones(R)][keep]
+    z, g = rng.random(row.size), rng.normal(size=n)
+    nlp = interior.BandedNLP(n, start, vals, np.zeros(R), np.ones(R), (), lambda x: None)
+    y = np.bincount(row, weights=sign * z, minlength=R)
+    rd = clib.ipm_dual_residual(start, vals, row, sign, z, g)
+    np.testing.assert_array_equal(rd, g - nlp.rows_t(y))
+    np.testing.assert_allclose(rd, g - A.T @ y, atol=1e-12)
+
+
 def newton_case(seed: int, n: int = 25, kd: int = 3, rows: int = 40):
     """A random barrier Newton system: H (band, positive definite), rows A, sides on both
     bounds of every row with slacks s and multipliers z spread over decades, residuals rp and

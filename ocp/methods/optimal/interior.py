@@ -268,7 +268,6 @@ def _solve(nlp: BandedNLP, x0: np.ndarray, tol: float, constr_tol: float, mu0: f
         return out
 
     # Each finite side of a row is one inequality sign (A x)_row - sign bound = s >= 0.
-    R = nlp.lo.size
     L, U = np.flatnonzero(np.isfinite(nlp.lo)), np.flatnonzero(np.isfinite(nlp.hi))
     row = np.concatenate([L, U]).astype(np.intc)
     sign = np.concatenate([np.ones(L.size), -np.ones(U.size)])
@@ -276,9 +275,6 @@ def _solve(nlp: BandedNLP, x0: np.ndarray, tol: float, constr_tol: float, mu0: f
     both = np.isfinite(nlp.lo[row]) & np.isfinite(nlp.hi[row])
     half = np.where(both, (nlp.hi[row] - nlp.lo[row]) / 2, 1.0)
     push = SLACK_PUSH * np.minimum(1.0, half)
-
-    def per_row(v: np.ndarray) -> np.ndarray:
-        return np.bincount(row, weights=v, minlength=R)
 
     x = np.array(x0, float)
     Ax = nlp.rows(x)
@@ -292,7 +288,7 @@ def _solve(nlp: BandedNLP, x0: np.ndarray, tol: float, constr_tol: float, mu0: f
     refs: list[float] = []
     for it in range(max_iter + 1):
         rp = sign * Ax[row] - bound - s          # primal residual of the slack rows
-        rd, s_d, err_d, err_p, comp_max = _kkt(nlp, g, z, s, rp, per_row, sign)
+        rd, s_d, err_d, err_p, comp_max = _kkt(nlp, g, z, s, rp, row, sign)
         comp = s * z
         if not (np.isfinite(f) and np.all(np.isfinite(rd)) and np.all(np.isfinite(H))):
             return _result(x, "evaluation not finite", it, f, n_eval, t_eval, t_fact, (s, z))
@@ -367,7 +363,7 @@ def _solve(nlp: BandedNLP, x0: np.ndarray, tol: float, constr_tol: float, mu0: f
                 # globalisation of its free mu mode): near the solution the barrier merit
                 # of tiny slacks rejects good steps.
                 if kind == "corrected" and _kkt_error(
-                        nlp, gt, z + ad * dz, st, (1 - ap) * rp, per_row, sign) <= (
+                        nlp, gt, z + ad * dz, st, (1 - ap) * rp, row, sign) <= (
                         KKT_REDUCTION * max(err_d, err_p, comp_max / s_d)):
                     break
                 ap /= 2
@@ -423,21 +419,21 @@ def _factor(nlp: BandedNLP, H: np.ndarray, row: np.ndarray, zs: np.ndarray,
 
 
 def _kkt(nlp: BandedNLP, g: np.ndarray, z: np.ndarray, s: np.ndarray, rp: np.ndarray,
-         per_row: Callable[[np.ndarray], np.ndarray], sign: np.ndarray
-         ) -> tuple[np.ndarray, float, float, float, float]:
-    """What the termination test reads: the dual residual rd, IPOPT's scale s_d, the scaled
-    dual infeasibility, the primal infeasibility and the largest complementarity s z."""
+         row: np.ndarray, sign: np.ndarray) -> tuple[np.ndarray, float, float, float, float]:
+    """What the termination test reads: the dual residual rd (in C, 105 -> 15 us at 3 kg),
+    IPOPT's scale s_d, the scaled dual infeasibility, the primal infeasibility and the largest
+    complementarity s z."""
     s_d = max(S_MAX, float(z.sum()) / max(z.size, 1)) / S_MAX
-    rd = g - nlp.rows_t(per_row(sign * z))
+    rd = clib.ipm_dual_residual(nlp.start, nlp.vals, row, sign, z, g)
     return (rd, s_d, float(np.abs(rd).max()) / s_d, float(np.abs(rp).max(initial=0.0)),
             float((s * z).max(initial=0.0)))
 
 
 def _kkt_error(nlp: BandedNLP, g: np.ndarray, z: np.ndarray, s: np.ndarray, rp: np.ndarray,
-               per_row: Callable[[np.ndarray], np.ndarray], sign: np.ndarray) -> float:
+               row: np.ndarray, sign: np.ndarray) -> float:
     """The termination test's error: dual infeasibility and complementarity scaled by s_d,
     primal infeasibility."""
-    _, s_d, err_d, err_p, comp_max = _kkt(nlp, g, z, s, rp, per_row, sign)
+    _, s_d, err_d, err_p, comp_max = _kkt(nlp, g, z, s, rp, row, sign)
     return max(err_d, err_p, comp_max / s_d)
 
 

@@ -10,6 +10,60 @@
 #include <stddef.h>
 #include <string.h>
 
+/* headscan_ocp_band_add_rows for kd = 3, each entry's terms added in the same order (the rows'
+ * order, the same zero terms skipped), the ten entries of a window of four band rows held in
+ * registers while the rows' starts move forward one column at a time: through memory each row
+ * waited on the stores of the row before (they overlap in six entries). */
+static int add_rows3(int n, int rows, const int *start, const double *vals, const double *sigma,
+                     double *ab) {
+    int r = 0;
+    while (r < rows) {
+        int s = start[r];
+        double *m;
+        /* e<a><b> = M[s + a][s + b]: band row s + a, position 3 - (a - b) */
+        double e00, e10, e11, e20, e21, e22, e30, e31, e32, e33;
+        if (s < 0 || s + 3 > n - 1) return -1;
+        m = ab + 4 * (size_t)s;
+        e00 = m[3];
+        e10 = m[6], e11 = m[7];
+        e20 = m[9], e21 = m[10], e22 = m[11];
+        e30 = m[12], e31 = m[13], e32 = m[14], e33 = m[15];
+        for (;;) {
+            const double *v = vals + 4 * (size_t)r, sg = sigma[r];
+            if (sg != 0.0) {
+                double sa = sg * v[0];
+                if (sa != 0.0) e00 += sa * v[0];
+                sa = sg * v[1];
+                if (sa != 0.0) e10 += sa * v[0], e11 += sa * v[1];
+                sa = sg * v[2];
+                if (sa != 0.0) e20 += sa * v[0], e21 += sa * v[1], e22 += sa * v[2];
+                sa = sg * v[3];
+                if (sa != 0.0)
+                    e30 += sa * v[0], e31 += sa * v[1], e32 += sa * v[2], e33 += sa * v[3];
+            }
+            if (++r == rows || start[r] == s) {
+                if (r == rows) break;
+                continue;
+            }
+            if (start[r] != s + 1 || s + 4 > n - 1) break;
+            /* one column on: band row s is done; the entries no later row of the run touches
+             * are stored, band row s + 4 is loaded */
+            m[3] = e00, m[6] = e10, m[9] = e20, m[12] = e30;
+            m += 4;
+            ++s;
+            e00 = e11;
+            e10 = e21, e11 = e22;
+            e20 = e31, e21 = e32, e22 = e33;
+            e30 = m[12], e31 = m[13], e32 = m[14], e33 = m[15];
+        }
+        m[3] = e00;
+        m[6] = e10, m[7] = e11;
+        m[9] = e20, m[10] = e21, m[11] = e22;
+        m[12] = e30, m[13] = e31, m[14] = e32, m[15] = e33;
+    }
+    return 0;
+}
+
 /* ab += sum_r sigma[r] a_r a_r^T, where row r of A has the kd + 1 values vals[(kd + 1) r ..]
  * on the columns start[r] .. start[r] + kd (each start in [0, n - kd - 1]). Returns 0, or -1
  * for a start outside that range. */
@@ -17,6 +71,7 @@ int headscan_ocp_band_add_rows(int n, int kd, int rows, const int *start, const 
                                const double *sigma, double *ab) {
     const int w = kd + 1;
     int r, a, b;
+    if (kd == 3) return add_rows3(n, rows, start, vals, sigma, ab);
     for (r = 0; r < rows; ++r) {
         const double *v = vals + (size_t)w * r;
         const int s = start[r];
@@ -56,10 +111,49 @@ int headscan_ocp_band_factor(int n, int kd, double *ab) {
     return 0;
 }
 
+/* headscan_ocp_band_backsolve for kd = 3 (n >= 3), its operations in the same order, with the
+ * last three values of each sweep held in registers: through memory each row waited on the
+ * store of the row before. */
+static void backsolve3(int n, const double *ab, double *x) {
+    double a, b, c;
+    int j;
+    x[0] = x[0] / ab[3];
+    x[1] = (x[1] - ab[6] * x[0]) / ab[7];
+    x[2] = (x[2] - ab[9] * x[0] - ab[10] * x[1]) / ab[11];
+    a = x[0];
+    b = x[1];
+    c = x[2];
+    for (j = 3; j < n; ++j) {
+        const double *Lj = ab + 4 * (size_t)j;
+        const double y = (x[j] - Lj[0] * a - Lj[1] * b - Lj[2] * c) / Lj[3];
+        x[j] = y;
+        a = b;
+        b = c;
+        c = y;
+    }
+    /* L^T x = y: row j takes x[j + 1], x[j + 2], x[j + 3] in that order */
+    a = x[n - 1] = x[n - 1] / ab[4 * (size_t)(n - 1) + 3];
+    b = x[n - 2] = (x[n - 2] - ab[4 * (size_t)(n - 1) + 2] * a) / ab[4 * (size_t)(n - 2) + 3];
+    c = x[n - 3] = (x[n - 3] - ab[4 * (size_t)(n - 2) + 2] * b - ab[4 * (size_t)(n - 1) + 1] * a) /
+                   ab[4 * (size_t)(n - 3) + 3];
+    for (j = n - 4; j >= 0; --j) {
+        const double y = (x[j] - ab[4 * (size_t)(j + 1) + 2] * c - ab[4 * (size_t)(j + 2) + 1] * b -
+                          ab[4 * (size_t)(j + 3)] * a) / ab[4 * (size_t)j + 3];
+        x[j] = y;
+        a = b;
+        b = c;
+        c = y;
+    }
+}
+
 /* Overwrite rhs (n) with the solution of L L^T x = rhs, L from headscan_ocp_band_factor. */
 void headscan_ocp_band_backsolve(int n, int kd, const double *ab, double *rhs) {
     const int w = kd + 1;
     int j, k;
+    if (kd == 3 && n >= 3) {
+        backsolve3(n, ab, rhs);
+        return;
+    }
     for (j = 0; j < n; ++j) {  /* L y = rhs */
         const double *Lj = ab + (size_t)w * j;
         const int first = j - kd < 0 ? 0 : j - kd;
@@ -73,6 +167,65 @@ void headscan_ocp_band_backsolve(int n, int kd, const double *ab, double *rhs) {
         for (k = j + 1; k <= last; ++k) sum -= ab[(size_t)w * k + kd - (k - j)] * rhs[k];
         rhs[j] = sum / ab[(size_t)w * j + kd];
     }
+}
+
+/* y += A^T x for the rows of A (as headscan_ocp_band_add_rows'): each y[j] gets its terms in
+ * the order of the rows, as a plain loop over the rows would add them. For kd = 3 the four
+ * entries a row touches are held in registers while the rows' starts move forward one column
+ * at a time (every group of the spline's rows): the plain loop's store and reload of y between
+ * two overlapping rows made a chain of dependent additions through memory. */
+static void add_transposed(int kd, int rows, const int *start, const double *vals,
+                           const double *x, double *y) {
+    const int w = kd + 1;
+    int i, a;
+    if (kd != 3) {
+        for (i = 0; i < rows; ++i) {
+            const double *v = vals + (size_t)w * i;
+            for (a = 0; a < w; ++a) y[start[i] + a] += v[a] * x[i];
+        }
+        return;
+    }
+    i = 0;
+    while (i < rows) {
+        /* a run of rows whose start grows by 0 or 1 from row to row */
+        int s = start[i];
+        double y0 = y[s], y1 = y[s + 1], y2 = y[s + 2], y3 = y[s + 3];
+        for (;;) {
+            const double *v = vals + 4 * (size_t)i;
+            y0 += v[0] * x[i];
+            y1 += v[1] * x[i];
+            y2 += v[2] * x[i];
+            y3 += v[3] * x[i];
+            if (++i == rows) break;
+            if (start[i] == s) continue;
+            if (start[i] != s + 1) break;
+            y[s] = y0;
+            y0 = y1;
+            y1 = y2;
+            y2 = y3;
+            y3 = y[s + 4];
+            ++s;
+        }
+        y[s] = y0;
+        y[s + 1] = y1;
+        y[s + 2] = y2;
+        y[s + 3] = y3;
+    }
+}
+
+/* The dual residual of the barrier KKT conditions, rd = g - A^T y with y per row the sum of
+ * sign z over its sides (in the sides' order), as NumPy's g - A^T bincount(row, sign z) adds
+ * it: every sum from 0 in the same order. work: rows doubles. */
+void headscan_ocp_ipm_dual_residual(int n, int kd, int rows, const int *start,
+                                    const double *vals, int sides, const int *row,
+                                    const double *sign, const double *z, const double *g,
+                                    double *work, double *rd) {
+    int i;
+    for (i = 0; i < rows; ++i) work[i] = 0.0;
+    for (i = 0; i < sides; ++i) work[row[i]] += sign[i] * z[i];
+    for (i = 0; i < n; ++i) rd[i] = 0.0;
+    add_transposed(kd, rows, start, vals, work, rd);
+    for (i = 0; i < n; ++i) rd[i] = g[i] - rd[i];
 }
 
 /* The interior point's Newton matrix (ocp/methods/optimal/interior.py): the side i of row
@@ -119,10 +272,7 @@ static void direction(int n, int kd, int rows, const int *start, const double *v
         work[row[i]] += sign[i] * (ts[i] - z[i] - zs[i] * rp[i]);
     }
     for (i = 0; i < n; ++i) dx[i] = -rd[i];
-    for (i = 0; i < rows; ++i) {
-        const double *v = vals + (size_t)w * i;
-        for (a = 0; a < w; ++a) dx[start[i] + a] += v[a] * work[i];
-    }
+    add_transposed(kd, rows, start, vals, work, dx);
     headscan_ocp_band_backsolve(n, kd, L, dx);
     for (i = 0; i < rows; ++i) {
         const double *v = vals + (size_t)w * i, *xs = dx + start[i];
