@@ -389,8 +389,14 @@ def c_source(functions: list[Generated], reduced: list[Eliminated]) -> tuple[str
              "NRESIDUAL": next(g.output.shape[0] for g in functions if g.name == "path_residuals"),
              "NPOSE_RESIDUAL": next(g.output.shape[0] for g in functions
                                     if g.name == "pose_residuals")}
+    # Where each bound sits in b and each group's rows start in path_residuals' out, for the
+    # hand-written C that reads them (the clearance certificate, headscan_clearance.h).
+    bound_at = {f"BOUND_{n.upper()}": k for k, n in enumerate(constraints.BOUND_NAMES)}
+    group_at = {f"ROWS_{n.upper().replace(' ', '_')}": first
+                for n, (first, _) in constraints.GROUPS.items()}
     protos = [f"/* {HEADER_NOTE} */", "#ifndef HEADSCAN_MODEL_H", "#define HEADSCAN_MODEL_H", "",
-              *(f"#define HEADSCAN_{k} {v}" for k, v in sizes.items()), ""]
+              *(f"#define HEADSCAN_{k} {v}" for k, v in {**sizes, **bound_at, **group_at}.items()),
+              ""]
     for g, (reps, exprs) in zip(functions, reduced, strict=True):
         rows, cols = g.output.shape
         sig = _c_signature(g)

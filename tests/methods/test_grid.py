@@ -7,6 +7,7 @@ the whole-interval search at every sample."""
 from __future__ import annotations
 
 import itertools
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -20,12 +21,19 @@ from ocp.methods.problem import BOUND_INSET, INTERVAL_STEP, Intervals, statement
 from ocp.model import cgrid, clib
 from ocp.model.poses import criterion, poses, torques
 from ocp.task.planner import plan
+from symbolic.generated import BOUND_NAMES, RESIDUAL_GROUPS
 
+CLEARANCE_MIN = BOUND_NAMES.index("clearance_min")
 CASES = {
     "default": [],
     # Ratings and a clearance: the full residual rows decide validity, not the pose rows.
     "ratings and clearance": ["limits.tau3_max=30", "limits.tau4_max=12", "limits.tau5_max=5",
                               "limits.head_clearance=0.02"],
+    # The clearance alone on the outer penetrations, where it binds: the edges are the
+    # clearance rows', which the certificate of headscan_clearance.h leaves to the exact rows,
+    # beyond them it decides.
+    "clearance": ["penetrations.cx=[1.1800, 1.4160, 1.2980]",
+                  "penetrations.cy=[0.0, 0.0, 0.2044]", "limits.head_clearance=0.08"],
 }
 
 
@@ -215,16 +223,18 @@ def test_windowed_search_is_the_whole_interval_clipped(problem, guess_and_full):
     np.testing.assert_allclose(b, np.minimum(hi, whi), atol=2e-7)
 
 
-def test_interval_edges_are_found_to_tol(problem, guess_and_full):
+@pytest.mark.parametrize("step", [INTERVAL_STEP, 0.3])
+def test_interval_edges_are_found_to_tol(problem, guess_and_full, step):
     """Each edge of the whole search (the library's march, then regula falsi on the largest
     row) is the edge to tol by the statement's NumPy validity: valid there, invalid 2 tol
-    beyond; ratings and a clearance included (the fixture's second case)."""
+    beyond; ratings and a clearance included (the fixture's other cases). Long steps land the
+    march deep beyond an edge, where the clearance's certificate decides."""
     prob, traj = problem, problem.traj
     guess = guess_and_full[0]
     tol = 1e-9
     per = prob.per_sample
     lo, hi, ok = clib.valid_intervals(traj.X.T, traj.F.T, guess, per.branch, per.params,
-                                      per.bounds, per.stroke, INTERVAL_STEP, tol)
+                                      per.bounds, per.stroke, step, tol)
     assert ok.all()
     s0, s1 = per.stroke
     for edge, out, inside in ((lo, lo - 2 * tol, lo > s0), (hi, hi + 2 * tol, hi < s1)):
@@ -270,3 +280,29 @@ def test_a_guess_outside_the_stroke_is_infeasible_not_an_error(problem, guess_an
     guess[3] = problem.stroke[1] + 0.2
     with pytest.raises(InfeasibleError, match="outside the stroke"):
         Intervals(problem, guess)
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1),
+       off=st.sampled_from([-1e-6, -2e-9, -5e-10, -1e-12, 0.0, 1e-12, 5e-10, 2e-9, 1e-6]))
+def test_validity_at_the_clearance_limit_is_the_exact_rows(seed, off):
+    """The C validity, whose clearance rows a certificate decides first where it can
+    (ocp/model/c/headscan_clearance.h), against the NumPy rows, with the limit placed at one
+    point's own clearance within a hair (inside and outside the certificate's 1e-9 m margin):
+    the same verdict at every point, that one included."""
+    sc = load("environment.toml", [*SHORT, "limits.head_clearance=0.08"])
+    prob = statement(plan(sc), sc, (1, 1))
+    per, traj = prob.per_sample, prob.traj
+    rng = np.random.default_rng(seed)
+    k = rng.choice(traj.samples, 60)
+    X, F = traj.X[:, k], traj.F[:, k]
+    d2 = rng.uniform(*prob.stroke, k.size)
+    rows = slice(*RESIDUAL_GROUPS["head clearance"])
+    least = per.bounds[CLEARANCE_MIN] - per.residuals(X, F, d2)[rows].max(axis=0)
+    j = int(np.flatnonzero(np.isfinite(least))[0])
+    b = per.bounds.copy()
+    b[CLEARANCE_MIN] = least[j] + off
+    at = replace(per, bounds=b)
+    first = at.first_valid(X, F, d2[:, None])
+    np.testing.assert_array_equal(first == 0, at.valid(X, F, d2))
+    assert (first[j] == 0) == (at.residuals(X, F, d2)[:, j] <= 0).all()

@@ -288,3 +288,61 @@ def test_c_clearances_and_residuals_equal_numpy(scenario, clearance_min):
         pr(clib.ptr(X), clib.ptr(F), d2, 1.0, -1.0, clib.ptr(p), clib.ptr(b), clib.ptr(r))
         np.testing.assert_allclose(r[ROWS], _residuals(X, F, np.array([d2]), (1, 2), p, b)
                                    [ROWS].ravel(), rtol=0, atol=1e-12)
+
+
+# --- the certificate of the C searches (ocp/model/c/headscan_clearance.h) ---------------------
+
+CERTIFICATE_MARGIN = 1e-9  # [m] CLEARANCE_MARGIN there
+DRIVER = clib.HANDWRITTEN.parent.parent.parent / "tests" / "model" / "c" / "clearance_driver.c"
+
+
+@pytest.fixture(scope="module")
+def certificate():
+    """clearance_side(u, v, a, b, h) of headscan_clearance.h: 1 surely at least h from the
+    surface, -1 surely less, 0 undecided."""
+    path = clib.compile_cached(((DRIVER.parent, DRIVER.name),),
+                               ((clib.HANDWRITTEN, "headscan_clearance.h"),
+                                (clib.GENERATED, "headscan_model.h")),
+                               (*clib.CFLAGS, "-shared"), "libclearance_driver.so",
+                               "the clearance certificate's driver")
+    fn = ctypes.CDLL(str(path)).clearance_side_of
+    fn.restype = ctypes.c_int
+    fn.argtypes = [ctypes.c_double] * 5
+    return fn
+
+
+@settings(max_examples=600, deadline=None)
+@given(st.data())
+def test_certificate_never_contradicts_the_brute_force(certificate, data):
+    """A decided side holds with the margin to spare, for every head shape and the awkward
+    points of the clearance's own tests, the limit drawn anywhere or at the point's clearance
+    within a hair."""
+    head = data.draw(heads)
+    a, b, d = head
+    u, v = data.draw(meridian_points(head))
+    ref = brute_force(u, v + d, head)
+    h = data.draw(st.one_of(st.floats(0.0, 1.0),
+                            st.builds(lambda e: max(0.0, ref + e), signed_tiny)))
+    side = certificate(u, v, a, b, h)
+    if side > 0:
+        assert ref >= h + CERTIFICATE_MARGIN - TOL / 100
+    elif side < 0:
+        assert ref < h - CERTIFICATE_MARGIN + TOL / 100
+
+
+def test_certificate_decides_away_from_the_limit(certificate):
+    """Not vacuous: on the default head, points at least 1 mm inside or beyond the 0.08 m
+    limit, uniform over the cap and the wall below it, are nearly all decided (the wrist's
+    positions in the clearance OCP: 99 % of the DP grid, 99 % of the interval windows)."""
+    a, b, d = DEFAULT_HEAD
+    rng = np.random.default_rng(21)
+    u, v = rng.uniform(0, a, 4000), rng.uniform(-1.0, b, 4000)
+    ref = np.array([brute_force(x, y + d, DEFAULT_HEAD) for x, y in zip(u, v, strict=True)])
+    side = np.array([certificate(x, y, a, b, 0.08) for x, y in zip(u, v, strict=True)])
+    far = np.abs(ref - 0.08) > 1e-3
+    assert (side[far & (ref > 0.08)] == 1).mean() > 0.99
+    assert (side[far & (ref < 0.08)] == -1).mean() > 0.99
+    assert certificate(0.0, 0.0, a, b, 0.08) == 1                  # the centre
+    assert certificate(0.0, b - 0.01, a, b, 0.08) == -1            # 1 cm under the top
+    assert certificate(a - 0.01, -0.5, a, b, 0.08) == -1           # 1 cm from the wall
+    assert certificate(np.nan, 0.0, a, b, 0.08) == 0

@@ -11,6 +11,7 @@
 #include <stddef.h>
 #include <string.h>
 
+#include "headscan_clearance.h"
 #include "headscan_model.h"
 
 /* 1 where all n entries are finite: x - x is +0 for a finite x and NaN for NaN and +-inf, and
@@ -181,20 +182,76 @@ int headscan_pointwise_trajectory(int n, const double *X, int i, const double *F
     return failed;
 }
 
-/* 1 where every per-sample constraint row (headscan_path_residuals_eval) is <= 0; pre: the
- * sample's headscan_path_residuals_fixed, computed once for all its d2. *worst: the largest
- * finite row (NaN if none is), what the edge search interpolates. */
-static int pose_valid(const double *pre, const double *X, const double *F, double d2, double si,
-                      double sj, const double *p, const double *b, double *worst) {
-    double r[HEADSCAN_NRESIDUAL], w = NAN;
+/* One sample of the interval march: the path residuals' part that needs the sample alone
+ * (headscan_path_residuals_fixed), computed once for all its d2; with a clearance limit
+ * (clear) also the IGM's and the residuals' without that limit (b_free: there
+ * path_residuals computes no clearance), for the certificate of headscan_clearance.h. */
+typedef struct {
+    const double *X, *F, *p, *b;
+    double si, sj;
+    int clear;
+    double pre[HEADSCAN_PATH_RESIDUALS_NFIXED], pre_free[HEADSCAN_PATH_RESIDUALS_NFIXED];
+    double igm[HEADSCAN_IGM_NFIXED], b_free[HEADSCAN_NBOUND];
+} Sample;
+
+static void sample_setup(Sample *m, const double *X, const double *F, double d2, double si,
+                         double sj, const double *p, const double *b) {
+    m->X = X, m->F = F, m->p = p, m->b = b, m->si = si, m->sj = sj;
+    headscan_path_residuals_fixed(X, F, d2, si, sj, p, b, m->pre);
+    m->clear = isfinite(b[HEADSCAN_BOUND_CLEARANCE_MIN]);
+    if (!m->clear) return;
+    memcpy(m->b_free, b, sizeof m->b_free);
+    m->b_free[HEADSCAN_BOUND_CLEARANCE_MIN] = -HUGE_VAL;
+    headscan_path_residuals_fixed(X, F, d2, si, sj, p, m->b_free, m->pre_free);
+    headscan_igm_fixed(X, d2, si, sj, p, m->igm);
+}
+
+/* 1 where rows r[0 .. end) are all <= 0; *worst: the largest finite one (NaN if none is). */
+static int rows_valid(const double *r, int end, double *worst) {
+    double w = NAN;
     int k, valid = 1;
-    headscan_path_residuals_at(pre, X, F, d2, si, sj, p, b, r);
-    for (k = 0; k < HEADSCAN_NRESIDUAL; ++k) {
+    for (k = 0; k < end; ++k) {
         if (!(r[k] <= 0.0)) valid = 0;
         if (isfinite(r[k]) && !(r[k] <= w)) w = r[k]; /* NaN w: the first finite row */
     }
     *worst = w;
     return valid;
+}
+
+/* 1 where every per-sample constraint row (headscan_path_residuals_eval) is <= 0. *worst: the
+ * largest finite row (NaN if none is), what the edge search interpolates. With cert (a
+ * clearance limit), the other rows first (the clearance rows are -inf there): where the
+ * certificate shows every clearance row below their largest, the answer and *worst are
+ * theirs. */
+static int pose_valid(const Sample *m, double d2, double *worst, int cert) {
+    double r[HEADSCAN_NRESIDUAL], q[6];
+    if (cert) {
+        const double h = m->b[HEADSCAN_BOUND_CLEARANCE_MIN];
+        int valid;
+        headscan_path_residuals_at(m->pre_free, m->X, m->F, d2, m->si, m->sj, m->p, m->b_free, r);
+        valid = rows_valid(r, HEADSCAN_NRESIDUAL, worst);
+        headscan_igm_at(m->igm, m->X, d2, m->si, m->sj, m->p, q);
+        if (clearance_decided(q, m->p, m->b, h - *worst) > 0) return valid;
+    }
+    headscan_path_residuals_at(m->pre, m->X, m->F, d2, m->si, m->sj, m->p, m->b, r);
+    return rows_valid(r, HEADSCAN_NRESIDUAL, worst);
+}
+
+/* pose_valid's answer; *worst and *known = 1 where the exact rows were evaluated (*known = 0
+ * where, with a clearance limit, the other rows and the clearance's certificate decided). */
+static int valid_at(const Sample *m, double d2, double *worst, int *known) {
+    double r[HEADSCAN_NRESIDUAL], q[6];
+    int k;
+    *known = 0;
+    if (m->clear) {
+        headscan_path_residuals_at(m->pre_free, m->X, m->F, d2, m->si, m->sj, m->p, m->b_free, r);
+        if (!rows_valid(r, HEADSCAN_NRESIDUAL, worst)) return 0;
+        headscan_igm_at(m->igm, m->X, d2, m->si, m->sj, m->p, q);
+        k = clearance_decided(q, m->p, m->b, m->b[HEADSCAN_BOUND_CLEARANCE_MIN]);
+        if (k) return k > 0;
+    }
+    *known = 1;
+    return pose_valid(m, d2, worst, 0);
 }
 
 /* From a valid d2 towards `limit`: the last valid point before the first invalid step. At most
@@ -204,30 +261,42 @@ static int pose_valid(const double *pre, const double *X, const double *F, doubl
  * took 24 from a 0.02 m step to 1e-9 m; a trial point is kept at least tol / 2 inside the
  * bracket, and bisection takes a step wherever the largest row is not finite or the bracket
  * did not halve over the last two steps. */
-static double march(const double *pre, const double *X, const double *F, double d2,
-                    double f_d2, double limit, double si, double sj, const double *p,
-                    const double *b, double step, double tol) {
+static double march(const Sample *m, double d2, double f_d2, double limit, double step,
+                    double tol) {
     double dir = limit > d2 ? 1.0 : -1.0, good = d2, bad = limit, fg = f_d2, fb = NAN;
     double shortest = fabs(limit - d2) / HEADSCAN_MAX_MARCH; /* inf for a huge stroke: fine */
     double width, w1 = INFINITY, w2 = INFINITY;
     long k;
-    int steps, kept = 0;
+    int steps, kept = 0, known_g = 1, known_b, cert = 0;
     if (step < shortest) step = shortest;
     for (k = 1;; ++k) {
         double next = d2 + dir * ((double)k * step), f;
+        int known;
         if (k > HEADSCAN_MAX_MARCH || dir * (next - limit) >= 0.0) {
-            if (pose_valid(pre, X, F, limit, si, sj, p, b, &fb)) return limit;
+            if (valid_at(m, limit, &fb, &known_b)) return limit;
             bad = limit;
             break;
         }
         if (next == good) continue; /* step below the resolution of doubles at d2 */
-        if (!pose_valid(pre, X, F, next, si, sj, p, b, &f)) {
+        if (!valid_at(m, next, &f, &known)) {
             bad = next;
             fb = f;
+            known_b = known;
             break;
         }
         good = next;
         fg = f;
+        known_g = known;
+    }
+    /* the bracket's ends by their exact rows, for the regula falsi; on an edge of another
+     * group than the clearance the certificate keeps deciding (pose_valid's cert) */
+    if (!known_g) pose_valid(m, good, &fg, 0);
+    if (!known_b) {
+        double r[HEADSCAN_NRESIDUAL], other;
+        headscan_path_residuals_at(m->pre, m->X, m->F, bad, m->si, m->sj, m->p, m->b, r);
+        rows_valid(r, HEADSCAN_NRESIDUAL, &fb);
+        rows_valid(r, HEADSCAN_ROWS_HEAD_CLEARANCE, &other);
+        cert = other == fb;
     }
     /* At least every third step halves |bad - good| (a bisection where the two before did
      * not), until the two are adjacent; 6600 bounds the steps from DBL_MAX to the smallest
@@ -244,7 +313,7 @@ static double march(const double *pre, const double *X, const double *F, double 
         }
         w2 = w1;
         w1 = width;
-        if (pose_valid(pre, X, F, x, si, sj, p, b, &f)) {
+        if (pose_valid(m, x, &f, cert)) {
             good = x;
             fg = f;
             if (kept == 1) fb *= 0.5; /* Illinois: an end kept twice in a row weighs half */
@@ -287,12 +356,13 @@ static int interval_arguments(int i, int j, const double *p, const double *b, do
 static int interval(const double *X, const double *F, double d2, double si, double sj,
                     const double *p, const double *b, double d2_min, double d2_max, double step,
                     double tol, double *lo, double *hi) {
-    double pre[HEADSCAN_PATH_RESIDUALS_NFIXED], worst;
-    headscan_path_residuals_fixed(X, F, d2, si, sj, p, b, pre);
+    Sample m;
+    double worst;
+    sample_setup(&m, X, F, d2, si, sj, p, b);
     /* NaN d2 fails pose_valid: every residual row is NaN. */
-    if (d2 < d2_min || d2 > d2_max || !pose_valid(pre, X, F, d2, si, sj, p, b, &worst)) return 1;
-    *lo = march(pre, X, F, d2, worst, d2_min, si, sj, p, b, step, tol);
-    *hi = march(pre, X, F, d2, worst, d2_max, si, sj, p, b, step, tol);
+    if (d2 < d2_min || d2 > d2_max || !pose_valid(&m, d2, &worst, 0)) return 1;
+    *lo = march(&m, d2, worst, d2_min, step, tol);
+    *hi = march(&m, d2, worst, d2_max, step, tol);
     return 0;
 }
 

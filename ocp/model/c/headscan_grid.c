@@ -16,6 +16,7 @@
 #include <string.h>
 
 #include "headscan_model.c"
+#include "headscan_clearance.h"
 
 /* One sample on one branch, with what decides its validity (SampleConstraints.valid), and the
  * parts of the model that need the sample alone, computed once per sample (the generated
@@ -32,6 +33,11 @@ typedef struct {
     /* The generated functions' parts that need the sample alone (headscan_*_fixed). */
     double igm[HEADSCAN_IGM_NFIXED], criterion[HEADSCAN_CRITERION_NFIXED];
     double torques[HEADSCAN_STATIC_TORQUES_NFIXED], residuals[HEADSCAN_PATH_RESIDUALS_NFIXED];
+    /* clear: the head-clearance rows count, decided first by their certificate
+     * (headscan_clearance.h); the other rows from b_free, b without the clearance limit, whose
+     * path_residuals computes no clearance, and its own fixed part. */
+    int clear;
+    double b_free[HEADSCAN_NBOUND], residuals_free[HEADSCAN_PATH_RESIDUALS_NFIXED];
 } Sample;
 
 /* Row 0 (reach) of the residuals the sample's validity reads, and nothing else of them. */
@@ -69,10 +75,30 @@ static double pose_cost(const Sample *s, const double *q) {
     return c;
 }
 
-/* Whether every row of the groups is <= 0 at d2, q its IGM pose. */
+/* With the clearance rows: 0 or 1 where the other rows and the certificate decide validity
+ * (headscan_clearance.h), -1 where the exact clearance must. Not inlined: in the searches
+ * without a clearance limit a second inlined copy of path_residuals made valid() 20 % slower. */
+#ifdef __GNUC__
+__attribute__((noinline))
+#endif
+static int certified(const Sample *s, double d2, const double *q) {
+    double r[HEADSCAN_NRESIDUAL];
+    int k;
+    headscan_path_residuals_at(s->residuals_free, s->X, s->F, d2, s->si, s->sj, s->p, s->b_free,
+                               r);
+    for (k = 0; k < HEADSCAN_NRESIDUAL; ++k)
+        if (s->rows[k] && !(r[k] <= 0.0)) return 0;
+    k = clearance_decided(q, s->p, s->b, s->b[HEADSCAN_BOUND_CLEARANCE_MIN]);
+    return k ? k > 0 : -1;
+}
+
+/* Whether every row of the groups is <= 0 at d2, q its IGM pose. With the clearance rows, the
+ * other rows first and then the certificate; the exact clearance only where it cannot decide:
+ * the same answer, at half the cost where it decides. */
 static int valid(const Sample *s, double d2, const double *q) {
     double r[HEADSCAN_NRESIDUAL] = {0};
     int k;
+    if (s->clear && (k = certified(s, d2, q)) >= 0) return k;
     if (s->path)
         headscan_path_residuals_at(s->residuals, s->X, s->F, d2, s->si, s->sj, s->p, s->b, r);
     else
@@ -212,6 +238,12 @@ static int sample_setup(Sample *smp, double si, double sj, const double *p, cons
     smp->hi = hi;
     smp->path = path != 0;
     smp->ratings = ratings;
+    smp->clear = 0;
+    for (k = HEADSCAN_ROWS_HEAD_CLEARANCE; k < HEADSCAN_NRESIDUAL; ++k)
+        smp->clear |= smp->path && smp->rows[k];
+    smp->clear &= isfinite(b[HEADSCAN_BOUND_CLEARANCE_MIN]);
+    memcpy(smp->b_free, b, sizeof smp->b_free);
+    smp->b_free[HEADSCAN_BOUND_CLEARANCE_MIN] = -INFINITY;
     return 0;
 }
 
@@ -234,6 +266,9 @@ static int sample_at(Sample *smp, const double *X, const double *F, int s) {
     if (smp->path)
         headscan_path_residuals_fixed(smp->X, smp->F, smp->lo, smp->si, smp->sj, smp->p, smp->b,
                                       smp->residuals);
+    if (smp->clear)
+        headscan_path_residuals_fixed(smp->X, smp->F, smp->lo, smp->si, smp->sj, smp->p,
+                                      smp->b_free, smp->residuals_free);
     return 0;
 }
 

@@ -1,0 +1,80 @@
+/* A certificate for the head-clearance rows of headscan_path_residuals (symbolic/clearance.py):
+ * whether the joint centres O2, O3, O4 at a pose are surely at least, or surely less than, the
+ * limit h from the head's surface, decided from bounds that cost a few products and one square
+ * root each, where the exact clearance iterates Newton's method (the validity tests of the grid
+ * searches and of the interval march evaluate it at every point: 285 of 420 ns there). Where
+ * neither bound decides, the caller evaluates the exact rows. Internal to the C sources
+ * (headscan.c, headscan_grid.c); no part of the public API.
+ *
+ * In a joint's meridian plane (u = r >= 0, v = z - d) the surface is the upper half of the
+ * ellipse G(u, v) = (u/a)^2 + (v/b)^2 = 1 and the wall u = a, v <= 0; the clearance is the least
+ * distance to them, positive inside K (symbolic/clearance.py).
+ *   At least H: the wall at least H away (a - u below the centre, the corner (a, 0) above it),
+ *   and the arc at least H away: either -v >= H (the arc has v >= 0) or, by the
+ *   mean value theorem on the segment to the nearest arc point q (G(q) = 1), where that segment
+ *   would be shorter than H, 1 - G(u, v) <= M H with M = 2 sqrt((u + H)^2 / a^4 +
+ *   (|v| + H)^2 / b^4) bounding |grad G| within H of the point; so 1 - G >= M H proves it.
+ *   Less than H: the distance to a point of the surface is an upper bound: the corner (or the
+ *   wall, below the centre), and where the point is inside the ellipse the point where the line
+ *   along grad G meets it, if on the upper half.
+ * Both decide only with CLEARANCE_MARGIN to spare, far above the exact clearance's error
+ * (5e-12 m for any a / b from 1/100 to 100, symbolic/clearance.py) and the rounding here, so a
+ * decision is the one the exact rows give: the searches' results are the same bit for bit. */
+#ifndef HEADSCAN_CLEARANCE_H
+#define HEADSCAN_CLEARANCE_H
+
+#include <math.h>
+
+#include "headscan_model.h"
+
+/* [m] a bound decides only this far from the limit. */
+#define CLEARANCE_MARGIN 1e-9
+
+/* 1 if the point (u, v) of the meridian plane is surely at least h from the surface, -1 if
+ * surely less, 0 if neither is certain (NaN: 0). */
+static inline int clearance_side(double u, double v, double a, double b, double h) {
+    const double G = (u / a) * (u / a) + (v / b) * (v / b);
+    const double H = h + CLEARANCE_MARGIN, L = h - CLEARANCE_MARGIN;
+    const double wall = v <= 0.0 ? a - u : sqrt((a - u) * (a - u) + v * v);
+    const int inside = u <= a && (v <= 0.0 || G <= 1.0);
+    if (inside && wall >= H) {
+        const double du = (u + H) / (a * a), dv = (fabs(v) + H) / (b * b);
+        if (-v >= H || 1.0 - G >= 2.0 * sqrt(du * du + dv * dv) * H) return 1;
+    }
+    if (!inside) return (u > a || G > 1.0) && L > 0.0 ? -1 : 0; /* outside: negative; NaN: 0 */
+    if (wall < L) return -1;
+    if (G <= 1.0) {
+        /* G(p + t n) = A t^2 + B t + C along n = grad G / |grad G|; B > 0 >= C: the root t >= 0
+         * in the form without cancellation */
+        const double gu = u / (a * a), gv = v / (b * b), g = sqrt(gu * gu + gv * gv);
+        if (g > 0.0) {
+            const double nu = gu / g, nv = gv / g;
+            const double A = (nu / a) * (nu / a) + (nv / b) * (nv / b);
+            const double B = 2.0 * (u * nu / (a * a) + v * nv / (b * b)), C = G - 1.0;
+            const double t = -2.0 * C / (B + sqrt(B * B - 4.0 * A * C));
+            if (v + t * nv >= 0.0 && t < L) return -1;
+        }
+    }
+    return 0;
+}
+
+/* The joint centres at the pose q (headscan_igm's; the head's cap from the bounds b of
+ * headscan_path_residuals): 1 if all three are surely at least h from the surface, -1 if one is
+ * surely nearer, 0 if the exact rows must decide. With h = clearance_min, the clearance rows'
+ * verdict; with h = clearance_min - w, whether every clearance row is below w. */
+static inline int clearance_decided(const double *q, const double *p, const double *b, double h) {
+    double O[18];
+    const double a = b[HEADSCAN_BOUND_HEAD_A], bb = b[HEADSCAN_BOUND_HEAD_B];
+    const double d = b[HEADSCAN_BOUND_HEAD_D];
+    int k, all = 1;
+    headscan_frame_origins_eval(q, p, O); /* 3 x 6 row-major: x, y, z of origins 0..5 */
+    for (k = 2; k <= 4; ++k) {
+        const double x = O[k], y = O[6 + k];
+        const int side = clearance_side(sqrt(x * x + y * y), O[12 + k] - d, a, bb, h);
+        if (side < 0) return -1;
+        all &= side > 0;
+    }
+    return all;
+}
+
+#endif
