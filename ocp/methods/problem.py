@@ -27,8 +27,6 @@ from ocp.model.poses import branch_signs, poses, torques
 from ocp.task.planner import Trajectory
 from symbolic.generated import BOUND_NAMES, RESIDUAL_GROUPS
 
-#: Rows of path_residuals that need the pose alone (path_residuals_pose).
-POSE_ROWS = RESIDUAL_GROUPS["joint ranges"][1]
 #: Slack when judging a solution: stroke and residual rows absolute [their unit], rates relative.
 CHECK_TOL = 1e-9
 #: A theta1 range at least 2 pi wide cannot bind (the angle is taken modulo 2 pi).
@@ -106,7 +104,7 @@ class SampleConstraints:
 
     def pose_only(self) -> bool:
         """True where no group beyond the pose rows (reach, theta1, joint ranges) binds."""
-        return max(g.rows[1] for g in self.groups) <= POSE_ROWS
+        return max(g.rows[1] for g in self.groups) <= cgrid.NPOSE_RESIDUAL
 
     def residuals(self, X: np.ndarray, F: np.ndarray, d2: np.ndarray,
                   pose: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
@@ -119,6 +117,16 @@ class SampleConstraints:
         si, sj = branch_signs(self.branch)
         return evaluate("path_residuals", X, F, np.asarray(d2, float)[None], np.array([si]),
                         np.array([sj]), self.params, self.bounds)
+
+    def residuals_at(self, X: np.ndarray, F: np.ndarray, d2: np.ndarray) -> np.ndarray:
+        """residuals at one d2 per sample (X (4, N), F (3, N), d2 (N,)): the pose rows in
+        NumPy, the path rows from the generated C (ocp.model.cgrid.path_residuals, on
+        parallel.threads()), what the check on every sample reads: with the clearance 18 ms in
+        NumPy against 4 in C, the pose rows 1.2 ms in NumPy against 2 in C."""
+        if self.pose_only():
+            return self.residuals(X, F, d2)
+        return cgrid.path_residuals(X.T, F.T, branch_signs(self.branch), self.params,
+                                    self.bounds, d2)
 
     def valid(self, X: np.ndarray, F: np.ndarray, d2: np.ndarray,
               pose: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
@@ -220,7 +228,7 @@ class Problem:
             if v.size and v.max() > rate.bound * (1 + CHECK_TOL):
                 out.append(Violation(rate.name, float(v.max() - rate.bound), rate.unit,
                                      int(np.argmax(v))))
-        r = self.per_sample.residuals(traj.X, traj.F, d2)
+        r = self.per_sample.residuals_at(traj.X, traj.F, d2)
         for g in self.per_sample.groups:
             worst = r[g.rows[0]:g.rows[1]].max(axis=0)
             if worst.max() > CHECK_TOL:

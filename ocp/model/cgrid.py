@@ -10,6 +10,7 @@ from functools import cache
 
 import numpy as np
 
+from ocp.base import parallel
 from ocp.model import clib
 from symbolic.generated import BOUND_NAMES, PARAM_NAMES, RESIDUAL_GROUPS
 
@@ -24,6 +25,9 @@ CFLAGS = (*clib.CFLAGS, "-O3", "-fno-math-errno", "-ffp-contract=off",
           "-fno-semantic-interposition", "-finline-limit=10000", "-shared")
 #: Rows of the generated path_residuals.
 NRESIDUAL = max(end for _, end in RESIDUAL_GROUPS.values())
+#: Rows of the generated pose_residuals, the first of path_residuals': the rows that need the
+#: pose alone (reach, theta1 range, joint ranges).
+NPOSE_RESIDUAL = RESIDUAL_GROUPS["joint ranges"][1]
 
 _D = ctypes.POINTER(ctypes.c_double)
 _I = ctypes.POINTER(ctypes.c_int)
@@ -46,6 +50,8 @@ def library() -> ctypes.CDLL:
     lib.headscan_grid_costs.argtypes = [*_COMMON, _D, _D]
     lib.headscan_grid_first_valid.restype = _INT
     lib.headscan_grid_first_valid.argtypes = [*_COMMON[:11], _INT, _D, _I]
+    lib.headscan_grid_path_residuals.restype = _INT
+    lib.headscan_grid_path_residuals.argtypes = [_INT, _D, _D, _DBL, _DBL, _D, _D, _D, _D]
     return lib
 
 
@@ -123,3 +129,28 @@ def first_valid(X: np.ndarray, F: np.ndarray, signs: tuple[float, float], p: np.
                                            first.ctypes.data_as(_I)):
         raise ValueError(f"headscan_grid_first_valid refused its arguments (signs {signs})")
     return first.astype(np.int64)
+
+
+def path_residuals(X: np.ndarray, F: np.ndarray, signs: tuple[float, float], p: np.ndarray,
+                   b: np.ndarray, d2: np.ndarray) -> np.ndarray:
+    """headscan_grid_path_residuals: the path residual rows (R, N) of samples X (N, 4),
+    F (N, 3) at d2 (N,) on the branch of ``signs``, in parallel.map_chunks' chunks."""
+    X, F = np.ascontiguousarray(X, float), np.ascontiguousarray(F, float)
+    d2 = np.ascontiguousarray(d2, float)
+    n = X.shape[0]
+    if X.shape != (n, 4) or F.shape != (n, 3) or d2.shape != (n,):
+        raise ValueError(f"X {X.shape}, F {F.shape} and d2 {d2.shape} are not (n, 4), (n, 3) "
+                         f"and (n,)")
+    p, b = np.ascontiguousarray(p, float), np.ascontiguousarray(b, float)
+    if p.shape != (len(PARAM_NAMES),) or b.shape != (len(BOUND_NAMES),):
+        raise ValueError(f"p {p.shape} or b {b.shape} do not fit the generated model")
+    out = np.empty((n, NRESIDUAL))
+
+    def chunk(s: slice) -> int:
+        return library().headscan_grid_path_residuals(
+            s.stop - s.start, clib.ptr(X[s]), clib.ptr(F[s]), signs[0], signs[1], clib.ptr(p),
+            clib.ptr(b), clib.ptr(d2[s]), clib.ptr(out[s]))
+
+    if any(parallel.map_chunks(chunk, n)):
+        raise ValueError(f"headscan_grid_path_residuals refused its arguments (signs {signs})")
+    return out.T

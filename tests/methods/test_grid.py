@@ -19,7 +19,8 @@ from ocp.base.scenario import load
 from ocp.methods.optimal.guess import _grid, stage_costs
 from ocp.methods.problem import BOUND_INSET, INTERVAL_STEP, Intervals, statement
 from ocp.model import cgrid, clib
-from ocp.model.poses import criterion, poses, torques
+from ocp.model.functions import evaluate
+from ocp.model.poses import branch_signs, criterion, poses, torques
 from ocp.task.planner import plan
 from symbolic.generated import BOUND_NAMES, RESIDUAL_GROUPS
 
@@ -306,3 +307,27 @@ def test_validity_at_the_clearance_limit_is_the_exact_rows(seed, off):
     first = at.first_valid(X, F, d2[:, None])
     np.testing.assert_array_equal(first == 0, at.valid(X, F, d2))
     assert (first[j] == 0) == (at.residuals(X, F, d2)[:, j] <= 0).all()
+
+
+@settings(max_examples=20, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1))
+def test_path_residuals_in_c_are_the_numpy_rows(problem, seed):
+    """The check's rows from the generated C (cgrid.path_residuals, in chunks on threads)
+    against the generated NumPy model at random d2, beyond the stroke, unreachable and NaN
+    included: the same rows to rounding, non-finite where NumPy's are."""
+    prob, traj = problem, problem.traj
+    rng = np.random.default_rng(seed)
+    k = rng.choice(traj.samples, 3000)
+    d2 = rng.uniform(prob.stroke[0] - 1.0, prob.stroke[1] + 1.0, k.size)
+    d2[rng.random(k.size) < 0.02] = np.nan
+    X, F = traj.X[:, k], traj.F[:, k]
+    per = prob.per_sample
+    got = cgrid.path_residuals(X.T, F.T, branch_signs(per.branch), per.params, per.bounds, d2)
+    ref = evaluate("path_residuals", X, F, d2[None], np.array([branch_signs(per.branch)[0]]),
+                   np.array([branch_signs(per.branch)[1]]), per.params, per.bounds)
+    fin = np.isfinite(ref)
+    np.testing.assert_array_equal(np.isfinite(got), fin)
+    np.testing.assert_array_equal(got[~fin & ~np.isnan(ref)], ref[~fin & ~np.isnan(ref)])
+    np.testing.assert_allclose(got[fin], ref[fin], rtol=1e-12, atol=1e-12)
+    with pytest.raises(ValueError, match="not"):
+        cgrid.path_residuals(X.T, F.T, (1.0, 1.0), per.params, per.bounds, d2[:-1])

@@ -354,3 +354,21 @@ int headscan_grid_first_valid(int n, const double *X, const double *F, double si
     }
     return 0;
 }
+
+/* path_residuals of samples s < n at d2[s] into out (n x HEADSCAN_NRESIDUAL, row-major): what
+ * the statement's check on every sample reads (ocp/methods/problem.py, Problem.check) where
+ * rows beyond the pose's count. Returns 0, or -1 for a bad argument (nothing written). */
+int headscan_grid_path_residuals(int n, const double *X, const double *F, double si, double sj,
+                                 const double *p, const double *b, const double *d2,
+                                 double *out) {
+    int s;
+    if (n < 0 || (n > 0 && (!X || !F || !d2 || !out)) || !p || !b ||
+        (si != 1.0 && si != -1.0) || (sj != 1.0 && sj != -1.0))
+        return -1;
+    for (s = 0; s < n; ++s) {
+        const size_t at = (size_t)s;
+        headscan_path_residuals_eval(X + 4 * at, F + 3 * at, d2[s], si, sj, p, b,
+                                     out + at * HEADSCAN_NRESIDUAL);
+    }
+    return 0;
+}
