@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import ctypes
 from functools import cache
+from pathlib import Path
 
 import numpy as np
 
@@ -40,9 +41,13 @@ _COMMON = [_INT, _D, _D, _DBL, _DBL, _D, _D, _I, _INT, _DBL, _DBL, _INT, _D]
 
 @cache
 def library() -> ctypes.CDLL:
-    """headscan_grid.c built (cached by content) and its functions declared."""
-    path = clib.compile_cached(SOURCES, HEADERS, CFLAGS, "libheadscan_grid.so",
-                               "the grid search")
+    """headscan_grid.c built (cached by content) and loaded."""
+    return load_library(clib.compile_cached(SOURCES, HEADERS, CFLAGS, "libheadscan_grid.so",
+                                            "the grid search"))
+
+
+def load_library(path: Path) -> ctypes.CDLL:
+    """A build of headscan_grid.c loaded, its functions declared."""
     lib = ctypes.CDLL(str(path))
     lib.headscan_grid_minimum.restype = _INT
     lib.headscan_grid_minimum.argtypes = [*_COMMON, _INT, _D, _D, _D]

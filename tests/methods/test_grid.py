@@ -331,3 +331,44 @@ def test_path_residuals_in_c_are_the_numpy_rows(problem, seed):
     np.testing.assert_allclose(got[fin], ref[fin], rtol=1e-12, atol=1e-12)
     with pytest.raises(ValueError, match="not"):
         cgrid.path_residuals(X.T, F.T, (1.0, 1.0), per.params, per.bounds, d2[:-1])
+
+
+@pytest.fixture(scope="module")
+def exact_clearance_libraries():
+    """The library and the grid search built with HEADSCAN_EXACT_CLEARANCE: the clearance's
+    certificate (ocp/model/c/headscan_clearance.h) gives no verdict, the exact rows decide."""
+    flag = "-DHEADSCAN_EXACT_CLEARANCE"
+    grid = clib.compile_cached(cgrid.SOURCES, cgrid.HEADERS, (*cgrid.CFLAGS, flag),
+                               "libheadscan_grid.so", "the grid search")
+    return clib.load_library(clib.build((flag,))), cgrid.load_library(grid)
+
+
+def test_the_certificate_changes_no_bit(problem, guess_and_full, exact_clearance_libraries,
+                                        monkeypatch):
+    """The interval march (whole intervals, short and long steps), the DP stage costs and the
+    grid minimum with the certificate, bit for bit as where the exact rows decide everywhere:
+    its verdicts are theirs, and the march's regula falsi reads the same largest rows."""
+    prob, traj = problem, problem.traj
+    per = prob.per_sample
+    guess = guess_and_full[0]
+    lib, exact_grid = exact_clearance_libraries
+    k = np.arange(0, traj.samples, 3)
+    grid = _grid(prob, 0.1)
+
+    def results():
+        out = [clib.valid_intervals(traj.X.T, traj.F.T, guess, per.branch, per.params,
+                                    per.bounds, per.stroke, step) for step in (INTERVAL_STEP, 0.3)]
+        out.append(stage_costs(prob, k, grid))
+        out.append(cgrid.grid_minimum(traj.X[:, k].T, traj.F[:, k].T, branch_signs(per.branch),
+                                      per.params, per.bounds, per.row_flags(),
+                                      not per.pose_only(), per.stroke,
+                                      np.linspace(*per.stroke, 61), 20))
+        return out
+
+    with_certificate = results()
+    monkeypatch.setattr(clib, "library", lambda: lib)
+    monkeypatch.setattr(cgrid, "library", lambda: exact_grid)
+    exact = results()
+    for got, ref in zip(with_certificate, exact, strict=True):
+        for a, b in zip(got, ref, strict=True):
+            np.testing.assert_array_equal(a, b)

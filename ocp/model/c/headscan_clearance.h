@@ -19,7 +19,9 @@
  *   along grad G meets it, if on the upper half.
  * Both decide only with CLEARANCE_MARGIN to spare, far above the exact clearance's error
  * (5e-12 m for any a / b from 1/100 to 100, symbolic/clearance.py) and the rounding here, so a
- * decision is the one the exact rows give: the searches' results are the same bit for bit. */
+ * decision is the one the exact rows give: the searches' results are the same bit for bit
+ * (tests/methods/test_grid.py holds them to a build with HEADSCAN_EXACT_CLEARANCE defined,
+ * where the exact rows decide everywhere). */
 #ifndef HEADSCAN_CLEARANCE_H
 #define HEADSCAN_CLEARANCE_H
 
@@ -63,6 +65,11 @@ static inline int clearance_side(double u, double v, double a, double b, double 
  * surely nearer, 0 if the exact rows must decide. With h = clearance_min, the clearance rows'
  * verdict; with h = clearance_min - w, whether every clearance row is below w. */
 static inline int clearance_decided(const double *q, const double *p, const double *b, double h) {
+#ifdef HEADSCAN_EXACT_CLEARANCE
+    /* the tests' reference build: no verdict from the bounds, the exact rows everywhere */
+    (void)q, (void)p, (void)b, (void)h;
+    return 0;
+#else
     double O[18];
     const double a = b[HEADSCAN_BOUND_HEAD_A], bb = b[HEADSCAN_BOUND_HEAD_B];
     const double d = b[HEADSCAN_BOUND_HEAD_D];
@@ -75,6 +82,7 @@ static inline int clearance_decided(const double *q, const double *p, const doub
         all &= side > 0;
     }
     return all;
+#endif
 }
 
 #endif
