@@ -141,14 +141,12 @@ def path_residuals(X: np.ndarray, F: np.ndarray, signs: tuple[float, float], p: 
     """headscan_grid_path_residuals: the path residual rows (R, N) of samples X (N, 4),
     F (N, 3) at d2 (N,) on the branch of ``signs``, in parallel.map_chunks' chunks."""
     X, F = np.ascontiguousarray(X, float), np.ascontiguousarray(F, float)
-    d2 = np.ascontiguousarray(d2, float)
-    n = X.shape[0]
-    if X.shape != (n, 4) or F.shape != (n, 3) or d2.shape != (n,):
-        raise ValueError(f"X {X.shape}, F {F.shape} and d2 {d2.shape} are not (n, 4), (n, 3) "
-                         f"and (n,)")
     p, b = np.ascontiguousarray(p, float), np.ascontiguousarray(b, float)
-    if p.shape != (len(PARAM_NAMES),) or b.shape != (len(BOUND_NAMES),):
-        raise ValueError(f"p {p.shape} or b {b.shape} do not fit the generated model")
+    d2 = np.ascontiguousarray(d2, float)
+    n = d2.size
+    if d2.shape != (n,):
+        raise ValueError(f"d2 {d2.shape} is not one value per sample")
+    clib.check_samples(X, F, n, p, b)
     out = np.empty((n, NRESIDUAL))
 
     def chunk(s: slice) -> int:

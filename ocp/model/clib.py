@@ -299,7 +299,7 @@ def windowed_intervals(X: np.ndarray, F: np.ndarray, d2: np.ndarray, branch: tup
     d2 = np.ascontiguousarray(d2, float)
     wlo, whi = (np.ascontiguousarray(np.broadcast_to(w, d2.shape), float) for w in window)
     n = _c_int("samples", d2.size, 0)
-    _check_samples(X, F, n, p, b)
+    check_samples(X, F, n, p, b)
     p, b = np.ascontiguousarray(p, float), np.ascontiguousarray(b, float)
     lo, hi = np.full(n, np.nan), np.full(n, np.nan)
     ok = np.zeros(n, dtype=np.intc)
@@ -346,7 +346,7 @@ def spline_terms(c: np.ndarray, span: np.ndarray, bw: np.ndarray, w: np.ndarray,
     return f, grad, hess, np.concatenate([part[3] for part in parts])
 
 
-def _check_samples(X: np.ndarray, F: np.ndarray, n: int, p: np.ndarray, b: np.ndarray) -> None:
+def check_samples(X: np.ndarray, F: np.ndarray, n: int, p: np.ndarray, b: np.ndarray) -> None:
     """ValueError unless X is (n, 4), F (n, 3), p and b of the generated model's sizes."""
     if X.shape != (n, 4) or F.shape != (n, 3):
         raise ValueError(f"X {X.shape} and F {F.shape} are not ({n}, 4) and ({n}, 3)")
@@ -409,7 +409,7 @@ def valid_intervals(X: np.ndarray, F: np.ndarray, d2: np.ndarray, branch: tuple[
     d2 = np.ascontiguousarray(d2, float)
     b = np.ascontiguousarray(b, float)
     n = _c_int("samples", d2.size, 0)
-    _check_samples(X, F, n, p, b)
+    check_samples(X, F, n, p, b)
     lo, hi = np.full(n, np.nan), np.full(n, np.nan)
     ok = np.zeros(n, dtype=np.intc)
     status = library().headscan_valid_intervals(

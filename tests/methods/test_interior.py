@@ -40,13 +40,18 @@ def test_dense_matches_the_element_loop():
     np.testing.assert_array_equal(interior.dense(ab), dense_band(ab))
 
 
+def dense_rows(start: np.ndarray, vals: np.ndarray, n: int) -> np.ndarray:
+    """The dense A (R, n) of rows in band_rows' format, row by row."""
+    A = np.zeros((start.size, n))
+    for r in range(start.size):
+        A[r, start[r]:start[r] + vals.shape[1]] = vals[r]
+    return A
+
+
 def random_rows(rng: np.random.Generator, n: int, kd: int, rows: int):
     start = rng.integers(0, n - kd, rows).astype(np.intc)
     vals = rng.normal(size=(rows, kd + 1))
-    A = np.zeros((rows, n))
-    for r in range(rows):
-        A[r, start[r]:start[r] + kd + 1] = vals[r]
-    return start, vals, A
+    return start, vals, dense_rows(start, vals, n)
 
 
 @settings(max_examples=60, deadline=None)
@@ -169,22 +174,13 @@ def test_direction_adds_in_the_order_of_the_rows():
     """The direction's A^T product (kd = 3: a window of rows in registers) bit for bit against
     the element loop: with no correctors, dx solves L L^T dx = -rd + A^T (per row: sum of
     sign q) with q = (target - corr) / s - z - zs rp per side."""
-    rng = np.random.default_rng(11)
-    n, kd = 40, 3
-    start, vals, _ = spline_like_rows(rng, n, kd, 3, 25)
-    R = start.size
-    H = np.zeros((n, kd + 1))
-    H[:, kd] = 2.0 + rng.random(n)
-    row = np.r_[np.arange(R), np.arange(R)].astype(np.intc)
-    sign = np.r_[np.ones(R), -np.ones(R)]
-    s, z = 10.0 ** rng.uniform(-3, 0, 2 * R), 10.0 ** rng.uniform(-3, 0, 2 * R)
-    rp, rd = rng.normal(scale=1e-2, size=2 * R), rng.normal(size=n)
-    zs = z / s
-    L = clib.ipm_factor(H, start, vals, row, zs, 0.0)
-    target, corr = 0.3, rng.normal(scale=0.1, size=2 * R)
+    _, start, vals, _, row, sign, s, z, zs, rp, rd, L = newton_case(11, n=40, rows=25,
+                                                                     layout="spline")
+    R, kd = start.size, vals.shape[1] - 1
+    target, corr = 0.3, np.random.default_rng(12).normal(scale=0.1, size=row.size)
     dx = clib.ipm_direction(L, start, vals, row, sign, s, z, zs, rp, rd, target, corr, 0.99)[0]
     work = [0.0] * R
-    for i in range(2 * R):
+    for i in range(row.size):
         work[row[i]] += sign[i] * ((target - corr[i]) / s[i] - z[i] - zs[i] * rp[i])
     rhs = [-float(v) for v in rd]
     for i in range(R):
@@ -202,9 +198,7 @@ def test_dual_residual_is_numpys(n, kd, groups, rows, seed):
     rng = np.random.default_rng(seed)
     start, vals, _ = spline_like_rows(rng, n, kd, groups, rows)
     R = start.size
-    A = np.zeros((R, n))
-    for r in range(R):
-        A[r, start[r]:start[r] + kd + 1] = vals[r]
+    A = dense_rows(start, vals, n)
     keep = rng.random(2 * R) < 0.8                     # some rows with one side only
     row = np.r_[np.arange(R), np.arange(R)][keep].astype(np.intc)
     sign = np.r_[np.ones(R), -np.ones(R)][keep]
@@ -216,19 +210,25 @@ def test_dual_residual_is_numpys(n, kd, groups, rows, seed):
     np.testing.assert_allclose(rd, g - A.T @ y, atol=1e-12)
 
 
-def newton_case(seed: int, n: int = 25, kd: int = 3, rows: int = 40):
-    """A random barrier Newton system: H (band, positive definite), rows A, sides on both
-    bounds of every row with slacks s and multipliers z spread over decades, residuals rp and
-    rd, and ipm_factor's factor of it."""
+def newton_case(seed: int, n: int = 25, kd: int = 3, rows: int = 40, layout: str = "random"):
+    """A random barrier Newton system: H (band, positive definite), rows A (at random starts,
+    or "spline": three groups of spline_like_rows of ``rows`` each), sides on both bounds of
+    every row with slacks s and multipliers z spread over decades, residuals rp and rd, and
+    ipm_factor's factor of it."""
     rng = np.random.default_rng(seed)
-    start, vals, A = random_rows(rng, n, kd, rows)
+    if layout == "spline":
+        start, vals, _ = spline_like_rows(rng, n, kd, 3, rows)
+        A = dense_rows(start, vals, n)
+    else:
+        start, vals, A = random_rows(rng, n, kd, rows)
+    R = start.size
     H = np.zeros((n, kd + 1))
     H[:, :kd] = rng.normal(scale=0.2, size=(n, kd))
     H[:, kd] = 2.0 + rng.random(n)
-    row = np.r_[np.arange(rows), np.arange(rows)].astype(np.intc)
-    sign = np.r_[np.ones(rows), -np.ones(rows)]
-    s, z = 10.0 ** rng.uniform(-4, 0, 2 * rows), 10.0 ** rng.uniform(-4, 0, 2 * rows)
-    rp, rd = rng.normal(scale=1e-2, size=2 * rows), rng.normal(size=n)
+    row = np.r_[np.arange(R), np.arange(R)].astype(np.intc)
+    sign = np.r_[np.ones(R), -np.ones(R)]
+    s, z = 10.0 ** rng.uniform(-4, 0, 2 * R), 10.0 ** rng.uniform(-4, 0, 2 * R)
+    rp, rd = rng.normal(scale=1e-2, size=2 * R), rng.normal(size=n)
     zs = z / s
     L = clib.ipm_factor(H, start, vals, row, zs, 0.0)
     return H, start, vals, A, row, sign, s, z, zs, rp, rd, L

@@ -200,8 +200,7 @@ static void sample_setup(Sample *m, const double *X, const double *F, double d2,
     headscan_path_residuals_fixed(X, F, d2, si, sj, p, b, m->pre);
     m->clear = isfinite(b[HEADSCAN_BOUND_CLEARANCE_MIN]);
     if (!m->clear) return;
-    memcpy(m->b_free, b, sizeof m->b_free);
-    m->b_free[HEADSCAN_BOUND_CLEARANCE_MIN] = -HUGE_VAL;
+    bounds_without_clearance(b, m->b_free);
     headscan_path_residuals_fixed(X, F, d2, si, sj, p, m->b_free, m->pre_free);
     headscan_igm_fixed(X, d2, si, sj, p, m->igm);
 }

@@ -26,11 +26,19 @@
 #define HEADSCAN_CLEARANCE_H
 
 #include <math.h>
+#include <string.h>
 
 #include "headscan_model.h"
 
 /* [m] a bound decides only this far from the limit. */
 #define CLEARANCE_MARGIN 1e-9
+
+/* b without the clearance limit into b_free: with it path_residuals computes the other rows
+ * alone (the clearance rows are -inf, symbolic/constraints.py skipped_rows). */
+static inline void bounds_without_clearance(const double *b, double *b_free) {
+    memcpy(b_free, b, HEADSCAN_NBOUND * sizeof *b_free);
+    b_free[HEADSCAN_BOUND_CLEARANCE_MIN] = -HUGE_VAL;
+}
 
 /* 1 if the point (u, v) of the meridian plane is surely at least h from the surface, -1 if
  * surely less, 0 if neither is certain (NaN: 0). */

@@ -242,8 +242,7 @@ static int sample_setup(Sample *smp, double si, double sj, const double *p, cons
     for (k = HEADSCAN_ROWS_HEAD_CLEARANCE; k < HEADSCAN_NRESIDUAL; ++k)
         smp->clear |= smp->path && smp->rows[k];
     smp->clear &= isfinite(b[HEADSCAN_BOUND_CLEARANCE_MIN]);
-    memcpy(smp->b_free, b, sizeof smp->b_free);
-    smp->b_free[HEADSCAN_BOUND_CLEARANCE_MIN] = -INFINITY;
+    bounds_without_clearance(b, smp->b_free);
     return 0;
 }
 
