@@ -5,11 +5,11 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from concurrent.futures import Future
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
-from ocp.base.scenario import BRANCHES, Branch, Scenario
+from ocp.base.scenario import BRANCHES, Branch, Limits, Scenario
 from ocp.methods.problem import Problem, SampleConstraints, sample_constraints
 from ocp.model import cgrid
 from ocp.model.poses import branch_signs, criterion, poses, torques
@@ -138,8 +138,9 @@ def reach_only(scenario: Scenario, branches: tuple[Branch, ...], stroke: tuple[f
                ) -> dict[Branch, SampleConstraints]:
     """Reachability |c4| <= 1 alone, over ``stroke``: the feasible set the pointwise iteration
     sees."""
-    free = replace(scenario.limits, theta1=None, theta3=None, theta4=None, theta5=None,
-                   tau3_max=None, tau4_max=None, tau5_max=None)
+    # Every optional limit dropped, not a list of them: a list had missed the head clearance,
+    # so the certificate's "global minimum" of a clearance scenario was above the iteration's.
+    free = replace(scenario.limits, **{f.name: None for f in fields(Limits) if f.default is None})
     sc = replace(scenario, limits=free)
     return {b: sample_constraints(sc, b, reach_margin=0.0, stroke=stroke) for b in branches}
 

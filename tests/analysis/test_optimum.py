@@ -117,3 +117,38 @@ def test_branches_searched_on_a_pool_give_the_serial_minimum(short_scenario, tra
                  (serial.branch, pooled.branch)):
         assert np.array_equal(a, b, equal_nan=True)
     assert list(pooled.per_branch) == list(per)
+
+
+#: Outer penetrations, where the pointwise iteration's optimum comes within 8 cm of the head
+#: (tests/methods/test_clearance_ocp.py's).
+OUTER = ["penetrations.cx=[1.1800, 1.4160, 1.2980]", "penetrations.cy=[0.0, 0.0, 0.2044]"]
+
+
+def test_the_iterations_feasible_set_ignores_every_optional_limit(root):
+    """iteration_minimum searches what the pointwise iteration sees, reachability alone: with
+    every optional limit of the scenario given (joint ranges, ratings, head clearance) it is
+    the same search, bit for bit, as with none; and the pointwise solution is in that set, so no
+    sample of the certificate's same-branch minimum is above the solution's criterion."""
+    from dataclasses import fields, replace
+
+    from ocp.base.scenario import Limits
+    from ocp.methods import pointwise
+    from ocp.methods.solution import along
+    from ocp.model.poses import criterion
+
+    bare = load(root / "environment.toml", OUTER)
+    traj = plan(bare)
+    limited = load(root / "environment.toml",
+                   [*OUTER, "limits.theta1=[-3.0, 3.0]", "limits.theta4=[-2.5, 2.5]",
+                    "limits.theta5=[-2.5, 2.5]", "limits.tau3_max=9", "limits.tau4_max=9",
+                    "limits.tau5_max=9", "limits.head_clearance=0.08"])
+    optional = [f.name for f in fields(Limits) if f.default is None]
+    assert all(getattr(limited.limits, name) is not None for name in optional)
+    bare = replace(bare, limits=replace(bare.limits, **dict.fromkeys(optional)))
+    got, ref = iteration_minimum(traj, limited), iteration_minimum(traj, bare)
+    for a, b in ((got.cost, ref.cost), (got.d2, ref.d2), (got.branch, ref.branch)):
+        assert np.array_equal(a, b, equal_nan=True)
+    sol = pointwise.solve(traj, limited)
+    assert along(sol, traj, limited).least_clearance.min() < 0.08  # the clearance would bind
+    mine = criterion(sol.Q, traj.F, limited.robot.params())
+    assert np.all(optimum.restrict(got, (sol.branch,)).cost <= mine * (1 + 1e-12))
