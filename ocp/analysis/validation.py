@@ -78,7 +78,8 @@ def certificate(traj: Trajectory, sol: Solution, scenario: Scenario,
     mine = criterion(sol.Q, traj.F, p)
     if everywhere is None:
         everywhere = iteration_minimum(traj, scenario)
-    out: dict[str, Any] = {"feasible_set": "|c4| <= 1, d2 in stroke +- 1 m, no joint ranges"}
+    out: dict[str, Any] = {"feasible_set": "|c4| <= 1, d2 in stroke +- 1 m; no joint ranges, "
+                                           "ratings or head clearance"}
     for name, branches in (("same_branch", (sol.branch,)), ("all_branches", BRANCHES)):
         opt = restrict(everywhere, branches)
         gap = mine - opt.cost
