@@ -5,12 +5,12 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from concurrent.futures import Future
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass
 
 import numpy as np
 
-from ocp.base.scenario import BRANCHES, Branch, Limits, Scenario
-from ocp.methods.problem import Problem, SampleConstraints, sample_constraints
+from ocp.base.scenario import BRANCHES, Branch, Scenario
+from ocp.methods.problem import Problem, SampleConstraints, reach_constraints, sample_constraints
 from ocp.model import cgrid
 from ocp.model.poses import branch_signs, criterion, poses, torques
 
@@ -137,12 +137,8 @@ def bound_constraints(scenario: Scenario, branches: tuple[Branch, ...] = BRANCHE
 def reach_only(scenario: Scenario, branches: tuple[Branch, ...], stroke: tuple[float, float]
                ) -> dict[Branch, SampleConstraints]:
     """Reachability |c4| <= 1 alone, over ``stroke``: the feasible set the pointwise iteration
-    sees."""
-    # Every optional limit dropped, not a list of them: a list had missed the head clearance,
-    # so the certificate's "global minimum" of a clearance scenario was above the iteration's.
-    free = replace(scenario.limits, **{f.name: None for f in fields(Limits) if f.default is None})
-    sc = replace(scenario, limits=free)
-    return {b: sample_constraints(sc, b, reach_margin=0.0, stroke=stroke) for b in branches}
+    sees (problem.reach_constraints)."""
+    return {b: reach_constraints(scenario, b, stroke) for b in branches}
 
 
 def peak_lower_bound(prob: Problem) -> float:

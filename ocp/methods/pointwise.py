@@ -18,7 +18,7 @@ import numpy as np
 from ocp.base.progress import Progress
 from ocp.base.scenario import Branch, Scenario
 from ocp.methods.intuitive import intuitive_d2
-from ocp.methods.problem import sample_constraints
+from ocp.methods.problem import reach_constraints
 from ocp.methods.solution import Solution, UnreachableError
 from ocp.model import clib
 from ocp.model.functions import evaluate, expression, symbols
@@ -30,14 +30,16 @@ CHUNK = 1000  # samples per call into C, so progress can be shown between calls
 
 
 def start_pose(traj: Trajectory, scenario: Scenario, branch: Branch) -> np.ndarray:
-    """Q at the first sample: IGM at the intuitive d2 if reachable there, else mid-interval."""
+    """Q at the first sample: IGM at the intuitive d2 if reachable there, else in the middle of
+    the first interval of the stroke that reaches it (reachability alone: all the iteration
+    knows)."""
     X0 = traj.X[:, 0]
     p = scenario.robot.params()
     d2 = float(intuitive_d2(X0))
     Q, c4 = poses(X0, np.array(d2), branch, p)
     if abs(c4) <= 1:
         return Q
-    intervals = sample_constraints(scenario, branch, reach_margin=0.0).intervals(X0, traj.F[:, 0])
+    intervals = reach_constraints(scenario, branch).intervals(X0, traj.F[:, 0])
     if not intervals:
         raise UnreachableError(f"{traj.describe(0)}: no d2 in the stroke reaches it on branch "
                           f"{list(branch)}")

@@ -16,11 +16,11 @@ NLP. A new per-sample limit is a row in symbolic/constraints.py and a group here
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
-from ocp.base.scenario import Branch, Range, Scenario
+from ocp.base.scenario import Branch, Limits, Range, Scenario
 from ocp.model import cgrid, clib
 from ocp.model.functions import evaluate
 from ocp.model.poses import branch_signs, poses, torques
@@ -377,6 +377,16 @@ def sample_constraints(scenario: Scenario, branch: Branch, reach_margin: float |
     b = bound_vector(scenario, reach_margin)
     return SampleConstraints(branch, scenario.robot.params(), stroke or scenario.limits.d2, b,
                              sample_groups(b))
+
+
+def reach_constraints(scenario: Scenario, branch: Branch, stroke: Range | None = None
+                      ) -> SampleConstraints:
+    """Reachability |c4| <= 1 alone on ``branch``, over the stroke (the scenario's unless
+    given): the feasible set the pointwise iteration sees, which knows no other limit."""
+    # Every optional limit dropped, not a list of them: a list had missed the head clearance,
+    # so the certificate's "global minimum" of a clearance scenario was above the iteration's.
+    free = replace(scenario.limits, **{f.name: None for f in fields(Limits) if f.default is None})
+    return sample_constraints(replace(scenario, limits=free), branch, 0.0, stroke)
 
 
 def statement(traj: Trajectory, scenario: Scenario, branch: Branch) -> Problem:

@@ -102,3 +102,26 @@ def test_static_and_dynamic_torques_agree_away_from_switches(default, scenario):
     res = validation.static_vs_dynamic(traj, sol, scenario)
     assert res["largest_difference_away_from_switches_Nm"] < 0.05 * res["largest_static_torque_Nm"]
     assert res["largest_difference_Nm"] > res["largest_difference_away_from_switches_Nm"]
+
+
+def test_start_pose_knows_reachability_alone(root):
+    """Where the intuitive d2 does not reach the first sample, the iteration starts in the middle
+    of the stroke's first reaching interval: the same pose whatever limits the scenario adds
+    (the iteration knows none of them), and one that reaches."""
+    from ocp.base.scenario import load
+    from ocp.model.poses import poses
+
+    far = ["robot.L1=1.3", "penetrations.cx=[1.416, 0.708]", "penetrations.cy=[0.0, 0.0]"]
+    bare = load(root / "environment.toml", far)
+    traj = plan(bare)
+    branch = (1, 2)
+    p = bare.robot.params()
+    _, c4 = poses(traj.X[:, 0], np.array(float(np.hypot(*traj.X[:2, 0]))), branch, p)
+    assert abs(c4) > 1  # the intuitive d2 does not reach: the interval decides
+    q0 = pointwise.start_pose(traj, bare, branch)
+    for extra in (["limits.tau4_max=5"], ["limits.head_clearance=0.08"],
+                  ["limits.theta4=[-0.5, 0.5]"]):
+        limited = load(root / "environment.toml", [*far, *extra])
+        np.testing.assert_array_equal(pointwise.start_pose(traj, limited, branch), q0)
+    _, c4 = poses(traj.X[:, 0], np.array(q0[1]), branch, p)
+    assert abs(c4) <= 1
