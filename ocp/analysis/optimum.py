@@ -6,13 +6,20 @@ from __future__ import annotations
 from collections.abc import Callable
 from concurrent.futures import Future
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 
 from ocp.base.scenario import BRANCHES, Branch, Scenario
-from ocp.methods.problem import Problem, SampleConstraints, reach_constraints, sample_constraints
+from ocp.methods.problem import (
+    SampleConstraints,
+    reach_constraints,
+    sample_constraints,
+    statement,
+)
 from ocp.model import cgrid
 from ocp.model.poses import branch_signs, criterion, poses, torques
+from ocp.task.planner import Trajectory
 
 GRID = 241          # d2 grid points over the stroke for the global search
 GOLDEN_STEPS = 48   # golden-section refinements of the best grid cell (shrinks it by 1e-10)
@@ -141,9 +148,11 @@ def reach_only(scenario: Scenario, branches: tuple[Branch, ...], stroke: tuple[f
     return {b: reach_constraints(scenario, b, stroke) for b in branches}
 
 
-def peak_lower_bound(prob: Problem) -> float:
-    """max over samples of the smallest max_i |tau_i| / r_i any valid d2 of the sample allows:
-    no trajectory on the statement's branch can have a lower peak (rates ignored)."""
-    traj = prob.traj
-    _, best = branch_minimum(prob.per_sample, traj.X, traj.F, ratings=prob.ratings())
-    return float(best.max())
+def peak_lower_bound(traj: Trajectory, scenario: Scenario) -> float:
+    """max over samples of the least max_i |tau_i| / r_i (r_i: tau_i_max, 1 N m where none) that
+    any d2 within the per-sample limits allows on any branch, rates ignored: no trajectory within
+    those limits has a lower peak."""
+    ratings = statement(traj, scenario, BRANCHES[0]).ratings()
+    best = global_minimum(bound_constraints(scenario), traj.X, traj.F,
+                          partial(branch_minimum, ratings=ratings))
+    return float(best.cost.max())

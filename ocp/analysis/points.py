@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
 
 from ocp.analysis.optimum import bound_constraints, branch_minimum_numpy, cost, global_minimum
-from ocp.base.scenario import BRANCHES, Scenario
+from ocp.base.scenario import BRANCHES, Branch, Scenario
 from ocp.methods.intuitive import intuitive_d2
+from ocp.methods.problem import SampleConstraints, reach_constraints
 from ocp.task import head
 from ocp.task.head import contact_force
 
@@ -51,9 +53,23 @@ def penetration_report(scenario: Scenario) -> list[dict[str, Any]]:
             ),
         }
         if not reach:
-            item["reason"] = "no d2 in the stroke reaches C with the probe axis within the ranges"
+            item["reason"] = unreachable_reason(scenario, limits, pen.X, F[:, k])
         out.append(item)
     return out
+
+
+def unreachable_reason(scenario: Scenario, limits: dict[Branch, SampleConstraints],
+                       X: np.ndarray, F: np.ndarray) -> str:
+    """Why no d2 of any branch is valid at the task X with force F (limits: bound_constraints):
+    the reach alone, or the limits that exclude every d2 that reaches, each alone or together."""
+    if not any(reach_constraints(scenario, b).intervals(X, F) for b in BRANCHES):
+        return "no d2 in the stroke reaches C with the probe axis (|c4| <= 1) on any branch"
+    others = [g for g in limits[BRANCHES[0]].groups if g.name != "reach"]
+    alone = [g.name for g in others
+             if not any(replace(sc, groups=(*(h for h in sc.groups if h.name == "reach"), g))
+                        .intervals(X, F) for sc in limits.values())]
+    named = ", ".join(alone) if alone else " and ".join(g.name for g in others) + " together"
+    return f"C is reachable in the stroke, but no such d2 keeps within the {named}"
 
 
 def format_table(report: list[dict[str, Any]]) -> str:

@@ -8,10 +8,11 @@
 
 tau are the static holding torques with the contact force (eq. 23). The per-sample groups are
 rows of the generated ``path_residuals`` (symbolic/constraints.py): reach (|c4| <= 1 - margin),
-the theta1 range, the IGUS joint ranges and torque ratings. A group whose bounds are all absent
-cannot bind and is left out. Every method's answer is judged by ``check`` on this statement;
-the DP guess searches its valid set; each transcription (ocp.methods.optimal) turns it into an
-NLP. A new per-sample limit is a row in symbolic/constraints.py and a group here.
+the theta1 range, the IGUS joint ranges and torque ratings, and the head clearance of joints
+3-5 (symbolic/clearance.py). A group whose bounds are all absent cannot bind and is left out.
+Every method's answer is judged by ``check`` on this statement; the DP guess searches its valid
+set; each transcription (ocp.methods.optimal) turns it into an NLP. A new per-sample limit is a
+row in symbolic/constraints.py and a group here.
 """
 
 from __future__ import annotations

@@ -88,11 +88,12 @@ def _case_section(root: Path, case: str, title: str) -> list[str]:
            f"{s['penetrations']} penetrations, {100 * s['contact_fraction']:.0f} % of the time in "
            f"contact.", ""]
     out += _methods_table(s)
-    if lb:
-        above = ", ".join(f"{k} {v_:+.2f} %" for k, v_ in lb["percent_above"].items())
-        out += ["", f"Lower bound (the per-sample global minimum over the stroke, joint ranges and "
-                    f"all branches, with no rate limits): {lb['objective']:.2f} N² m² s. Each "
-                    f"method is above it by: {above}."]
+    if lb.get("objective") is not None:
+        outside = lb.get("outside_limits", [])
+        above = ", ".join(f"{k} {v_:+.2f} %" + (" (outside those limits)" if k in outside else "")
+                          for k, v_ in lb["percent_above"].items())
+        out += ["", f"Lower bound ({lb['meaning']}): {lb['objective']:.2f} N² m² s. The methods "
+                    f"against it: {above}."]
     if pert:
         same, allb = cert.get("same_branch", {}), cert.get("all_branches", {})
         out += ["", "Validation of the pointwise optimum (report section 5):", "",
@@ -185,14 +186,15 @@ def _clearance_section(root: Path) -> list[str]:
                      f"against the OCP without it (least clearance there "
                      f"{o0['min_clearance_m']:.3f} m)")
     if "objective" in o and "objective" in op:
-        bound = json.loads((root / "clearance_peak" / "summary.json").read_text()).get(
-            "peak_lower_bound", {}).get("peak_over_rating")
+        pb = json.loads((root / "clearance_peak" / "summary.json").read_text()).get(
+            "peak_lower_bound", {})
         words.append(f"the peak objective takes the largest torque from "
                      f"{max(o['peak_torque_Nm']):.4f} to {max(op['peak_torque_Nm']):.4f} N m at "
                      f"{100 * (op['objective'] / o['objective'] - 1):+.0f} % criterion"
-                     + (f"; no trajectory can go below {bound:.4f} N m, the per-sample bound "
-                        f"(one sample where every valid d2 loads a joint that much)"
-                        if bound is not None else ""))
+                     + (f"; no trajectory within the per-sample limits can go below "
+                        f"{pb['peak_over_rating']:.4f} {pb.get('unit', 'N m')}, the per-sample "
+                        f"bound (one sample where every d2 within them, on every branch, loads "
+                        f"a joint that much)" if "peak_over_rating" in pb else ""))
     if words:
         out += ["", "Reading: " + "; ".join(words) + "."]
     for case, _ in CLEARANCE_CASES:

@@ -13,12 +13,11 @@ from typing import Any
 import numpy as np
 
 from ocp.analysis import validation
-from ocp.analysis.optimum import Optimum, peak_lower_bound
+from ocp.analysis.optimum import Optimum, bound_constraints, peak_lower_bound
 from ocp.base import parallel
 from ocp.base.files import Staging
-from ocp.base.scenario import Scenario
+from ocp.base.scenario import BRANCHES, Scenario
 from ocp.methods import intuitive, optimal, pointwise
-from ocp.methods.problem import statement
 from ocp.methods.solution import Along, Solution, along, measures
 from ocp.model.poses import criterion
 from ocp.outputs import figures
@@ -170,11 +169,13 @@ def _analyse_into(stage: Staging, traj: Trajectory, sols: dict[str, Solution],
     if "ocp" in sols:
         summary["lower_bound"] = lower_bound(traj, scenario, summary, early.get("lower_bound"))
         if scenario.ocp.objective == "peak" and sols["ocp"].ok:
-            prob = statement(traj, scenario, sols["ocp"].branch)
+            rated = any(getattr(scenario.limits, f"tau{j}_max") for j in (3, 4, 5))
             summary["peak_lower_bound"] = {
-                "peak_over_rating": peak_lower_bound(prob), "branch": list(prob.branch),
-                "meaning": "max over samples of the least max_i |tau_i| / tau_i_max any valid "
-                           "d2 of the sample allows (rates ignored): no trajectory is lower"}
+                "peak_over_rating": peak_lower_bound(traj, scenario),
+                "unit": "of the rating" if rated else "N m",
+                "meaning": "max over samples of the least max_i |tau_i| / r_i (r_i: tau_i_max, "
+                           "1 N m where none) any d2 within the per-sample limits allows on any "
+                           "branch, rates ignored: no trajectory within those limits is lower"}
 
 
 def validate_pointwise(traj: Trajectory, sols: dict[str, Solution], on: Along,
@@ -205,17 +206,25 @@ def validate_pointwise(traj: Trajectory, sols: dict[str, Solution], on: Along,
 
 def lower_bound(traj: Trajectory, scenario: Scenario, summary: dict[str, Any],
                 bound: tuple[float, np.ndarray] | None = None) -> dict[str, Any]:
-    """validation.lower_bound (``bound`` if already computed) and how far each method is above
-    it [%]; a null objective with a status where some sample has no valid d2 at all (the bound
-    is then infinite)."""
+    """validation.lower_bound (``bound`` if already computed), what it bounds, and how far each
+    method is above it [%]: a method whose samples leave the bound's limits (outside_limits)
+    is not bound by it. A null objective with a status where some sample has no valid d2 at all
+    (the bound is then infinite)."""
     J, cost = bound if bound is not None else validation.lower_bound(traj, scenario)
     if not np.isfinite(J):
         k = int(np.flatnonzero(~np.isfinite(cost))[0])
         return {"objective": None, "status": f"no valid d2 on any branch at {traj.describe(k)}",
                 "_cost": cost}
+    limits = ["stroke", *(g.name for g in bound_constraints(scenario)[BRANCHES[0]].groups)]
     above = {name: (m["objective"] / J - 1.0) * 100.0
              for name, m in summary["methods"].items() if "objective" in m}
-    return {"objective": J, "percent_above": above, "_cost": cost}
+    outside = [name for name, m in summary["methods"].items()
+               if "objective" in m and not all(m["within"].get(g, True) for g in limits)]
+    return {"objective": J, "percent_above": above, "outside_limits": outside,
+            "meaning": f"the per-sample global minimum of the criterion over every branch "
+                       f"within the per-sample limits ({', '.join(limits)}), without rates or "
+                       f"smoothness: no trajectory within those limits is below it",
+            "_cost": cost}
 
 
 def start_drawing(stage: Staging, jobs: list[Job]) -> Callable[..., None]:

@@ -99,6 +99,21 @@ def test_tangent_axis_makes_the_first_penetrations_unreachable(root, capsys):
     assert len(rep) == 15
     assert rep[0]["status"] == "unreachable" and rep[0]["optimum"] is None
     assert rep[0]["alpha"] > np.pi / 2
+    assert "no d2 in the stroke reaches C" in rep[0]["reason"]
+
+
+@pytest.mark.parametrize(("limit", "named"), [("limits.head_clearance=0.2", "head clearance"),
+                                              ("limits.theta4=[2.9, 3.0]", "joint ranges")])
+def test_an_unreachable_penetration_names_the_limit_that_excludes_it(root, capsys, limit,
+                                                                     named):
+    """Where C is reachable but one limit excludes every d2 that reaches it, the reason names
+    that limit, not the reach; without the limit the same penetration is ok."""
+    assert cli.main(["points", str(root / "environment.toml"), "--json", "--set", limit]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    out = [r for r in rep if r["status"] == "unreachable"]
+    assert out
+    for r in out:
+        assert r["reason"].startswith("C is reachable in the stroke") and named in r["reason"]
 
 
 def test_table_output(root, capsys):

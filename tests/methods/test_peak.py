@@ -32,7 +32,7 @@ def lower_peak_above_the_bound(root, overrides):
     integral, peak = optimal.solve(traj, base), optimal.solve(traj, peak_sc)
     assert integral.ok and peak.ok, (integral.status, peak.status)
     assert peak_of(peak, traj, peak_sc) < peak_of(integral, traj, base)
-    bound = peak_lower_bound(statement(traj, peak_sc, peak.branch))
+    bound = peak_lower_bound(traj, peak_sc)
     assert peak_of(peak, traj, peak_sc) >= bound * (1 - 1e-9)
 
 

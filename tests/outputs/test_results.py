@@ -39,3 +39,24 @@ def test_committed_solutions(results, case):
     assert pw["ok"] and pw["max_task_error"] < 1e-8
     assert s["validation"]["perturbation"]["samples_beaten"] == 0
     assert s["lower_bound"]["objective"] <= ocp["objective"]
+
+
+@pytest.mark.parametrize("case", ["noload", "payload3kg", "clearance", "clearance_peak"])
+def test_committed_bounds_hold_for_what_they_bound(results, case):
+    """The lower bound is below every method within its limits (the others are named as
+    outside them), the certificate's minimum over what the iteration sees is not above the
+    iteration's answer, and the peak bound is below the peak of every method within the
+    per-sample limits."""
+    s = json.loads((results / case / "summary.json").read_text())
+    lb, methods = s["lower_bound"], s["methods"]
+    assert set(lb["outside_limits"]) <= set(methods)
+    for name, m in methods.items():
+        if name not in lb["outside_limits"]:
+            assert m["objective"] >= lb["objective"] * (1 - 1e-12), name
+    cert = s["validation"]["certificate"]["same_branch"]
+    assert cert["objective_global"] <= methods["pointwise"]["objective"] * (1 + 1e-12)
+    if "peak_lower_bound" in s:
+        within = [m for name, m in methods.items() if name not in lb["outside_limits"]]
+        assert within
+        for m in within:
+            assert m["peak_over_rating"] >= s["peak_lower_bound"]["peak_over_rating"] * (1 - 1e-9)
