@@ -22,7 +22,15 @@ from ocp.model.poses import branch_signs, criterion, poses, torques
 from ocp.task.planner import Trajectory
 
 GRID = 241          # d2 grid points over the stroke for the global search
-GOLDEN_STEPS = 48   # golden-section refinements of the best grid cell (shrinks it by 1e-10)
+#: At most this many steps of Brent's method refine the best grid cell; they stop where it is
+#: BRENT_XTOL wide. A step is a parabolic one through the last three points, or a golden-section
+#: one where the parabola is not trusted; about ten steps on a smooth minimum, where 48 golden
+#: ones had shrunk it by 1e-10.
+BRENT_STEPS = 100
+#: [m]: the refined d2's precision. A minimum on the edge of a valid range, or at the kink of
+#: the peak measure, is not flat: there the cost moves with d2 at first order.
+BRENT_XTOL = 1e-13
+BRENT_GOLDEN = 0.3819660112501051  # (3 - sqrt(5)) / 2
 
 
 @dataclass(frozen=True)
@@ -57,7 +65,8 @@ def branch_minimum(sc: SampleConstraints, X: np.ndarray, F: np.ndarray, grid: in
     """
     return cgrid.grid_minimum(X.T, F.T, branch_signs(sc.branch), sc.params, sc.bounds,
                               sc.row_flags(), not sc.pose_only(), sc.stroke,
-                              np.linspace(*sc.stroke, grid), GOLDEN_STEPS, ratings)
+                              np.linspace(*sc.stroke, grid), BRENT_STEPS, BRENT_XTOL,
+                              ratings)
 
 
 def branch_minimum_numpy(sc: SampleConstraints, X: np.ndarray, F: np.ndarray, grid: int = GRID,
@@ -65,8 +74,9 @@ def branch_minimum_numpy(sc: SampleConstraints, X: np.ndarray, F: np.ndarray, gr
     """branch_minimum in NumPy, all samples at once: the statement of the search, and the
     reference the C search is tested against.
 
-    A grid over the whole stroke finds the best cell; golden-section search refines it. Cells
-    next to an invalid grid point are refined too, so an optimum on a range edge is found.
+    A grid over the whole stroke finds the best cell; Brent's method refines it from the best
+    grid point. Cells next to an invalid grid point are refined too, so an optimum on a range
+    edge is found.
     """
     lo, hi = sc.stroke
     S = X.shape[1]
@@ -74,28 +84,48 @@ def branch_minimum_numpy(sc: SampleConstraints, X: np.ndarray, F: np.ndarray, gr
     Xs, Fs = X[:, :, None], F[:, :, None]
     c = cost(sc, Xs, Fs, np.broadcast_to(g, (S, grid)), ratings)
     k = np.argmin(c, axis=1)
-    best = c[np.arange(S), k]
     a = g[np.clip(k - 1, 0, grid - 1)]
     b = g[np.clip(k + 1, 0, grid - 1)]
-    ratio = (np.sqrt(5) - 1) / 2
-    x1, x2 = b - ratio * (b - a), a + ratio * (b - a)
-    f1 = cost(sc, X, F, x1, ratings)
-    f2 = cost(sc, X, F, x2, ratings)
-    for _ in range(GOLDEN_STEPS):
-        left = f1 < f2
-        b = np.where(left, x2, b)
-        a = np.where(left, a, x1)
-        x2n = np.where(left, x1, a + ratio * (b - a))
-        x1n = np.where(left, b - ratio * (b - a), x2)
-        f_new = cost(sc, X, F, np.where(left, x1n, x2n), ratings)
-        f1, f2 = np.where(left, f_new, f2), np.where(left, f1, f_new)
-        x1, x2 = x1n, x2n
-    xm = np.where(f1 < f2, x1, x2)
-    fm = np.minimum(f1, f2)
-    better = fm < best
-    d2 = np.where(better, xm, g[k])
-    c = np.where(better, fm, best)
-    return np.where(np.isfinite(c), d2, np.nan), c
+    x = w = v = g[k]
+    fx = fw = fv = c[np.arange(S), k]
+    d = e = np.zeros(S)
+    tol = BRENT_XTOL
+    going = np.ones(S, bool)
+    for _ in range(BRENT_STEPS):
+        xm = 0.5 * (a + b)
+        going &= ~(np.abs(x - xm) <= 2 * tol - 0.5 * (b - a))
+        if not going.any():
+            break
+        with np.errstate(invalid="ignore"):  # inf - inf in the fit: a golden step, as in C
+            r = (x - w) * (fx - fv)
+            q = (x - v) * (fx - fw)
+            p = (x - v) * q - (x - w) * r
+            q = 2 * (q - r)
+            p = np.where(q > 0, -p, p)
+            q = np.abs(q)
+            parabolic = ((np.abs(e) > tol) & (np.abs(p) < np.abs(0.5 * q * e))
+                         & (p > q * (a - x)) & (p < q * (b - x)))
+            step = np.where(parabolic, p / np.where(parabolic, q, 1.0), 0.0)
+        to_edge = (x + step - a < 2 * tol) | (b - (x + step) < 2 * tol)
+        step = np.where(to_edge, np.where(xm >= x, tol, -tol), step)
+        golden = np.where(x >= xm, a - x, b - x)
+        e = np.where(going, np.where(parabolic, d, golden), e)
+        d_new = np.where(parabolic, step, BRENT_GOLDEN * golden)
+        u = np.where(np.abs(d_new) >= tol, x + d_new,
+                     x + np.where(d_new >= 0, tol, -tol))
+        d = np.where(going, d_new, d)
+        fu = cost(sc, X, F, u, ratings)
+        down = going & (fu <= fx)
+        up = going & ~(fu <= fx)
+        a = np.where(down & (u >= x), x, np.where(up & (u < x), u, a))
+        b = np.where(down & (u < x), x, np.where(up & (u >= x), u, b))
+        to_w = up & ((fu <= fw) | (w == x))
+        to_v = up & ~to_w & ((fu <= fv) | (v == x) | (v == w))
+        v, fv = (np.where(down | to_w, w, np.where(to_v, u, v)),
+                 np.where(down | to_w, fw, np.where(to_v, fu, fv)))
+        w, fw = np.where(down, x, np.where(to_w, u, w)), np.where(down, fx, np.where(to_w, fu, fw))
+        x, fx = np.where(down, u, x), np.where(down, fu, fx)
+    return np.where(np.isfinite(fx), x, np.nan), fx
 
 
 #: Runs a search elsewhere: concurrent.futures.Executor.submit's signature.

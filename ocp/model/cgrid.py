@@ -50,7 +50,7 @@ def load_library(path: Path) -> ctypes.CDLL:
     """A build of headscan_grid.c loaded, its functions declared."""
     lib = ctypes.CDLL(str(path))
     lib.headscan_grid_minimum.restype = _INT
-    lib.headscan_grid_minimum.argtypes = [*_COMMON, _INT, _D, _D, _D]
+    lib.headscan_grid_minimum.argtypes = [*_COMMON, _INT, _DBL, _D, _D, _D]
     lib.headscan_grid_costs.restype = _INT
     lib.headscan_grid_costs.argtypes = [*_COMMON, _D, _D]
     lib.headscan_grid_first_valid.restype = _INT
@@ -87,19 +87,22 @@ def _common(X: np.ndarray, F: np.ndarray, signs: tuple[float, float], p: np.ndar
 
 def grid_minimum(X: np.ndarray, F: np.ndarray, signs: tuple[float, float], p: np.ndarray,
                  b: np.ndarray, rows: np.ndarray, path: bool, stroke: tuple[float, float],
-                 grid: np.ndarray, steps: int, ratings: np.ndarray | None = None
+                 grid: np.ndarray, steps: int, xtol: float, ratings: np.ndarray | None = None
                  ) -> tuple[np.ndarray, np.ndarray]:
     """headscan_grid_minimum: (d2 [m], cost) per sample for X (N, 4), F (N, 3) on the branch of
     ``signs`` (si, sj); rows (NRESIDUAL,) flags the residual rows that count, ``path`` reads
     path_residuals instead of pose_residuals, ``grid`` is the ascending d2 grid [m], ``steps``
-    the golden-section steps; ratings None: the criterion [N^2 m^2], else max |tau_i| / r_i."""
+    the most steps of Brent's method, which stop at a bracket 4 xtol wide [m]; ratings None:
+    the criterion [N^2 m^2], else max |tau_i| / r_i."""
     args, (r, _keep) = _common(X, F, signs, p, b, rows, path, stroke, grid, ratings)
     n, size = args[0], args[11]
     d2, cost = np.empty(n), np.empty(n)
-    status = library().headscan_grid_minimum(*args, int(steps), r, clib.ptr(d2), clib.ptr(cost))
+    status = library().headscan_grid_minimum(*args, int(steps), float(xtol), r, clib.ptr(d2),
+                                             clib.ptr(cost))
     if status:
         raise ValueError(f"headscan_grid_minimum refused its arguments or found no memory "
-                         f"for its scratch (signs {signs}, {size} grid points, {steps} steps)")
+                         f"for its scratch (signs {signs}, {size} grid points, {steps} steps, "
+                         f"xtol {xtol})")
     return d2, cost
 
 

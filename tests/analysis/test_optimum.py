@@ -1,11 +1,10 @@
 """The per-sample grid search in C (c/headscan_grid.c) against its NumPy statement.
 
 Both evaluate the same generated model, but NumPy's arctan2 is not libm's atan2 (they differ in
-the last bit on some arguments), so the costs agree to rounding, not bit for bit. Without the
-golden-section steps the search returns a grid point or one of the first two golden points,
-and these are the same d2 exactly; with them, the minimum's cost agrees to 1e-12 and its d2 to
-what a flat minimum determines (a change of the cost in the last bit moves the golden-section
-bracket by about sqrt(eps) of the cell).
+the last bit on some arguments), so the costs agree to rounding, not bit for bit. Without
+Brent's steps the search returns a grid point, the same d2 exactly; with them, the minimum's
+cost agrees to 1e-12 and its d2 to what a flat minimum determines (a change of the cost in the
+last bit moves a parabolic step by about sqrt(eps) of the cell).
 """
 
 from __future__ import annotations
@@ -50,7 +49,7 @@ def agree(c, numpy_, rtol):
 
 @pytest.mark.parametrize("kind", ["bound", "reach"])
 def test_grid_points_are_the_numpy_ones(short_scenario, traj, kind, monkeypatch):
-    monkeypatch.setattr(optimum, "GOLDEN_STEPS", 0)
+    monkeypatch.setattr(optimum, "BRENT_STEPS", 0)
     for branch, sc in constraint_sets(short_scenario)[kind].items():
         d2c, d2n = agree(optimum.branch_minimum(sc, traj.X, traj.F),
                          optimum.branch_minimum_numpy(sc, traj.X, traj.F), 1e-12)
@@ -152,3 +151,28 @@ def test_the_iterations_feasible_set_ignores_every_optional_limit(root):
     assert along(sol, traj, limited).least_clearance.min() < 0.08  # the clearance would bind
     mine = criterion(sol.Q, traj.F, limited.robot.params())
     assert np.all(optimum.restrict(got, (sol.branch,)).cost <= mine * (1 + 1e-12))
+
+
+@pytest.mark.parametrize("kind", ["bound", "reach"])
+def test_refined_minimum_is_not_above_a_dense_scan(short_scenario, traj, kind):
+    """Brent's refinement against brute force: at every 25th sample, on each reachable branch,
+    the refined cost is not above the least cost of 4001 points spread over the two grid cells
+    around it (a spacing of 6 um: a minimum on a range edge or left unconverged would be above
+    it by the slope times that), nor above the grid's best point."""
+    checked = 0
+    for sc in constraint_sets(short_scenario)[kind].values():
+        k = np.arange(0, traj.samples, 25)
+        X, F = traj.X[:, k], traj.F[:, k]
+        d2, c = optimum.branch_minimum(sc, X, F)
+        g = np.linspace(*sc.stroke, optimum.GRID)
+        cell = g[1] - g[0]
+        grid_best = optimum.cost(sc, X[:, :, None], F[:, :, None],
+                                 np.broadcast_to(g, (k.size, g.size))).min(axis=1)
+        found = np.isfinite(c)
+        assert np.array_equal(found, np.isfinite(grid_best))
+        dense = d2[found, None] + np.linspace(-cell, cell, 4001)
+        scan = optimum.cost(sc, X[:, found, None], F[:, found, None], dense).min(axis=1)
+        assert np.all(c[found] <= scan * (1 + 1e-12))
+        assert np.all(c[found] <= grid_best[found])
+        checked += found.sum()
+    assert checked > k.size

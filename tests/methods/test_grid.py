@@ -15,6 +15,7 @@ from conftest import SHORT
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from ocp.analysis import optimum
 from ocp.base.scenario import load
 from ocp.methods.optimal.guess import _grid, stage_costs
 from ocp.methods.problem import BOUND_INSET, INTERVAL_STEP, Intervals, statement
@@ -362,7 +363,7 @@ def test_the_certificate_changes_no_bit(problem, guess_and_full, exact_clearance
         out.append(cgrid.grid_minimum(traj.X[:, k].T, traj.F[:, k].T, branch_signs(per.branch),
                                       per.params, per.bounds, per.row_flags(),
                                       not per.pose_only(), per.stroke,
-                                      np.linspace(*per.stroke, 61), 20))
+                                      np.linspace(*per.stroke, 61), 20, optimum.BRENT_XTOL))
         return out
 
     with_certificate = results()

@@ -1,5 +1,5 @@
 /* Per-sample global minimum of the criterion over d2 on one IGM branch, for a batch of samples:
- * the grid and golden-section search of ocp/analysis/optimum.py (branch_minimum_numpy states it
+ * the grid and Brent search of ocp/analysis/optimum.py (branch_minimum_numpy states it
  * in NumPy), in C for the lower bound and the certificate; and the DP guess's stage costs on
  * the same validity. Not part of the library (headscan.h); loaded by ocp/model/cgrid.py.
  *
@@ -187,40 +187,63 @@ static int argmin(const Sample *s, const double *g, int grid, Candidate *cand, d
     return 0;
 }
 
-/* branch_minimum_numpy for one sample: the best grid point, then golden-section steps on the
- * cell of its two neighbours; the refined point where it is better. */
-static void minimum(const Sample *s, const double *g, int grid, int steps, Candidate *cand,
-                    double *d2_out, double *cost_out) {
-    const double ratio = (sqrt(5.0) - 1.0) / 2.0;
-    double best, a, b, x1, x2, f1, f2, xm, fm, d2, c;
+/* Brent's refinement: the golden section's share of a step. */
+#define BRENT_GOLDEN 0.3819660112501051
+
+/* branch_minimum_numpy for one sample: the best grid point, then at most `steps` steps of
+ * Brent's method (parabolic steps, golden-section ones where a parabola is not trusted) on the
+ * cell of its two neighbours, from the grid point, until the bracket is 4 xtol wide [m]. */
+static void minimum(const Sample *s, const double *g, int grid, int steps, double xtol,
+                    Candidate *cand, double *d2_out, double *cost_out) {
+    double best, a, b, x, w, v, fx, fw, fv, d = 0.0, e = 0.0;
     int k = argmin(s, g, grid, cand, &best), n;
     a = g[k - 1 < 0 ? 0 : k - 1];
     b = g[k + 1 > grid - 1 ? grid - 1 : k + 1];
-    x1 = b - ratio * (b - a);
-    x2 = a + ratio * (b - a);
-    f1 = cost(s, x1);
-    f2 = cost(s, x2);
+    x = w = v = g[k];
+    fx = fw = fv = best;
     for (n = 0; n < steps; ++n) {
-        if (f1 < f2) {
-            b = x2;
-            x2 = x1;
-            x1 = b - ratio * (b - a);
-            f2 = f1;
-            f1 = cost(s, x1);
+        const double xm = 0.5 * (a + b), tol2 = 2.0 * xtol;
+        double u, fu, p = 0.0, q = 0.0;
+        int parabolic = 0;
+        if (fabs(x - xm) <= tol2 - 0.5 * (b - a)) break;
+        if (fabs(e) > xtol) {
+            const double r = (x - w) * (fx - fv);
+            q = (x - v) * (fx - fw);
+            p = (x - v) * q - (x - w) * r;
+            q = 2.0 * (q - r);
+            if (q > 0.0) p = -p;
+            q = fabs(q);
+            /* NaN (an infinite cost in the fit) fails every test: a golden step */
+            parabolic = fabs(p) < fabs(0.5 * q * e) && p > q * (a - x) && p < q * (b - x);
+        }
+        if (parabolic) {
+            e = d;
+            d = p / q;
+            u = x + d;
+            if (u - a < tol2 || b - u < tol2) d = xm >= x ? xtol : -xtol;
         } else {
-            a = x1;
-            x1 = x2;
-            x2 = a + ratio * (b - a);
-            f1 = f2;
-            f2 = cost(s, x2);
+            e = x >= xm ? a - x : b - x;
+            d = BRENT_GOLDEN * e;
+        }
+        u = fabs(d) >= xtol ? x + d : x + (d >= 0.0 ? xtol : -xtol);
+        fu = cost(s, u);
+        if (fu <= fx) {
+            if (u >= x) a = x; else b = x;
+            v = w; fv = fw;
+            w = x; fw = fx;
+            x = u; fx = fu;
+        } else {
+            if (u < x) a = u; else b = u;
+            if (fu <= fw || w == x) {
+                v = w; fv = fw;
+                w = u; fw = fu;
+            } else if (fu <= fv || v == x || v == w) {
+                v = u; fv = fu;
+            }
         }
     }
-    xm = f1 < f2 ? x1 : x2;
-    fm = (isnan(f1) || isnan(f2)) ? NAN : (f1 < f2 ? f1 : f2); /* np.minimum */
-    d2 = fm < best ? xm : g[k];
-    c = fm < best ? fm : best;
-    *d2_out = isfinite(c) ? d2 : NAN;
-    *cost_out = c;
+    *d2_out = isfinite(fx) ? x : NAN;
+    *cost_out = fx;
 }
 
 /* The sample's fixed part from the arguments; 0, or -1 for a bad argument. */
@@ -272,19 +295,21 @@ static int sample_at(Sample *smp, const double *X, const double *F, int s) {
 }
 
 /* For samples s < n (X n x 4, F n x 3, row-major) on branch (si, sj) = (+-1, +-1): d2[s] and
- * cost[s] of the minimum over the grid g (grid points, ascending) refined by `steps`
- * golden-section steps; cost +inf and d2 NaN where no d2 is valid. rows: HEADSCAN_NRESIDUAL
+ * cost[s] of the minimum over the grid g (grid points, ascending) refined by at most `steps`
+ * steps of Brent's method to a bracket 4 xtol wide [m]; cost +inf and d2 NaN where no d2 is
+ * valid. rows: HEADSCAN_NRESIDUAL
  * flags of the rows that count; path: 1 to read path_residuals (needed where a group has rows
  * beyond the pose rows), 0 for pose_residuals; ratings: NULL for the criterion. Returns 0, or -1
  * for a bad argument or no memory for the grid's scratch (nothing written). */
 int headscan_grid_minimum(int n, const double *X, const double *F, double si, double sj,
                           const double *p, const double *b, const int *rows, int path,
                           double lo, double hi, int grid, const double *g, int steps,
-                          const double *ratings, double *d2, double *cost_out) {
+                          double xtol, const double *ratings, double *d2, double *cost_out) {
     Sample smp;
     Candidate *cand;
     int s;
-    if (n < 0 || grid < 1 || steps < 0 || (n > 0 && (!X || !F || !d2 || !cost_out)) || !g ||
+    if (n < 0 || grid < 1 || steps < 0 || !(xtol > 0.0) ||
+        (n > 0 && (!X || !F || !d2 || !cost_out)) || !g ||
         sample_setup(&smp, si, sj, p, b, rows, path, lo, hi, ratings))
         return -1;
     cand = malloc((size_t)grid * sizeof *cand);
@@ -295,7 +320,7 @@ int headscan_grid_minimum(int n, const double *X, const double *F, double si, do
             cost_out[s] = cost_out[s - 1];
             continue;
         }
-        minimum(&smp, g, grid, steps, cand, d2 + s, cost_out + s);
+        minimum(&smp, g, grid, steps, xtol, cand, d2 + s, cost_out + s);
     }
     free(cand);
     return 0;
