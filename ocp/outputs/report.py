@@ -262,9 +262,12 @@ def _bench_section(root: Path) -> list[str]:
            f"{r['lower_bound']['percent_above']['pointwise']:+.2f} % | "
            f"{r['lower_bound']['percent_above']['ocp']:+.2f} % | |"]
     if rp:
-        out += [f"| 3 kg payload: objective | {rp['pointwise']['objective']:.2f} (branch "
-                f"[1, 1], limits violated) | {rp['ocp']['objective']:.2f} (branch "
-                f"{rp['ocp']['branch']}) | {rp['ratios']['ocp_objective_over_pointwise']:.4f} |"]
+        pw = rp["pointwise"]
+        out += [f"| 3 kg payload: objective | {pw['objective']:.2f} (branch "
+                f"{pw.get('branch', '?')}, limits "
+                f"{'met' if pw['within_limits'] else 'violated'}) | "
+                f"{rp['ocp']['objective']:.2f} (branch {rp['ocp']['branch']}) | "
+                f"{rp['ratios']['ocp_objective_over_pointwise']:.4f} |"]
     t = r["targets"]
     out += ["", "Targets: OCP within all limits: "
             f"**{t['ocp_within_limits']}**; objective at most 5 % above pointwise: "

@@ -102,7 +102,7 @@ def pointwise_vs_ocp(scenario: Scenario, repeats: int) -> dict[str, Any]:
         "samples": traj.samples, "dt": traj.dt, "penetrations": len(traj.points),
         "pointwise": {
             "objective": m_pw["objective"], "wall_s_median": median(t_pw), "wall_s": t_pw,
-            "k0": scenario.pointwise.k0, "status": pw.status,
+            "k0": scenario.pointwise.k0, "status": pw.status, "branch": list(pw.branch),
             "d2_max_speed": m_pw["d2_max_speed"], "d2_max_accel": m_pw["d2_max_accel"],
             "speed_over_limit_ratio": m_pw["d2_max_speed"] / lim.d2_speed,
             "accel_over_limit_ratio": m_pw["d2_max_accel"] / lim.d2_accel,
