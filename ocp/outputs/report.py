@@ -92,7 +92,7 @@ def _case_section(root: Path, case: str, title: str) -> list[str]:
         outside = lb.get("outside_limits", [])
         above = ", ".join(f"{k} {v_:+.2f} %" + (" (outside those limits)" if k in outside else "")
                           for k, v_ in lb["percent_above"].items())
-        out += ["", f"Lower bound ({lb['meaning']}): {lb['objective']:.2f} N² m² s. The methods "
+        out += ["", f"Lower bound: {lb['objective']:.2f} N² m² s, {lb['meaning']}. The methods "
                     f"against it: {above}."]
     if pert:
         same, allb = cert.get("same_branch", {}), cert.get("all_branches", {})
