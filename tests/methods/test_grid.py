@@ -26,6 +26,8 @@ from ocp.task.planner import plan
 from symbolic.generated import BOUND_NAMES, RESIDUAL_GROUPS
 
 CLEARANCE_MIN = BOUND_NAMES.index("clearance_min")
+#: [m] beyond the rounding by which the C and NumPy clearance rows differ (5e-16 measured).
+ROUNDING_M = 1e-14
 CASES = {
     "default": [],
     # Ratings and a clearance: the full residual rows decide validity, not the pose rows.
@@ -291,7 +293,8 @@ def test_validity_at_the_clearance_limit_is_the_exact_rows(seed, off):
     """The C validity, whose clearance rows a certificate decides first where it can
     (ocp/model/c/headscan_clearance.h), against the NumPy rows, with the limit placed at one
     point's own clearance within a hair (inside and outside the certificate's 1e-9 m margin):
-    the same verdict at every point, that one included."""
+    the same verdict at every point, that one included unless the limit is its clearance to the
+    rounding."""
     sc = load("environment.toml", [*SHORT, "limits.head_clearance=0.08"])
     prob = statement(plan(sc), sc, (1, 1))
     per, traj = prob.per_sample, prob.traj
@@ -306,8 +309,12 @@ def test_validity_at_the_clearance_limit_is_the_exact_rows(seed, off):
     b[CLEARANCE_MIN] = least[j] + off
     at = replace(per, bounds=b)
     first = at.first_valid(X, F, d2[:, None])
-    np.testing.assert_array_equal(first == 0, at.valid(X, F, d2))
-    assert (first[j] == 0) == (at.residuals(X, F, d2)[:, j] <= 0).all()
+    # At the limit itself (off = 0) the verdict at j is each implementation's rounding: the C
+    # and NumPy clearance rows differ by up to 5e-16 m (300 seeds), 2000 times below 1e-12.
+    decided = np.arange(k.size) != j if abs(off) < ROUNDING_M else np.ones(k.size, bool)
+    np.testing.assert_array_equal((first == 0)[decided], at.valid(X, F, d2)[decided])
+    if abs(off) >= ROUNDING_M:
+        assert (first[j] == 0) == (at.residuals(X, F, d2)[:, j] <= 0).all()
 
 
 @settings(max_examples=20, deadline=None)

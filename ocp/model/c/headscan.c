@@ -12,6 +12,7 @@
 #include <string.h>
 
 #include "headscan_clearance.h"
+#include "headscan_samples.h"
 #include "headscan_model.h"
 
 /* 1 where all n entries are finite: x - x is +0 for a finite x and NaN for NaN and +-inf, and
@@ -391,8 +392,14 @@ int headscan_valid_intervals(int n, const double *X, const double *F, const doub
     }
     for (s = 0; s < n; ++s) {
         const size_t at = (size_t)s;
-        ok[s] = !interval(X + 4 * at, F + 3 * at, d2[s], si, sj, p, bounds, d2_min, d2_max, step,
-                          tol, lo + s, hi + s);
+        if (headscan_repeats(X, F, at) && headscan_repeats_value(d2, at)) {
+            lo[s] = lo[s - 1]; /* a dwell: the same search */
+            hi[s] = hi[s - 1];
+            ok[s] = ok[s - 1];
+        } else {
+            ok[s] = !interval(X + 4 * at, F + 3 * at, d2[s], si, sj, p, bounds, d2_min, d2_max,
+                              step, tol, lo + s, hi + s);
+        }
         invalid += !ok[s];
     }
     return invalid;

@@ -17,6 +17,7 @@
 
 #include "headscan_model.c"
 #include "headscan_clearance.h"
+#include "headscan_samples.h"
 
 /* One sample on one branch, with what decides its validity (SampleConstraints.valid), and the
  * parts of the model that need the sample alone, computed once per sample (the generated
@@ -274,9 +275,7 @@ static int sample_setup(Sample *smp, double si, double sj, const double *p, cons
 static int sample_at(Sample *smp, const double *X, const double *F, int s) {
     const size_t at = (size_t)s;
     double q[6];
-    if (s > 0 && !memcmp(X + 4 * at, X + 4 * (at - 1), sizeof smp->X) &&
-        !memcmp(F + 3 * at, F + 3 * (at - 1), sizeof smp->F))
-        return 1;
+    if (headscan_repeats(X, F, at)) return 1;
     memcpy(smp->X, X + 4 * at, sizeof smp->X);
     memcpy(smp->F, F + 3 * at, sizeof smp->F);
     headscan_igm_fixed(smp->X, smp->lo, smp->si, smp->sj, smp->p, smp->igm);

@@ -7,6 +7,7 @@
 
 #include "headscan.h"
 #include "headscan_model.h"
+#include "headscan_samples.h"
 
 /* The cheapest path through cost (S x G) with |step| <= reach grid points per stage: by the
  * sum of its stage costs, or (bottleneck) by their maximum. Writes path (S) and returns -1, or
@@ -61,10 +62,18 @@ int headscan_ocp_windows(int n, const double *X, const double *F, const double *
     int s, invalid = 0;
     for (s = 0; s < n; ++s) {
         const size_t at = (size_t)s;
-        const int rc = headscan_valid_interval(X + 4 * at, F + 3 * at, d2[s], i, j, p, b,
-                                               lo_in[s], hi_in[s], step, tol, lo + s, hi + s);
-        if (rc == HEADSCAN_BAD_ARGUMENT) return rc;
-        ok[s] = rc == 0;
+        if (headscan_repeats(X, F, at) && headscan_repeats_value(d2, at) &&
+            headscan_repeats_value(lo_in, at) && headscan_repeats_value(hi_in, at)) {
+            lo[s] = lo[s - 1]; /* a dwell: the same search */
+            hi[s] = hi[s - 1];
+            ok[s] = ok[s - 1];
+        } else {
+            const int rc = headscan_valid_interval(X + 4 * at, F + 3 * at, d2[s], i, j, p, b,
+                                                   lo_in[s], hi_in[s], step, tol, lo + s,
+                                                   hi + s);
+            if (rc == HEADSCAN_BAD_ARGUMENT) return rc;
+            ok[s] = rc == 0;
+        }
         invalid += !ok[s];
     }
     return invalid;
