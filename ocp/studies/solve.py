@@ -167,12 +167,14 @@ def _analyse_into(stage: Staging, traj: Trajectory, sols: dict[str, Solution],
                                                    late, case, make_figures, quiet,
                                                    early.get("iteration_minimum"))
     if "ocp" in sols:
-        summary["lower_bound"] = lower_bound(traj, scenario, summary, early.get("lower_bound"))
+        summary["lower_bound"] = lower_bound(traj, scenario, sols, summary,
+                                             early.get("lower_bound"))
         if scenario.ocp.objective == "peak" and sols["ocp"].ok:
-            rated = any(getattr(scenario.limits, f"tau{j}_max") for j in (3, 4, 5))
+            rated = [getattr(scenario.limits, f"tau{j}_max") is not None for j in (3, 4, 5)]
             summary["peak_lower_bound"] = {
                 "peak_over_rating": peak_lower_bound(traj, scenario),
-                "unit": "of the rating" if rated else "N m",
+                "unit": ("of the rating" if all(rated) else "N m" if not any(rated) else
+                         "(of its rating for a rated joint, in N m for the others)"),
                 "meaning": "max over samples of the least max_i |tau_i| / r_i (r_i: tau_i_max, "
                            "1 N m where none) any d2 within the per-sample limits allows on any "
                            "branch, rates ignored: no trajectory within those limits is lower"}
@@ -204,8 +206,9 @@ def validate_pointwise(traj: Trajectory, sols: dict[str, Solution], on: Along,
     return out
 
 
-def lower_bound(traj: Trajectory, scenario: Scenario, summary: dict[str, Any],
-                bound: tuple[float, np.ndarray] | None = None) -> dict[str, Any]:
+def lower_bound(traj: Trajectory, scenario: Scenario, sols: dict[str, Solution],
+                summary: dict[str, Any], bound: tuple[float, np.ndarray] | None = None
+                ) -> dict[str, Any]:
     """validation.lower_bound (``bound`` if already computed), what it bounds, and how far each
     method is above it [%]: a method whose samples leave the bound's limits (outside_limits)
     is not bound by it. A null objective with a status where some sample has no valid d2 at all
@@ -215,11 +218,16 @@ def lower_bound(traj: Trajectory, scenario: Scenario, summary: dict[str, Any],
         k = int(np.flatnonzero(~np.isfinite(cost))[0])
         return {"objective": None, "status": f"no valid d2 on any branch at {traj.describe(k)}",
                 "_cost": cost}
-    limits = ["stroke", *(g.name for g in bound_constraints(scenario)[BRANCHES[0]].groups)]
+    per = bound_constraints(scenario)
+    limits = ["stroke", *(g.name if g.name != "reach" else "reach |c4| <= 1"
+                          for g in per[BRANCHES[0]].groups)]
     above = {name: (m["objective"] / J - 1.0) * 100.0
              for name, m in summary["methods"].items() if "objective" in m}
-    outside = [name for name, m in summary["methods"].items()
-               if "objective" in m and not all(m["within"].get(g, True) for g in limits)]
+    # Each method's samples against the bound's own set (its reach has no margin, unlike the
+    # statement's that summary's "within" reads).
+    outside = [name for name in above
+               if not (per[sols[name].branch].first_valid(traj.X, traj.F, sols[name].d2[:, None])
+                       == 0).all()]
     return {"objective": J, "percent_above": above, "outside_limits": outside,
             "meaning": f"the per-sample global minimum of the criterion over every branch "
                        f"within the per-sample limits ({', '.join(limits)}), without rates or "

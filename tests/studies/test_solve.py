@@ -124,3 +124,31 @@ def test_a_bad_thread_count_is_refused_before_any_work(root, tmp_path, monkeypat
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and parallel.ENV in err[0]
     assert not out.exists()
+
+
+def test_a_method_is_outside_the_lower_bound_only_where_it_leaves_its_set(root):
+    """The lower bound's reach is |c4| <= 1; the statement's has the reach margin. The intuitive
+    d2 with a margin of 0.1 (and no joint ranges) fails the statement's reach but not the
+    bound's, so the bound holds for it; with the joint ranges it leaves the bound's set."""
+    from dataclasses import replace
+
+    from ocp.analysis import validation
+    from ocp.base.scenario import load
+    from ocp.methods import intuitive
+    from ocp.methods.solution import measures
+    from ocp.studies.solve import lower_bound
+    from ocp.task.planner import plan
+
+    ranged = load(root / "environment.toml", ["ocp.reach_margin=0.1"])
+    free = replace(ranged, limits=replace(ranged.limits, theta1=None, theta3=None, theta4=None,
+                                          theta5=None))
+    traj = plan(free)
+    for sc, outside in ((free, False), (ranged, True)):
+        sols = {"intuitive": intuitive.solve(traj, sc, True)}
+        m = measures(sols["intuitive"], traj, sc)
+        assert not m["within"]["reach"]  # the statement's margin fails
+        summary = {"methods": {"intuitive": m}}
+        lb = lower_bound(traj, sc, sols, summary, validation.lower_bound(traj, sc))
+        assert ("intuitive" in lb["outside_limits"]) == outside
+        if not outside:
+            assert m["objective"] >= lb["objective"]
