@@ -60,3 +60,24 @@ def test_committed_bounds_hold_for_what_they_bound(results, case):
         assert within
         for m in within:
             assert m["peak_over_rating"] >= s["peak_lower_bound"]["peak_over_rating"] * (1 - 1e-9)
+
+
+def test_the_pages_typed_facts_are_their_sources(root):
+    """What the page states in words rather than from the committed files: the sweep's command
+    is the Makefile's (which made results/sweep), and the documented defaults are
+    environment.toml's."""
+    from ocp.base.scenario import load
+    from ocp.outputs import report
+
+    sweep = re.search(r"^SWEEP := (.+)$", (root / "Makefile").read_text(), re.MULTILINE)
+    assert sweep is not None
+    page = "\n".join(report._sweep_section(root / "results")) or pytest.skip("no sweep")
+    assert f"headscan sweep environment.toml {sweep.group(1).strip()} --out results/sweep" in page
+    lim = load(root / "environment.toml").limits
+    defaults = dict((q, a) for q, a, _ in report.REPORT_POINTS)[
+        "Joint ranges, stroke, axis speed and acceleration are not given"]
+    assert f"stroke [{lim.d2[0]:g}, {lim.d2[1]:g}] m" in defaults
+    assert f"{lim.d2_speed:g} m/s, {lim.d2_accel:g} m/s^2" in defaults
+    ranges = "/".join(f"+-{getattr(lim, f'theta{j}')[1]:g}" for j in (3, 4, 5))
+    assert all(getattr(lim, f"theta{j}")[0] == -getattr(lim, f"theta{j}")[1] for j in (3, 4, 5))
+    assert f"IGUS ranges {ranges} rad" in defaults
