@@ -309,11 +309,14 @@ def test_validity_at_the_clearance_limit_is_the_exact_rows(seed, off):
     b[CLEARANCE_MIN] = least[j] + off
     at = replace(per, bounds=b)
     first = at.first_valid(X, F, d2[:, None])
-    # At the limit itself (off = 0) the verdict at j is each implementation's rounding: the C
-    # and NumPy clearance rows differ by up to 5e-16 m (300 seeds), 2000 times below 1e-12.
-    decided = np.arange(k.size) != j if abs(off) < ROUNDING_M else np.ones(k.size, bool)
+    # A point whose clearance is the limit to the rounding gets each implementation's verdict:
+    # the C and NumPy clearance rows differ by up to 5e-16 m (300 seeds), 2000 times below
+    # 1e-12. Not only j: in contact the wrist centre is the probe's length (0.095 m) from the
+    # surface at every d2, so many points share one clearance.
+    decided = ~(np.abs(least - b[CLEARANCE_MIN]) < ROUNDING_M)
+    assert decided.sum() > k.size / 2
     np.testing.assert_array_equal((first == 0)[decided], at.valid(X, F, d2)[decided])
-    if abs(off) >= ROUNDING_M:
+    if decided[j]:
         assert (first[j] == 0) == (at.residuals(X, F, d2)[:, j] <= 0).all()
 
 
