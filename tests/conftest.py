@@ -32,6 +32,9 @@ SHORT = [
     "penetrations.cx=[0.4720, 0.3540, 0.7080]",
     "penetrations.cy=[0.0, 0.2044, 0.0]",
 ]
+#: The outer penetrations, where the torque-optimal elbow comes within 4.3 cm of the head: with
+#: 8 cm the clearance binds, and so does the elbow's rating (8.31 N m without it).
+OUTER = ["penetrations.cx=[1.1800, 1.4160, 1.2980]", "penetrations.cy=[0.0, 0.0, 0.2044]"]
 
 
 @pytest.fixture(scope="session")

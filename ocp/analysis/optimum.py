@@ -30,7 +30,7 @@ BRENT_STEPS = 100
 #: [m]: the refined d2's precision. A minimum on the edge of a valid range, or at the kink of
 #: the peak measure, is not flat: there the cost moves with d2 at first order.
 BRENT_XTOL = 1e-13
-BRENT_GOLDEN = 0.3819660112501051  # (3 - sqrt(5)) / 2
+BRENT_GOLDEN = (3 - np.sqrt(5)) / 2  # the golden-section step's share of the bracket
 
 
 @dataclass(frozen=True)

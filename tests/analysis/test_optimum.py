@@ -13,7 +13,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
-from conftest import SHORT
+from conftest import OUTER, SHORT
 
 from ocp.analysis import optimum
 from ocp.analysis.validation import iteration_minimum
@@ -116,11 +116,6 @@ def test_branches_searched_on_a_pool_give_the_serial_minimum(short_scenario, tra
                  (serial.branch, pooled.branch)):
         assert np.array_equal(a, b, equal_nan=True)
     assert list(pooled.per_branch) == list(per)
-
-
-#: Outer penetrations, where the pointwise iteration's optimum comes within 8 cm of the head
-#: (tests/methods/test_clearance_ocp.py's).
-OUTER = ["penetrations.cx=[1.1800, 1.4160, 1.2980]", "penetrations.cy=[0.0, 0.0, 0.2044]"]
 
 
 def test_the_iterations_feasible_set_ignores_every_optional_limit(root):

@@ -8,16 +8,13 @@ import json
 import numpy as np
 import pinocchio as pin
 import pytest
-from conftest import SHORT
+from conftest import OUTER, SHORT
 from reference import brute_force, pinocchio_model, rnea
 
 from ocp import cli
 from ocp.base.scenario import load
 from ocp.outputs.tables import read_csv
 
-#: The outer penetrations, where the torque-optimal elbow comes within 4.3 cm of the head: with
-#: 8 cm the clearance binds, and so does the elbow's rating (8.31 N m without it).
-OUTER = ["penetrations.cx=[1.1800, 1.4160, 1.2980]", "penetrations.cy=[0.0, 0.0, 0.2044]"]
 LIMITS = ["limits.head_clearance=0.08", "limits.tau3_max=12.5", "limits.tau4_max=8.3",
           "limits.tau5_max=1.0"]
 

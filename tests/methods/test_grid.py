@@ -11,7 +11,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from conftest import SHORT
+from conftest import OUTER, SHORT
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -36,8 +36,7 @@ CASES = {
     # The clearance alone on the outer penetrations, where it binds: the edges are the
     # clearance rows', which the certificate of headscan_clearance.h leaves to the exact rows,
     # beyond them it decides.
-    "clearance": ["penetrations.cx=[1.1800, 1.4160, 1.2980]",
-                  "penetrations.cy=[0.0, 0.0, 0.2044]", "limits.head_clearance=0.08"],
+    "clearance": [*OUTER, "limits.head_clearance=0.08"],
 }
 
 

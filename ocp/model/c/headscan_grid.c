@@ -188,8 +188,8 @@ static int argmin(const Sample *s, const double *g, int grid, Candidate *cand, d
     return 0;
 }
 
-/* Brent's refinement: the golden section's share of a step. */
-#define BRENT_GOLDEN 0.3819660112501051
+/* Brent's refinement: the golden-section step's share of the bracket, (3 - sqrt(5)) / 2. */
+#define BRENT_GOLDEN ((3.0 - sqrt(5.0)) / 2.0)
 
 /* branch_minimum_numpy for one sample: the best grid point, then at most `steps` steps of
  * Brent's method (parabolic steps, golden-section ones where a parabola is not trusted) on the
@@ -296,10 +296,10 @@ static int sample_at(Sample *smp, const double *X, const double *F, int s) {
 /* For samples s < n (X n x 4, F n x 3, row-major) on branch (si, sj) = (+-1, +-1): d2[s] and
  * cost[s] of the minimum over the grid g (grid points, ascending) refined by at most `steps`
  * steps of Brent's method to a bracket 4 xtol wide [m]; cost +inf and d2 NaN where no d2 is
- * valid. rows: HEADSCAN_NRESIDUAL
- * flags of the rows that count; path: 1 to read path_residuals (needed where a group has rows
- * beyond the pose rows), 0 for pose_residuals; ratings: NULL for the criterion. Returns 0, or -1
- * for a bad argument or no memory for the grid's scratch (nothing written). */
+ * valid. rows: HEADSCAN_NRESIDUAL flags of the rows that count; path: 1 to read path_residuals
+ * (needed where a group has rows beyond the pose rows), 0 for pose_residuals; ratings: NULL for
+ * the criterion. Returns 0, or -1 for a bad argument or no memory for the grid's scratch
+ * (nothing written). */
 int headscan_grid_minimum(int n, const double *X, const double *F, double si, double sj,
                           const double *p, const double *b, const int *rows, int path,
                           double lo, double hi, int grid, const double *g, int steps,
