@@ -626,7 +626,8 @@ def ocp_stage_source(model_source: str) -> str:
 
     Built from the freshly generated model.py text (not the installed one), so the two can never
     disagree. Inputs (d2, X, F, p, si, sj): one sample; outputs criterion, d/dd2, d2/dd2^2
-    (_all: the three together).
+    (_all: the three together; _fixed and _at: _all in two parts, the nodes that do not depend
+    on d2, once per sample, and the rest, which reads them).
     """
     import math
     from types import SimpleNamespace
@@ -658,6 +659,14 @@ def ocp_stage_source(model_source: str) -> str:
     cg.add(ca.Function(f"{OCP_STAGE}_ddc", args, [ddc], names, ["ddc"]))
     # All three at once: IPOPT asks for f, its gradient and the Hessian at the same x.
     cg.add(ca.Function(f"{OCP_STAGE}_all", args, [c, dc, ddc], names, ["c", "dc", "ddc"]))
+    # The same split at the sample: _fixed holds the nodes that do not depend on d2 (the
+    # table's angle, the task's sines), _at the rest, reading them. Every node is the same
+    # operation on the same operands, so _at(_fixed) is _all bit for bit.
+    rest, holes, fixed = ca.extract_parametric(ca.vertcat(c, dc, ddc), ca.vertcat(*args[1:]))
+    cg.add(ca.Function(f"{OCP_STAGE}_fixed", args[1:], [ca.vertcat(*fixed)], names[1:],
+                       ["pre"]))
+    cg.add(ca.Function(f"{OCP_STAGE}_at", [*args, ca.vertcat(*holes)], [rest[0], rest[1], rest[2]],
+                       [*names, "pre"], ["c", "dc", "ddc"]))
     return f"/* {HEADER_NOTE} (CasADi {ca.__version__} code generator) */\n" + cg.dump()
 
 

@@ -159,7 +159,9 @@ _OCP_SIGNATURES = {
     "headscan_ocp_dp_path": (_INT, [_INT, _INT, _D, _INT, _INT, _D, _I, _I]),
     "headscan_ocp_spline": (
         _INT, [_INT, _INT, _D, _I, _D, _D, _I, _D, _INT, _D, _D, _D, _DBL, _DBL, _D, _D, _D, _D,
-               _D]),
+               _D, _D]),
+    "headscan_ocp_nfixed": (_INT, []),
+    "headscan_ocp_stage_fixed": (_INT, [_INT, _D, _D, _D, _DBL, _DBL, _D]),
     "headscan_ocp_windows": (
         _INT, [_INT, _D, _D, _D, _INT, _INT, _D, _D, _D, _D, _DBL, _DBL, _D, _D, _I]),
     "headscan_ocp_band_add_rows": (_INT, [_INT, _INT, _INT, _I, _D, _D, _D]),
@@ -316,16 +318,38 @@ def windowed_intervals(X: np.ndarray, F: np.ndarray, d2: np.ndarray, branch: tup
     return lo, hi, ok.astype(bool)
 
 
+def stage_fixed(X: np.ndarray, F: np.ndarray, p: np.ndarray, si: float, sj: float
+                ) -> np.ndarray:
+    """headscan_ocp_stage_fixed: the stage function's part that needs the sample alone (the
+    nodes that do not depend on d2), (n, headscan_ocp_nfixed()), for spline_terms. X (n, 4),
+    F (n, 3)."""
+    X, F = np.ascontiguousarray(X, float), np.ascontiguousarray(F, float)
+    p = np.ascontiguousarray(p, float)
+    n = _c_int("samples", X.shape[0], 0)
+    if X.shape != (n, 4) or F.shape != (n, 3) or p.size != len(PARAM_NAMES):
+        raise ValueError(f"X {X.shape}, F {F.shape} and p ({p.size}) are not ({n}, 4), "
+                         f"({n}, 3) and ({len(PARAM_NAMES)})")
+    lib = ocp_stage_batch()
+    pre = np.empty((n, lib.headscan_ocp_nfixed()))
+    rc = lib.headscan_ocp_stage_fixed(n, ptr(X), ptr(F), ptr(p), si, sj, ptr(pre))
+    if rc:
+        raise RuntimeError(f"headscan_ocp_stage_fixed failed with {rc}")
+    return pre
+
+
 def spline_terms(c: np.ndarray, span: np.ndarray, bw: np.ndarray, w: np.ndarray,
                  pos: np.ndarray, pv: np.ndarray, nnz: int, X: np.ndarray, F: np.ndarray,
-                 p: np.ndarray, si: float, sj: float
+                 p: np.ndarray, si: float, sj: float, pre: np.ndarray
                  ) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
     """headscan_ocp_spline: the spline NLP's criterion term at coefficients c, as (f, gradient,
     Hessian nonzeros, the criterion's second d2 derivative per sample): span (n,) int, bw
     (n, 4), w (n,), pos and pv (n, 10) C-contiguous (ocp.methods.optimal.spline.SplineEvaluator),
-    X (n, 4), F (n, 3). The samples' chunks (ocp.base.parallel) are summed in chunk order."""
+    X (n, 4), F (n, 3), pre = stage_fixed(X, F, p, si, sj). The samples' chunks
+    (ocp.base.parallel) are summed in chunk order."""
     c = np.ascontiguousarray(c, float)
     m = c.size
+    if pre.shape != (span.size, ocp_stage_batch().headscan_ocp_nfixed()):
+        raise ValueError(f"pre {pre.shape} is not stage_fixed's for {span.size} samples")
 
     def chunk(s: slice) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
         n = s.stop - s.start
@@ -334,7 +358,7 @@ def spline_terms(c: np.ndarray, span: np.ndarray, bw: np.ndarray, w: np.ndarray,
         rc = ocp_stage_batch().headscan_ocp_spline(
             n, m, ptr(c), span[s].ctypes.data_as(_I), ptr(bw[s]), ptr(w[s]),
             pos[s].ctypes.data_as(_I), ptr(pv[s]), nnz, ptr(X[s]), ptr(F[s]), ptr(p), si, sj,
-            ptr(terms), ptr(d2), ctypes.byref(f), ptr(grad), ptr(hess))
+            ptr(pre[s]), ptr(terms), ptr(d2), ctypes.byref(f), ptr(grad), ptr(hess))
         if rc:
             raise RuntimeError(f"headscan_ocp_spline failed with {rc}")
         return f.value, grad, hess, terms[2 * n:]

@@ -24,6 +24,8 @@
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
+#define casadi_f5 CASADI_PREFIX(f5)
+#define casadi_f6 CASADI_PREFIX(f6)
 #define casadi_fmax CASADI_PREFIX(fmax)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
@@ -33,6 +35,7 @@
 #define casadi_s5 CASADI_PREFIX(s5)
 #define casadi_s6 CASADI_PREFIX(s6)
 #define casadi_s7 CASADI_PREFIX(s7)
+#define casadi_s8 CASADI_PREFIX(s8)
 #define casadi_sq CASADI_PREFIX(sq)
 
 /* Symbol visibility in DLLs */
@@ -83,6 +86,7 @@ static const casadi_int casadi_s7[34] =
   12, 13, 13, 14, 0, 0, 0, 0,
   0, 0, 0, 0, 0, 0, 0, 0,
   0, 0};
+static const casadi_int casadi_s8[3] = {15, 1, 1};
 
 /* headscan_ocp_c:(d2,X[4],F[3],p[17],si,sj)->(c) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -2247,6 +2251,680 @@ CASADI_SYMBOL_EXPORT int headscan_ocp_all_work(casadi_int *sz_arg, casadi_int* s
 
 CASADI_SYMBOL_EXPORT int headscan_ocp_all_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 6*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 3*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* headscan_ocp_fixed:(X[4],F[3],p[17],si,sj)->(pre[15]) */
+static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12;
+  a00=arg[2]? arg[2][3] : 0;
+  a01=arg[0]? arg[0][3] : 0;
+  a02=arg[3]? arg[3][0] : 0;
+  a03=(a01*a02);
+  a04=sin(a03);
+  a04=(a00*a04);
+  if (res[0]!=0) res[0][0]=a04;
+  a04=arg[0]? arg[0][0] : 0;
+  a05=casadi_sq(a04);
+  a06=arg[0]? arg[0][1] : 0;
+  a07=casadi_sq(a06);
+  a05=(a05+a07);
+  a05=sqrt(a05);
+  a05=(a02*a05);
+  if (res[0]!=0) res[0][1]=a05;
+  a05=arg[0]? arg[0][2] : 0;
+  a07=arg[2]? arg[2][0] : 0;
+  a03=cos(a03);
+  a03=(a00*a03);
+  a07=(a07+a03);
+  a05=(a05-a07);
+  a07=casadi_sq(a05);
+  if (res[0]!=0) res[0][2]=a07;
+  a07=arg[2]? arg[2][1] : 0;
+  a03=casadi_sq(a07);
+  if (res[0]!=0) res[0][3]=a03;
+  a08=arg[2]? arg[2][2] : 0;
+  a09=casadi_sq(a08);
+  if (res[0]!=0) res[0][4]=a09;
+  a03=(a03*a09);
+  if (res[0]!=0) res[0][5]=a03;
+  if (res[0]!=0) res[0][6]=a05;
+  a05=(a07*a05);
+  if (res[0]!=0) res[0][7]=a05;
+  a01=(a01*a02);
+  if (res[0]!=0) res[0][8]=a01;
+  a01=arg[1]? arg[1][2] : 0;
+  a05=(a01*a00);
+  a03=9.8100000000000005e+00;
+  a09=arg[2]? arg[2][16] : 0;
+  a09=(a03*a09);
+  a10=arg[2]? arg[2][12] : 0;
+  a10=(a03*a10);
+  a09=(a09+a10);
+  a11=(a00*a09);
+  a05=(a05-a11);
+  a11=arg[2]? arg[2][13] : 0;
+  a11=(a11*a10);
+  a05=(a05-a11);
+  if (res[0]!=0) res[0][9]=a05;
+  a05=arg[1]? arg[1][0] : 0;
+  a11=1.5707963267948966e+00;
+  a12=1.;
+  a12=(a12-a02);
+  a11=(a11*a12);
+  a06=(-a06);
+  a04=atan2(a04,a06);
+  a11=(a11+a04);
+  a04=sin(a11);
+  a05=(a05*a04);
+  a04=arg[1]? arg[1][1] : 0;
+  a11=cos(a11);
+  a04=(a04*a11);
+  a05=(a05-a04);
+  a00=(a00*a05);
+  a04=arg[2]? arg[2][14] : 0;
+  a04=(a04*a10);
+  a00=(a00+a04);
+  if (res[0]!=0) res[0][10]=a00;
+  a00=(a08*a05);
+  a04=arg[2]? arg[2][10] : 0;
+  a10=arg[2]? arg[2][8] : 0;
+  a10=(a03*a10);
+  a04=(a04*a10);
+  a00=(a00+a04);
+  if (res[0]!=0) res[0][11]=a00;
+  a00=(a01*a08);
+  a09=(a09+a10);
+  a08=(a08*a09);
+  a00=(a00-a08);
+  a08=arg[2]? arg[2][9] : 0;
+  a08=(a08*a10);
+  a00=(a00-a08);
+  if (res[0]!=0) res[0][12]=a00;
+  a05=(a07*a05);
+  a00=arg[2]? arg[2][6] : 0;
+  a08=arg[2]? arg[2][4] : 0;
+  a03=(a03*a08);
+  a00=(a00*a03);
+  a05=(a05+a00);
+  if (res[0]!=0) res[0][13]=a05;
+  a01=(a01*a07);
+  a09=(a09+a03);
+  a07=(a07*a09);
+  a01=(a01-a07);
+  a07=arg[2]? arg[2][5] : 0;
+  a07=(a07*a03);
+  a01=(a01-a07);
+  if (res[0]!=0) res[0][14]=a01;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int headscan_ocp_fixed(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f5(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int headscan_ocp_fixed_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void headscan_ocp_fixed_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void headscan_ocp_fixed_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void headscan_ocp_fixed_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int headscan_ocp_fixed_n_in(void) { return 5;}
+
+CASADI_SYMBOL_EXPORT casadi_int headscan_ocp_fixed_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real headscan_ocp_fixed_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* headscan_ocp_fixed_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "X";
+    case 1: return "F";
+    case 2: return "p";
+    case 3: return "si";
+    case 4: return "sj";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* headscan_ocp_fixed_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "pre";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* headscan_ocp_fixed_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s2;
+    case 2: return casadi_s3;
+    case 3: return casadi_s0;
+    case 4: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* headscan_ocp_fixed_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s8;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int headscan_ocp_fixed_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 5;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int headscan_ocp_fixed_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 5*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* headscan_ocp_at:(d2,X[4],F[3],p[17],si,sj,pre[15])->(c,dc,ddc) */
+static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
+  casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70;
+  a00=arg[6]? arg[6][9] : 0;
+  a01=arg[3]? arg[3][1] : 0;
+  a02=arg[6]? arg[6][1] : 0;
+  a03=arg[6]? arg[6][0] : 0;
+  a04=arg[0]? arg[0][0] : 0;
+  a03=(a03+a04);
+  a02=(a02-a03);
+  a03=(a01*a02);
+  a04=arg[6]? arg[6][6] : 0;
+  a05=arg[3]? arg[3][2] : 0;
+  a06=arg[5]? arg[5][0] : 0;
+  a07=0.;
+  a08=1.;
+  a09=2.5000000000000000e-01;
+  a10=arg[6]? arg[6][2] : 0;
+  a11=casadi_sq(a02);
+  a12=(a10+a11);
+  a13=arg[6]? arg[6][3] : 0;
+  a12=(a12-a13);
+  a13=arg[6]? arg[6][4] : 0;
+  a12=(a12-a13);
+  a13=casadi_sq(a12);
+  a13=(a09*a13);
+  a14=arg[6]? arg[6][5] : 0;
+  a13=(a13/a14);
+  a08=(a08-a13);
+  a13=casadi_fmax(a07,a08);
+  a15=9.9999999999999998e-13;
+  a16=casadi_fmax(a13,a15);
+  a16=sqrt(a16);
+  a17=(a06*a16);
+  a18=(a05*a17);
+  a19=(a04*a18);
+  a03=(a03-a19);
+  a19=5.0000000000000000e-01;
+  a20=(a19*a12);
+  a20=(a20/a01);
+  a21=(a02*a20);
+  a03=(a03+a21);
+  a10=(a10+a11);
+  a03=(a03/a10);
+  a11=arg[6]? arg[6][7] : 0;
+  a21=(a04*a20);
+  a11=(a11+a21);
+  a21=(a18*a02);
+  a11=(a11+a21);
+  a11=(a11/a10);
+  a21=atan2(a03,a11);
+  a22=(a20/a05);
+  a23=atan2(a17,a22);
+  a24=(a21+a23);
+  a25=arg[6]? arg[6][8] : 0;
+  a25=(a25-a21);
+  a25=(a25-a23);
+  a25=(a24+a25);
+  a23=sin(a25);
+  a23=(a00*a23);
+  a26=arg[6]? arg[6][10] : 0;
+  a27=cos(a25);
+  a27=(a26*a27);
+  a23=(a23-a27);
+  a27=casadi_sq(a23);
+  a28=arg[6]? arg[6][11] : 0;
+  a29=cos(a24);
+  a29=(a28*a29);
+  a29=(a23-a29);
+  a30=arg[6]? arg[6][12] : 0;
+  a31=sin(a24);
+  a31=(a30*a31);
+  a29=(a29+a31);
+  a31=casadi_sq(a29);
+  a27=(a27+a31);
+  a31=arg[6]? arg[6][13] : 0;
+  a32=cos(a21);
+  a32=(a31*a32);
+  a32=(a29-a32);
+  a33=arg[6]? arg[6][14] : 0;
+  a34=sin(a21);
+  a34=(a33*a34);
+  a32=(a32+a34);
+  a34=casadi_sq(a32);
+  a27=(a27+a34);
+  if (res[0]!=0) res[0][0]=a27;
+  a27=casadi_sq(a03);
+  a34=casadi_sq(a11);
+  a27=(a27+a34);
+  a34=(a11/a27);
+  a35=cos(a21);
+  a32=(2.*a32);
+  a36=(a33*a32);
+  a37=(a35*a36);
+  a38=sin(a21);
+  a39=(a31*a32);
+  a40=(a38*a39);
+  a37=(a37+a40);
+  a40=sin(a25);
+  a29=(2.*a29);
+  a32=(a32+a29);
+  a23=(2.*a23);
+  a23=(a32+a23);
+  a29=(a26*a23);
+  a40=(a40*a29);
+  a29=cos(a25);
+  a23=(a00*a23);
+  a29=(a29*a23);
+  a40=(a40+a29);
+  a37=(a37-a40);
+  a29=cos(a24);
+  a23=(a30*a32);
+  a41=(a29*a23);
+  a42=sin(a24);
+  a32=(a28*a32);
+  a43=(a42*a32);
+  a41=(a41+a43);
+  a40=(a41+a40);
+  a37=(a37+a40);
+  a40=(a34*a37);
+  a43=(a40/a10);
+  a44=(a20*a43);
+  a45=(a03/a27);
+  a46=(a45*a37);
+  a47=(a46/a10);
+  a48=(a18*a47);
+  a44=(a44-a48);
+  a48=(2.*a02);
+  a49=(a11/a10);
+  a50=(a49*a46);
+  a51=(a03/a10);
+  a52=(a51*a40);
+  a50=(a50-a52);
+  a52=(a02*a43);
+  a53=casadi_sq(a17);
+  a54=casadi_sq(a22);
+  a53=(a53+a54);
+  a54=(a17/a53);
+  a55=(a54*a41);
+  a55=(a55/a05);
+  a56=(a04*a47);
+  a55=(a55+a56);
+  a52=(a52-a55);
+  a52=(a52/a01);
+  a52=(a19*a52);
+  a55=(2.*a12);
+  a56=(a07<=a08);
+  a57=(a08<=a07);
+  a57=(a57+a56);
+  a56=(a56/a57);
+  a57=(a15<=a13);
+  a58=(a13<=a15);
+  a58=(a57+a58);
+  a57=(a57/a58);
+  a58=(a22/a53);
+  a59=(a58*a41);
+  a60=(a02*a47);
+  a61=(a04*a43);
+  a60=(a60+a61);
+  a60=(a05*a60);
+  a59=(a59-a60);
+  a59=(a06*a59);
+  a60=(2.*a16);
+  a59=(a59/a60);
+  a61=(a57*a59);
+  a61=(a56*a61);
+  a61=(a61/a14);
+  a61=(a09*a61);
+  a62=(a55*a61);
+  a52=(a52-a62);
+  a50=(a50+a52);
+  a52=(a48*a50);
+  a44=(a44+a52);
+  a52=(a01*a43);
+  a44=(a44+a52);
+  a44=(-a44);
+  if (res[1]!=0) res[1][0]=a44;
+  a50=(-a50);
+  a50=(2.*a50);
+  a55=(a55*a48);
+  a55=(a09*a55);
+  a55=(a55/a14);
+  a56=(a56*a55);
+  a57=(a57*a56);
+  a56=(a57/a60);
+  a56=(a06*a56);
+  a55=(a05*a56);
+  a44=(a47*a55);
+  a52=(a02/a01);
+  a62=(a43*a52);
+  a44=(a44+a62);
+  a50=(a50-a44);
+  a40=(a40*a48);
+  a44=(a40/a10);
+  a62=(a04*a52);
+  a63=(a02*a55);
+  a62=(a62-a63);
+  a62=(a62+a18);
+  a63=(a62/a10);
+  a64=(a49*a48);
+  a63=(a63-a64);
+  a64=(a37*a63);
+  a65=(a64/a27);
+  a44=(a44+a65);
+  a65=casadi_sq(a03);
+  a66=casadi_sq(a11);
+  a65=(a65+a66);
+  a66=(a11/a65);
+  a67=cos(a21);
+  a63=(a45*a63);
+  a68=(a51*a48);
+  a55=(a04*a55);
+  a55=(a01+a55);
+  a69=(a02*a52);
+  a55=(a55+a69);
+  a55=(a55+a20);
+  a69=(a55/a10);
+  a68=(a68-a69);
+  a69=(a34*a68);
+  a63=(a63+a69);
+  a39=(a39*a63);
+  a67=(a67*a39);
+  a39=cos(a21);
+  a69=(a58*a56);
+  a52=(a52/a05);
+  a70=(a54*a52);
+  a69=(a69+a70);
+  a69=(a69+a63);
+  a42=(a42*a69);
+  a42=(a28*a42);
+  a29=(a29*a69);
+  a29=(a30*a29);
+  a42=(a42+a29);
+  a38=(a38*a63);
+  a38=(a31*a38);
+  a38=(a42+a38);
+  a35=(a35*a63);
+  a35=(a33*a35);
+  a38=(a38+a35);
+  a38=(2.*a38);
+  a33=(a33*a38);
+  a39=(a39*a33);
+  a67=(a67+a39);
+  a39=sin(a21);
+  a31=(a31*a38);
+  a39=(a39*a31);
+  a67=(a67+a39);
+  a39=sin(a25);
+  a42=(2.*a42);
+  a42=(a42+a38);
+  a26=(a26*a42);
+  a39=(a39*a26);
+  a25=cos(a25);
+  a00=(a00*a42);
+  a25=(a25*a00);
+  a39=(a39+a25);
+  a67=(a67-a39);
+  a25=cos(a24);
+  a32=(a32*a69);
+  a25=(a25*a32);
+  a32=sin(a24);
+  a23=(a23*a69);
+  a32=(a32*a23);
+  a25=(a25-a32);
+  a32=cos(a24);
+  a30=(a30*a42);
+  a32=(a32*a30);
+  a25=(a25+a32);
+  a24=sin(a24);
+  a28=(a28*a42);
+  a24=(a24*a28);
+  a25=(a25+a24);
+  a39=(a25+a39);
+  a67=(a67+a39);
+  a21=sin(a21);
+  a36=(a36*a63);
+  a21=(a21*a36);
+  a67=(a67-a21);
+  a66=(a66*a67);
+  a44=(a44+a66);
+  a66=(2.*a03);
+  a45=(a45/a27);
+  a45=(a45*a64);
+  a34=(a34/a27);
+  a37=(a37*a68);
+  a34=(a34*a37);
+  a45=(a45+a34);
+  a66=(a66*a45);
+  a44=(a44-a66);
+  a66=(a44/a10);
+  a20=(a20*a66);
+  a50=(a50+a20);
+  a20=(a01*a66);
+  a50=(a50+a20);
+  a37=(a37/a27);
+  a46=(a46*a48);
+  a27=(a46/a10);
+  a65=(a03/a65);
+  a65=(a65*a67);
+  a27=(a27+a65);
+  a37=(a37-a27);
+  a27=(2.*a11);
+  a27=(a27*a45);
+  a37=(a37-a27);
+  a27=(a37/a10);
+  a18=(a18*a27);
+  a50=(a50+a18);
+  a18=(2.*a02);
+  a49=(a49/a10);
+  a49=(a49*a46);
+  a51=(a51/a10);
+  a51=(a51*a40);
+  a49=(a49-a51);
+  a51=(a47/a10);
+  a51=(a51*a62);
+  a49=(a49-a51);
+  a51=(a43/a10);
+  a51=(a51*a55);
+  a49=(a49+a51);
+  a03=(a03/a10);
+  a03=(a03*a44);
+  a49=(a49-a03);
+  a11=(a11/a10);
+  a11=(a11*a37);
+  a49=(a49-a11);
+  a61=(a61*a48);
+  a61=(2.*a61);
+  a12=(2.*a12);
+  a48=(a07<=a08);
+  a08=(a08<=a07);
+  a08=(a08+a48);
+  a48=(a48/a08);
+  a08=(a15<=a13);
+  a13=(a13<=a15);
+  a13=(a08+a13);
+  a08=(a08/a13);
+  a59=(a59/a60);
+  a59=(a59*a57);
+  a59=(-a59);
+  a59=(2.*a59);
+  a52=(a41*a52);
+  a57=(a52/a53);
+  a60=(2.*a17);
+  a58=(a58/a53);
+  a41=(a41*a56);
+  a58=(a58*a41);
+  a54=(a54/a53);
+  a54=(a54*a52);
+  a58=(a58+a54);
+  a60=(a60*a58);
+  a57=(a57-a60);
+  a60=casadi_sq(a17);
+  a54=casadi_sq(a22);
+  a60=(a60+a54);
+  a54=(a22/a60);
+  a54=(a54*a25);
+  a57=(a57+a54);
+  a54=(a04*a66);
+  a47=(a47-a54);
+  a54=(a02*a27);
+  a47=(a47+a54);
+  a47=(a05*a47);
+  a57=(a57+a47);
+  a06=(a06*a57);
+  a59=(a59+a06);
+  a16=(2.*a16);
+  a59=(a59/a16);
+  a08=(a08*a59);
+  a48=(a48*a08);
+  a48=(a48/a14);
+  a09=(a09*a48);
+  a12=(a12*a09);
+  a61=(a61-a12);
+  a41=(a41/a53);
+  a22=(2.*a22);
+  a22=(a22*a58);
+  a41=(a41-a22);
+  a17=(a17/a60);
+  a17=(a17*a25);
+  a41=(a41-a17);
+  a41=(a41/a05);
+  a41=(a41-a43);
+  a02=(a02*a66);
+  a41=(a41+a02);
+  a04=(a04*a27);
+  a41=(a41+a04);
+  a41=(a41/a01);
+  a19=(a19*a41);
+  a61=(a61+a19);
+  a49=(a49+a61);
+  a18=(a18*a49);
+  a50=(a50+a18);
+  a50=(-a50);
+  if (res[2]!=0) res[2][0]=a50;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int headscan_ocp_at(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f6(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int headscan_ocp_at_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void headscan_ocp_at_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void headscan_ocp_at_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void headscan_ocp_at_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int headscan_ocp_at_n_in(void) { return 7;}
+
+CASADI_SYMBOL_EXPORT casadi_int headscan_ocp_at_n_out(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_real headscan_ocp_at_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* headscan_ocp_at_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "d2";
+    case 1: return "X";
+    case 2: return "F";
+    case 3: return "p";
+    case 4: return "si";
+    case 5: return "sj";
+    case 6: return "pre";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* headscan_ocp_at_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "c";
+    case 1: return "dc";
+    case 2: return "ddc";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* headscan_ocp_at_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
+    case 2: return casadi_s2;
+    case 3: return casadi_s3;
+    case 4: return casadi_s0;
+    case 5: return casadi_s0;
+    case 6: return casadi_s8;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* headscan_ocp_at_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    case 2: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int headscan_ocp_at_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 7;
+  if (sz_res) *sz_res = 3;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int headscan_ocp_at_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 7*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 3*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);

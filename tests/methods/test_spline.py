@@ -123,7 +123,7 @@ def test_split_samples_give_the_unsplit_terms_on_any_thread_count(short_scenario
     window = (d2 - 0.05, d2 + 0.05)
 
     def both():
-        terms = clib.spline_terms(c, *ev._c_args, ev.X, ev.F, ev.p, ev.si, ev.sj)
+        terms = clib.spline_terms(c, *ev._c_args, ev.X, ev.F, ev.p, ev.si, ev.sj, ev.pre)
         per = prob.per_sample
         spans = clib.windowed_intervals(ev.X, ev.F, d2, per.branch, per.params, per.bounds,
                                         window)
@@ -147,3 +147,25 @@ def test_split_samples_give_the_unsplit_terms_on_any_thread_count(short_scenario
     assert fa == f
     for a, b in zip((ga, ha, dda, *spans_a), (g, h, dd, *spans), strict=True):
         np.testing.assert_array_equal(a, b)
+
+
+@settings(max_examples=10, deadline=None)
+@given(st.sampled_from([(1, 1), (1, 2), (2, 1), (2, 2)]), st.integers(0, 2**31))
+def test_the_split_stage_is_the_whole_stage_bit_for_bit(short_scenario, branch, seed):
+    """spline_terms evaluates the stage function in two parts (clib.stage_fixed once per
+    sample, the generated _at per NLP point): its second d2 derivative per sample is
+    headscan_ocp_all's, evaluated whole through CasADi, bit for bit, at any d2 (unreachable
+    ones included), and its criterion sum is the whole function's."""
+    import casadi as ca
+
+    from ocp.model import clib
+
+    traj = plan(short_scenario)
+    ev = SplineEvaluator(statement(traj, short_scenario, branch), 10)
+    c = np.random.default_rng(seed).uniform(0.0, 1.5, ev.m)
+    f, _, _, ddc = clib.spline_terms(c, *ev._c_args, ev.X, ev.F, ev.p, ev.si, ev.sj, ev.pre)
+    whole = ca.external("headscan_ocp_all", str(clib.ocp_stage_library())).map(ev.n)
+    out = whole(ev.d2(c)[None, :], ev.X.T, ev.F.T, ev.p, ev.si, ev.sj)
+    c_whole, ddc_whole = (np.array(o.full()).ravel() for o in (out[0], out[2]))
+    assert np.array_equal(ddc, ddc_whole, equal_nan=True)
+    assert np.isclose(f, float(ev.w @ c_whole), rtol=1e-13, atol=0)

@@ -176,6 +176,11 @@ class SplineEvaluator:
         self._cached: tuple[float, np.ndarray, np.ndarray, np.ndarray] = (
             0.0, np.zeros(0), np.zeros(0), np.zeros(0))
 
+    @cached_property
+    def pre(self) -> np.ndarray:
+        """The stage function's part that needs the sample alone (clib.stage_fixed)."""
+        return clib.stage_fixed(self.X, self.F, self.p, self.si, self.sj)
+
     def d2(self, c: np.ndarray) -> np.ndarray:
         return sum(self.bw[a] * c[self.span + a] for a in range(4))
 
@@ -199,7 +204,7 @@ class SplineEvaluator:
         if key != self._key:
             self._key = key
             self._cached = clib.spline_terms(c, *self._c_args, self.X, self.F, self.p,
-                                             self.si, self.sj)
+                                             self.si, self.sj, self.pre)
         return self._cached
 
     def f(self, c: np.ndarray) -> float:

@@ -5,41 +5,84 @@
 
 typedef long long int hs_casadi_int; /* CasADi's default casadi_int in headscan_ocp.c */
 
-int headscan_ocp_all(const double **arg, double **res, hs_casadi_int *iw, double *w, int mem);
-int headscan_ocp_all_work(hs_casadi_int *sz_arg, hs_casadi_int *sz_res, hs_casadi_int *sz_iw,
-                          hs_casadi_int *sz_w);
+int headscan_ocp_fixed(const double **arg, double **res, hs_casadi_int *iw, double *w, int mem);
+int headscan_ocp_fixed_work(hs_casadi_int *sz_arg, hs_casadi_int *sz_res, hs_casadi_int *sz_iw,
+                            hs_casadi_int *sz_w);
+const hs_casadi_int *headscan_ocp_fixed_sparsity_out(hs_casadi_int i);
+int headscan_ocp_at(const double **arg, double **res, hs_casadi_int *iw, double *w, int mem);
+int headscan_ocp_at_work(hs_casadi_int *sz_arg, hs_casadi_int *sz_res, hs_casadi_int *sz_iw,
+                         hs_casadi_int *sz_w);
 
 #define HS_MAX_ARG 8
 #define HS_MAX_IW 64
 #define HS_MAX_W 1024
 
-/* The criterion, its d2 derivative and its second d2 derivative (c, dc, ddc: n each) at n
- * samples: d2 (n), X (n x 4), F (n x 3), p (17), si/sj branch signs. Returns 0, or -1 if the
- * generated function needs more work memory than reserved here, or the generated function's
- * error. */
-static int stage_terms(int n, const double *d2, const double *X, const double *F,
-                       const double *p, double si, double sj, double *c, double *dc,
-                       double *ddc) {
+typedef int (*hs_work_fn)(hs_casadi_int *, hs_casadi_int *, hs_casadi_int *, hs_casadi_int *);
+
+/* 1 if a generated function's work needs fit the arrays reserved here. */
+static int fits(hs_work_fn work) {
     hs_casadi_int sz_arg, sz_res, sz_iw, sz_w;
+    work(&sz_arg, &sz_res, &sz_iw, &sz_w);
+    return sz_arg <= HS_MAX_ARG && sz_res <= HS_MAX_ARG && sz_iw <= HS_MAX_IW && sz_w <= HS_MAX_W;
+}
+
+/* Doubles per sample of headscan_ocp_stage_fixed's pre (the generated _fixed's output). */
+int headscan_ocp_nfixed(void) { return (int)headscan_ocp_fixed_sparsity_out(0)[0]; }
+
+/* The stage function's part that needs the sample alone (headscan_ocp_fixed: the nodes that do
+ * not depend on d2) at n samples X (n x 4), F (n x 3), p (17), si/sj branch signs, into pre
+ * (n x headscan_ocp_nfixed()). Returns 0, -1 if the generated function needs more work memory
+ * than reserved here, or its error. */
+int headscan_ocp_stage_fixed(int n, const double *X, const double *F, const double *p,
+                             double si, double sj, double *pre) {
     hs_casadi_int iw[HS_MAX_IW];
     double w[HS_MAX_W];
     const double *arg[HS_MAX_ARG];
     double *res[HS_MAX_ARG];
+    const int size = headscan_ocp_nfixed();
     int k, rc;
-    headscan_ocp_all_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
-    if (sz_arg > HS_MAX_ARG || sz_res > HS_MAX_ARG || sz_iw > HS_MAX_IW || sz_w > HS_MAX_W)
-        return -1;
+    if (!fits(headscan_ocp_fixed_work)) return -1;
+    arg[2] = p;
+    arg[3] = &si;
+    arg[4] = &sj;
+    for (k = 0; k < n; ++k) {
+        arg[0] = X + 4 * (size_t)k;
+        arg[1] = F + 3 * (size_t)k;
+        res[0] = pre + (size_t)size * k;
+        rc = headscan_ocp_fixed(arg, res, iw, w, 0);
+        if (rc) return rc;
+    }
+    return 0;
+}
+
+/* The criterion, its d2 derivative and its second d2 derivative (c, dc, ddc: n each) at n
+ * samples: d2 (n), X (n x 4), F (n x 3), p (17), si/sj branch signs and the samples' pre
+ * (headscan_ocp_stage_fixed), by the generated _at: the values of headscan_ocp_all bit for
+ * bit, without the part pre holds (about a fifth of the time: the table's angle and the task's
+ * sines and cosines). Returns 0, -1 if the generated function needs more work memory than
+ * reserved here, or the generated function's error. */
+static int stage_terms(int n, const double *d2, const double *X, const double *F,
+                       const double *p, double si, double sj, const double *pre, double *c,
+                       double *dc, double *ddc) {
+    hs_casadi_int iw[HS_MAX_IW];
+    double w[HS_MAX_W];
+    const double *arg[HS_MAX_ARG];
+    double *res[HS_MAX_ARG];
+    const int size = headscan_ocp_nfixed();
+    int k, rc;
+    if (!fits(headscan_ocp_at_work)) return -1;
     arg[3] = p;
     arg[4] = &si;
     arg[5] = &sj;
     for (k = 0; k < n; ++k) {
         arg[0] = d2 + k;
-        arg[1] = X + 4 * k;
-        arg[2] = F + 3 * k;
+        arg[1] = X + 4 * (size_t)k;
+        arg[2] = F + 3 * (size_t)k;
+        arg[6] = pre + (size_t)size * k;
         res[0] = c + k;
         res[1] = dc + k;
         res[2] = ddc + k;
-        rc = headscan_ocp_all(arg, res, iw, w, 0);
+        rc = headscan_ocp_at(arg, res, iw, w, 0);
         if (rc) return rc;
     }
     return 0;
@@ -50,13 +93,14 @@ static int stage_terms(int n, const double *d2, const double *X, const double *F
  * with the basis values bw[4k .. 4k + 3]), the criterion and its two d2 derivatives there
  * (terms: 3 n doubles of work, left holding them), and
  *   f = sum_k w_k c_k,   grad = B^T (w c'),   hess[pos[10k + i]] += pv[10k + i] w_k c''_k
- * (i over the 10 basis pairs of sample k; hess has nnz entries, the band of B^T diag B).
- * d2 (n) is written too. Returns 0, or stage_terms' error. */
+ * (i over the 10 basis pairs of sample k; hess has nnz entries, the band of B^T diag B),
+ * pre: the samples' headscan_ocp_stage_fixed. d2 (n) is written too. Returns 0, or
+ * stage_terms' error. */
 int headscan_ocp_spline(int n, int m, const double *c, const int *span, const double *bw,
                         const double *w, const int *pos, const double *pv, int nnz,
                         const double *X, const double *F, const double *p, double si,
-                        double sj, double *terms, double *d2, double *f, double *grad,
-                        double *hess) {
+                        double sj, const double *pre, double *terms, double *d2, double *f,
+                        double *grad, double *hess) {
     const double *dc = terms + n, *ddc = terms + 2 * (size_t)n;
     double sum = 0.0;
     int k, a, rc;
@@ -64,7 +108,7 @@ int headscan_ocp_spline(int n, int m, const double *c, const int *span, const do
         const double *b = bw + 4 * (size_t)k, *ck = c + span[k];
         d2[k] = b[0] * ck[0] + b[1] * ck[1] + b[2] * ck[2] + b[3] * ck[3];
     }
-    rc = stage_terms(n, d2, X, F, p, si, sj, terms, terms + n, terms + 2 * (size_t)n);
+    rc = stage_terms(n, d2, X, F, p, si, sj, pre, terms, terms + n, terms + 2 * (size_t)n);
     if (rc) return rc;
     for (a = 0; a < m; ++a) grad[a] = 0.0;
     for (a = 0; a < nnz; ++a) hess[a] = 0.0;
