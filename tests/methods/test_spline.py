@@ -169,3 +169,46 @@ def test_the_split_stage_is_the_whole_stage_bit_for_bit(short_scenario, branch, 
     c_whole, ddc_whole = (np.array(o.full()).ravel() for o in (out[0], out[2]))
     assert np.array_equal(ddc, ddc_whole, equal_nan=True)
     assert np.isclose(f, float(ev.w @ c_whole), rtol=1e-13, atol=0)
+
+
+@settings(max_examples=10, deadline=None)
+@given(st.sampled_from([(1, 1), (1, 2), (2, 1), (2, 2)]), st.integers(0, 2**31))
+def test_the_stage_is_the_criterion_and_its_d2_derivatives(short_scenario, branch, seed):
+    """headscan_ocp_all (the joint angles carried by their cosines and sines,
+    symbolic/angles.py) against the criterion of the IGM's angles evaluated another way: the
+    value in NumPy (libm's atan2, sin and cos), both derivatives by CasADi's AD of the graph
+    built with CasADi's own atan2, sin and cos, at reachable d2 (to 1e-12 of each row's
+    largest); finite wherever it is not reachable."""
+    import casadi as ca
+
+    from ocp.model import clib
+    from ocp.model.functions import CASADI_MATH, NUMPY_MATH
+    from ocp.model.poses import branch_signs
+    from symbolic.generated import model
+
+    traj = plan(short_scenario)
+    p = statement(traj, short_scenario, branch).params
+    si, sj = branch_signs(branch)
+    rng = np.random.default_rng(seed)
+    k = rng.integers(0, traj.samples, 400)
+    d2 = rng.uniform(-0.5, 2.0, k.size)
+    X, F = traj.X[:, k], traj.F[:, k]
+    whole = ca.external("headscan_ocp_all", str(clib.ocp_stage_library())).map(k.size)
+    got = [np.array(o.full()).ravel() for o in whole(d2[None, :], X, F, p, si, sj)]
+    q = model.igm(X, [d2], [si], [sj], p, NUMPY_MATH)
+    reach = np.abs(q[5]) < 0.99
+    assert 20 <= reach.sum() < k.size   # both kinds of d2 are drawn
+    value = model.criterion(q, F, p, NUMPY_MATH)[0]
+
+    a = [ca.SX.sym(n, *s) for n, s in (("d2", (1,)), ("X", (4,)), ("F", (3,)), ("p", (p.size,)),
+                                       ("si", (1,)), ("sj", (1,)))]
+    qs = ca.vertcat(*model.igm(a[1], [a[0]], [a[4]], [a[5]], a[3], CASADI_MATH))
+    c = ca.vertcat(*model.criterion(qs, a[2], a[3], CASADI_MATH))
+    dc = ca.gradient(c, a[0])
+    ref = ca.Function("ref", a, [c, dc, ca.gradient(dc, a[0])]).map(k.size)
+    want = [np.array(o.full()).ravel() for o in ref(d2[None, :], X, F, p, si, sj)]
+    want[0] = value
+    for g, w in zip(got, want, strict=True):
+        scale = np.abs(w[reach]).max()
+        np.testing.assert_allclose(g[reach], w[reach], rtol=0, atol=1e-12 * scale)
+        assert np.all(np.isfinite(g))
