@@ -12,6 +12,7 @@ import os
 import shutil
 import subprocess
 import tempfile
+from collections.abc import Callable
 from functools import cache
 from pathlib import Path
 
@@ -29,7 +30,8 @@ HEADERS = ((HANDWRITTEN, "headscan.h"), (HANDWRITTEN, "headscan_clearance.h"),
            (HANDWRITTEN, "headscan_samples.h"), (GENERATED, "headscan_model.h"))
 OCP_SOURCES = ((GENERATED, f"{OCP_STAGE}.c"), (HANDWRITTEN, f"{OCP_STAGE}_batch.c"),
                (HANDWRITTEN, f"{OCP_STAGE}_grid.c"), (HANDWRITTEN, f"{OCP_STAGE}_band.c"),
-               *SOURCES)
+               (HANDWRITTEN, f"{OCP_STAGE}_ipm.c"), *SOURCES)
+OCP_HEADERS = (*HEADERS, (HANDWRITTEN, f"{OCP_STAGE}_band.h"))
 INCLUDES = tuple(f"-I{d}" for d in (HANDWRITTEN, GENERATED))
 CFLAGS = ("-O2", "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-fPIC")
 
@@ -87,6 +89,8 @@ def build(extra_flags: tuple[str, ...] = (), sources: Files = SOURCES, headers: 
 _D = ctypes.POINTER(ctypes.c_double)
 _I = ctypes.POINTER(ctypes.c_int)
 _INT, _DBL = ctypes.c_int, ctypes.c_double
+#: headscan_ocp_ipm_solve's evaluate: (x, f, g, H) -> 0, or nonzero to stop the solve.
+_IPM_EVALUATE = ctypes.CFUNCTYPE(_INT, _D, _D, _D, _D)
 #: Every public function of headscan.h returns an int status (0: success, see the header).
 _SIGNATURES = {
     "headscan_dgm": (_INT, [_D, _D, _D]),
@@ -139,7 +143,7 @@ def ocp_stage_library() -> Path:
     compiler inline CasADi's casadi_sq, called through the PLT 72 times a sample before: the
     batch evaluation 10 % faster (2.40 against 2.62 ms at 3 kg, one thread, medians of
     alternated runs), its results the same bit for bit."""
-    return build(sources=OCP_SOURCES, headers=HEADERS,
+    return build(sources=OCP_SOURCES, headers=OCP_HEADERS,
                  cflags=("-O2", "-fPIC", "-fno-math-errno", "-fno-semantic-interposition"),
                  name="libheadscan_ocp.so")
 
@@ -172,6 +176,9 @@ _OCP_SIGNATURES = {
                                           _D, _D, _D, _DBL, _D, _DBL, _D, _D, _D, _D, _D, _D,
                                           _D, _INT, _D]),
     "headscan_ocp_band_backsolve": (None, [_INT, _INT, _D, _D]),
+    "headscan_ocp_ipm_nopt": (_INT, []),
+    "headscan_ocp_ipm_solve": (_INT, [_INT, _INT, _INT, _I, _D, _INT, _I, _D, _D, _D,
+                                      _IPM_EVALUATE, _D, _D, _D, _D, _D, _D, _D, _D]),
     "headscan_ocp_ipm_dual_residual": (None, [_INT, _INT, _INT, _I, _D, _INT, _I, _D, _D, _D, _D,
                                               _D]),
 }
@@ -246,6 +253,55 @@ def ipm_direction(L: np.ndarray, start: np.ndarray, vals: np.ndarray, row: np.nd
         None if corr is None else ptr(corr), tau, ptr(work), ptr(ts), ptr(dx), ptr(Adx),
         ptr(ds), ptr(dz), ptr(alpha), _c_int("correctors", correctors, 0), ptr(spare))
     return dx, Adx, ds, dz, float(alpha[0]), float(alpha[1])
+
+
+def ipm_solve(start: np.ndarray, vals: np.ndarray, row: np.ndarray, sign: np.ndarray,
+              bound: np.ndarray, opt: np.ndarray,
+              evaluate: Callable[[np.ndarray], tuple[float, np.ndarray, np.ndarray]],
+              x: np.ndarray, Ax: np.ndarray, s: np.ndarray, z: np.ndarray, f: float,
+              g: np.ndarray, H: np.ndarray) -> tuple[int, float, int, float]:
+    """headscan_ocp_ipm_solve: the interior point's loop (ocp.methods.optimal.interior) from x
+    (n), A x (R), the sides' s and z (S), f, g (n) and the Hessian band H (n, kd + 1) at x; x,
+    Ax, s, z, g and H are overwritten with the last iterate. Rows start (R,) int32, vals
+    (R, kd + 1); sides row (S,) int32, sign and bound (S,); opt: the method's settings in
+    headscan_ocp_ipm.c's order. evaluate(x) -> (f, g, H) is called for every trial point; an
+    exception it raises is raised here. Returns (status, f, iterations, seconds spent on the
+    band systems)."""
+    lib = ocp_stage_batch()
+    n, w = H.shape
+    R, S = start.size, row.size
+    arrays = (vals, sign, bound, opt, x, Ax, s, z, g, H)
+    if (vals.shape != (R, w) or x.shape != (n,) or g.shape != (n,) or Ax.shape != (R,)
+            or any(a.shape != (S,) for a in (sign, bound, s, z))
+            or opt.shape != (lib.headscan_ocp_ipm_nopt(),)
+            or not all(a.dtype == np.float64 and a.flags.c_contiguous for a in arrays)):
+        raise ValueError(f"band {H.shape}, rows {vals.shape}, sides {row.shape} or the "
+                         f"settings ({opt.size}) do not fit the vectors")
+    failure: list[BaseException] = []
+    fv = ctypes.c_double(f)
+
+    def call(xp, fp, gp, hp) -> int:
+        try:
+            ft, gt, Ht = evaluate(np.ctypeslib.as_array(xp, (n,)).copy())
+            fp[0] = ft
+            np.ctypeslib.as_array(gp, (n,))[:] = gt
+            np.ctypeslib.as_array(hp, (n * w,))[:] = np.asarray(Ht).ravel()
+            return 0
+        except BaseException as e:
+            failure.append(e)
+            return 1
+
+    stats = np.zeros(2)
+    rc = lib.headscan_ocp_ipm_solve(
+        n, w - 1, R, start.ctypes.data_as(_I), ptr(vals), S, row.ctypes.data_as(_I), ptr(sign),
+        ptr(bound), ptr(opt), _IPM_EVALUATE(call), ptr(x), ptr(Ax), ptr(s), ptr(z),
+        ctypes.byref(fv), ptr(g), ptr(H), ptr(stats))
+    if failure:
+        raise failure[0]
+    if rc < 0:
+        raise ValueError(f"headscan_ocp_ipm_solve refused its arguments ({rc}): a row's first "
+                         f"column is outside [0, {n - w}] or no memory")
+    return rc, fv.value, int(stats[0]), float(stats[1])
 
 
 def ipm_dual_residual(start: np.ndarray, vals: np.ndarray, row: np.ndarray, sign: np.ndarray,

@@ -298,29 +298,36 @@ def ipopt_qp(Q: np.ndarray, c: np.ndarray, A: np.ndarray, lo: np.ndarray, hi: np
     return np.array(res["x"]).ravel(), float(res["f"])
 
 
-@settings(max_examples=25, deadline=None)
-@given(n=st.integers(5, 30), rows=st.integers(1, 40), seed=st.integers(0, 2**31 - 1),
-       strategy=st.sampled_from(["mehrotra", "monotone"]))
-def test_banded_qp_matches_ipopt(n, rows, seed, strategy):
-    """Random strictly convex banded QPs with random two-sided rows, from an infeasible start:
-    the same optimum as IPOPT's."""
+def random_qp(n: int, rows: int, seed: int, curvature: float = 0.1, width: float = 1.0):
+    """A random banded QP, strictly convex (its least eigenvalue ``curvature``; negative: not
+    convex), with random two-sided rows around a known point (up to ``width`` away), and an
+    infeasible start: (nlp, x0, Q, c, A, lo, hi)."""
     rng = np.random.default_rng(seed)
     kd = 3
     ab = np.zeros((n, kd + 1))
     ab[:, :kd] = rng.normal(scale=0.2, size=(n, kd))
     ab[:, kd] = 2.0
     Q = dense_band(ab)
-    Q += (0.1 - min(0.0, np.linalg.eigvalsh(Q).min())) * np.eye(n)
+    Q += (curvature - np.linalg.eigvalsh(Q).min()) * np.eye(n)
     band = ab.copy()
     band[:, kd] = np.diag(Q)
     c = rng.normal(size=n)
     start, vals, A = random_rows(rng, n, kd, rows)
     centre = rng.normal(size=n)            # the rows hold around a known point, so feasible
     Ac = A @ centre
-    lo, hi = Ac - rng.random(rows) - 0.01, Ac + rng.random(rows) + 0.01
+    lo, hi = Ac - width * rng.random(rows) - 0.01, Ac + width * rng.random(rows) + 0.01
     nlp = interior.BandedNLP(n, start, vals, lo, hi, (),
                              lambda x: (0.5 * x @ Q @ x + c @ x, Q @ x + c, band))
-    x0 = centre + 3 * rng.normal(size=n)
+    return nlp, centre + 3 * rng.normal(size=n), Q, c, A, lo, hi
+
+
+@settings(max_examples=25, deadline=None)
+@given(n=st.integers(5, 30), rows=st.integers(1, 40), seed=st.integers(0, 2**31 - 1),
+       strategy=st.sampled_from(["mehrotra", "monotone"]))
+def test_banded_qp_matches_ipopt(n, rows, seed, strategy):
+    """Random strictly convex banded QPs with random two-sided rows, from an infeasible start:
+    the same optimum as IPOPT's."""
+    nlp, x0, Q, c, A, lo, hi = random_qp(n, rows, seed)
     res = interior.solve(nlp, x0, tol=1e-10, strategy=strategy)
     assert res.success, res.status
     x_ref, f_ref = ipopt_qp(Q, c, A, lo, hi, x0)
@@ -330,6 +337,78 @@ def test_banded_qp_matches_ipopt(n, rows, seed, strategy):
     np.testing.assert_allclose(res.x, x_ref, atol=1e-4)
     Ax = A @ res.x
     assert np.all(Ax >= lo - 1e-9) and np.all(Ax <= hi + 1e-9)
+
+
+@settings(max_examples=40, deadline=None)
+@given(n=st.integers(5, 30), rows=st.integers(0, 40), seed=st.integers(0, 2**31 - 1),
+       strategy=st.sampled_from(["mehrotra", "monotone"]),
+       curvature=st.sampled_from([0.1, 1e-3, -0.05]), max_iter=st.integers(1, 3),
+       width=st.sampled_from([1.0, 1e9]))
+def test_the_loop_in_c_takes_the_numpy_statements_steps(n, rows, seed, strategy, curvature,
+                                                        max_iter, width):
+    """interior._solve (the loop in C, headscan_ocp_ipm_solve) against _solve_numpy on random
+    banded QPs, convex or not (the inertia correction), with rows so wide that the monotone
+    rule's safeguard on z binds or not, over their first iterations: the same
+    status, evaluations and x. The two add their sums in different orders (NumPy pairwise), so
+    over a whole solve a termination test can fall one iteration apart (29 of 3000 random
+    solves): the whole solves are compared below by their optimum (4000 random cases, both
+    tests: no other difference, x within 2.5e-13 over 1-3 iterations)."""
+    nlp, x0, *_ = random_qp(n, rows, seed, curvature, width)
+    args = (nlp, x0, 1e-10, 1e-9, 1e-3, max_iter, strategy)
+    a, b = interior._solve(*args), interior._solve_numpy(*args)
+    assert (a.status, a.iterations, a.evaluations) == (b.status, b.iterations, b.evaluations)
+    np.testing.assert_allclose(a.x, b.x, rtol=0, atol=1e-9 * max(1.0, np.abs(b.x).max()))
+
+
+@settings(max_examples=25, deadline=None)
+@given(n=st.integers(5, 30), rows=st.integers(0, 40), seed=st.integers(0, 2**31 - 1),
+       strategy=st.sampled_from(["mehrotra", "monotone"]))
+def test_the_loop_in_c_reaches_the_numpy_statements_optimum(n, rows, seed, strategy):
+    """Whole solves of random convex banded QPs: both converge, to the same x and f."""
+    nlp, x0, *_ = random_qp(n, rows, seed)
+    args = (nlp, x0, 1e-10, 1e-9, 1e-3, 500, strategy)
+    a, b = interior._solve(*args), interior._solve_numpy(*args)
+    assert a.success and b.success, (a.status, b.status)
+    np.testing.assert_allclose(a.x, b.x, rtol=0, atol=1e-6 * max(1.0, np.abs(b.x).max()))
+    assert a.objective == pytest.approx(b.objective, rel=1e-9, abs=1e-9)
+
+
+@pytest.mark.parametrize("overrides", [[], ["robot.payload_mass=3"],
+                                       ["limits.head_clearance=0.08", "limits.tau3_max=12.5"]])
+def test_the_loop_in_c_solves_the_spline_nlp_as_the_statement(overrides, monkeypatch):
+    """The spline NLP of the short scenario (the model phase, then the NLP): the same
+    iterations and evaluations as the NumPy statement, the same coefficients to 1e-9 m."""
+    sc = load("environment.toml", [*SHORT, *overrides])
+    prob = statement(plan(sc), sc, (1, 2) if overrides[:1] == ["robot.payload_mass=3"] else (1, 1))
+    guess = initial_guess(prob).d2
+    tr = Spline(prob, guess, prob.valid_intervals(guess))
+    a = interior.solve(tr.banded(), tr.x0())
+    monkeypatch.setattr(interior, "_solve", interior._solve_numpy)
+    b = interior.solve(tr.banded(), tr.x0())
+    assert a.success and b.success, (a.status, b.status)
+    assert (a.iterations, a.evaluations) == (b.iterations, b.evaluations)
+    np.testing.assert_allclose(a.x, b.x, rtol=0, atol=1e-9)
+    assert a.objective == pytest.approx(b.objective, rel=1e-12)
+
+
+def test_the_loop_in_c_reports_what_stopped_it():
+    """A non-finite f at the start and an exception inside evaluate: the statement's status,
+    and the exception raised through the C loop."""
+    nlp, x0, *_ = random_qp(8, 6, 3)
+    bad = replace(nlp, evaluate=lambda x: (np.nan, np.zeros(8), np.zeros((8, 4))))
+    args = (x0, 1e-10, 1e-9, 1e-3, 50, "mehrotra")
+    c, numpy = interior._solve(bad, *args), interior._solve_numpy(bad, *args)
+    assert c.status == numpy.status == "evaluation not finite"
+    calls = []
+
+    def failing(x):
+        calls.append(x)
+        if len(calls) == 3:
+            raise RuntimeError("evaluation failed here")
+        return nlp.evaluate(x)
+
+    with pytest.raises(RuntimeError, match="failed here"):
+        interior._solve(replace(nlp, evaluate=failing), *args)
 
 
 @pytest.fixture(scope="module")
@@ -461,6 +540,8 @@ def test_correctors_lengthen_the_steps_of_a_solve(monkeypatch):
         return real(*args)
 
     monkeypatch.setattr(interior.clib, "ipm_direction", record)
+    # the NumPy statement of the loop, whose Newton systems pass through clib.ipm_direction
+    monkeypatch.setattr(interior, "_solve", interior._solve_numpy)
     assert interior.solve(tr.banded(), tr.x0()).success
     monkeypatch.undo()
     plain = [min(real(*a[:-1], 0)[4:]) for a in calls]

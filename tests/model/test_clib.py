@@ -175,6 +175,24 @@ def test_random_driver_is_clean_under_sanitizers(sanitized, seed):
 
 
 @pytest.mark.slow
+def test_the_interior_points_loop_is_clean_under_sanitizers(sanitized, root, tmp_path):
+    """headscan_ocp_ipm_solve and the band kernels it calls on random banded QPs (convex or
+    not, whole solves and cut short), every array at its exact size on the heap."""
+    c_dir = root / "ocp" / "model" / "c"
+    driver = tmp_path / "ipm_driver"
+    cmd = [clib.compiler(), *SANITIZE.split(), f"-I{c_dir}",
+           str(root / "tests" / "model" / "c" / "ipm_driver.c"),
+           str(c_dir / "headscan_ocp_ipm.c"), str(c_dir / "headscan_ocp_band.c"), "-lm",
+           "-o", str(driver)]
+    build = subprocess.run(cmd, capture_output=True, text=True)
+    assert build.returncode == 0, build.stderr
+    result = run([str(driver), "400", "7"], SANITIZER_ENV)
+    assert_clean_run(result)
+    statuses = [int(v) for v in result.stdout.split("statuses")[1].split()[:6]]
+    assert statuses[0] > 50 and "refused 0" in result.stdout   # converged: most convex ones
+
+
+@pytest.mark.slow
 def test_sanitizer_run_would_catch_an_overflow(sanitized, tmp_path):
     """The harness is not vacuous: an out-of-bounds read in a caller is reported and fails."""
     out, _ = sanitized

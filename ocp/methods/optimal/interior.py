@@ -7,7 +7,9 @@ multipliers z_l, z_u, one Newton step of the barrier KKT conditions reduces to t
 (H + A^T diag(z_l / s_l + z_u / s_u) A) dx = rhs, assembled and factored in C
 (clib.ipm_factor, ipm_direction) in O(n kd^2). IPOPT solves the same NLP with a
 general sparse LDL^T (MUMPS): on the default scenario 4 ms of its own per iteration against under
-1 ms here, most of it NumPy (README, "Where the time goes").
+1 ms here (README, "Where the time goes"). The whole loop runs in C (clib.ipm_solve,
+headscan_ocp_ipm.c), f evaluated by a call back into Python; _solve_numpy states the same loop
+in NumPy, and the tests hold the two to each other.
 
 The method is IPOPT's in the parts that decide the answer, so the two are interchangeable
 (``ocp.solver``; tests/methods/test_interior.py holds them to the same optimum):
@@ -248,13 +250,66 @@ def mu_min(tol: float) -> float:
     return min(tol, COMPL_INF_TOL) / (KAPPA_EPS + 1.0)
 
 
+def _sides(nlp: BandedNLP) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Each finite side of a row as one inequality sign (A x)_row - sign bound = s >= 0:
+    (row, sign, sign bound, the least initial slack) per side, lower sides first."""
+    L, U = np.flatnonzero(np.isfinite(nlp.lo)), np.flatnonzero(np.isfinite(nlp.hi))
+    row = np.concatenate([L, U]).astype(np.intc)
+    sign = np.concatenate([np.ones(L.size), -np.ones(U.size)])
+    bound = sign * np.concatenate([nlp.lo[L], nlp.hi[U]])
+    both = np.isfinite(nlp.lo[row]) & np.isfinite(nlp.hi[row])
+    half = np.where(both, (nlp.hi[row] - nlp.lo[row]) / 2, 1.0)
+    return row, sign, bound, SLACK_PUSH * np.minimum(1.0, half)
+
+
+#: headscan_ocp_ipm_solve's statuses, by its return value.
+STATUSES = (CONVERGED, "evaluation not finite", "slacks underflowed", "Newton matrix indefinite",
+            "line search failed", "maximum iterations")
+
+
 def _solve(nlp: BandedNLP, x0: np.ndarray, tol: float, constr_tol: float, mu0: float,
            max_iter: int, strategy: str, sz0: tuple[np.ndarray, np.ndarray] | None = None,
            at_x0: tuple[float, np.ndarray, np.ndarray] | None = None,
            mu_floor: float | None = None) -> Result:
     """solve's interior point from x0, and from the slacks and multipliers sz0 if given
     (at_x0: nlp.evaluate(x0) if the caller has it; mu_floor: the least barrier target, by
-    default mu_min(tol))."""
+    default mu_min(tol)): _solve_numpy's loop in C (clib.ipm_solve), f evaluated by a call
+    back into nlp.evaluate. The spline NLP's solve took 0.75 of the statement's time at 3 kg
+    (branch [1, 2], 34.0 against 45.2 ms), 0.84 on the default scenario and 0.77 with the
+    clearance and ratings (medians of 7, alternated in one process), the same iterations."""
+    t_eval, n_eval = 0.0, 0
+
+    def evaluate(x: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+        nonlocal t_eval, n_eval
+        t = time.perf_counter()
+        out = nlp.evaluate(x)
+        t_eval += time.perf_counter() - t
+        n_eval += 1
+        return out
+
+    row, sign, bound, push = _sides(nlp)
+    x = np.array(x0, float)
+    Ax = nlp.rows(x)
+    s, z = ((np.array(sz0[0], float), np.array(sz0[1], float)) if sz0 is not None
+            else initial_slacks(np.maximum(sign * Ax[row] - bound, push)))
+    f, g, H = at_x0 if at_x0 is not None else evaluate(x)
+    opt = np.array([S_MAX, TAU_MIN, ARMIJO, BACKTRACKS, DELTA_FIRST, DELTA_MIN, DELTA_MAX,
+                    ROUNDOFF, KAPPA_EPS, KAPPA_MU, THETA_MU, KKT_REDUCTION, KKT_REFS,
+                    KAPPA_SIGMA, tol, constr_tol, mu0,
+                    mu_min(tol) if mu_floor is None else mu_floor, max_iter,
+                    strategy == "mehrotra", CORRECTORS], float)
+    status, f, it, t_fact = clib.ipm_solve(
+        nlp.start, nlp.vals, row, sign, bound, opt, evaluate, x, Ax, s, z, float(f),
+        np.array(g, float), np.array(H, float))
+    return _result(x, STATUSES[status], it, f, n_eval, t_eval, t_fact, (s, z))
+
+
+def _solve_numpy(nlp: BandedNLP, x0: np.ndarray, tol: float, constr_tol: float, mu0: float,
+                 max_iter: int, strategy: str, sz0: tuple[np.ndarray, np.ndarray] | None = None,
+                 at_x0: tuple[float, np.ndarray, np.ndarray] | None = None,
+                 mu_floor: float | None = None) -> Result:
+    """_solve's loop stated in NumPy, for the tests to hold the C one to: the same iterates
+    but for the order of the sums."""
     floor = mu_min(tol) if mu_floor is None else mu_floor
     t_eval = t_fact = 0.0
     n_eval = 0
@@ -267,15 +322,7 @@ def _solve(nlp: BandedNLP, x0: np.ndarray, tol: float, constr_tol: float, mu0: f
         n_eval += 1
         return out
 
-    # Each finite side of a row is one inequality sign (A x)_row - sign bound = s >= 0.
-    L, U = np.flatnonzero(np.isfinite(nlp.lo)), np.flatnonzero(np.isfinite(nlp.hi))
-    row = np.concatenate([L, U]).astype(np.intc)
-    sign = np.concatenate([np.ones(L.size), -np.ones(U.size)])
-    bound = sign * np.concatenate([nlp.lo[L], nlp.hi[U]])
-    both = np.isfinite(nlp.lo[row]) & np.isfinite(nlp.hi[row])
-    half = np.where(both, (nlp.hi[row] - nlp.lo[row]) / 2, 1.0)
-    push = SLACK_PUSH * np.minimum(1.0, half)
-
+    row, sign, bound, push = _sides(nlp)
     x = np.array(x0, float)
     Ax = nlp.rows(x)
     if sz0 is not None:
