@@ -119,13 +119,15 @@ class SampleConstraints:
         return evaluate("path_residuals", X, F, np.asarray(d2, float)[None], np.array([si]),
                         np.array([sj]), self.params, self.bounds)
 
-    def residuals_at(self, X: np.ndarray, F: np.ndarray, d2: np.ndarray) -> np.ndarray:
+    def residuals_at(self, X: np.ndarray, F: np.ndarray, d2: np.ndarray,
+                     pose: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
         """residuals at one d2 per sample (X (4, N), F (3, N), d2 (N,)): the pose rows in
-        NumPy, the path rows from the generated C (ocp.model.cgrid.path_residuals, on
-        parallel.threads()), what the check on every sample reads: with the clearance 18 ms in
-        NumPy against 4 in C, the pose rows 1.2 ms in NumPy against 2 in C."""
+        NumPy (from the IGM pose (Q, c4) if the caller has it), the path rows from the
+        generated C (ocp.model.cgrid.path_residuals, on parallel.threads()), what the check on
+        every sample reads: with the clearance 18 ms in NumPy against 4 in C, the pose rows
+        1.2 ms in NumPy against 2 in C."""
         if self.pose_only():
-            return self.residuals(X, F, d2)
+            return self.residuals(X, F, d2, pose)
         return cgrid.path_residuals(X.T, F.T, branch_signs(self.branch), self.params,
                                     self.bounds, d2)
 
@@ -201,11 +203,12 @@ class Problem:
         r = np.array([named[f"tau{j}_max"] for j in (3, 4, 5)])
         return np.where(np.isfinite(r), r, 1.0)
 
-    def value(self, d2: np.ndarray) -> float:
+    def value(self, d2: np.ndarray, Q: np.ndarray | None = None) -> float:
         """The objective's leading term at d2: the criterion's integral [N² m² s], or with a
-        "peak" term the largest |tau_i| / r_i."""
+        "peak" term the largest |tau_i| / r_i; Q: d2's IGM poses if the caller has them."""
         traj = self.traj
-        Q, _ = poses(traj.X, d2, self.branch, self.params)
+        if Q is None:
+            Q, _ = poses(traj.X, d2, self.branch, self.params)
         tau = torques(Q, traj.F, self.params)
         if self.weight("peak"):
             return float(np.abs(tau / self.ratings()[:, None]).max())
@@ -216,8 +219,10 @@ class Problem:
         """SampleConstraints.valid of the statement."""
         return self.per_sample.valid(X, F, d2, pose)
 
-    def check(self, d2: np.ndarray) -> list[Violation]:
-        """Every constraint of the statement on every sample; the groups that fail."""
+    def check(self, d2: np.ndarray, pose: tuple[np.ndarray, np.ndarray] | None = None
+              ) -> list[Violation]:
+        """Every constraint of the statement on every sample; the groups that fail (pose: d2's
+        IGM pose (Q, c4) if the caller has it)."""
         traj = self.traj
         out = []
         lo, hi = self.stroke
@@ -229,7 +234,7 @@ class Problem:
             if v.size and v.max() > rate.bound * (1 + CHECK_TOL):
                 out.append(Violation(rate.name, float(v.max() - rate.bound), rate.unit,
                                      int(np.argmax(v))))
-        r = self.per_sample.residuals_at(traj.X, traj.F, d2)
+        r = self.per_sample.residuals_at(traj.X, traj.F, d2, pose)
         for g in self.per_sample.groups:
             worst = r[g.rows[0]:g.rows[1]].max(axis=0)
             if worst.max() > CHECK_TOL:

@@ -111,7 +111,7 @@ def solve_branches(traj: Trajectory, scenario: Scenario, quiet: bool, prune_marg
                                  "wall_s": guess_s[b] + sol.wall_s, "guess_s": guess_s[b],
                                  "dp_estimate": g.estimate}
         if sol.ok:
-            J = statement(traj, scenario, b).value(sol.d2)
+            J = statement(traj, scenario, b).value(sol.d2, sol.Q)
             entry["objective"] = J
             if J < best_J:
                 best, best_J = sol, J

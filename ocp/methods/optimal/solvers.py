@@ -98,7 +98,7 @@ def solve(prob: Problem, d2_guess: np.ndarray, options: dict[str, Any] | None = 
         status = (f"{out.solver} {out.status}; worst constraint {name} at "
                   f"{traj.describe(min(k, traj.samples - 1))}, violated by {v:.3g}")
         return Solution("ocp", prob.branch, Q, status, False, wall, info)
-    failed = prob.check(d2)
+    failed = prob.check(d2, (Q, c4))
     if failed:
         status = (f"{out.solver} {out.status} but the check on every sample fails: "
                   + "; ".join(prob.describe(v) for v in failed))
