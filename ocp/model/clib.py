@@ -274,7 +274,8 @@ def ipm_solve(start: np.ndarray, vals: np.ndarray, row: np.ndarray, sign: np.nda
     if (vals.shape != (R, w) or x.shape != (n,) or g.shape != (n,) or Ax.shape != (R,)
             or any(a.shape != (S,) for a in (sign, bound, s, z))
             or opt.shape != (lib.headscan_ocp_ipm_nopt(),)
-            or not all(a.dtype == np.float64 and a.flags.c_contiguous for a in arrays)):
+            or not all(a.dtype == np.float64 and a.flags.c_contiguous for a in arrays)
+            or not all(a.dtype == np.intc and a.flags.c_contiguous for a in (start, row))):
         raise ValueError(f"band {H.shape}, rows {vals.shape}, sides {row.shape} or the "
                          f"settings ({opt.size}) do not fit the vectors")
     failure: list[BaseException] = []
@@ -283,6 +284,9 @@ def ipm_solve(start: np.ndarray, vals: np.ndarray, row: np.ndarray, sign: np.nda
     def call(xp, fp, gp, hp) -> int:
         try:
             ft, gt, Ht = evaluate(np.ctypeslib.as_array(xp, (n,)).copy())
+            if np.shape(gt) != (n,) or np.shape(Ht) != (n, w):
+                raise ValueError(f"evaluate returned a gradient {np.shape(gt)} and a Hessian "
+                                 f"band {np.shape(Ht)}, not ({n},) and ({n}, {w})")
             fp[0] = ft
             np.ctypeslib.as_array(gp, (n,))[:] = gt
             np.ctypeslib.as_array(hp, (n * w,))[:] = np.asarray(Ht).ravel()
@@ -300,7 +304,8 @@ def ipm_solve(start: np.ndarray, vals: np.ndarray, row: np.ndarray, sign: np.nda
         raise failure[0]
     if rc < 0:
         raise ValueError(f"headscan_ocp_ipm_solve refused its arguments ({rc}): a row's first "
-                         f"column is outside [0, {n - w}] or no memory")
+                         f"column outside [0, {n - w}], max_iter outside [0, {INT_MAX}), or "
+                         f"no memory")
     return rc, fv.value, int(stats[0]), float(stats[1])
 
 

@@ -410,6 +410,24 @@ def test_the_loop_in_c_reports_what_stopped_it():
     with pytest.raises(RuntimeError, match="failed here"):
         interior._solve(replace(nlp, evaluate=failing), *args)
 
+    def nan_gradient_at_the_second_call() -> interior.BandedNLP:
+        calls = []
+
+        def evaluate(x):
+            f, g, H = nlp.evaluate(x)
+            calls.append(x)
+            return (f + 1e3, np.full_like(g, np.nan), H) if len(calls) == 2 else (f, g, H)
+
+        return replace(nlp, evaluate=evaluate)
+
+    # a trial point with a NaN gradient: the KKT test of Mehrotra's step is NaN, so it does
+    # not pass (Python's max keeps a NaN in first place, where C's fmax would drop it)
+    c, numpy = (impl(nan_gradient_at_the_second_call(), *args)
+                for impl in (interior._solve, interior._solve_numpy))
+    assert (c.status, c.iterations, c.evaluations) == (
+        numpy.status, numpy.iterations, numpy.evaluations)
+    assert numpy.success
+
 
 @pytest.fixture(scope="module")
 def spline_problem():

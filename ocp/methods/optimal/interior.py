@@ -300,7 +300,7 @@ def _solve(nlp: BandedNLP, x0: np.ndarray, tol: float, constr_tol: float, mu0: f
                     strategy == "mehrotra", CORRECTORS], float)
     status, f, it, t_fact = clib.ipm_solve(
         nlp.start, nlp.vals, row, sign, bound, opt, evaluate, x, Ax, s, z, float(f),
-        np.array(g, float), np.array(H, float))
+        np.array(g, float, order="C"), np.array(H, float, order="C"))
     return _result(x, STATUSES[status], it, f, n_eval, t_eval, t_fact, (s, z))
 
 

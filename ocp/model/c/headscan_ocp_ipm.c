@@ -6,6 +6,7 @@
  * iterates as the NumPy statement but for the order of the sums (NumPy adds pairwise, this
  * adds in order): tests/methods/test_interior.py holds the two to each other. Not part of the
  * embeddable library (libheadscan). */
+#include <limits.h>
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -41,6 +42,11 @@ static double seconds(void) {
     return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
 }
 
+/* Python's max(a, b) and min(a, b), NaN included: the first argument unless the second
+ * compares larger (smaller), as the NumPy statement's builtin max and min take them. */
+static double py_max(double a, double b) { return b > a ? b : a; }
+static double py_min(double a, double b) { return b < a ? b : a; }
+
 static double max_abs(int n, const double *v) {
     double m = 0.0;
     int i;
@@ -63,7 +69,7 @@ static Kkt kkt(int n, int kd, int rows, const int *start, const double *vals, in
     double zsum = 0.0, cmax = 0.0;
     int i;
     for (i = 0; i < sides; ++i) zsum += z[i];
-    k.s_d = fmax(opt[IPM_S_MAX], zsum / (sides > 1 ? sides : 1)) / opt[IPM_S_MAX];
+    k.s_d = py_max(opt[IPM_S_MAX], zsum / (sides > 1 ? sides : 1)) / opt[IPM_S_MAX];
     headscan_ocp_ipm_dual_residual(n, kd, rows, start, vals, sides, row, sign, z, g, work, rd);
     k.err_d = max_abs(n, rd) / k.s_d;
     k.err_p = max_abs(sides, rp);
@@ -75,23 +81,32 @@ static Kkt kkt(int n, int kd, int rows, const int *start, const double *vals, in
     return k;
 }
 
-static double kkt_error(Kkt k) { return fmax(fmax(k.err_d, k.err_p), k.comp_max / k.s_d); }
+static double kkt_error(Kkt k) { return py_max(py_max(k.err_d, k.err_p), k.comp_max / k.s_d); }
 
 /* Mantissas multiplied before one log: each is in [0.5, 1), so 32 of them stay above 2^-32. */
 #define LOG_CHUNK 32
 #define LN2 0.69314718055994530941723212145817657
 
-/* sum log s, or NaN where some s <= 0 (the merit is then infinite): s = m 2^e (frexp), and
- * per LOG_CHUNK sides log(prod m) + ln 2 sum e, one log per chunk instead of one per side
- * (a log cost about as much as the rest of an iteration's pass over the sides). It differs
- * from the sum of the logs by the products' rounding, under 1e-14 per chunk. */
-static double log_sum(int sides, const double *s) {
-    double logs = 0.0, prod = 1.0;
+/* sum log s (inf or NaN where some s is), and whether some s <= 0 (the merit is then
+ * infinite): s = m 2^e (frexp), and per LOG_CHUNK sides log(prod m) + ln 2 sum e, one log per
+ * chunk instead of one per side (a log cost about as much as the rest of an iteration's pass
+ * over the sides). It differs from the sum of the logs by the products' rounding, under 1e-14
+ * per chunk. */
+static double log_sum(int sides, const double *s, int *nonpositive) {
+    double logs = 0.0, prod = 1.0, odd = 0.0;
     long exps = 0;
     int i;
+    *nonpositive = 0;
     for (i = 0; i < sides; ++i) {
         int e;
-        if (!(s[i] > 0.0) || isinf(s[i])) return s[i] > 0.0 ? INFINITY : NAN;
+        if (s[i] <= 0.0) {
+            *nonpositive = 1;
+            continue;
+        }
+        if (!isfinite(s[i])) {
+            odd += s[i]; /* inf or NaN: log's value there, and no mantissa */
+            continue;
+        }
         prod *= frexp(s[i], &e);
         exps += e;
         if ((i + 1) % LOG_CHUNK == 0) {
@@ -99,14 +114,14 @@ static double log_sum(int sides, const double *s) {
             prod = 1.0;
         }
     }
-    return logs + log(prod) + (double)exps * LN2;
+    return logs + log(prod) + (double)exps * LN2 + odd;
 }
 
 /* The l1 exact-penalty barrier merit f - mu sum log s + nu r1 (interior._merit), from
  * logs = log_sum(s): the current point's is kept from the step that reached it, so that one
  * pass of logs per trial point is spent, not two per iteration. */
-static double merit(double f, double logs, double r1, double mu, double nu) {
-    return isnan(logs) ? INFINITY : f - mu * logs + nu * r1;
+static double merit(double f, double logs, int nonpositive, double r1, double mu, double nu) {
+    return nonpositive ? INFINITY : f - mu * logs + nu * r1;
 }
 
 static int all_finite(int n, const double *v) {
@@ -126,7 +141,9 @@ int headscan_ocp_ipm_solve(int n, int kd, int rows, const int *start, const doub
                            const double *opt, hs_ipm_evaluate evaluate, double *x, double *Ax,
                            double *s, double *z, double *f, double *g, double *H,
                            double *stats) {
-    const int w = kd + 1, max_iter = (int)opt[IPM_MAX_ITER];
+    const int w = kd + 1;
+    const int max_iter = opt[IPM_MAX_ITER] >= 0.0 && opt[IPM_MAX_ITER] < INT_MAX
+                         ? (int)opt[IPM_MAX_ITER] : 0;
     const int nrefs = (int)opt[IPM_KKT_REFS], correctors = (int)opt[IPM_CORRECTORS];
     const double floor_mu = opt[IPM_FLOOR], tol = opt[IPM_TOL];
     const size_t N = (size_t)n, R = (size_t)rows, S = (size_t)sides, B = N * (size_t)w;
@@ -136,11 +153,13 @@ int headscan_ocp_ipm_solve(int n, int kd, int rows, const int *start, const doub
     double *rd, *dx_a, *dx, *xt, *gt, *rdt, *weight, *work, *Adx_a, *Adx, *rp, *zs, *ds_a, *dz_a;
     double *corr, *ds, *dz, *ts, *st, *zt, *L, *Ht, *spare, *alpha;
     double refs[IPM_MAX_REFS], delta_last = 0.0, nu = 1.0, mu_bar = opt[IPM_MU0];
-    double t_fact = 0.0, ft = 0.0, logs = log_sum(sides, s), logs_t = 0.0;
+    double t_fact = 0.0, ft = 0.0, logs, logs_t = 0.0;
     int free_mode = opt[IPM_FREE] != 0.0, n_refs = 0, status = IPM_MAX_ITERATIONS, it;
+    int bad = 0, bad_t = 0;
     size_t i;
     if (!mem) return IPM_NO_MEMORY;
-    if (nrefs < 1 || nrefs > IPM_MAX_REFS) {
+    if (nrefs < 1 || nrefs > IPM_MAX_REFS || !(opt[IPM_MAX_ITER] >= 0.0)
+        || !(opt[IPM_MAX_ITER] < INT_MAX)) {
         free(mem);
         return IPM_BAD_ARGUMENT;
     }
@@ -149,6 +168,7 @@ int headscan_ocp_ipm_solve(int n, int kd, int rows, const int *start, const doub
     rp = Adx + R, zs = rp + S, ds_a = zs + S, dz_a = ds_a + S, corr = dz_a + S, ds = corr + S;
     dz = ds + S, ts = dz + S, st = ts + S, zt = st + S, L = zt + S, Ht = L + B, spare = Ht + B;
     alpha = spare + N + R + 3 * S;
+    logs = log_sum(sides, s, &bad);
     for (it = 0; it <= max_iter; ++it) {
         Kkt k;
         double mu = 0.0, r1 = 0.0, t0, targets[2], kkt0;
@@ -177,7 +197,7 @@ int headscan_ocp_ipm_solve(int n, int kd, int rows, const int *start, const doub
                 progress = kkt0 <= opt[IPM_KKT_REDUCTION] * refs[j];
             if (!progress) {
                 free_mode = 0;
-                mu_bar = fmax(floor_mu, mu);
+                mu_bar = py_max(floor_mu, mu);
             }
             if (n_refs == nrefs) {
                 memmove(refs, refs + 1, sizeof(double) * (size_t)(nrefs - 1));
@@ -198,7 +218,7 @@ int headscan_ocp_ipm_solve(int n, int kd, int rows, const int *start, const doub
             if (rc <= 0) break;
             if (delta == 0.0)
                 delta = delta_last == 0.0 ? opt[IPM_DELTA_FIRST]
-                                          : fmax(opt[IPM_DELTA_MIN], delta_last / 3);
+                                          : py_max(opt[IPM_DELTA_MIN], delta_last / 3);
             else
                 delta *= delta_last == 0.0 ? 100 : 8;
             if (delta > opt[IPM_DELTA_MAX]) break;
@@ -219,9 +239,9 @@ int headscan_ocp_ipm_solve(int n, int kd, int rows, const int *start, const doub
                 corr[i] = ds_a[i] * dz_a[i];
             }
             mu_aff = sides ? mu_aff / sides : 0.0;
-            targets[kinds] = fmax(floor_mu, mu > 0 ? mu * pow(mu_aff / mu, 3) : 0.0);
+            targets[kinds] = py_max(floor_mu, mu > 0 ? mu * pow(mu_aff / mu, 3) : 0.0);
             corrs[kinds++] = corr;
-            mu_bar = fmax(floor_mu, mu); /* the monotone rule's start if this is rejected */
+            mu_bar = py_max(floor_mu, mu); /* the monotone rule's start if this is rejected */
         } else {
             /* IPOPT's monotone rule: a smaller mu once the barrier problem is solved to
              * kappa_eps mu */
@@ -232,10 +252,11 @@ int headscan_ocp_ipm_solve(int n, int kd, int rows, const int *start, const doub
                     const double d = fabs(s[i] * z[i] - mu_bar);
                     if (d > cdev || isnan(d)) cdev = isnan(cdev) ? cdev : d;
                 }
-                if (!(fmax(fmax(k.err_d, k.err_p), cdev / k.s_d) <= opt[IPM_KAPPA_EPS] * mu_bar))
+                if (!(py_max(py_max(k.err_d, k.err_p), cdev / k.s_d)
+                      <= opt[IPM_KAPPA_EPS] * mu_bar))
                     break;
-                mu_bar = fmax(floor_mu, fmin(opt[IPM_KAPPA_MU] * mu_bar,
-                                             pow(mu_bar, opt[IPM_THETA_MU])));
+                mu_bar = py_max(floor_mu, py_min(opt[IPM_KAPPA_MU] * mu_bar,
+                                                 pow(mu_bar, opt[IPM_THETA_MU])));
             }
         }
         targets[kinds] = mu_bar;
@@ -244,7 +265,7 @@ int headscan_ocp_ipm_solve(int n, int kd, int rows, const int *start, const doub
         for (i = 0; i < S; ++i) r1 += fabs(rp[i]);
         for (kind = 0; kind < kinds && !accepted; ++kind) {
             const int corrected = corrs[kind] != NULL;
-            const double tau = fmax(opt[IPM_TAU_MIN], 1.0 - targets[kind]);
+            const double tau = py_max(opt[IPM_TAU_MIN], 1.0 - targets[kind]);
             const int tries = corrected ? 1 : (int)opt[IPM_BACKTRACKS];
             double phi0, slope = 0.0, zmax = 0.0, dsum = 0.0;
             int t;
@@ -260,8 +281,8 @@ int headscan_ocp_ipm_solve(int n, int kd, int rows, const int *start, const doub
                 if (v > zmax || isnan(v)) zmax = isnan(zmax) ? zmax : v;
                 dsum += ds[i] / s[i];
             }
-            nu = fmax(nu, 1.1 * zmax);
-            phi0 = merit(*f, logs, r1, target, nu);
+            nu = py_max(nu, 1.1 * zmax);
+            phi0 = merit(*f, logs, bad, r1, target, nu);
             for (i = 0; i < N; ++i) slope += g[i] * dx[i];
             slope = slope - target * dsum - nu * r1;
             for (t = 0; t < tries; ++t) {
@@ -278,9 +299,9 @@ int headscan_ocp_ipm_solve(int n, int kd, int rows, const int *start, const doub
                     continue;
                 }
                 /* IPOPT's comparison: equal within the round-off of the merit itself */
-                logs_t = log_sum(sides, st);
-                if (merit(ft, logs_t, (1 - ap) * r1, target, nu)
-                    <= phi0 + opt[IPM_ARMIJO] * ap * fmin(slope, 0.0)
+                logs_t = log_sum(sides, st, &bad_t);
+                if (merit(ft, logs_t, bad_t, (1 - ap) * r1, target, nu)
+                    <= phi0 + opt[IPM_ARMIJO] * ap * py_min(slope, 0.0)
                            + opt[IPM_ROUNDOFF] * fabs(phi0)) {
                     accepted = 1;
                     break;
@@ -313,7 +334,7 @@ int headscan_ocp_ipm_solve(int n, int kd, int rows, const int *start, const doub
         memcpy(g, gt, sizeof(double) * N);
         memcpy(H, Ht, sizeof(double) * B);
         memcpy(s, st, sizeof(double) * S);
-        logs = logs_t;
+        logs = logs_t, bad = bad_t;
         *f = ft;
         for (i = 0; i < R; ++i) Ax[i] = Ax[i] + ap * Adx[i];
         for (i = 0; i < S; ++i) {
@@ -322,7 +343,8 @@ int headscan_ocp_ipm_solve(int n, int kd, int rows, const int *start, const doub
             if (!free_mode) {
                 const double lo = target / (opt[IPM_KAPPA_SIGMA] * s[i]);
                 const double hi = opt[IPM_KAPPA_SIGMA] * target / s[i];
-                z[i] = fmin(fmax(z[i], lo), hi);
+                const double v = z[i] < lo ? lo : z[i]; /* np.clip: a NaN stays */
+                z[i] = v > hi ? hi : v;
             }
         }
     }

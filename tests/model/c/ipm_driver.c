@@ -1,7 +1,7 @@
 /* Random-input driver for the sanitizer build of the interior point's loop
  * (ocp/model/c/headscan_ocp_ipm.c, tests/model/test_clib.py): random banded QPs, convex or not,
- * with two-sided rows, solved in full or cut short, every array on the heap at its exact size
- * so that an access beyond one is reported. Usage: ipm_driver TRIALS SEED; prints the
+ * with one- and two-sided rows, solved in full or cut short, every array on the heap at its
+ * exact size so that an access beyond one is reported. Usage: ipm_driver TRIALS SEED; prints the
  * statuses' counts. */
 #include <stdio.h>
 #include <stdlib.h>
@@ -18,6 +18,13 @@ static int n_var;
 static double *Q, *c;
 
 static double uniform(void) { return (double)rand() / RAND_MAX; }
+
+/* p reallocated to count elements of size bytes (at least one); exits if that fails */
+static void *exact(void *p, int count, size_t size) {
+    void *q = realloc(p, (size_t)(count > 0 ? count : 1) * size);
+    if (!q) exit(3);
+    return q;
+}
 
 /* f = sum Q_i x_i^2 / 2 + c_i x_i, a diagonal band */
 static int evaluate(const double *x, double *f, double *g, double *H) {
@@ -37,11 +44,13 @@ int main(int argc, char **argv) {
     int counts[8] = {0}, t, i, k;
     srand(argc > 2 ? (unsigned)atoi(argv[2]) : 1u);
     for (t = 0; t < trials; ++t) {
-        const int n = 4 + rand() % 30, rows = rand() % 40, sides = 2 * rows;
-        int *start = malloc(sizeof(int) * (rows + 1)), *row = malloc(sizeof(int) * (sides + 1));
+        const int n = 4 + rand() % 30, rows = rand() % 40;
+        int sides = 0; /* each row one side, the other or both */
+        int *start = malloc(sizeof(int) * (rows + 1)), *row = malloc(sizeof(int) * (2 * rows + 1));
         double *vals = malloc(sizeof(double) * (4 * rows + 1));
-        double *sign = malloc(sizeof(double) * (sides + 1)), *bound = malloc(sizeof(double) * (sides + 1));
-        double *s = malloc(sizeof(double) * (sides + 1)), *z = malloc(sizeof(double) * (sides + 1));
+        double *sign = malloc(sizeof(double) * (2 * rows + 1));
+        double *bound = malloc(sizeof(double) * (2 * rows + 1));
+        double *s = malloc(sizeof(double) * (2 * rows + 1)), *z = malloc(sizeof(double) * (2 * rows + 1));
         double *x = malloc(sizeof(double) * n), *Ax = malloc(sizeof(double) * (rows + 1));
         double *g = malloc(sizeof(double) * n), *H = malloc(sizeof(double) * 4 * n);
         double *opt = malloc(sizeof(double) * nopt), f, stats[2];
@@ -67,10 +76,20 @@ int main(int argc, char **argv) {
                 a += vals[4 * k + i] * x[start[k] + i];
             }
             Ax[k] = a;
-            row[2 * k] = row[2 * k + 1] = k;
-            sign[2 * k] = 1.0, bound[2 * k] = -1.0 - uniform();
-            sign[2 * k + 1] = -1.0, bound[2 * k + 1] = -(1.0 + uniform());
+            if (rand() % 3) { /* a lower side */
+                row[sides] = k, sign[sides] = 1.0, bound[sides] = -1.0 - uniform();
+                ++sides;
+            }
+            if (rand() % 3) { /* an upper side */
+                row[sides] = k, sign[sides] = -1.0, bound[sides] = -(1.0 + uniform());
+                ++sides;
+            }
         }
+        /* every array at its exact size now (at least one element), ASan's redzone after it */
+        start = exact(start, rows, sizeof *start), vals = exact(vals, 4 * rows, sizeof *vals);
+        Ax = exact(Ax, rows, sizeof *Ax), row = exact(row, sides, sizeof *row);
+        sign = exact(sign, sides, sizeof *sign), bound = exact(bound, sides, sizeof *bound);
+        s = exact(s, sides, sizeof *s), z = exact(z, sides, sizeof *z);
         for (i = 0; i < sides; ++i) {
             const double v = sign[i] * Ax[row[i]] - bound[i];
             s[i] = v > 0.01 ? v : 0.01;
