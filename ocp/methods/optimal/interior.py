@@ -262,6 +262,32 @@ def _sides(nlp: BandedNLP) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarr
     return row, sign, bound, SLACK_PUSH * np.minimum(1.0, half)
 
 
+class _Timed:
+    """An Evaluate, its calls counted and timed."""
+
+    def __init__(self, evaluate: Evaluate):
+        self.evaluate, self.calls, self.seconds = evaluate, 0, 0.0
+
+    def __call__(self, x: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+        t = time.perf_counter()
+        out = self.evaluate(x)
+        self.seconds += time.perf_counter() - t
+        self.calls += 1
+        return out
+
+
+def _start(nlp: BandedNLP, x0: np.ndarray, sz0: tuple[np.ndarray, np.ndarray] | None,
+           at_x0: tuple[float, np.ndarray, np.ndarray] | None, evaluate: _Timed) -> tuple:
+    """The sides (_sides), x0 and A x0, the slacks and multipliers (copies of sz0, or the cold
+    start's), and f, g, H at x0 (at_x0, or evaluated)."""
+    row, sign, bound, push = _sides(nlp)
+    x = np.array(x0, float)
+    Ax = nlp.rows(x)
+    s, z = ((np.array(sz0[0], float), np.array(sz0[1], float)) if sz0 is not None
+            else initial_slacks(np.maximum(sign * Ax[row] - bound, push)))
+    return row, sign, bound, x, Ax, s, z, at_x0 if at_x0 is not None else evaluate(x)
+
+
 #: headscan_ocp_ipm_solve's statuses, by its return value.
 STATUSES = (CONVERGED, "evaluation not finite", "slacks underflowed", "Newton matrix indefinite",
             "line search failed", "maximum iterations")
@@ -277,22 +303,8 @@ def _solve(nlp: BandedNLP, x0: np.ndarray, tol: float, constr_tol: float, mu0: f
     back into nlp.evaluate. The spline NLP's solve took 0.75 of the statement's time at 3 kg
     (branch [1, 2], 34.0 against 45.2 ms), 0.84 on the default scenario and 0.77 with the
     clearance and ratings (medians of 7, alternated in one process), the same iterations."""
-    t_eval, n_eval = 0.0, 0
-
-    def evaluate(x: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
-        nonlocal t_eval, n_eval
-        t = time.perf_counter()
-        out = nlp.evaluate(x)
-        t_eval += time.perf_counter() - t
-        n_eval += 1
-        return out
-
-    row, sign, bound, push = _sides(nlp)
-    x = np.array(x0, float)
-    Ax = nlp.rows(x)
-    s, z = ((np.array(sz0[0], float), np.array(sz0[1], float)) if sz0 is not None
-            else initial_slacks(np.maximum(sign * Ax[row] - bound, push)))
-    f, g, H = at_x0 if at_x0 is not None else evaluate(x)
+    evaluate = _Timed(nlp.evaluate)
+    row, sign, bound, x, Ax, s, z, (f, g, H) = _start(nlp, x0, sz0, at_x0, evaluate)
     opt = np.array([S_MAX, TAU_MIN, ARMIJO, BACKTRACKS, DELTA_FIRST, DELTA_MIN, DELTA_MAX,
                     ROUNDOFF, KAPPA_EPS, KAPPA_MU, THETA_MU, KKT_REDUCTION, KKT_REFS,
                     KAPPA_SIGMA, tol, constr_tol, mu0,
@@ -301,7 +313,7 @@ def _solve(nlp: BandedNLP, x0: np.ndarray, tol: float, constr_tol: float, mu0: f
     status, f, it, t_fact = clib.ipm_solve(
         nlp.start, nlp.vals, row, sign, bound, opt, evaluate, x, Ax, s, z, float(f),
         np.array(g, float, order="C"), np.array(H, float, order="C"))
-    return _result(x, STATUSES[status], it, f, n_eval, t_eval, t_fact, (s, z))
+    return _result(x, STATUSES[status], it, f, evaluate, t_fact, (s, z))
 
 
 def _solve_numpy(nlp: BandedNLP, x0: np.ndarray, tol: float, constr_tol: float, mu0: float,
@@ -311,25 +323,9 @@ def _solve_numpy(nlp: BandedNLP, x0: np.ndarray, tol: float, constr_tol: float, 
     """_solve's loop stated in NumPy, for the tests to hold the C one to: the same iterates
     but for the order of the sums."""
     floor = mu_min(tol) if mu_floor is None else mu_floor
-    t_eval = t_fact = 0.0
-    n_eval = 0
-
-    def evaluate(x: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
-        nonlocal t_eval, n_eval
-        t = time.perf_counter()
-        out = nlp.evaluate(x)
-        t_eval += time.perf_counter() - t
-        n_eval += 1
-        return out
-
-    row, sign, bound, push = _sides(nlp)
-    x = np.array(x0, float)
-    Ax = nlp.rows(x)
-    if sz0 is not None:
-        s, z = sz0
-    else:
-        s, z = initial_slacks(np.maximum(sign * Ax[row] - bound, push))
-    f, g, H = at_x0 if at_x0 is not None else evaluate(x)
+    t_fact = 0.0
+    evaluate = _Timed(nlp.evaluate)
+    row, sign, bound, x, Ax, s, z, (f, g, H) = _start(nlp, x0, sz0, at_x0, evaluate)
     delta_last, nu, mu_bar = 0.0, 1.0, mu0
     free = strategy == "mehrotra"
     refs: list[float] = []
@@ -338,9 +334,9 @@ def _solve_numpy(nlp: BandedNLP, x0: np.ndarray, tol: float, constr_tol: float, 
         rd, s_d, err_d, err_p, comp_max = _kkt(nlp, g, z, s, rp, row, sign)
         comp = s * z
         if not (np.isfinite(f) and np.all(np.isfinite(rd)) and np.all(np.isfinite(H))):
-            return _result(x, "evaluation not finite", it, f, n_eval, t_eval, t_fact, (s, z))
+            return _result(x, "evaluation not finite", it, f, evaluate, t_fact, (s, z))
         if (err_d <= tol and comp_max <= tol * s_d and err_p <= constr_tol):
-            return _result(x, CONVERGED, it, f, n_eval, t_eval, t_fact, (s, z))
+            return _result(x, CONVERGED, it, f, evaluate, t_fact, (s, z))
         if it == max_iter:
             break
         mu = float(comp.mean()) if z.size else 0.0
@@ -356,11 +352,11 @@ def _solve_numpy(nlp: BandedNLP, x0: np.ndarray, tol: float, constr_tol: float, 
         with np.errstate(over="ignore", divide="ignore"):
             zs = z / s
         if not np.all(np.isfinite(zs)):
-            return _result(x, "slacks underflowed", it, f, n_eval, t_eval, t_fact, (s, z))
+            return _result(x, "slacks underflowed", it, f, evaluate, t_fact, (s, z))
         try:
             factor, delta = _factor(nlp, H, row, zs, delta_last)
         except FloatingPointError:
-            return _result(x, "Newton matrix indefinite", it, f, n_eval, t_eval, t_fact, (s, z))
+            return _result(x, "Newton matrix indefinite", it, f, evaluate, t_fact, (s, z))
         delta_last = delta or delta_last
 
         def direction(target: float, corr: np.ndarray | None, tau: float, correctors: int = 0,
@@ -421,13 +417,13 @@ def _solve_numpy(nlp: BandedNLP, x0: np.ndarray, tol: float, constr_tol: float, 
                 continue
             break
         else:
-            return _result(x, "line search failed", it, f, n_eval, t_eval, t_fact, (s, z))
+            return _result(x, "line search failed", it, f, evaluate, t_fact, (s, z))
         x, f, g, H, s, Ax = xt, ft, gt, Ht, st, Ax + ap * Adx
         # IPOPT's safeguard: z within a factor kappa_sigma of target / s
         z = z + ad * dz
         if not free:
             z = np.clip(z, target / (KAPPA_SIGMA * s), KAPPA_SIGMA * target / s)
-    return _result(x, "maximum iterations", max_iter, f, n_eval, t_eval, t_fact, (s, z))
+    return _result(x, "maximum iterations", max_iter, f, evaluate, t_fact, (s, z))
 
 
 def initial_slacks(s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -443,9 +439,10 @@ def initial_slacks(s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return s + SLACK_SHIFT * float(s @ z) / float(z.sum()), z
 
 
-def _result(x: np.ndarray, status: str, it: int, f: float, n_eval: int, t_eval: float,
-            t_fact: float, sz: tuple[np.ndarray, np.ndarray]) -> Result:
-    return Result(x, status, status == CONVERGED, it, float(f), n_eval, t_eval, t_fact, sz)
+def _result(x: np.ndarray, status: str, it: int, f: float, evaluate: _Timed, t_fact: float,
+            sz: tuple[np.ndarray, np.ndarray]) -> Result:
+    return Result(x, status, status == CONVERGED, it, float(f), evaluate.calls,
+                  evaluate.seconds, t_fact, sz)
 
 
 def _factor(nlp: BandedNLP, H: np.ndarray, row: np.ndarray, zs: np.ndarray,
