@@ -254,6 +254,11 @@ def _bench_section(root: Path) -> list[str]:
               f"point: {r['ocp']['nlp_iterations']}) | "
               f"{ref['wall_s_median'] / r['pointwise']['wall_s_median']:.2f} |"]
              if (ref := r['ocp'].get('ipopt_reference')) else []),
+           *([f"| wall time, OCP with the interior point's loop in NumPy, not C [s] | | "
+              f"{npl['wall_s_median']:.3f} ({npl['nlp_iterations']} iterations; C takes "
+              f"{npl['c_over_numpy']:.2f} of it) | "
+              f"{npl['wall_s_median'] / r['pointwise']['wall_s_median']:.2f} |"]
+             if (npl := r['ocp'].get('numpy_loop')) else []),
            *([f"| wall time, OCP on one thread ({one['meaning']}) [s] | | "
               f"{one['wall_s_median']:.3f} (the same d2: {one['same_d2']}) | "
               f"{r['ratios']['ocp_one_thread_wall_over_pointwise_wall']:.2f} |"]

@@ -26,6 +26,7 @@ from ocp.base.files import write_json
 from ocp.base.progress import Progress
 from ocp.base.scenario import Scenario, load
 from ocp.methods import optimal, pointwise
+from ocp.methods.optimal import interior
 from ocp.methods.solution import measures
 from ocp.task.planner import plan
 
@@ -93,6 +94,8 @@ def pointwise_vs_ocp(scenario: Scenario, repeats: int) -> dict[str, Any]:
     t_fix, _ = timed(lambda: optimal.solve(traj, fixed), repeats)
     with parallel.single_threaded():
         t_one, one = timed(lambda: optimal.solve(traj, scenario), repeats)
+    with interior.numpy_loop():
+        t_np, np_loop = timed(lambda: optimal.solve(traj, scenario), repeats)
     reference = replace(scenario, ocp=replace(scenario.ocp, solver="ipopt"))
     t_ref, ref = timed(lambda: optimal.solve(traj, reference), repeats)
     m_pw, m_ocp = measures(pw, traj, scenario), measures(ocp, traj, scenario)
@@ -124,6 +127,13 @@ def pointwise_vs_ocp(scenario: Scenario, repeats: int) -> dict[str, Any]:
             "phases_s": {k: ocp.info.get(k) for k in ("guess_s", "intervals_s", "transcribe_s",
                                                       "build_s", "solve_s")},
             "breakdown": breakdown(ocp),
+            "numpy_loop": {
+                "meaning": "the same solve with the interior point's loop in NumPy "
+                           "(interior.numpy_loop), not in C",
+                "wall_s_median": median(t_np), "status": np_loop.status,
+                "nlp_iterations": np_loop.info.get("nlp_iterations"),
+                "c_over_numpy": median(t_ocp) / median(t_np),
+                "objective": measures(np_loop, traj, scenario)["objective"]},
             "ipopt_reference": {
                 "wall_s_median": median(t_ref), "status": ref.status,
                 "objective": measures(ref, traj, scenario)["objective"],

@@ -375,7 +375,7 @@ def test_the_loop_in_c_reaches_the_numpy_statements_optimum(n, rows, seed, strat
 
 @pytest.mark.parametrize("overrides", [[], ["robot.payload_mass=3"],
                                        ["limits.head_clearance=0.08", "limits.tau3_max=12.5"]])
-def test_the_loop_in_c_solves_the_spline_nlp_as_the_statement(overrides, monkeypatch):
+def test_the_loop_in_c_solves_the_spline_nlp_as_the_statement(overrides):
     """The spline NLP of the short scenario (the model phase, then the NLP): the same
     iterations and evaluations as the NumPy statement, the same coefficients to 1e-9 m."""
     sc = load("environment.toml", [*SHORT, *overrides])
@@ -383,8 +383,8 @@ def test_the_loop_in_c_solves_the_spline_nlp_as_the_statement(overrides, monkeyp
     guess = initial_guess(prob).d2
     tr = Spline(prob, guess, prob.valid_intervals(guess))
     a = interior.solve(tr.banded(), tr.x0())
-    monkeypatch.setattr(interior, "_solve", interior._solve_numpy)
-    b = interior.solve(tr.banded(), tr.x0())
+    with interior.numpy_loop():
+        b = interior.solve(tr.banded(), tr.x0())
     assert a.success and b.success, (a.status, b.status)
     assert (a.iterations, a.evaluations) == (b.iterations, b.evaluations)
     np.testing.assert_allclose(a.x, b.x, rtol=0, atol=1e-9)
@@ -559,8 +559,8 @@ def test_correctors_lengthen_the_steps_of_a_solve(monkeypatch):
 
     monkeypatch.setattr(interior.clib, "ipm_direction", record)
     # the NumPy statement of the loop, whose Newton systems pass through clib.ipm_direction
-    monkeypatch.setattr(interior, "_solve", interior._solve_numpy)
-    assert interior.solve(tr.banded(), tr.x0()).success
+    with interior.numpy_loop():
+        assert interior.solve(tr.banded(), tr.x0()).success
     monkeypatch.undo()
     plain = [min(real(*a[:-1], 0)[4:]) for a in calls]
     corrected = [min(real(*a)[4:]) for a in calls]

@@ -33,8 +33,9 @@ IPOPT's free-mode 1e-11. ``headscan bench`` times both solvers on the default sc
 
 from __future__ import annotations
 
+import contextlib
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, replace
 from functools import cached_property
 from typing import Any
@@ -181,16 +182,16 @@ def solve(nlp: BandedNLP, x0: np.ndarray, tol: float = 1e-8, constr_tol: float =
     if strategy not in ("mehrotra", "monotone"):
         raise ValueError(f"unknown strategy {strategy!r}")
     if not model_start:
-        return _solve(nlp, x0, tol, constr_tol, mu0, max_iter, strategy)
+        return _loop()(nlp, x0, tol, constr_tol, mu0, max_iter, strategy)
     t = time.perf_counter()
     at_x0 = nlp.evaluate(x0)
     t_model = time.perf_counter() - t
     H_model = nlp.convex_model(x0) if nlp.convex_model is not None else at_x0[2]
     first = model_phase(nlp, x0, at_x0[1], H_model, constr_tol, mu0)
     if first is None or not first.success:
-        out = _solve(nlp, x0, tol, constr_tol, mu0, max_iter, strategy, at_x0=at_x0)
+        out = _loop()(nlp, x0, tol, constr_tol, mu0, max_iter, strategy, at_x0=at_x0)
         return replace(out, evaluations=out.evaluations + 1, evaluate_s=out.evaluate_s + t_model)
-    out = _solve(nlp, first.x, tol, constr_tol, mu0, max_iter, strategy, first.sz)
+    out = _loop()(nlp, first.x, tol, constr_tol, mu0, max_iter, strategy, first.sz)
     return replace(out, iterations=out.iterations + first.iterations,
                    evaluations=out.evaluations + 1, evaluate_s=out.evaluate_s + t_model,
                    factor_s=out.factor_s + first.factor_s + first.evaluate_s)
@@ -221,7 +222,7 @@ def model_phase(nlp: BandedNLP, x0: np.ndarray, g0: np.ndarray, H0: np.ndarray,
         return float(g0 @ d + 0.5 * d @ Hd), g0 + Hd, Hc
 
     quad = replace(nlp, evaluate=model)
-    return _solve(quad, x0, KAPPA_EPS * mu0, constr_tol, mu0, MODEL_ITER, "mehrotra",
+    return _loop()(quad, x0, KAPPA_EPS * mu0, constr_tol, mu0, MODEL_ITER, "mehrotra",
                   mu_floor=mu0)
 
 
@@ -262,6 +263,25 @@ def _sides(nlp: BandedNLP) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarr
     return row, sign, bound, SLACK_PUSH * np.minimum(1.0, half)
 
 
+#: Which loop solve runs: "c" (_solve) or "numpy" (_solve_numpy, within numpy_loop()).
+_LOOP = ["c"]
+
+
+@contextlib.contextmanager
+def numpy_loop() -> Iterator[None]:
+    """Within the block solve runs the NumPy statement of its loop (for the benchmark's
+    comparison of the two and for the tests)."""
+    _LOOP.append("numpy")
+    try:
+        yield
+    finally:
+        _LOOP.pop()
+
+
+def _loop() -> Callable[..., Result]:
+    return _solve_numpy if _LOOP[-1] == "numpy" else _solve
+
+
 class _Timed:
     """An Evaluate, its calls counted and timed."""
 
@@ -300,9 +320,11 @@ def _solve(nlp: BandedNLP, x0: np.ndarray, tol: float, constr_tol: float, mu0: f
     """solve's interior point from x0, and from the slacks and multipliers sz0 if given
     (at_x0: nlp.evaluate(x0) if the caller has it; mu_floor: the least barrier target, by
     default mu_min(tol)): _solve_numpy's loop in C (clib.ipm_solve), f evaluated by a call
-    back into nlp.evaluate. The spline NLP's solve took 0.75 of the statement's time at 3 kg
-    (branch [1, 2], 34.0 against 45.2 ms), 0.84 on the default scenario and 0.77 with the
-    clearance and ratings (medians of 7, alternated in one process), the same iterations."""
+    back into nlp.evaluate. `headscan bench` times the OCP with both loops
+    (pointwise_vs_ocp*.ocp.numpy_loop); the spline NLP's solve alone took 0.75 of the
+    statement's time at 3 kg (branch [1, 2], 34.0 against 45.2 ms), 0.84 on the default
+    scenario and 0.77 with the clearance and ratings (medians of 7, alternated in one process),
+    the same iterations."""
     evaluate = _Timed(nlp.evaluate)
     row, sign, bound, x, Ax, s, z, (f, g, H) = _start(nlp, x0, sz0, at_x0, evaluate)
     opt = np.array([S_MAX, TAU_MIN, ARMIJO, BACKTRACKS, DELTA_FIRST, DELTA_MIN, DELTA_MAX,
