@@ -339,32 +339,44 @@ def test_banded_qp_matches_ipopt(n, rows, seed, strategy):
     assert np.all(Ax >= lo - 1e-9) and np.all(Ax <= hi + 1e-9)
 
 
-@settings(max_examples=40, deadline=None)
+# derandomize: the same cases every run; two floating-point loops that may round a test
+# either way are compared (the stress runs behind the tolerances are in the docstrings)
+@settings(max_examples=40, deadline=None, derandomize=True)
 @given(n=st.integers(5, 30), rows=st.integers(0, 40), seed=st.integers(0, 2**31 - 1),
        strategy=st.sampled_from(["mehrotra", "monotone"]),
-       curvature=st.sampled_from([0.1, 1e-3, -0.05]), max_iter=st.integers(1, 3),
+       curvature=st.sampled_from([0.1, 1e-3, -0.05, -1.0]), max_iter=st.integers(1, 3),
        width=st.sampled_from([1.0, 1e9]))
 def test_the_loop_in_c_takes_the_numpy_statements_steps(n, rows, seed, strategy, curvature,
                                                         max_iter, width):
     """interior._solve (the loop in C, headscan_ocp_ipm_solve) against _solve_numpy on random
-    banded QPs, convex or not (the inertia correction), with rows so wide that the monotone
-    rule's safeguard on z binds or not, over their first iterations: the same
-    status, evaluations and x. The two add their sums in different orders (NumPy pairwise), so
-    over a whole solve a termination test can fall one iteration apart (29 of 3000 random
-    solves): the whole solves are compared below by their optimum (4000 random cases, both
-    tests: no other difference, x within 2.5e-13 over 1-3 iterations)."""
+    banded QPs, convex or not (the inertia correction, from a delta or from the last one), with
+    rows so wide that the monotone rule's safeguard on z binds or not, over their first
+    iterations: the same evaluations and x, and the same status but where the termination test
+    falls at the last iterate allowed. The two add their sums in different orders (NumPy
+    pairwise), so over a whole solve a termination test can fall one iteration apart (29 of
+    3000 random solves): the whole solves are compared below by their optimum (20,000 random
+    cases of this test: one
+    such status, no other difference, x within 5.3e-12; 8000 more with the curvature -1, whose
+    inertia correction runs on from one iteration's delta: none; /work/notes/cvn4.py and
+    cvn5.py in the speed issue's notes)."""
     nlp, x0, *_ = random_qp(n, rows, seed, curvature, width)
     args = (nlp, x0, 1e-10, 1e-9, 1e-3, max_iter, strategy)
     a, b = interior._solve(*args), interior._solve_numpy(*args)
-    assert (a.status, a.iterations, a.evaluations) == (b.status, b.iterations, b.evaluations)
+    assert (a.iterations, a.evaluations) == (b.iterations, b.evaluations)
+    if a.status != b.status:
+        # the termination test at the last iterate allowed, on either side by rounding (1 of
+        # 20,000 random cases, /work/notes/cvn4.py in the speed issue's notes)
+        assert {a.status, b.status} == {"converged", "maximum iterations"}
+        assert a.iterations == max_iter
     np.testing.assert_allclose(a.x, b.x, rtol=0, atol=1e-9 * max(1.0, np.abs(b.x).max()))
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=25, deadline=None, derandomize=True)
 @given(n=st.integers(5, 30), rows=st.integers(0, 40), seed=st.integers(0, 2**31 - 1),
        strategy=st.sampled_from(["mehrotra", "monotone"]))
 def test_the_loop_in_c_reaches_the_numpy_statements_optimum(n, rows, seed, strategy):
-    """Whole solves of random convex banded QPs: both converge, to the same x and f."""
+    """Whole solves of random convex banded QPs: both converge, to the same x and f (about 1000
+    random cases: x within 1.6e-8, /work/notes/cvn2.py in the speed issue's notes)."""
     nlp, x0, *_ = random_qp(n, rows, seed)
     args = (nlp, x0, 1e-10, 1e-9, 1e-3, 500, strategy)
     a, b = interior._solve(*args), interior._solve_numpy(*args)
