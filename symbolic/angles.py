@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cached_property
 from types import SimpleNamespace
 from typing import Any
 
@@ -56,8 +57,10 @@ class Angle:
     def __neg__(self) -> Angle:
         return Angle(tuple((key, -k, c, s) for key, k, c, s in self.terms))
 
+    @cached_property
     def cos_sin(self) -> tuple[Any, Any]:
-        """(cos, sin) of the sum, by the addition formulas."""
+        """(cos, sin) of the sum, by the addition formulas; built once per angle, so that its
+        sin and cos share the products."""
         cs: tuple[Any, Any] | None = None
         for _, k, c, s in self.terms:
             for _ in range(abs(k)):
@@ -83,5 +86,5 @@ def atan2_angle(varying: ca.SX) -> Callable[[Any, Any], Any]:
 def trig(base: SimpleNamespace, varying: ca.SX) -> SimpleNamespace:
     """base (a model.py math namespace on CasADi) with atan2, sin and cos on Angles."""
     return SimpleNamespace(**{**vars(base), "atan2": atan2_angle(varying),
-                              "sin": lambda a: Angle.of(a).cos_sin()[1],
-                              "cos": lambda a: Angle.of(a).cos_sin()[0]})
+                              "sin": lambda a: Angle.of(a).cos_sin[1],
+                              "cos": lambda a: Angle.of(a).cos_sin[0]})

@@ -387,9 +387,7 @@ def stage_fixed(X: np.ndarray, F: np.ndarray, p: np.ndarray, si: float, sj: floa
     X, F = np.ascontiguousarray(X, float), np.ascontiguousarray(F, float)
     p = np.ascontiguousarray(p, float)
     n = _c_int("samples", X.shape[0], 0)
-    if X.shape != (n, 4) or F.shape != (n, 3) or p.size != len(PARAM_NAMES):
-        raise ValueError(f"X {X.shape}, F {F.shape} and p ({p.size}) are not ({n}, 4), "
-                         f"({n}, 3) and ({len(PARAM_NAMES)})")
+    check_samples(X, F, n, p)
     lib = ocp_stage_batch()
     pre = np.empty((n, lib.headscan_ocp_nfixed()))
     rc = lib.headscan_ocp_stage_fixed(n, ptr(X), ptr(F), ptr(p), si, sj, ptr(pre))
@@ -431,11 +429,13 @@ def spline_terms(c: np.ndarray, span: np.ndarray, bw: np.ndarray, w: np.ndarray,
     return f, grad, hess, np.concatenate([part[3] for part in parts])
 
 
-def check_samples(X: np.ndarray, F: np.ndarray, n: int, p: np.ndarray, b: np.ndarray) -> None:
-    """ValueError unless X is (n, 4), F (n, 3), p and b of the generated model's sizes."""
+def check_samples(X: np.ndarray, F: np.ndarray, n: int, p: np.ndarray,
+                  b: np.ndarray | None = None) -> None:
+    """ValueError unless X is (n, 4), F (n, 3), p and b (where given) of the generated model's
+    sizes."""
     if X.shape != (n, 4) or F.shape != (n, 3):
         raise ValueError(f"X {X.shape} and F {F.shape} are not ({n}, 4) and ({n}, 3)")
-    if np.size(p) != len(PARAM_NAMES) or np.size(b) != len(BOUND_NAMES):
+    if np.size(p) != len(PARAM_NAMES) or (b is not None and np.size(b) != len(BOUND_NAMES)):
         raise ValueError(f"p ({np.size(p)}) or b ({np.size(b)}) do not fit the generated model")
 
 

@@ -10,6 +10,8 @@
 #include <stddef.h>
 #include <string.h>
 
+#include "headscan_ocp_band.h"
+
 /* headscan_ocp_band_add_rows for kd = 3, each entry's terms added in the same order (the rows'
  * order, the same zero terms skipped), the ten entries of a window of four band rows held in
  * registers while the rows' starts move forward one column at a time: through memory each row

@@ -1,5 +1,6 @@
 /* The band kernels of headscan_ocp_band.c that the interior point's loop (headscan_ocp_ipm.c)
- * calls; arguments as documented there. Private to the optimiser's library. */
+ * calls; arguments as documented there. headscan_ocp_band.c includes it, so the compiler holds
+ * the two to each other. Private to the optimiser's library. */
 #ifndef HEADSCAN_OCP_BAND_H
 #define HEADSCAN_OCP_BAND_H
 

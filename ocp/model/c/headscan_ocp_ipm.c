@@ -47,11 +47,13 @@ static double seconds(void) {
 static double py_max(double a, double b) { return b > a ? b : a; }
 static double py_min(double a, double b) { return b < a ? b : a; }
 
+/* NumPy's max of m and v: a NaN wins (the statement's np.max and .max()). */
+static double np_max(double m, double v) { return v > m || isnan(v) ? (isnan(m) ? m : v) : m; }
+
 static double max_abs(int n, const double *v) {
     double m = 0.0;
     int i;
-    for (i = 0; i < n; ++i)
-        if (fabs(v[i]) > m || isnan(v[i])) m = isnan(m) ? m : fabs(v[i]);
+    for (i = 0; i < n; ++i) m = np_max(m, fabs(v[i]));
     return m;
 }
 
@@ -73,10 +75,7 @@ static Kkt kkt(int n, int kd, int rows, const int *start, const double *vals, in
     headscan_ocp_ipm_dual_residual(n, kd, rows, start, vals, sides, row, sign, z, g, work, rd);
     k.err_d = max_abs(n, rd) / k.s_d;
     k.err_p = max_abs(sides, rp);
-    for (i = 0; i < sides; ++i) {
-        const double c = s[i] * z[i];
-        if (c > cmax || isnan(c)) cmax = isnan(cmax) ? cmax : c;
-    }
+    for (i = 0; i < sides; ++i) cmax = np_max(cmax, s[i] * z[i]);
     k.comp_max = cmax;
     return k;
 }
@@ -142,14 +141,14 @@ int headscan_ocp_ipm_solve(int n, int kd, int rows, const int *start, const doub
                            double *s, double *z, double *f, double *g, double *H,
                            double *stats) {
     const int w = kd + 1;
-    const int max_iter = opt[IPM_MAX_ITER] >= 0.0 && opt[IPM_MAX_ITER] < INT_MAX
-                         ? (int)opt[IPM_MAX_ITER] : 0;
+    const int max_iter_ok = opt[IPM_MAX_ITER] >= 0.0 && opt[IPM_MAX_ITER] < INT_MAX;
+    const int max_iter = max_iter_ok ? (int)opt[IPM_MAX_ITER] : 0;
     const int nrefs = (int)opt[IPM_KKT_REFS], correctors = (int)opt[IPM_CORRECTORS];
     const double floor_mu = opt[IPM_FLOOR], tol = opt[IPM_TOL];
     const size_t N = (size_t)n, R = (size_t)rows, S = (size_t)sides, B = N * (size_t)w;
     /* n: rd dx_a dx xt gt rdt; rows: weight work Adx_a Adx; sides: rp zs ds_a dz_a corr ds dz
      * ts st zt; band: L Ht; spare: n + rows + 3 sides */
-    double *mem = malloc(sizeof(double) * (6 * N + 4 * R + 10 * S + 2 * B + N + R + 3 * S + 2));
+    double *mem;
     double *rd, *dx_a, *dx, *xt, *gt, *rdt, *weight, *work, *Adx_a, *Adx, *rp, *zs, *ds_a, *dz_a;
     double *corr, *ds, *dz, *ts, *st, *zt, *L, *Ht, *spare, *alpha;
     double refs[IPM_MAX_REFS], delta_last = 0.0, nu = 1.0, mu_bar = opt[IPM_MU0];
@@ -157,12 +156,9 @@ int headscan_ocp_ipm_solve(int n, int kd, int rows, const int *start, const doub
     int free_mode = opt[IPM_FREE] != 0.0, n_refs = 0, status = IPM_MAX_ITERATIONS, it;
     int bad = 0, bad_t = 0;
     size_t i;
+    if (!max_iter_ok || nrefs < 1 || nrefs > IPM_MAX_REFS) return IPM_BAD_ARGUMENT;
+    mem = malloc(sizeof(double) * (6 * N + 4 * R + 10 * S + 2 * B + N + R + 3 * S + 2));
     if (!mem) return IPM_NO_MEMORY;
-    if (nrefs < 1 || nrefs > IPM_MAX_REFS || !(opt[IPM_MAX_ITER] >= 0.0)
-        || !(opt[IPM_MAX_ITER] < INT_MAX)) {
-        free(mem);
-        return IPM_BAD_ARGUMENT;
-    }
     rd = mem, dx_a = rd + N, dx = dx_a + N, xt = dx + N, gt = xt + N, rdt = gt + N;
     weight = rdt + N, work = weight + R, Adx_a = work + R, Adx = Adx_a + R;
     rp = Adx + R, zs = rp + S, ds_a = zs + S, dz_a = ds_a + S, corr = dz_a + S, ds = corr + S;
@@ -248,10 +244,7 @@ int headscan_ocp_ipm_solve(int n, int kd, int rows, const int *start, const doub
             for (;;) {
                 double cdev = 0.0;
                 if (!(mu_bar > floor_mu)) break;
-                for (i = 0; i < S; ++i) {
-                    const double d = fabs(s[i] * z[i] - mu_bar);
-                    if (d > cdev || isnan(d)) cdev = isnan(cdev) ? cdev : d;
-                }
+                for (i = 0; i < S; ++i) cdev = np_max(cdev, fabs(s[i] * z[i] - mu_bar));
                 if (!(py_max(py_max(k.err_d, k.err_p), cdev / k.s_d)
                       <= opt[IPM_KAPPA_EPS] * mu_bar))
                     break;
@@ -277,8 +270,7 @@ int headscan_ocp_ipm_solve(int n, int kd, int rows, const int *start, const doub
             t_fact += seconds() - t0;
             ap = alpha[0], ad = alpha[1];
             for (i = 0; i < S; ++i) {
-                const double v = fabs(z[i] + dz[i]);
-                if (v > zmax || isnan(v)) zmax = isnan(zmax) ? zmax : v;
+                zmax = np_max(zmax, fabs(z[i] + dz[i]));
                 dsum += ds[i] / s[i];
             }
             nu = py_max(nu, 1.1 * zmax);
