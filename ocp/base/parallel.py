@@ -85,11 +85,22 @@ def _in_pool(fn: Callable[[slice], T], s: slice) -> T:
     return fn(s)
 
 
+def edges(n: int) -> list[int]:
+    """The boundaries of chunks(n): [0, ..., n], for C code that splits the samples itself."""
+    return [0, *(s.stop for s in chunks(n))]
+
+
+def threads_here() -> int:
+    """The threads a batch call made in this thread may use: threads(), or 1 on the pool's own
+    threads (a chunk that splits again runs its parts in place)."""
+    return 1 if getattr(_local, "in_pool", False) else threads()
+
+
 def map_chunks(fn: Callable[[slice], T], n: int) -> list[T]:
     """fn on each of chunks(n), in order; the first in the caller's thread, the others on the
-    pool when threads() > 1 (in place when called from the pool)."""
+    pool when threads_here() > 1."""
     parts = chunks(n)
-    if len(parts) == 1 or threads() == 1 or getattr(_local, "in_pool", False):
+    if len(parts) == 1 or threads_here() == 1:
         return [fn(s) for s in parts]
     try:
         futures = [_executor().submit(_in_pool, fn, s) for s in parts[1:]]

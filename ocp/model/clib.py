@@ -144,7 +144,8 @@ def ocp_stage_library() -> Path:
     batch evaluation 10 % faster (2.40 against 2.62 ms at 3 kg, one thread, medians of
     alternated runs), its results the same bit for bit."""
     return build(sources=OCP_SOURCES, headers=OCP_HEADERS,
-                 cflags=("-O2", "-fPIC", "-fno-math-errno", "-fno-semantic-interposition"),
+                 cflags=("-O2", "-fPIC", "-pthread", "-fno-math-errno",
+                         "-fno-semantic-interposition"),
                  name="libheadscan_ocp.so")
 
 
@@ -164,6 +165,9 @@ _OCP_SIGNATURES = {
     "headscan_ocp_spline": (
         _INT, [_INT, _INT, _D, _I, _D, _D, _I, _D, _INT, _D, _D, _D, _DBL, _DBL, _D, _D, _D, _D,
                _D, _D]),
+    "headscan_ocp_spline_chunks": (
+        _INT, [_INT, _I, _INT, _INT, _D, _I, _D, _D, _I, _D, _INT, _D, _D, _D, _DBL, _DBL, _D,
+               _D, _D, _D, _D, _D]),
     "headscan_ocp_nfixed": (_INT, []),
     "headscan_ocp_stage_fixed": (_INT, [_INT, _D, _D, _D, _DBL, _DBL, _D]),
     "headscan_ocp_windows": (
@@ -400,33 +404,29 @@ def spline_terms(c: np.ndarray, span: np.ndarray, bw: np.ndarray, w: np.ndarray,
                  pos: np.ndarray, pv: np.ndarray, nnz: int, X: np.ndarray, F: np.ndarray,
                  p: np.ndarray, si: float, sj: float, pre: np.ndarray
                  ) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
-    """headscan_ocp_spline: the spline NLP's criterion term at coefficients c, as (f, gradient,
-    Hessian nonzeros, the criterion's second d2 derivative per sample): span (n,) int, bw
-    (n, 4), w (n,), pos and pv (n, 10) C-contiguous (ocp.methods.optimal.spline.SplineEvaluator),
-    X (n, 4), F (n, 3), pre = stage_fixed(X, F, p, si, sj). The samples' chunks
-    (ocp.base.parallel) are summed in chunk order."""
+    """headscan_ocp_spline_chunks: the spline NLP's criterion term at coefficients c, as (f,
+    gradient, Hessian nonzeros, the criterion's second d2 derivative per sample): span (n,) int,
+    bw (n, 4), w (n,), pos and pv (n, 10) C-contiguous (ocp.methods.optimal.spline.
+    SplineEvaluator), X (n, 4), F (n, 3), pre = stage_fixed(X, F, p, si, sj). The samples'
+    chunks (ocp.base.parallel) run on threads made in C and are summed in chunk order: the same
+    bits on one thread as on several, about 0.25 ms an evaluation less than a hand-off to
+    Python's pool (1.10 against 1.34 ms at 3 kg on two threads)."""
     c = np.ascontiguousarray(c, float)
-    m = c.size
-    if pre.shape != (span.size, ocp_stage_batch().headscan_ocp_nfixed()):
-        raise ValueError(f"pre {pre.shape} is not stage_fixed's for {span.size} samples")
-
-    def chunk(s: slice) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
-        n = s.stop - s.start
-        terms, d2 = np.empty(3 * n), np.empty(n)
-        f, grad, hess = ctypes.c_double(), np.empty(m), np.empty(nnz)
-        rc = ocp_stage_batch().headscan_ocp_spline(
-            n, m, ptr(c), span[s].ctypes.data_as(_I), ptr(bw[s]), ptr(w[s]),
-            pos[s].ctypes.data_as(_I), ptr(pv[s]), nnz, ptr(X[s]), ptr(F[s]), ptr(p), si, sj,
-            ptr(pre[s]), ptr(terms), ptr(d2), ctypes.byref(f), ptr(grad), ptr(hess))
-        if rc:
-            raise RuntimeError(f"headscan_ocp_spline failed with {rc}")
-        return f.value, grad, hess, terms[2 * n:]
-
-    parts = parallel.map_chunks(chunk, span.size)
-    f, grad, hess, _ = parts[0]
-    for part in parts[1:]:
-        f, grad, hess = f + part[0], grad + part[1], hess + part[2]
-    return f, grad, hess, np.concatenate([part[3] for part in parts])
+    m, n = c.size, span.size
+    if pre.shape != (n, ocp_stage_batch().headscan_ocp_nfixed()):
+        raise ValueError(f"pre {pre.shape} is not stage_fixed's for {n} samples")
+    edges = np.array(parallel.edges(n), dtype=np.intc)
+    chunks = edges.size - 1
+    work = np.empty(4 * n + (chunks - 1) * (m + nnz))
+    f, grad, hess, ddc = ctypes.c_double(), np.empty(m), np.empty(nnz), np.empty(n)
+    rc = ocp_stage_batch().headscan_ocp_spline_chunks(
+        chunks, edges.ctypes.data_as(_I), parallel.threads_here(), m, ptr(c),
+        span.ctypes.data_as(_I), ptr(bw), ptr(w), pos.ctypes.data_as(_I), ptr(pv), nnz, ptr(X),
+        ptr(F), ptr(p), si, sj, ptr(pre), ptr(work), ctypes.byref(f), ptr(grad), ptr(hess),
+        ptr(ddc))
+    if rc:
+        raise RuntimeError(f"headscan_ocp_spline_chunks failed with {rc}")
+    return f.value, grad, hess, ddc
 
 
 def check_samples(X: np.ndarray, F: np.ndarray, n: int, p: np.ndarray,

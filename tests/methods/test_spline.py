@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -147,6 +148,75 @@ def test_split_samples_give_the_unsplit_terms_on_any_thread_count(short_scenario
     assert fa == f
     for a, b in zip((ga, ha, dda, *spans_a), (g, h, dd, *spans), strict=True):
         np.testing.assert_array_equal(a, b)
+
+
+def chunk_by_chunk(ev: SplineEvaluator, c: np.ndarray, edges: list[int]
+                   ) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+    """The criterion term as headscan_ocp_spline on each chunk, summed here in chunk order."""
+    import ctypes
+
+    from ocp.model import clib
+
+    span, bw, w, pos, pv, nnz = ev._c_args
+    lib = clib.ocp_stage_batch()
+    f, grad, hess, ddc = 0.0, np.zeros(c.size), np.zeros(nnz), []
+    for a, b in zip(edges[:-1], edges[1:], strict=True):
+        s = slice(a, b)
+        terms, d2 = np.empty(3 * (b - a)), np.empty(b - a)
+        fk, gk, hk = ctypes.c_double(), np.empty(c.size), np.empty(nnz)
+        rc = lib.headscan_ocp_spline(
+            b - a, c.size, clib.ptr(c), span[s].ctypes.data_as(clib._I), clib.ptr(bw[s]),
+            clib.ptr(w[s]), pos[s].ctypes.data_as(clib._I), clib.ptr(pv[s]), nnz,
+            clib.ptr(ev.X[s]), clib.ptr(ev.F[s]), clib.ptr(ev.p), ev.si, ev.sj,
+            clib.ptr(ev.pre[s]), clib.ptr(terms), clib.ptr(d2), ctypes.byref(fk), clib.ptr(gk),
+            clib.ptr(hk))
+        assert rc == 0
+        if a == 0:
+            f, grad, hess = fk.value, gk, hk
+        else:
+            f, grad, hess = f + fk.value, grad + gk, hess + hk
+        ddc.append(terms[2 * (b - a):])
+    return f, grad, hess, np.concatenate(ddc)
+
+
+@settings(max_examples=20, deadline=None)
+@given(st.integers(0, 2**31), st.integers(1, 6), st.sampled_from(["1", "2"]))
+def test_chunks_on_threads_are_the_chunks_summed_in_order(short_scenario, seed, chunks,
+                                                          threads):
+    """clib.spline_terms splits the samples and sums the chunks in C, on threads made there:
+    bit for bit the chunks called one by one and summed in order, for any split (empty chunks
+    included) and thread count."""
+    from ocp.base import parallel
+    from ocp.model import clib
+
+    rng = np.random.default_rng(seed)
+    traj = plan(short_scenario)
+    ev = SplineEvaluator(statement(traj, short_scenario, (1, 2)), 10)
+    c = rng.uniform(0.2, 1.2, ev.m)
+    edges = [0, *sorted(rng.integers(0, ev.n + 1, chunks - 1).tolist()), ev.n]
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(parallel, "edges", lambda n: edges)
+        mp.setenv(parallel.ENV, threads)
+        got = clib.spline_terms(c, *ev._c_args, ev.X, ev.F, ev.p, ev.si, ev.sj, ev.pre)
+    want = chunk_by_chunk(ev, c, edges)
+    assert got[0] == want[0]
+    for a, b in zip(got[1:], want[1:], strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_chunks_out_of_order_are_refused(short_scenario, monkeypatch):
+    """Edges that do not start at 0 or decrease, or too many chunks: -1, a RuntimeError."""
+    from ocp.base import parallel
+    from ocp.model import clib
+
+    traj = plan(short_scenario)
+    ev = SplineEvaluator(statement(traj, short_scenario, (1, 1)), 10)
+    c = np.full(ev.m, 0.5)
+    n = ev.n
+    for edges in ([1, n], [0, n // 2, n // 3, n], [0, *range(1, 66), n]):
+        monkeypatch.setattr(parallel, "edges", lambda n, e=edges: e)
+        with pytest.raises(RuntimeError, match="spline_chunks failed with -1"):
+            clib.spline_terms(c, *ev._c_args, ev.X, ev.F, ev.p, ev.si, ev.sj, ev.pre)
 
 
 @settings(max_examples=10, deadline=None)

@@ -1,6 +1,7 @@
 /* The spline NLP's criterion term from the CasADi-generated OCP stage function (headscan_ocp.c)
  * over all samples, so the optimiser calls C once per NLP point instead of once per sample. Not part of the
  * embeddable library (libheadscan); compiled together with headscan_ocp.c for the optimiser. */
+#include <pthread.h>
 #include <stddef.h>
 
 typedef long long int hs_casadi_int; /* CasADi's default casadi_int in headscan_ocp.c */
@@ -120,5 +121,95 @@ int headscan_ocp_spline(int n, int m, const double *c, const int *span, const do
         for (a = 0; a < 10; ++a) hess[pos[10 * (size_t)k + a]] += pv[10 * (size_t)k + a] * wdd;
     }
     *f = sum;
+    return 0;
+}
+
+/* Most chunks headscan_ocp_spline_chunks takes (its threads are on the stack). */
+#define HS_MAX_CHUNKS 64
+
+/* One chunk's call of headscan_ocp_spline, for a thread. */
+typedef struct {
+    int n, m, nnz;
+    const double *c, *bw, *w, *pv, *X, *F, *p, *pre;
+    const int *span, *pos;
+    double si, sj, *terms, *d2, f, *grad, *hess;
+    int rc;
+} spline_chunk;
+
+static void *spline_chunk_run(void *arg) {
+    spline_chunk *j = arg;
+    j->rc = headscan_ocp_spline(j->n, j->m, j->c, j->span, j->bw, j->w, j->pos, j->pv, j->nnz,
+                                j->X, j->F, j->p, j->si, j->sj, j->pre, j->terms, j->d2, &j->f,
+                                j->grad, j->hess);
+    return NULL;
+}
+
+/* headscan_ocp_spline over the n samples split into nchunks chunks [edges[i], edges[i + 1])
+ * (edges[0] = 0, edges[nchunks] = n, increasing), summed in chunk order: f, grad (m) and hess
+ * (nnz) are ((chunk 0 + chunk 1) + chunk 2) ..., so the values are the same bit for bit however
+ * many threads run them; ddc (n) gets every sample's c''. With threads > 1 chunks 1 .. nchunks - 1
+ * each run on a thread of their own, created and joined here (none outlives the call; one that
+ * cannot be created runs in the caller's). work: 4 n + (nchunks - 1) (m + nnz) doubles. Returns
+ * 0, -1 for edges out of order or nchunks outside [1, HS_MAX_CHUNKS], or a chunk's error (the
+ * first chunk's first). */
+int headscan_ocp_spline_chunks(int nchunks, const int *edges, int threads, int m,
+                               const double *c, const int *span, const double *bw,
+                               const double *w, const int *pos, const double *pv, int nnz,
+                               const double *X, const double *F, const double *p, double si,
+                               double sj, const double *pre, double *work, double *f,
+                               double *grad, double *hess, double *ddc) {
+    spline_chunk job[HS_MAX_CHUNKS];
+    pthread_t thread[HS_MAX_CHUNKS];
+    int started[HS_MAX_CHUNKS];
+    const size_t size = (size_t)headscan_ocp_nfixed();
+    int i, k, a, n;
+    double *terms, *d2, *parts;
+    if (nchunks < 1 || nchunks > HS_MAX_CHUNKS || edges[0] != 0 || m < 0 || nnz < 0) return -1;
+    for (i = 0; i < nchunks; ++i)
+        if (edges[i + 1] < edges[i]) return -1;
+    n = edges[nchunks];
+    terms = work;
+    d2 = work + 3 * (size_t)n;
+    parts = work + 4 * (size_t)n;
+    for (i = 0; i < nchunks; ++i) {
+        const size_t s = (size_t)edges[i];
+        spline_chunk *j = job + i;
+        j->n = edges[i + 1] - edges[i];
+        j->m = m;
+        j->nnz = nnz;
+        j->c = c;
+        j->span = span + s;
+        j->bw = bw + 4 * s;
+        j->w = w + s;
+        j->pos = pos + 10 * s;
+        j->pv = pv + 10 * s;
+        j->X = X + 4 * s;
+        j->F = F + 3 * s;
+        j->p = p;
+        j->si = si;
+        j->sj = sj;
+        j->pre = pre + size * s;
+        j->terms = terms + 3 * s;
+        j->d2 = d2 + s;
+        j->grad = i ? parts + (size_t)(i - 1) * ((size_t)m + (size_t)nnz) : grad;
+        j->hess = i ? j->grad + m : hess;
+        j->rc = 0;
+        started[i] = i > 0 && threads > 1 &&
+                     pthread_create(thread + i, NULL, spline_chunk_run, j) == 0;
+    }
+    for (i = 0; i < nchunks; ++i)
+        if (!started[i]) spline_chunk_run(job + i);
+    for (i = 1; i < nchunks; ++i)
+        if (started[i]) pthread_join(thread[i], NULL);
+    for (i = 0; i < nchunks; ++i)
+        if (job[i].rc) return job[i].rc;
+    *f = job[0].f;
+    for (i = 1; i < nchunks; ++i) {
+        *f += job[i].f;
+        for (a = 0; a < m; ++a) grad[a] += job[i].grad[a];
+        for (a = 0; a < nnz; ++a) hess[a] += job[i].hess[a];
+    }
+    for (i = 0; i < nchunks; ++i)
+        for (k = 0; k < job[i].n; ++k) ddc[edges[i] + k] = job[i].terms[2 * (size_t)job[i].n + k];
     return 0;
 }
