@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -160,7 +162,7 @@ def chunk_by_chunk(ev: SplineEvaluator, c: np.ndarray, edges: list[int]
     span, bw, w, pos, pv, nnz = ev._c_args
     lib = clib.ocp_stage_batch()
     f, grad, hess, ddc = 0.0, np.zeros(c.size), np.zeros(nnz), []
-    for a, b in zip(edges[:-1], edges[1:], strict=True):
+    for a, b in itertools.pairwise(edges):
         s = slice(a, b)
         terms, d2 = np.empty(3 * (b - a)), np.empty(b - a)
         fk, gk, hk = ctypes.c_double(), np.empty(c.size), np.empty(nnz)
