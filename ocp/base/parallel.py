@@ -3,7 +3,9 @@ the toolkit's thread count.
 
 The C batch functions release the GIL (ctypes does), so their chunks run in parallel. The
 chunks are fixed (CHUNKS, whatever the thread count), so that what a caller sums over them, and
-so every result, is the same bit for bit on one thread as on two.
+so every result, is the same bit for bit on one thread as on two. The one call made at every
+NLP point (clib.spline_terms) takes edges() and threads_here() and runs its chunks on threads
+made in C: a hand-off to this pool and back costs about a quarter of a millisecond here.
 """
 
 from __future__ import annotations
