@@ -14,6 +14,7 @@ import resource
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from statistics import median
 from typing import Any
@@ -27,7 +28,7 @@ from ocp.base.progress import Progress
 from ocp.base.scenario import Scenario, load
 from ocp.methods import optimal, pointwise
 from ocp.methods.optimal import interior
-from ocp.methods.solution import measures
+from ocp.methods.solution import Solution, measures
 from ocp.task.planner import plan
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -45,12 +46,23 @@ COMMITTED = ROOT / "results" / "noload" / "summary.json"
 
 def timed(fn, repeats: int) -> tuple[list[float], Any]:
     """Wall times of ``repeats`` calls and the last result."""
-    times, out = [], None
+    return alternated({"fn": fn}, repeats)["fn"]
+
+
+def alternated(fns: dict[str, Callable[[], Any]], repeats: int
+               ) -> dict[str, tuple[list[float], Any]]:
+    """Wall times of each fn over ``repeats`` rounds that call every fn once, in turn, and its
+    last result: a slow minute of this shared machine slows every fn alike, so that the ratios
+    of their medians compare (timed in blocks, one after another, the constrained case's ratio
+    on the same code measured 2.00 in one run and 2.44 in the next)."""
+    times: dict[str, list[float]] = {k: [] for k in fns}
+    last: dict[str, Any] = {}
     for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return times, out
+        for k, fn in fns.items():
+            t0 = time.perf_counter()
+            last[k] = fn()
+            times[k].append(time.perf_counter() - t0)
+    return {k: (times[k], last.get(k)) for k in fns}
 
 
 def warm_up() -> dict[str, float]:
@@ -87,17 +99,26 @@ def pointwise_vs_ocp(scenario: Scenario, repeats: int) -> dict[str, Any]:
     traj = plan(scenario)
     k0 = best_gain(traj, scenario)
     tuned = replace(scenario, pointwise=replace(scenario.pointwise, k0=k0))
-    t_pw, pw = timed(lambda: pointwise.solve(traj, scenario), repeats)
-    t_pt, pt = timed(lambda: pointwise.solve(traj, tuned), repeats)
-    t_ocp, ocp = timed(lambda: optimal.solve(traj, scenario), repeats)
-    fixed = replace(scenario, ocp=replace(scenario.ocp, branch=ocp.branch))
-    t_fix, _ = timed(lambda: optimal.solve(traj, fixed), repeats)
-    with parallel.single_threaded():
-        t_one, one = timed(lambda: optimal.solve(traj, scenario), repeats)
-    with interior.numpy_loop():
-        t_np, np_loop = timed(lambda: optimal.solve(traj, scenario), repeats)
+    fixed = replace(scenario, ocp=replace(scenario.ocp,
+                                          branch=optimal.solve(traj, scenario).branch))
     reference = replace(scenario, ocp=replace(scenario.ocp, solver="ipopt"))
-    t_ref, ref = timed(lambda: optimal.solve(traj, reference), repeats)
+
+    def one_thread() -> Solution:
+        with parallel.single_threaded():
+            return optimal.solve(traj, scenario)
+
+    def numpy_loop() -> Solution:
+        with interior.numpy_loop():
+            return optimal.solve(traj, scenario)
+
+    runs = alternated({"pw": lambda: pointwise.solve(traj, scenario),
+                       "pt": lambda: pointwise.solve(traj, tuned),
+                       "ocp": lambda: optimal.solve(traj, scenario),
+                       "fix": lambda: optimal.solve(traj, fixed), "one": one_thread,
+                       "np": numpy_loop, "ref": lambda: optimal.solve(traj, reference)}, repeats)
+    (t_pw, pw), (t_pt, pt), (t_ocp, ocp), (t_fix, _) = (runs[k] for k in ("pw", "pt", "ocp",
+                                                                         "fix"))
+    (t_one, one), (t_np, np_loop), (t_ref, ref) = (runs[k] for k in ("one", "np", "ref"))
     m_pw, m_ocp = measures(pw, traj, scenario), measures(ocp, traj, scenario)
     lim = scenario.limits
     bound, _ = lower_bound(traj, scenario)
@@ -215,8 +236,9 @@ def constrained_ratio(scenario: Scenario, env: str, overrides: list[str], repeat
     trajectory, same run: wall-time medians and their ratio."""
     traj = plan(scenario)
     limited = load(env, [*overrides, *CONSTRAINED])
-    t_free, free = timed(lambda: optimal.solve(traj, scenario), repeats)
-    t_lim, lim = timed(lambda: optimal.solve(traj, limited), repeats)
+    runs = alternated({"free": lambda: optimal.solve(traj, scenario),
+                       "limited": lambda: optimal.solve(traj, limited)}, repeats)
+    (t_free, free), (t_lim, lim) = runs["free"], runs["limited"]
     m = measures(lim, traj, limited)
     return {"limits": list(CONSTRAINED), "status": lim.status, "ok": lim.ok,
             "within_limits": m.get("within_limits"), "objective": m.get("objective"),
@@ -482,16 +504,18 @@ def run_all(env: str, overrides: list[str], quick: bool = False, quiet: bool = F
     """Every benchmark section; C-library numbers come from symbolic.cbench when present."""
     scenario = load(env, overrides)
     repeats = 2 if quick else 5
+    # In-process solves, alternated (alternated): cheap, so more rounds than the processes.
+    rounds = 2 if quick else 7
     prog = Progress("bench", 6, unit="sections", quiet=quiet, every=0)
     out: dict[str, Any] = {"machine": machine(), "warm_up": warm_up(),
                            "command": "headscan bench" + (" --quick" if quick else "")}
     prog.update(1)
-    out["pointwise_vs_ocp"] = pointwise_vs_ocp(scenario, repeats)
+    out["pointwise_vs_ocp"] = pointwise_vs_ocp(scenario, rounds)
     payload = load(env, [*overrides, "robot.payload_mass=3"])
-    out["pointwise_vs_ocp_payload_3kg"] = pointwise_vs_ocp(payload, max(1, repeats // 2))
+    out["pointwise_vs_ocp_payload_3kg"] = pointwise_vs_ocp(payload, rounds)
     prog.update(2)
     out["full_head"] = full_head(env, overrides, 1 if quick else 3)
-    out["constrained"] = constrained_ratio(scenario, env, overrides, repeats)
+    out["constrained"] = constrained_ratio(scenario, env, overrides, rounds)
     out["bounds"] = bounds(env, overrides, repeats)
     out["commands"] = commands(env, overrides, 2 if quick else COMMAND_REPEATS)
     prog.update(3)

@@ -58,3 +58,22 @@ def test_the_results_page_lists_every_target(monkeypatch):
     assert len(rows) == len(t)
     assert sum("**no**" in r for r in rows) == sum(not v["met"] for v in t.values())
     json.dumps(t, allow_nan=False)  # strict JSON, as benchmark.json is written
+
+
+def test_alternated_rounds_call_every_function_in_turn(monkeypatch):
+    """Each round calls every fn once, in order; each fn's times are its own calls' (a fake
+    clock that advances by the fn's own duration) and its result the last call's."""
+    calls: list[str] = []
+    clock = [0.0]
+    monkeypatch.setattr(bench.time, "perf_counter", lambda: clock[0])
+
+    def fn(name: str, seconds: float):
+        def call():
+            calls.append(name)
+            clock[0] += seconds
+            return (name, calls.count(name))
+        return call
+
+    out = bench.alternated({"a": fn("a", 1.0), "b": fn("b", 3.0)}, 3)
+    assert calls == ["a", "b"] * 3
+    assert out["a"] == ([1.0] * 3, ("a", 3)) and out["b"] == ([3.0] * 3, ("b", 3))
