@@ -142,9 +142,12 @@ def ocp_stage_library() -> Path:
     (libm's values unchanged, only errno unset) and -fno-semantic-interposition let the
     compiler inline CasADi's casadi_sq, called through the PLT 72 times a sample before: the
     batch evaluation 10 % faster (2.40 against 2.62 ms at 3 kg, one thread, medians of
-    alternated runs), its results the same bit for bit."""
+    alternated runs), its results the same bit for bit; -ffp-contract=off keeps a * b + c two
+    roundings where the target has fused multiply-adds (not x86-64's baseline), so that the
+    stage function on several samples at once (headscan_ocp_at_samples) is the scalar one bit
+    for bit there too."""
     return build(sources=OCP_SOURCES, headers=OCP_HEADERS,
-                 cflags=("-O2", "-fPIC", "-pthread", "-fno-math-errno",
+                 cflags=("-O2", "-fPIC", "-pthread", "-fno-math-errno", "-ffp-contract=off",
                          "-fno-semantic-interposition"),
                  name="libheadscan_ocp.so")
 
@@ -169,6 +172,7 @@ _OCP_SIGNATURES = {
         _INT, [_INT, _I, _INT, _INT, _D, _I, _D, _D, _I, _D, _INT, _D, _D, _D, _DBL, _DBL, _D,
                _D, _D, _D, _D, _D]),
     "headscan_ocp_nfixed": (_INT, []),
+    "headscan_ocp_at_samples": (None, [_INT, ctypes.POINTER(_D), ctypes.POINTER(_D)]),
     "headscan_ocp_stage_fixed": (_INT, [_INT, _D, _D, _D, _DBL, _DBL, _D]),
     "headscan_ocp_windows": (
         _INT, [_INT, _D, _D, _D, _INT, _INT, _D, _D, _D, _D, _DBL, _DBL, _D, _D, _I]),
@@ -398,6 +402,26 @@ def stage_fixed(X: np.ndarray, F: np.ndarray, p: np.ndarray, si: float, sj: floa
     if rc:
         raise RuntimeError(f"headscan_ocp_stage_fixed failed with {rc}")
     return pre
+
+
+def stage_samples(d2: np.ndarray, X: np.ndarray, F: np.ndarray, p: np.ndarray, si: float,
+                  sj: float, pre: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """headscan_ocp_at_samples (generated, symbolic/lanes.py): the criterion and its two d2
+    derivatives (n each) at d2 (n,), X (n, 4), F (n, 3), pre = stage_fixed(X, F, p, si, sj);
+    the tests hold it to the generated headscan_ocp_at, one sample at a time."""
+    d2, X, F = (np.ascontiguousarray(a, float) for a in (d2, X, F))
+    p, pre = np.ascontiguousarray(p, float), np.ascontiguousarray(pre, float)
+    n = _c_int("samples", d2.size, 0)
+    check_samples(X, F, n, p)
+    if pre.shape != (n, ocp_stage_batch().headscan_ocp_nfixed()):
+        raise ValueError(f"pre {pre.shape} is not stage_fixed's for {n} samples")
+    c, dc, ddc = np.empty(n), np.empty(n), np.empty(n)
+    si_, sj_ = ctypes.c_double(si), ctypes.c_double(sj)
+    arg = (_D * 7)(ptr(d2), ptr(X), ptr(F), ptr(p), ctypes.cast(ctypes.byref(si_), _D),
+                   ctypes.cast(ctypes.byref(sj_), _D), ptr(pre))
+    res = (_D * 3)(ptr(c), ptr(dc), ptr(ddc))
+    ocp_stage_batch().headscan_ocp_at_samples(n, arg, res)
+    return c, dc, ddc
 
 
 def spline_terms(c: np.ndarray, span: np.ndarray, bw: np.ndarray, w: np.ndarray,

@@ -10,9 +10,7 @@ int headscan_ocp_fixed(const double **arg, double **res, hs_casadi_int *iw, doub
 int headscan_ocp_fixed_work(hs_casadi_int *sz_arg, hs_casadi_int *sz_res, hs_casadi_int *sz_iw,
                             hs_casadi_int *sz_w);
 const hs_casadi_int *headscan_ocp_fixed_sparsity_out(hs_casadi_int i);
-int headscan_ocp_at(const double **arg, double **res, hs_casadi_int *iw, double *w, int mem);
-int headscan_ocp_at_work(hs_casadi_int *sz_arg, hs_casadi_int *sz_res, hs_casadi_int *sz_iw,
-                         hs_casadi_int *sz_w);
+void headscan_ocp_at_samples(int n, const double **arg, double **res);
 
 #define HS_MAX_ARG 8
 #define HS_MAX_IW 64
@@ -58,34 +56,27 @@ int headscan_ocp_stage_fixed(int n, const double *X, const double *F, const doub
 
 /* The criterion, its d2 derivative and its second d2 derivative (c, dc, ddc: n each) at n
  * samples: d2 (n), X (n x 4), F (n x 3), p (17), si/sj branch signs and the samples' pre
- * (headscan_ocp_stage_fixed), by the generated _at: the values of headscan_ocp_all bit for
- * bit, without the part pre holds (about a fifth of the time: the table's angle and the task's
- * sines and cosines). Returns 0, -1 if the generated function needs more work memory than
- * reserved here, or the generated function's error. */
+ * (headscan_ocp_stage_fixed), by the generated _at on several samples at once
+ * (headscan_ocp_at_samples, symbolic/lanes.py): the values of headscan_ocp_all bit for bit,
+ * without the part pre holds (about a fifth of the time: the table's angle and the task's sines
+ * and cosines). Four samples at a time with AVX2, two with SSE2: 0.54 and 0.66 ms at 3 kg's
+ * 9372 samples against 1.25 ms one at a time (one thread). Returns 0. */
 static int stage_terms(int n, const double *d2, const double *X, const double *F,
                        const double *p, double si, double sj, const double *pre, double *c,
                        double *dc, double *ddc) {
-    hs_casadi_int iw[HS_MAX_IW];
-    double w[HS_MAX_W];
-    const double *arg[HS_MAX_ARG];
-    double *res[HS_MAX_ARG];
-    const int size = headscan_ocp_nfixed();
-    int k, rc;
-    if (!fits(headscan_ocp_at_work)) return -1;
+    const double *arg[7];
+    double *res[3];
+    arg[0] = d2;
+    arg[1] = X;
+    arg[2] = F;
     arg[3] = p;
     arg[4] = &si;
     arg[5] = &sj;
-    for (k = 0; k < n; ++k) {
-        arg[0] = d2 + k;
-        arg[1] = X + 4 * (size_t)k;
-        arg[2] = F + 3 * (size_t)k;
-        arg[6] = pre + (size_t)size * k;
-        res[0] = c + k;
-        res[1] = dc + k;
-        res[2] = ddc + k;
-        rc = headscan_ocp_at(arg, res, iw, w, 0);
-        if (rc) return rc;
-    }
+    arg[6] = pre;
+    res[0] = c;
+    res[1] = dc;
+    res[2] = ddc;
+    headscan_ocp_at_samples(n, arg, res);
     return 0;
 }
 

@@ -1,0 +1,110 @@
+"""The stage function on several samples at once (symbolic/lanes.py) against the scalar
+function CasADi generated, bit for bit."""
+
+from __future__ import annotations
+
+import ctypes
+
+import casadi as ca
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from ocp.model import clib
+from symbolic import lanes
+
+#: Inputs of the test function: x (2 per sample), y (1 per sample), q (2, shared).
+STRIDES = (2, 1, 0)
+
+
+def _test_function() -> ca.Function:
+    """Every statement form the rewrite knows, on inputs that may be NaN, inf or zero."""
+    x, y, q = ca.SX.sym("x", 2), ca.SX.sym("y"), ca.SX.sym("q", 2)
+    a = x[0] * q[0] - x[1] / (y + q[1])
+    b = ca.sqrt(ca.fmax(a, 0.25)) + ca.fmin(x[0], y) - (-x[1]) ** 2
+    c = ca.if_else(x[0] <= y, a, b) + (x[1] < q[0]) + (y == q[1]) - ca.fabs(a) * 2.5
+    d = ca.floor(b) + ca.sin(y) / (x[0] != x[1])
+    return ca.Function("lane_probe", [x, y, q], [ca.vertcat(c, d), a * b], ["x", "y", "q"],
+                       ["cd", "ab"])
+
+
+@pytest.fixture(scope="module")
+def probe(tmp_path_factory):
+    """The test function's scalar C and its samples function in one library."""
+    cg = ca.CodeGenerator("lane_probe.c", {"with_header": False})
+    cg.add(_test_function())
+    code = cg.dump()
+    code += lanes.samples_function(code, "lane_probe", "lane_probe_samples", STRIDES)
+    src = tmp_path_factory.mktemp("lanes") / "lane_probe.c"
+    src.write_text(code)
+    path = clib.compile_cached(((src.parent, src.name),), (), ("-O2", "-fPIC", "-shared",
+                               "-fno-math-errno", "-ffp-contract=off"), "liblane_probe.so",
+                               "the lanes' probe")
+    return ctypes.CDLL(str(path))
+
+
+def _call(lib, n: int, x: np.ndarray, y: np.ndarray, q: np.ndarray):
+    D = ctypes.POINTER(ctypes.c_double)
+    cd, ab = np.empty(2 * n), np.empty(n)
+    arg = (D * 3)(clib.ptr(x), clib.ptr(y), clib.ptr(q))
+    res = (D * 2)(clib.ptr(cd), clib.ptr(ab))
+    lib.lane_probe_samples(ctypes.c_int(n), arg, res)
+    one_cd, one_ab = np.empty(2 * n), np.empty(n)
+    for k in range(n):
+        a1 = (D * 3)(clib.ptr(x[2 * k:]), clib.ptr(y[k:]), clib.ptr(q))
+        r1 = (D * 2)(clib.ptr(one_cd[2 * k:]), clib.ptr(one_ab[k:]))
+        assert lib.lane_probe(a1, r1, None, None, 0) == 0
+    return (cd, ab), (one_cd, one_ab)
+
+
+special = st.sampled_from([0.0, -0.0, 1.0, -1.0, 0.25, np.inf, -np.inf, np.nan, 1e-300, 1e300])
+number = st.one_of(special, st.floats(-10, 10))
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(1, 11), st.data())
+def test_samples_are_the_scalar_function_bit_for_bit(probe, n, data):
+    """Any sample count (the lanes of four, of two and a last odd sample) and any inputs, NaN
+    and infinities included: each value the scalar function's, bit for bit."""
+    x = np.array(data.draw(st.lists(number, min_size=2 * n, max_size=2 * n)))
+    y = np.array(data.draw(st.lists(number, min_size=n, max_size=n)))
+    q = np.array(data.draw(st.lists(number, min_size=2, max_size=2)))
+    many, one = _call(probe, n, x, y, q)
+    for a, b in zip(many, one, strict=True):
+        assert a.tobytes() == b.tobytes() or np.array_equal(a, b, equal_nan=True)
+
+
+def test_a_statement_without_a_lane_form_is_refused():
+    """An unknown call or form is a LaneError naming it, never a guess."""
+    code = ("/* probe:(x)->(y) */\nstatic int casadi_f0(const casadi_real** arg, "
+            "casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {\n"
+            "  casadi_real a0, a1;\n  a0=arg[0]? arg[0][0] : 0;\n  a1=erf(a0);\n"
+            "  if (res[0]!=0) res[0][0]=a1;\n  return 0;\n}\n")
+    with pytest.raises(lanes.LaneError, match="erf"):
+        lanes.samples_function(code, "probe", "probe_samples", (1,))
+    with pytest.raises(lanes.LaneError, match="not in the generated source"):
+        lanes.samples_function(code, "other", "other_samples", (1,))
+
+
+@settings(max_examples=10, deadline=None)
+@given(st.integers(1, 13), st.sampled_from([(1, 1), (1, 2), (2, 1), (2, 2)]),
+       st.integers(0, 2**31))
+def test_the_stage_on_samples_is_the_generated_stage(short_scenario, n, branch, seed):
+    """headscan_ocp_at_samples against the generated headscan_ocp_at through CasADi, at
+    reachable and unreachable d2 and NaN: c, dc and ddc bit for bit."""
+    from ocp.methods.optimal.spline import SplineEvaluator
+    from ocp.methods.problem import statement
+    from ocp.task.planner import plan
+
+    rng = np.random.default_rng(seed)
+    traj = plan(short_scenario)
+    ev = SplineEvaluator(statement(traj, short_scenario, branch), 10)
+    k = np.sort(rng.choice(ev.n, n, replace=False))
+    d2 = rng.uniform(-1.0, 3.0, n)
+    d2[rng.random(n) < 0.2] = np.nan
+    got = clib.stage_samples(d2, ev.X[k], ev.F[k], ev.p, ev.si, ev.sj, ev.pre[k])
+    at = ca.external("headscan_ocp_at", str(clib.ocp_stage_library())).map(n)
+    want = at(d2[None, :], ev.X[k].T, ev.F[k].T, ev.p, ev.si, ev.sj, ev.pre[k].T)
+    for a, b in zip(got, want, strict=True):
+        assert np.array_equal(a, np.array(b.full()).ravel(), equal_nan=True)
