@@ -5,8 +5,10 @@ inputs, constants, + - * /, comparisons and a few libm calls, stores to the outp
 statements over GCC/Clang vector types (``vector_size``) evaluate LANES samples at once, each lane
 by the same IEEE operation on the same operands as the scalar code, so the values are the same
 bit for bit (as long as nothing is contracted to a fused multiply-add: the library is built with
--ffp-contract=off). Calls (sqrt, CasADi's casadi_fmax, ...) stay calls of the same function per
-lane. Any statement of another form is refused at generation time, never guessed at.
+-ffp-contract=off), except which NaN's sign and payload a result carries where two NaNs meet,
+which a compiler may order either way. Calls (sqrt, CasADi's casadi_fmax, ...) stay
+calls of the same function per lane. Any statement of another form, or a load or store outside
+the sizes CasADi's header gives, is refused at generation time, never guessed at.
 
 Per-sample inputs and outputs are read and written at lane l from ``arg[i] + l * stride_i``
 (the samples of a batch stored one after another); the shared ones (the model parameters, the
@@ -44,14 +46,37 @@ class LaneError(ValueError):
     """A statement of the generated function has a form the rewrite does not know."""
 
 
-def function_body(source: str, name: str) -> list[str]:
-    """The statements of CasADi's function ``name`` in its generated C (one per line)."""
-    head = re.search(rf"/\* {re.escape(name)}:\(.*?\*/\nstatic int (casadi_f\d+)\(", source)
+def _sizes(spec: str) -> tuple[int, ...]:
+    """Entries of each argument in CasADi's header list 'd2,X[4],A[2x3],S[4x4,10nz]'."""
+    sizes = []
+    for arg in re.findall(r"\w+(?:\[[^\]]*\])?", spec):
+        shape = re.fullmatch(r"\w+(?:\[(\d+)(?:x(\d+))?(?:,(\d+)nz)?\])?", arg)
+        if shape is None:
+            raise LaneError(f"no size in the argument {arg!r}")
+        rows, cols, nz = shape.groups()
+        sizes.append(int(nz) if nz else int(rows or 1) * int(cols or 1))
+    return tuple(sizes)
+
+
+def function_body(source: str, name: str) -> tuple[list[str], tuple[int, ...], tuple[int, ...]]:
+    """The statements of CasADi's function ``name`` in its generated C (one per line) and the
+    entries of each input and output, from the header CasADi writes above it."""
+    head = re.search(rf"/\* {re.escape(name)}:\((.*?)\)->\((.*?)\) \*/\n"
+                     rf"static int (casadi_f\d+)\(", source)
     if head is None:
         raise LaneError(f"{name} is not in the generated source")
     start = source.index("{", head.end()) + 1
     end = source.index("\n}\n", start)
-    return [s.strip() for s in source[start:end].splitlines() if s.strip()]
+    body = [s.strip() for s in source[start:end].splitlines() if s.strip()]
+    return body, _sizes(head.group(1)), _sizes(head.group(2))
+
+
+def _check_strides(name: str, strides: tuple[int, ...], sizes: tuple[int, ...]) -> None:
+    """LaneError unless every input is shared (0) or one sample's entries apart."""
+    if len(strides) != len(sizes) or any(st not in (0, n) for st, n in zip(strides, sizes,
+                                                                           strict=True)):
+        raise LaneError(f"{name}: strides {strides} do not fit the inputs' sizes {sizes} "
+                        f"(0 for a shared input, else its size)")
 
 
 def lane_function(source: str, name: str, c_name: str, strides: tuple[int, ...],
@@ -59,9 +84,8 @@ def lane_function(source: str, name: str, c_name: str, strides: tuple[int, ...],
     """C of ``c_name``(arg, res): CasADi's ``name`` on ``lanes`` samples at once. strides: the
     doubles between two samples of each input (0: shared by every lane); every output is per
     sample, as many doubles apart as it has entries (out_sizes from the stores)."""
-    body = function_body(source, name)
-    stores = [(int(m.group(1)), int(m.group(2))) for s in body if (m := _STORE.fullmatch(s))]
-    out_sizes = {i: 1 + max(j for k, j in stores if k == i) for i, _ in stores}
+    body, in_sizes, out_sizes = function_body(source, name)
+    _check_strides(name, strides, in_sizes)
     lanes_list = range(lanes)
 
     def per_lane(expr: str) -> str:
@@ -73,8 +97,8 @@ def lane_function(source: str, name: str, c_name: str, strides: tuple[int, ...],
             out.append(f"  hs_lanes{lanes} {m.group(1)};")
         elif m := _LOAD.fullmatch(s):
             v, i, j = m.group(1), int(m.group(2)), int(m.group(3))
-            if i >= len(strides):
-                raise LaneError(f"{name}: input {i} has no stride: {s}")
+            if i >= len(in_sizes) or j >= in_sizes[i]:
+                raise LaneError(f"{name}: a load outside the inputs: {s}")
             stride = strides[i]
             out.append(f"  {v}=(hs_lanes{lanes})" + per_lane(f"arg[{i}][{{l}}*{stride}+{j}]"))
         elif m := _CONST.fullmatch(s):
@@ -100,6 +124,8 @@ def lane_function(source: str, name: str, c_name: str, strides: tuple[int, ...],
             out.append(f"  {v}=(hs_lanes{lanes})" + per_lane(f"{fn}({args})"))
         elif m := _STORE.fullmatch(s):
             i, j, v = int(m.group(1)), int(m.group(2)), m.group(3)
+            if i >= len(out_sizes) or j >= out_sizes[i]:
+                raise LaneError(f"{name}: a store outside the outputs: {s}")
             out.append("  " + " ".join(f"res[{i}][{lane * out_sizes[i] + j}]={v}[{lane}];"
                                        for lane in lanes_list))
         elif s == "return 0;":
@@ -122,9 +148,8 @@ def samples_function(source: str, name: str, c_name: str, strides: tuple[int, ..
     time where the processor has AVX2 (x86), then two (SSE2 on x86-64; any GCC/Clang target's
     vectors elsewhere); a last odd sample runs in both lanes of a copy, so that every value
     comes from the same statements."""
-    body = function_body(source, name)
-    stores = [(int(m.group(1)), int(m.group(2))) for s in body if (m := _STORE.fullmatch(s))]
-    sizes = [1 + max(j for k, j in stores if k == i) for i in sorted({i for i, _ in stores})]
+    _, in_sizes, sizes = function_body(source, name)
+    _check_strides(name, strides, in_sizes)
     n_in, n_out = len(strides), len(sizes)
     per = [i for i, st in enumerate(strides) if st]
     lanes2, lanes4 = f"{c_name}_lanes2", f"{c_name}_lanes4"
@@ -136,20 +161,26 @@ def samples_function(source: str, name: str, c_name: str, strides: tuple[int, ..
 
     pad_in = sum(2 * strides[i] for i in per)
     lines = [
+        "#if defined(__i386__) && !defined(__SSE2_MATH__)",
+        "#error the scalar code's x87 excess precision would differ from the lanes': build "
+        "with -msse2 -mfpmath=sse",
+        "#endif",
         lane_types((2, 4)).rstrip("\n"),
         lane_function(source, name, lanes2, strides, 2).rstrip("\n"),
-        "#if defined(__x86_64__) || defined(__i386__)",
+        "#if defined(__x86_64__)",
         lane_function(source, name, lanes4, strides, 4,
                       '__attribute__((target("avx2"))) ').rstrip("\n"),
         "#endif",
-        f"/* {name} at n samples (symbolic/lanes.py): the values of {name} bit for bit. */",
+        f"/* {name} at n samples (symbolic/lanes.py): the values of {name} bit for bit. Every "
+        f"arg[i] and res[i] non-NULL (no input read as 0 or output skipped, as {name} "
+        f"allows). */",
         f"void {c_name}(int n, const double **arg, double **res) {{",
         f"  const double *a[{n_in}];",
         f"  double *r[{n_out}];",
         f"  double in[{pad_in}], out[{2 * sum(sizes)}];",
         "  long k = 0;",
         "  int j;",
-        "#if defined(__x86_64__) || defined(__i386__)",
+        "#if defined(__x86_64__)",
         '  if (__builtin_cpu_supports("avx2"))',
         "    for (; k + 4 <= n; k += 4) {",
         *at("k", "      "),

@@ -169,7 +169,7 @@ _OCP_SIGNATURES = {
         _INT, [_INT, _INT, _D, _I, _D, _D, _I, _D, _INT, _D, _D, _D, _DBL, _DBL, _D, _D, _D, _D,
                _D, _D]),
     "headscan_ocp_spline_chunks": (
-        _INT, [_INT, _I, _INT, _INT, _D, _I, _D, _D, _I, _D, _INT, _D, _D, _D, _DBL, _DBL, _D,
+        _INT, [_INT, _INT, _I, _INT, _INT, _D, _I, _D, _D, _I, _D, _INT, _D, _D, _D, _DBL, _DBL, _D,
                _D, _D, _D, _D, _D]),
     "headscan_ocp_nfixed": (_INT, []),
     "headscan_ocp_at_samples": (None, [_INT, ctypes.POINTER(_D), ctypes.POINTER(_D)]),
@@ -444,7 +444,7 @@ def spline_terms(c: np.ndarray, span: np.ndarray, bw: np.ndarray, w: np.ndarray,
     work = np.empty(4 * n + (chunks - 1) * (m + nnz))
     f, grad, hess, ddc = ctypes.c_double(), np.empty(m), np.empty(nnz), np.empty(n)
     rc = ocp_stage_batch().headscan_ocp_spline_chunks(
-        chunks, edges.ctypes.data_as(_I), parallel.threads_here(), m, ptr(c),
+        n, chunks, edges.ctypes.data_as(_I), parallel.threads_here(), m, ptr(c),
         span.ctypes.data_as(_I), ptr(bw), ptr(w), pos.ctypes.data_as(_I), ptr(pv), nnz, ptr(X),
         ptr(F), ptr(p), si, sj, ptr(pre), ptr(work), ctypes.byref(f), ptr(grad), ptr(hess),
         ptr(ddc))

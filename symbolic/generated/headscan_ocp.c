@@ -3206,6 +3206,9 @@ CASADI_SYMBOL_EXPORT int headscan_ocp_at_work_bytes(casadi_int *sz_arg, casadi_i
 }
 
 
+#if defined(__i386__) && !defined(__SSE2_MATH__)
+#error the scalar code's x87 excess precision would differ from the lanes': build with -msse2 -mfpmath=sse
+#endif
 typedef double hs_lanes2 __attribute__((vector_size(16)));
 typedef double hs_lanes4 __attribute__((vector_size(32)));
 static void headscan_ocp_at_samples_lanes2(const double **arg, double **res) {
@@ -3676,7 +3679,7 @@ static void headscan_ocp_at_samples_lanes2(const double **arg, double **res) {
   a43=(-a43);
   res[2][0]=a43[0]; res[2][1]=a43[1];
 }
-#if defined(__x86_64__) || defined(__i386__)
+#if defined(__x86_64__)
 static __attribute__((target("avx2"))) void headscan_ocp_at_samples_lanes4(const double **arg, double **res) {
   hs_lanes4 a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   hs_lanes4 a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -4146,14 +4149,14 @@ static __attribute__((target("avx2"))) void headscan_ocp_at_samples_lanes4(const
   res[2][0]=a43[0]; res[2][1]=a43[1]; res[2][2]=a43[2]; res[2][3]=a43[3];
 }
 #endif
-/* headscan_ocp_at at n samples (symbolic/lanes.py): the values of headscan_ocp_at bit for bit. */
+/* headscan_ocp_at at n samples (symbolic/lanes.py): the values of headscan_ocp_at bit for bit. Every arg[i] and res[i] non-NULL (no input read as 0 or output skipped, as headscan_ocp_at allows). */
 void headscan_ocp_at_samples(int n, const double **arg, double **res) {
   const double *a[7];
   double *r[3];
   double in[44], out[6];
   long k = 0;
   int j;
-#if defined(__x86_64__) || defined(__i386__)
+#if defined(__x86_64__)
   if (__builtin_cpu_supports("avx2"))
     for (; k + 4 <= n; k += 4) {
       a[0] = arg[0] + k * 1;

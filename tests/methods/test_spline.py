@@ -207,7 +207,8 @@ def test_chunks_on_threads_are_the_chunks_summed_in_order(short_scenario, seed, 
 
 
 def test_chunks_out_of_order_are_refused(short_scenario, monkeypatch):
-    """Edges that do not start at 0 or decrease, or too many chunks: -1, a RuntimeError."""
+    """Edges that do not start at 0, decrease or do not end at the samples' count, or too many
+    chunks: -1, a RuntimeError."""
     from ocp.base import parallel
     from ocp.model import clib
 
@@ -215,7 +216,7 @@ def test_chunks_out_of_order_are_refused(short_scenario, monkeypatch):
     ev = SplineEvaluator(statement(traj, short_scenario, (1, 1)), 10)
     c = np.full(ev.m, 0.5)
     n = ev.n
-    for edges in ([1, n], [0, n // 2, n // 3, n], [0, *range(1, 66), n]):
+    for edges in ([1, n], [0, n // 2, n // 3, n], [0, *range(1, 66), n], [0, n // 2, n + 1]):
         monkeypatch.setattr(parallel, "edges", lambda n, e=edges: e)
         with pytest.raises(RuntimeError, match="spline_chunks failed with -1"):
             clib.spline_terms(c, *ev._c_args, ev.X, ev.F, ev.p, ev.si, ev.sj, ev.pre)

@@ -19,14 +19,20 @@ STRIDES = (2, 1, 0)
 
 
 def _test_function() -> ca.Function:
-    """Every statement form the rewrite knows, on inputs that may be NaN, inf or zero."""
+    """The statement forms CasADi writes here (loads, constants, + - * / with constant
+    operands, negation, squares, comparisons, logic, selection, calls of one and two
+    arguments; CasADi writes no plain copy for it), on inputs that may be NaN, infinite or
+    signed zeros."""
     x, y, q = ca.SX.sym("x", 2), ca.SX.sym("y"), ca.SX.sym("q", 2)
     a = x[0] * q[0] - x[1] / (y + q[1])
-    b = ca.sqrt(ca.fmax(a, 0.25)) + ca.fmin(x[0], y) - (-x[1]) ** 2
+    b = ca.sqrt(ca.fmax(a, 0.25)) + ca.fmin(x[0], y) - (-x[1]) ** 2 + 2.5 * y - 1.0 / a
     c = ca.if_else(x[0] <= y, a, b) + (x[1] < q[0]) + (y == q[1]) - ca.fabs(a) * 2.5
-    d = ca.floor(b) + ca.sin(y) / (x[0] != x[1])
-    return ca.Function("lane_probe", [x, y, q], [ca.vertcat(c, d), a * b], ["x", "y", "q"],
-                       ["cd", "ab"])
+    d = ca.floor(b) + ca.sin(y) / (x[0] != x[1]) + ca.atan2(a, y)
+    e = ca.logic_and(a < b, y <= q[0]) + ca.logic_or(x[0] == 0, ca.logic_not(y < 0)) - a
+    # and products and quotients of the inputs as outputs, which carry a signed zero through
+    f = ca.vertcat(e, -y, x[0], x[0] * q[0], 2.5 * y, x[1] / q[1])
+    return ca.Function("lane_probe", [x, y, q], [ca.vertcat(c, d), a * b, f], ["x", "y", "q"],
+                       ["cd", "ab", "e"])
 
 
 @pytest.fixture(scope="module")
@@ -45,17 +51,26 @@ def probe(tmp_path_factory):
 
 
 def _call(lib, n: int, x: np.ndarray, y: np.ndarray, q: np.ndarray):
+    """The outputs of lane_probe_samples at n samples, and of lane_probe one sample at a time."""
     D = ctypes.POINTER(ctypes.c_double)
-    cd, ab = np.empty(2 * n), np.empty(n)
+    sizes = (2, 1, 6)
+    many = [np.empty(k * n) for k in sizes]
+    one = [np.empty(k * n) for k in sizes]
     arg = (D * 3)(clib.ptr(x), clib.ptr(y), clib.ptr(q))
-    res = (D * 2)(clib.ptr(cd), clib.ptr(ab))
-    lib.lane_probe_samples(ctypes.c_int(n), arg, res)
-    one_cd, one_ab = np.empty(2 * n), np.empty(n)
+    lib.lane_probe_samples(ctypes.c_int(n), arg, (D * 3)(*(clib.ptr(o) for o in many)))
     for k in range(n):
         a1 = (D * 3)(clib.ptr(x[2 * k:]), clib.ptr(y[k:]), clib.ptr(q))
-        r1 = (D * 2)(clib.ptr(one_cd[2 * k:]), clib.ptr(one_ab[k:]))
+        r1 = (D * 3)(*(clib.ptr(o[size * k:]) for o, size in zip(one, sizes, strict=True)))
         assert lib.lane_probe(a1, r1, None, None, 0) == 0
-    return (cd, ab), (one_cd, one_ab)
+    return many, one
+
+
+def same_bits(a: np.ndarray, b: np.ndarray) -> bool:
+    """Equal bit for bit, signed zeros told apart; a NaN matches any NaN (which one's sign and
+    payload a result carries where two NaNs meet is the compiler's choice, symbolic/lanes.py)."""
+    nan = np.isnan(a) & np.isnan(b)
+    return bool(np.array_equal(a.view(np.uint64)[~nan], b.view(np.uint64)[~nan])
+                and np.array_equal(np.isnan(a), np.isnan(b)))
 
 
 special = st.sampled_from([0.0, -0.0, 1.0, -1.0, 0.25, np.inf, -np.inf, np.nan, 1e-300, 1e300])
@@ -65,14 +80,14 @@ number = st.one_of(special, st.floats(-10, 10))
 @settings(max_examples=60, deadline=None)
 @given(st.integers(1, 11), st.data())
 def test_samples_are_the_scalar_function_bit_for_bit(probe, n, data):
-    """Any sample count (the lanes of four, of two and a last odd sample) and any inputs, NaN
-    and infinities included: each value the scalar function's, bit for bit."""
+    """Any sample count (the lanes of four, of two and a last odd sample) and any inputs, NaN,
+    infinities and signed zeros included: each value the scalar function's, bit for bit."""
     x = np.array(data.draw(st.lists(number, min_size=2 * n, max_size=2 * n)))
     y = np.array(data.draw(st.lists(number, min_size=n, max_size=n)))
     q = np.array(data.draw(st.lists(number, min_size=2, max_size=2)))
     many, one = _call(probe, n, x, y, q)
     for a, b in zip(many, one, strict=True):
-        assert a.tobytes() == b.tobytes() or np.array_equal(a, b, equal_nan=True)
+        assert same_bits(a, b)
 
 
 def test_a_statement_without_a_lane_form_is_refused():
@@ -85,6 +100,11 @@ def test_a_statement_without_a_lane_form_is_refused():
         lanes.samples_function(code, "probe", "probe_samples", (1,))
     with pytest.raises(lanes.LaneError, match="not in the generated source"):
         lanes.samples_function(code, "other", "other_samples", (1,))
+    outside = code.replace("a1=erf(a0);", "a1=arg[0]? arg[0][1] : 0;")
+    with pytest.raises(lanes.LaneError, match="a load outside the inputs"):
+        lanes.samples_function(outside, "probe", "probe_samples", (1,))
+    with pytest.raises(lanes.LaneError, match="strides"):
+        lanes.samples_function(outside, "probe", "probe_samples", (2,))
 
 
 @settings(max_examples=10, deadline=None)
@@ -107,4 +127,4 @@ def test_the_stage_on_samples_is_the_generated_stage(short_scenario, n, branch, 
     at = ca.external("headscan_ocp_at", str(clib.ocp_stage_library())).map(n)
     want = at(d2[None, :], ev.X[k].T, ev.F[k].T, ev.p, ev.si, ev.sj, ev.pre[k].T)
     for a, b in zip(got, want, strict=True):
-        assert np.array_equal(a, np.array(b.full()).ravel(), equal_nan=True)
+        assert same_bits(a, np.array(b.full()).ravel())

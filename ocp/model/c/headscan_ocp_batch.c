@@ -138,12 +138,13 @@ static void *spline_chunk_run(void *arg) {
 /* headscan_ocp_spline over the n samples split into nchunks chunks [edges[i], edges[i + 1])
  * (edges[0] = 0, edges[nchunks] = n, increasing), summed in chunk order: f, grad (m) and hess
  * (nnz) are ((chunk 0 + chunk 1) + chunk 2) ..., so the values are the same bit for bit however
- * many threads run them; ddc (n) gets every sample's c''. With threads > 1 chunks 1 .. nchunks - 1
- * each run on a thread of their own, created and joined here (none outlives the call; one that
- * cannot be created runs in the caller's). work: 4 n + (nchunks - 1) (m + nnz) doubles. Returns
- * 0, -1 for edges out of order or nchunks outside [1, HS_MAX_CHUNKS], or a chunk's error (the
- * first chunk's first). */
-int headscan_ocp_spline_chunks(int nchunks, const int *edges, int threads, int m,
+ * many threads run them; ddc (n) gets every sample's c''. With threads > 1 (on or off: the
+ * caller's chunks set how many) chunks 1 .. nchunks - 1 each run on a thread of their own,
+ * created and joined here (none outlives the call; one that cannot be created runs in the
+ * caller's). work: 4 n + (nchunks - 1) (m + nnz) doubles. Returns 0, -1 for edges out of order
+ * or not ending at n, or nchunks outside [1, HS_MAX_CHUNKS], or a chunk's error (the first
+ * chunk's first). */
+int headscan_ocp_spline_chunks(int n, int nchunks, const int *edges, int threads, int m,
                                const double *c, const int *span, const double *bw,
                                const double *w, const int *pos, const double *pv, int nnz,
                                const double *X, const double *F, const double *p, double si,
@@ -153,12 +154,12 @@ int headscan_ocp_spline_chunks(int nchunks, const int *edges, int threads, int m
     pthread_t thread[HS_MAX_CHUNKS];
     int started[HS_MAX_CHUNKS];
     const size_t size = (size_t)headscan_ocp_nfixed();
-    int i, k, a, n;
+    int i, k, a;
     double *terms, *d2, *parts;
-    if (nchunks < 1 || nchunks > HS_MAX_CHUNKS || edges[0] != 0 || m < 0 || nnz < 0) return -1;
+    if (nchunks < 1 || nchunks > HS_MAX_CHUNKS || m < 0 || nnz < 0) return -1;
+    if (edges[0] != 0 || edges[nchunks] != n) return -1;
     for (i = 0; i < nchunks; ++i)
         if (edges[i + 1] < edges[i]) return -1;
-    n = edges[nchunks];
     terms = work;
     d2 = work + 3 * (size_t)n;
     parts = work + 4 * (size_t)n;
