@@ -79,13 +79,12 @@ def _check_strides(name: str, strides: tuple[int, ...], sizes: tuple[int, ...]) 
                         f"(0 for a shared input, else its size)")
 
 
-def lane_function(source: str, name: str, c_name: str, strides: tuple[int, ...],
-                  lanes: int, attributes: str = "") -> str:
-    """C of ``c_name``(arg, res): CasADi's ``name`` on ``lanes`` samples at once. strides: the
-    doubles between two samples of each input (0: shared by every lane); every output is per
-    sample, as many doubles apart as it has entries (out_sizes from the stores)."""
-    body, in_sizes, out_sizes = function_body(source, name)
-    _check_strides(name, strides, in_sizes)
+def lane_function(name: str, parsed: tuple[list[str], tuple[int, ...], tuple[int, ...]],
+                  c_name: str, strides: tuple[int, ...], lanes: int, attributes: str = "") -> str:
+    """C of ``c_name``(arg, res): CasADi's ``name`` (parsed: its function_body) on ``lanes``
+    samples at once. strides: the doubles between two samples of each input (0: shared by
+    every lane); every output is per sample, as many doubles apart as it has entries."""
+    body, in_sizes, out_sizes = parsed
     lanes_list = range(lanes)
 
     def per_lane(expr: str) -> str:
@@ -148,7 +147,8 @@ def samples_function(source: str, name: str, c_name: str, strides: tuple[int, ..
     time where the processor has AVX2 (x86), then two (SSE2 on x86-64; any GCC/Clang target's
     vectors elsewhere); a last odd sample runs in both lanes of a copy, so that every value
     comes from the same statements."""
-    _, in_sizes, sizes = function_body(source, name)
+    parsed = function_body(source, name)
+    _, in_sizes, sizes = parsed
     _check_strides(name, strides, in_sizes)
     n_in, n_out = len(strides), len(sizes)
     per = [i for i, st in enumerate(strides) if st]
@@ -166,9 +166,9 @@ def samples_function(source: str, name: str, c_name: str, strides: tuple[int, ..
         "with -msse2 -mfpmath=sse",
         "#endif",
         lane_types((2, 4)).rstrip("\n"),
-        lane_function(source, name, lanes2, strides, 2).rstrip("\n"),
+        lane_function(name, parsed, lanes2, strides, 2).rstrip("\n"),
         "#if defined(__x86_64__)",
-        lane_function(source, name, lanes4, strides, 4,
+        lane_function(name, parsed, lanes4, strides, 4,
                       '__attribute__((target("avx2"))) ').rstrip("\n"),
         "#endif",
         f"/* {name} at n samples (symbolic/lanes.py): the values of {name} bit for bit. Every "

@@ -413,8 +413,7 @@ def stage_samples(d2: np.ndarray, X: np.ndarray, F: np.ndarray, p: np.ndarray, s
     p, pre = np.ascontiguousarray(p, float), np.ascontiguousarray(pre, float)
     n = _c_int("samples", d2.size, 0)
     check_samples(X, F, n, p)
-    if pre.shape != (n, ocp_stage_batch().headscan_ocp_nfixed()):
-        raise ValueError(f"pre {pre.shape} is not stage_fixed's for {n} samples")
+    check_pre(pre, n)
     c, dc, ddc = np.empty(n), np.empty(n), np.empty(n)
     si_, sj_ = ctypes.c_double(si), ctypes.c_double(sj)
     arg = (_D * 7)(ptr(d2), ptr(X), ptr(F), ptr(p), ctypes.cast(ctypes.byref(si_), _D),
@@ -437,8 +436,7 @@ def spline_terms(c: np.ndarray, span: np.ndarray, bw: np.ndarray, w: np.ndarray,
     Python's pool (1.10 against 1.34 ms at 3 kg on two threads)."""
     c = np.ascontiguousarray(c, float)
     m, n = c.size, span.size
-    if pre.shape != (n, ocp_stage_batch().headscan_ocp_nfixed()):
-        raise ValueError(f"pre {pre.shape} is not stage_fixed's for {n} samples")
+    check_pre(pre, n)
     edges = np.array(parallel.edges(n), dtype=np.intc)
     chunks = edges.size - 1
     work = np.empty(4 * n + (chunks - 1) * (m + nnz))
@@ -451,6 +449,12 @@ def spline_terms(c: np.ndarray, span: np.ndarray, bw: np.ndarray, w: np.ndarray,
     if rc:
         raise RuntimeError(f"headscan_ocp_spline_chunks failed with {rc}")
     return f.value, grad, hess, ddc
+
+
+def check_pre(pre: np.ndarray, n: int) -> None:
+    """ValueError unless pre is stage_fixed's (n, headscan_ocp_nfixed())."""
+    if pre.shape != (n, ocp_stage_batch().headscan_ocp_nfixed()):
+        raise ValueError(f"pre {pre.shape} is not stage_fixed's for {n} samples")
 
 
 def check_samples(X: np.ndarray, F: np.ndarray, n: int, p: np.ndarray,

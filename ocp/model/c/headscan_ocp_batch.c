@@ -60,10 +60,10 @@ int headscan_ocp_stage_fixed(int n, const double *X, const double *F, const doub
  * (headscan_ocp_at_samples, symbolic/lanes.py): the values of headscan_ocp_all bit for bit,
  * without the part pre holds (about a fifth of the time: the table's angle and the task's sines
  * and cosines). Four samples at a time with AVX2, two with SSE2: 0.54 and 0.66 ms at 3 kg's
- * 9372 samples against 1.25 ms one at a time (one thread). Returns 0. */
-static int stage_terms(int n, const double *d2, const double *X, const double *F,
-                       const double *p, double si, double sj, const double *pre, double *c,
-                       double *dc, double *ddc) {
+ * 9372 samples against 1.25 ms one at a time (one thread). */
+static void stage_terms(int n, const double *d2, const double *X, const double *F,
+                        const double *p, double si, double sj, const double *pre, double *c,
+                        double *dc, double *ddc) {
     const double *arg[7];
     double *res[3];
     arg[0] = d2;
@@ -77,7 +77,6 @@ static int stage_terms(int n, const double *d2, const double *X, const double *F
     res[1] = dc;
     res[2] = ddc;
     headscan_ocp_at_samples(n, arg, res);
-    return 0;
 }
 
 /* The criterion term of the spline NLP (ocp/methods/optimal/spline.py) at its coefficients c
@@ -86,8 +85,7 @@ static int stage_terms(int n, const double *d2, const double *X, const double *F
  * (terms: 3 n doubles of work, left holding them), and
  *   f = sum_k w_k c_k,   grad = B^T (w c'),   hess[pos[10k + i]] += pv[10k + i] w_k c''_k
  * (i over the 10 basis pairs of sample k; hess has nnz entries, the band of B^T diag B),
- * pre: the samples' headscan_ocp_stage_fixed. d2 (n) is written too. Returns 0, or
- * stage_terms' error. */
+ * pre: the samples' headscan_ocp_stage_fixed. d2 (n) is written too. Returns 0. */
 int headscan_ocp_spline(int n, int m, const double *c, const int *span, const double *bw,
                         const double *w, const int *pos, const double *pv, int nnz,
                         const double *X, const double *F, const double *p, double si,
@@ -95,13 +93,12 @@ int headscan_ocp_spline(int n, int m, const double *c, const int *span, const do
                         double *grad, double *hess) {
     const double *dc = terms + n, *ddc = terms + 2 * (size_t)n;
     double sum = 0.0;
-    int k, a, rc;
+    int k, a;
     for (k = 0; k < n; ++k) {
         const double *b = bw + 4 * (size_t)k, *ck = c + span[k];
         d2[k] = b[0] * ck[0] + b[1] * ck[1] + b[2] * ck[2] + b[3] * ck[3];
     }
-    rc = stage_terms(n, d2, X, F, p, si, sj, pre, terms, terms + n, terms + 2 * (size_t)n);
-    if (rc) return rc;
+    stage_terms(n, d2, X, F, p, si, sj, pre, terms, terms + n, terms + 2 * (size_t)n);
     for (a = 0; a < m; ++a) grad[a] = 0.0;
     for (a = 0; a < nnz; ++a) hess[a] = 0.0;
     for (k = 0; k < n; ++k) {
@@ -124,14 +121,13 @@ typedef struct {
     const double *c, *bw, *w, *pv, *X, *F, *p, *pre;
     const int *span, *pos;
     double si, sj, *terms, *d2, f, *grad, *hess;
-    int rc;
 } spline_chunk;
 
 static void *spline_chunk_run(void *arg) {
     spline_chunk *j = arg;
-    j->rc = headscan_ocp_spline(j->n, j->m, j->c, j->span, j->bw, j->w, j->pos, j->pv, j->nnz,
-                                j->X, j->F, j->p, j->si, j->sj, j->pre, j->terms, j->d2, &j->f,
-                                j->grad, j->hess);
+    headscan_ocp_spline(j->n, j->m, j->c, j->span, j->bw, j->w, j->pos, j->pv, j->nnz,
+                        j->X, j->F, j->p, j->si, j->sj, j->pre, j->terms, j->d2, &j->f, j->grad,
+                        j->hess);
     return NULL;
 }
 
@@ -141,9 +137,8 @@ static void *spline_chunk_run(void *arg) {
  * many threads run them; ddc (n) gets every sample's c''. With threads > 1 (on or off: the
  * caller's chunks set how many) chunks 1 .. nchunks - 1 each run on a thread of their own,
  * created and joined here (none outlives the call; one that cannot be created runs in the
- * caller's). work: 4 n + (nchunks - 1) (m + nnz) doubles. Returns 0, -1 for edges out of order
- * or not ending at n, or nchunks outside [1, HS_MAX_CHUNKS], or a chunk's error (the first
- * chunk's first). */
+ * caller's). work: 4 n + (nchunks - 1) (m + nnz) doubles. Returns 0, or -1 for edges out of
+ * order or not ending at n, or nchunks outside [1, HS_MAX_CHUNKS]. */
 int headscan_ocp_spline_chunks(int n, int nchunks, const int *edges, int threads, int m,
                                const double *c, const int *span, const double *bw,
                                const double *w, const int *pos, const double *pv, int nnz,
@@ -185,7 +180,6 @@ int headscan_ocp_spline_chunks(int n, int nchunks, const int *edges, int threads
         j->d2 = d2 + s;
         j->grad = i ? parts + (size_t)(i - 1) * ((size_t)m + (size_t)nnz) : grad;
         j->hess = i ? j->grad + m : hess;
-        j->rc = 0;
         started[i] = i > 0 && threads > 1 &&
                      pthread_create(thread + i, NULL, spline_chunk_run, j) == 0;
     }
@@ -193,8 +187,6 @@ int headscan_ocp_spline_chunks(int n, int nchunks, const int *edges, int threads
         if (!started[i]) spline_chunk_run(job + i);
     for (i = 1; i < nchunks; ++i)
         if (started[i]) pthread_join(thread[i], NULL);
-    for (i = 0; i < nchunks; ++i)
-        if (job[i].rc) return job[i].rc;
     *f = job[0].f;
     for (i = 1; i < nchunks; ++i) {
         *f += job[i].f;
