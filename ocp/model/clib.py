@@ -6,13 +6,14 @@ renamed into place atomically so parallel processes can share it."""
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import hashlib
 import os
 import shutil
 import subprocess
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from functools import cache
 from pathlib import Path
 
@@ -184,6 +185,7 @@ _OCP_SIGNATURES = {
                                           _D, _D, _D, _DBL, _D, _DBL, _D, _D, _D, _D, _D, _D,
                                           _D, _INT, _D]),
     "headscan_ocp_band_backsolve": (None, [_INT, _INT, _D, _D]),
+    "headscan_ocp_ipm_lanes": (_INT, [_INT]),
     "headscan_ocp_ipm_nopt": (_INT, []),
     "headscan_ocp_ipm_solve": (_INT, [_INT, _INT, _INT, _I, _D, _INT, _I, _D, _D, _D,
                                       _IPM_EVALUATE, _D, _D, _D, _D, _D, _D, _D, _D]),
@@ -235,6 +237,19 @@ def ipm_factor(H: np.ndarray, start: np.ndarray, vals: np.ndarray, row: np.ndarr
     if rc == BAD_ARGUMENT:
         raise ValueError(f"a row's first column is outside [0, {n - w}]")
     return None if rc else ab
+
+
+@contextlib.contextmanager
+def ipm_scalar_sides() -> Iterator[bool]:
+    """Within: the interior point's side loops one side at a time, not four (AVX2), in this
+    process; yields whether they ran four at a time before. For the tests, which hold the two
+    to the same bits."""
+    lib = ocp_stage_batch()
+    before = bool(lib.headscan_ocp_ipm_lanes(0))
+    try:
+        yield before
+    finally:
+        lib.headscan_ocp_ipm_lanes(1)
 
 
 def ipm_direction(L: np.ndarray, start: np.ndarray, vals: np.ndarray, row: np.ndarray,

@@ -265,6 +265,52 @@ def test_direction_solves_the_newton_equations(seed, correctors):
                 (v + a * dv - (1 - tau) * v) / v)], 0.0, atol=1e-9)
 
 
+SPECIAL = (0.0, -0.0, np.inf, -np.inf, np.nan, 1e-300, 1e300, -1.0)
+
+
+def same_bits(a: np.ndarray, b: np.ndarray) -> bool:
+    """Equal bit for bit, signed zeros told apart; a NaN matches any NaN."""
+    a, b = np.atleast_1d(np.asarray(a, float)), np.atleast_1d(np.asarray(b, float))
+    nan = np.isnan(a) & np.isnan(b)
+    return bool(np.array_equal(a.view(np.uint64)[~nan], b.view(np.uint64)[~nan])
+                and np.array_equal(np.isnan(a), np.isnan(b)))
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), rows=st.integers(1, 23), correctors=st.integers(0, 3),
+       with_corr=st.booleans(), specials=st.integers(0, 6), tau=st.sampled_from([0.99, 0.5]))
+def test_direction_side_loops_four_at_a_time_are_the_scalar_ones(seed, rows, correctors,
+                                                                 with_corr, specials, tau):
+    """The direction's side loops four sides at a time (AVX2) and one at a time give the same
+    bits (dx, A dx, ds, dz and both steps), with and without Mehrotra's term and Gondzio's
+    correctors, on side counts that leave a tail of one to three, and with NaN, +-inf, +-0,
+    1e+-300 and negative values among the slacks, multipliers and residuals."""
+    _, start, vals, _, row, sign, s, z, zs, rp, rd, L = newton_case(seed, rows=rows)
+    rng = np.random.default_rng(seed + 7)
+    keep = np.sort(rng.choice(row.size, size=max(1, row.size - int(rng.integers(0, 4))),
+                              replace=False))
+    row, sign, s, z, rp = (np.ascontiguousarray(v[keep]) for v in (row, sign, s, z, rp))
+    if specials:  # a row of zeros with rp = 0 on its sides: ds = 0 exactly, no step bound
+        vals = vals.copy()
+        vals[row[0]] = 0.0
+        rp[row == row[0]] = 0.0
+    for v in (s, z, rp)[:specials % 3 + 1] if specials else ():
+        at = rng.choice(v.size, size=min(v.size, specials), replace=False)
+        v[at] = rng.choice(SPECIAL, size=at.size)
+    with np.errstate(all="ignore"):
+        zs = z / s
+        target = 0.5 * float(np.nanmean(np.abs(s * z))) if specials else 0.3
+    corr = rng.normal(scale=0.1, size=s.size) if with_corr else None
+    args = (L, start, vals, row, sign, s, z, zs, rp, rd, target, corr, tau, correctors)
+    with clib.ipm_scalar_sides() as four:
+        if not four:
+            pytest.skip("no AVX2 here: the side loops run one side at a time only")
+        one = clib.ipm_direction(*args)
+    many = clib.ipm_direction(*args)
+    for a, b in zip(many, one, strict=True):
+        assert same_bits(a, b)
+
+
 def test_band_rows_and_products_match_dense():
     rng = np.random.default_rng(5)
     n, R = 25, 40

@@ -259,20 +259,171 @@ int headscan_ocp_ipm_factor(int n, int kd, int rows, const int *start, const dou
  * (the divisions were most of the time): (target - corr) / s once, kept in ts, and a step's
  * quotient only where it may be the least (the products' test keeps a margin of 1e-12 over
  * their rounding, so the steps are the ones every quotient would give). */
+#if defined(__x86_64__) && defined(__GNUC__)
+#include <immintrin.h>
+#define HS_SIDES_AVX2 1
+#endif
+
+/* 0 makes direction take its scalar loops alone (the tests' reference for the AVX2 ones). */
+static int lanes_on = 1;
+
+/* Whether direction's side loops run four sides at a time: AVX2 at run time, and not turned
+ * off by headscan_ocp_ipm_lanes. */
+static int lanes(void) {
+#ifdef HS_SIDES_AVX2
+    return lanes_on && __builtin_cpu_supports("avx2");
+#else
+    return 0;
+#endif
+}
+
+/* Turns the AVX2 side loops of direction off (0) or on (1, the default); returns whether they
+ * ran before. For the tests, which hold both to the same bits. */
+int headscan_ocp_ipm_lanes(int on) {
+    const int before = lanes();
+    lanes_on = on != 0;
+    return before;
+}
+
+/* ts = (target - corr) / s and q = sign ((ts - z) - zs rp) for sides [k, sides), one side at
+ * a time: direction's first side loop (q into dz, which direction overwrites later). */
+static void sides_rhs(int k, int sides, double target, const double *corr, const double *s,
+                      const double *z, const double *zs, const double *rp, const double *sign,
+                      double *ts, double *q) {
+    int i;
+    for (i = k; i < sides; ++i) {
+        ts[i] = (target - (corr ? corr[i] : 0.0)) / s[i];
+        q[i] = sign[i] * (ts[i] - z[i] - zs[i] * rp[i]);
+    }
+}
+
+/* ds, dz of sides [k, sides) and the least of ap and the primal quotients -tau s / ds where
+ * ds < 0 (likewise ad and the dual ones), one side at a time: direction's last side loop.
+ * -tau s / ds < ap needs tau s < -ap ds (ds < 0): no quotient where that fails by more than
+ * the products' rounding. */
+static void sides_step(int k, int sides, const int *row, const double *sign, const double *s,
+                       const double *z, const double *zs, const double *rp, const double *ts,
+                       const double *Adx, double tau, double *ds, double *dz, double *ap,
+                       double *ad) {
+    const double margin = 1.0 + 1e-12;
+    int i;
+    for (i = k; i < sides; ++i) {
+        ds[i] = sign[i] * Adx[row[i]] + rp[i];
+        dz[i] = ts[i] - z[i] - zs[i] * ds[i];
+        if (ds[i] < 0.0 && tau * s[i] <= -*ap * ds[i] * margin && -tau * s[i] / ds[i] < *ap)
+            *ap = -tau * s[i] / ds[i];
+        if (dz[i] < 0.0 && tau * z[i] <= -*ad * dz[i] * margin && -tau * z[i] / dz[i] < *ad)
+            *ad = -tau * z[i] / dz[i];
+    }
+}
+
+#ifdef HS_SIDES_AVX2
+/* sides_rhs four sides at a time: the same operations in the same order on each, so the same
+ * bits. Returns the sides done (a multiple of four). */
+__attribute__((target("avx2"))) static int sides_rhs4(int sides, double target,
+                                                      const double *corr, const double *s,
+                                                      const double *z, const double *zs,
+                                                      const double *rp, const double *sign,
+                                                      double *ts, double *q) {
+    const __m256d t = _mm256_set1_pd(target);
+    int i;
+    for (i = 0; i + 4 <= sides; i += 4) {
+        /* target - 0.0 is target, bit for bit (-0.0 and NaN included) */
+        const __m256d num = corr ? _mm256_sub_pd(t, _mm256_loadu_pd(corr + i)) : t;
+        const __m256d tsv = _mm256_div_pd(num, _mm256_loadu_pd(s + i));
+        const __m256d r = _mm256_sub_pd(_mm256_sub_pd(tsv, _mm256_loadu_pd(z + i)),
+                                        _mm256_mul_pd(_mm256_loadu_pd(zs + i),
+                                                      _mm256_loadu_pd(rp + i)));
+        _mm256_storeu_pd(ts + i, tsv);
+        _mm256_storeu_pd(q + i, _mm256_mul_pd(_mm256_loadu_pd(sign + i), r));
+    }
+    return i;
+}
+
+/* The least of m and the lanes of v. */
+__attribute__((target("avx2"))) static double least(__m256d v, double m) {
+    double lane[4];
+    int j;
+    _mm256_storeu_pd(lane, v);
+    for (j = 0; j < 4; ++j)
+        if (lane[j] < m) m = lane[j];
+    return m;
+}
+
+/* sides_step four sides at a time, the same values. The steps: each lane keeps a running
+ * least quotient by sides_step's tests (the product test against the lane's own least so far,
+ * which is at least the step so far: the test passes every quotient below the step, by its
+ * margin), and the step is the least of the lanes' (min keeps its second operand where the
+ * quotient is NaN, as the scalar test skips it); the four quotients are divided where any lane
+ * may need one. Returns the sides done. */
+__attribute__((target("avx2"))) static int sides_step4(int sides, const int *row,
+                                                       const double *sign, const double *s,
+                                                       const double *z, const double *zs,
+                                                       const double *rp, const double *ts,
+                                                       const double *Adx, double tau,
+                                                       double *ds, double *dz, double *ap,
+                                                       double *ad) {
+    const __m256d zero = _mm256_setzero_pd(), big = _mm256_set1_pd(HUGE_VAL);
+    const __m256d mtau = _mm256_set1_pd(-tau), vtau = _mm256_set1_pd(tau);
+    const __m256d sgn = _mm256_set1_pd(-0.0), vmargin = _mm256_set1_pd(1.0 + 1e-12);
+    __m256d vp = _mm256_set1_pd(*ap), vd = _mm256_set1_pd(*ad);
+    int i;
+    for (i = 0; i + 4 <= sides; i += 4) {
+        const __m128i r = _mm_loadu_si128((const __m128i *)(row + i));
+        const __m256d adx = _mm256_i32gather_pd(Adx, r, 8);
+        const __m256d dsv = _mm256_add_pd(_mm256_mul_pd(_mm256_loadu_pd(sign + i), adx),
+                                          _mm256_loadu_pd(rp + i));
+        const __m256d dzv = _mm256_sub_pd(
+            _mm256_sub_pd(_mm256_loadu_pd(ts + i), _mm256_loadu_pd(z + i)),
+            _mm256_mul_pd(_mm256_loadu_pd(zs + i), dsv));
+        const __m256d np = _mm256_cmp_pd(dsv, zero, _CMP_LT_OQ);
+        const __m256d nd = _mm256_cmp_pd(dzv, zero, _CMP_LT_OQ);
+        _mm256_storeu_pd(ds + i, dsv);
+        _mm256_storeu_pd(dz + i, dzv);
+        if (_mm256_movemask_pd(np)) {
+            const __m256d sv = _mm256_loadu_pd(s + i);
+            const __m256d may = _mm256_and_pd(np, _mm256_cmp_pd(
+                _mm256_mul_pd(vtau, sv),
+                _mm256_mul_pd(_mm256_mul_pd(_mm256_xor_pd(vp, sgn), dsv), vmargin), _CMP_LE_OQ));
+            if (_mm256_movemask_pd(may)) {
+                const __m256d qv = _mm256_div_pd(_mm256_mul_pd(mtau, sv), dsv);
+                vp = _mm256_min_pd(_mm256_blendv_pd(big, qv, may), vp);
+            }
+        }
+        if (_mm256_movemask_pd(nd)) {
+            const __m256d zv = _mm256_loadu_pd(z + i);
+            const __m256d may = _mm256_and_pd(nd, _mm256_cmp_pd(
+                _mm256_mul_pd(vtau, zv),
+                _mm256_mul_pd(_mm256_mul_pd(_mm256_xor_pd(vd, sgn), dzv), vmargin), _CMP_LE_OQ));
+            if (_mm256_movemask_pd(may)) {
+                const __m256d qv = _mm256_div_pd(_mm256_mul_pd(mtau, zv), dzv);
+                vd = _mm256_min_pd(_mm256_blendv_pd(big, qv, may), vd);
+            }
+        }
+    }
+    *ap = least(vp, *ap);
+    *ad = least(vd, *ad);
+    return i;
+}
+#endif
+
 static void direction(int n, int kd, int rows, const int *start, const double *vals, int sides,
                       const int *row, const double *sign, const double *s, const double *z,
                       const double *zs, const double *rp, const double *rd, const double *L,
                       double target, const double *corr, double tau, double *work, double *ts,
                       double *dx, double *Adx, double *ds, double *dz, double *alpha) {
     const int w = kd + 1;
-    const double margin = 1.0 + 1e-12;
     int i, a;
     double ap = 1.0, ad = 1.0;
+    const int four = lanes();
     for (i = 0; i < rows; ++i) work[i] = 0.0;
-    for (i = 0; i < sides; ++i) {
-        ts[i] = (target - (corr ? corr[i] : 0.0)) / s[i];
-        work[row[i]] += sign[i] * (ts[i] - z[i] - zs[i] * rp[i]);
-    }
+    i = 0;
+#ifdef HS_SIDES_AVX2
+    if (four) i = sides_rhs4(sides, target, corr, s, z, zs, rp, sign, ts, dz);
+#endif
+    sides_rhs(i, sides, target, corr, s, z, zs, rp, sign, ts, dz);
+    /* the rows' sums in the sides' order, from 0 */
+    for (i = 0; i < sides; ++i) work[row[i]] += dz[i];
     for (i = 0; i < n; ++i) dx[i] = -rd[i];
     add_transposed(kd, rows, start, vals, work, dx);
     headscan_ocp_band_backsolve(n, kd, L, dx);
@@ -282,16 +433,11 @@ static void direction(int n, int kd, int rows, const int *start, const double *v
         for (a = 0; a < w; ++a) sum += v[a] * xs[a];
         Adx[i] = sum;
     }
-    for (i = 0; i < sides; ++i) {
-        ds[i] = sign[i] * Adx[row[i]] + rp[i];
-        dz[i] = ts[i] - z[i] - zs[i] * ds[i];
-        /* -tau s / ds < ap needs tau s < -ap ds (ds < 0): no quotient where that fails by more
-         * than the products' rounding */
-        if (ds[i] < 0.0 && tau * s[i] <= -ap * ds[i] * margin && -tau * s[i] / ds[i] < ap)
-            ap = -tau * s[i] / ds[i];
-        if (dz[i] < 0.0 && tau * z[i] <= -ad * dz[i] * margin && -tau * z[i] / dz[i] < ad)
-            ad = -tau * z[i] / dz[i];
-    }
+    i = 0;
+#ifdef HS_SIDES_AVX2
+    if (four) i = sides_step4(sides, row, sign, s, z, zs, rp, ts, Adx, tau, ds, dz, &ap, &ad);
+#endif
+    sides_step(i, sides, row, sign, s, z, zs, rp, ts, Adx, tau, ds, dz, &ap, &ad);
     alpha[0] = ap;
     alpha[1] = ad;
 }
