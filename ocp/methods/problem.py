@@ -17,6 +17,7 @@ row in symbolic/constraints.py and a group here.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, fields, replace
 
 import numpy as np
@@ -241,15 +242,21 @@ class Problem:
                 out.append(Violation(g.name, float(worst.max()), g.unit, int(np.argmax(worst))))
         return out
 
-    def valid_intervals(self, d2_guess: np.ndarray) -> Intervals:
-        """The valid d2 interval around the guess (valid at every sample) per sample, searched
-        lazily: InfeasibleError where the guess is not valid."""
-        return Intervals(self, d2_guess)
+    def valid_intervals(self, d2_guess: np.ndarray, repair: Repair | None = None
+                        ) -> Intervals:
+        """The valid d2 interval around the guess per sample, searched lazily (Intervals):
+        InfeasibleError where the guess is not valid, after ``repair`` where given."""
+        return Intervals(self, d2_guess, repair)
 
     def describe(self, v: Violation) -> str:
         """'joint ranges exceeded by 0.012 rad at t = ... (penetration ...)'."""
         return (f"{v.group} exceeded by {v.excess:.3g} {v.unit} at "
                 f"{self.traj.describe(min(v.sample, self.traj.samples - 1))}".replace("  ", " "))
+
+
+#: A guess's repair (optimal.guess.Guess.repaired): the samples found not valid -> the whole
+#: guess [m] with those moved to valid d2; InfeasibleError where it cannot.
+Repair = Callable[[np.ndarray], np.ndarray]
 
 
 class Intervals:
@@ -264,7 +271,7 @@ class Intervals:
     #: [m] half-width of the first search.
     NEAR_EDGE = 0.05
 
-    def __init__(self, prob: Problem, d2_guess: np.ndarray):
+    def __init__(self, prob: Problem, d2_guess: np.ndarray, repair: Repair | None = None):
         self.prob, self.guess = prob, np.asarray(d2_guess, float)
         traj, per = prob.traj, prob.per_sample
         lo, hi = per.stroke
@@ -273,11 +280,15 @@ class Intervals:
             k = int(outside[0])
             raise InfeasibleError(f"the initial guess d2 = {self.guess[k]:.4f} m is outside the "
                                   f"stroke {list(per.stroke)} m at {traj.describe(k)}")
-        self.wlo = np.maximum(self.guess - self.NEAR_EDGE, lo)
-        self.whi = np.minimum(self.guess + self.NEAR_EDGE, hi)
-        a, b, ok = clib.windowed_intervals(traj.X.T, traj.F.T, self.guess, per.branch,
-                                           per.params, per.bounds, (self.wlo, self.whi),
-                                           INTERVAL_STEP)
+        a, b, ok = self._windows(np.arange(self.guess.size))
+        if repair is not None and not ok.all():
+            # The search's test at the guess is the statement's validity (first_valid's, the
+            # same answer: tests/methods/test_problem.py), so the samples it rejects are the
+            # ones to move; searched again there alone, one sample's answer depending only on
+            # its own inputs.
+            bad = np.flatnonzero(~ok)
+            self.guess = np.array(repair(bad), float)
+            a[bad], b[bad], ok[bad] = self._windows(bad)
         if not ok.all():
             k = int(np.flatnonzero(~ok)[0])
             raise InfeasibleError(f"the initial guess d2 = {self.guess[k]:.4f} m is not valid "
@@ -290,6 +301,22 @@ class Intervals:
         self.win_lo = np.where(a > self.wlo, np.minimum(a + BOUND_INSET, mid), -np.inf)
         self.win_hi = np.where(b < self.whi, np.maximum(b - BOUND_INSET, mid), np.inf)
         self.lo, self.hi = np.full(a.size, np.nan), np.full(a.size, np.nan)
+
+    def _windows(self, k: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The window's search at the samples k: (a, b, ok) of clib.windowed_intervals, the
+        window +-NEAR_EDGE around the guess (set in wlo, whi there) within the stroke."""
+        traj, per = self.prob.traj, self.prob.per_sample
+        lo, hi = per.stroke
+        g = self.guess[k]
+        if k.size == self.guess.size:
+            self.wlo, self.whi = np.maximum(g - self.NEAR_EDGE, lo), np.minimum(
+                g + self.NEAR_EDGE, hi)
+        else:
+            self.wlo[k], self.whi[k] = np.maximum(g - self.NEAR_EDGE, lo), np.minimum(
+                g + self.NEAR_EDGE, hi)
+        X, F = (traj.X, traj.F) if k.size == self.guess.size else (traj.X[:, k], traj.F[:, k])
+        return clib.windowed_intervals(X.T, F.T, g, per.branch, per.params, per.bounds,
+                                       (self.wlo[k], self.whi[k]), INTERVAL_STEP)
 
     def near(self, distance: float) -> np.ndarray:
         """The samples whose guess is closer than distance (<= NEAR_EDGE) to an edge: an

@@ -17,8 +17,8 @@ from hypothesis import strategies as st
 
 from ocp.analysis import optimum
 from ocp.base.scenario import load
-from ocp.methods.optimal.guess import _grid, stage_costs
-from ocp.methods.problem import BOUND_INSET, INTERVAL_STEP, Intervals, statement
+from ocp.methods.optimal.guess import _grid, moved, repair, stage_costs
+from ocp.methods.problem import BOUND_INSET, INTERVAL_STEP, InfeasibleError, Intervals, statement
 from ocp.model import cgrid, clib
 from ocp.model.functions import evaluate
 from ocp.model.poses import branch_signs, criterion, poses, torques
@@ -224,6 +224,49 @@ def test_windowed_search_is_the_whole_interval_clipped(problem, guess_and_full):
     assert ok.all()
     np.testing.assert_allclose(a, np.maximum(lo, wlo), atol=2e-7)
     np.testing.assert_allclose(b, np.minimum(hi, whi), atol=2e-7)
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), dwell=st.booleans())
+def test_windowed_search_accepts_exactly_the_valid_guesses(problem, seed, dwell):
+    """The interval search's test at the guess (its ok) is the statement's NumPy validity and
+    the repair's C test (first_valid), at random d2 in the stroke and at its ends (Intervals
+    refuses a guess outside the stroke, NaN included, before it searches): Intervals moves the
+    samples it rejects (problem.Intervals' repair), which must be the ones repair would."""
+    prob, traj = problem, problem.traj
+    rng = np.random.default_rng(seed)
+    k = rng.choice(traj.samples, 60)
+    if dwell:
+        k[10:20] = k[10]
+    lo, hi = prob.stroke
+    d2 = rng.uniform(lo, hi, k.size)
+    d2[rng.random(k.size) < 0.05] = lo
+    d2[rng.random(k.size) < 0.05] = hi
+    X, F, per = traj.X[:, k], traj.F[:, k], prob.per_sample
+    window = (np.maximum(d2 - 0.05, lo), np.minimum(d2 + 0.05, hi))
+    ok = clib.windowed_intervals(X.T, F.T, d2, per.branch, per.params, per.bounds, window,
+                                 INTERVAL_STEP)[2]
+    np.testing.assert_array_equal(ok, prob.valid(X, F, d2))
+    np.testing.assert_array_equal(ok, per.first_valid(X, F, d2[:, None]) == 0)
+
+
+def test_repair_within_the_search_is_repair_before_it(problem, guess_and_full):
+    """Intervals with a repair (the samples its search rejects moved, then searched again)
+    gives the guess and windows that repairing first and searching once gives."""
+    prob = problem
+    guess = guess_and_full[0].copy()
+    h = (prob.stroke[1] - prob.stroke[0]) / 300
+    rng = np.random.default_rng(3)
+    bad = rng.choice(guess.size, 40, replace=False)
+    guess[bad] -= 3 * h   # below the lowest valid grid point: not valid
+    fixed = repair(prob, guess, h, "in the test")
+    assert (fixed != guess).sum() >= 20
+    whole = Intervals(prob, fixed)
+    within = Intervals(prob, guess, lambda b: moved(prob, guess, b, h, "in the test"))
+    for name in ("guess", "wlo", "whi", "win_lo", "win_hi", "edged"):
+        np.testing.assert_array_equal(getattr(within, name), getattr(whole, name))
+    with pytest.raises(InfeasibleError, match="not valid"):
+        Intervals(prob, guess)
 
 
 @pytest.mark.parametrize("step", [INTERVAL_STEP, 0.3])

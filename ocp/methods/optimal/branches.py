@@ -46,9 +46,11 @@ def solve_branch(traj: Trajectory, scenario: Scenario, branch: Branch,
         return _failed(branch, traj, f"infeasible: {exc}", start)
     t_guess = time.perf_counter() - start
     try:
-        sol = solvers.solve(prob, guess.d2, transcription=scenario.ocp.transcription,
+        # the DP path, made valid between the stages where the interval search finds it is not
+        # (Guess.repaired): the search checks every sample anyway
+        sol = solvers.solve(prob, guess.path, transcription=scenario.ocp.transcription,
                             knot_spacing=scenario.ocp.knot_spacing,
-                            solver=scenario.ocp.solver)
+                            solver=scenario.ocp.solver, repair=guess.repaired)
     except InfeasibleError as exc:
         return _failed(branch, traj, f"infeasible: {exc}", start)
     info = {**sol.info, "guess_s": t_guess, "dp_estimate": guess.estimate}

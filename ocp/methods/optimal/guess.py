@@ -11,6 +11,7 @@ acceleration limit is left to IPOPT.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -56,14 +57,35 @@ class Guess:
     -1.9 % to +0.7 %, for twice the grid work): close enough to rank branches and to prune
     those more than 5 % above the best (branches.py). tests/methods/test_ocp.py holds every
     estimate within half that margin on those cases (test_estimates_stay_within_half_the_
-    prune_margin, test_pruning_keeps_the_best_branch)."""
+    prune_margin, test_pruning_keeps_the_best_branch).
 
-    d2: np.ndarray
+    d2, the path made valid at every sample (repair), is computed when first asked for; the
+    OCP asks for repaired instead, at the samples its interval search finds not valid
+    (problem.Intervals): a branch that is ranked and pruned needs neither, and a solved one
+    checks its 9372 samples once, not twice (1.1 ms each on the 3 kg payload, 3.5 ms with the
+    clearance and ratings)."""
+
+    prob: Problem
+    path: np.ndarray    # [m] the DP path interpolated at every sample, valid at the stages
     estimate: float
+    step: float         # [m] the DP grid's spacing
+    where: str          # the branch and stroke, for repair's error
+
+    @cached_property
+    def d2(self) -> np.ndarray:
+        """A valid, speed-limited d2 [m] at every sample (repair of path); InfeasibleError
+        names a sample with no valid d2 near the path."""
+        return repair(self.prob, self.path, self.step, self.where)
+
+    def repaired(self, bad: np.ndarray) -> np.ndarray:
+        """path with the samples ``bad``, which the caller found not valid, moved as repair
+        moves them (d2 where bad is every sample repair finds)."""
+        return moved(self.prob, self.path, bad, self.step, self.where)
 
 
 def initial_guess(prob: Problem) -> Guess:
-    """A valid, speed-limited d2 at every sample; InfeasibleError names where none exists."""
+    """The DP path and its estimate; InfeasibleError names where no valid, speed-limited path
+    exists (the guess's d2 may still raise it where no valid d2 is near the path)."""
     traj = prob.traj
     n = traj.samples
     stride = max(1, round(STAGE_SPACING / traj.dt))
@@ -84,18 +106,25 @@ def initial_guess(prob: Problem) -> Guess:
     if stuck >= 0:
         raise InfeasibleError(f"no d2 path {where} within d2_speed = {vmax} m/s reaches "
                               f"{traj.describe(int(k[stuck]))}")
-    guess = np.interp(np.arange(n), k, grid[path])
     along = cost[np.arange(k.size), path]
     estimate = float(along.max() if peak else np.trapezoid(along, traj.t[k]))
-    return Guess(repair(prob, guess, h, where), estimate)
+    return Guess(prob, np.interp(np.arange(n), k, grid[path]), estimate, h, where)
 
 
 def repair(prob: Problem, guess: np.ndarray, h: float, where: str) -> np.ndarray:
     """Move samples between DP stages that fell outside the valid set to the nearest valid d2."""
     traj, per = prob.traj, prob.per_sample
-    bad = np.flatnonzero(per.first_valid(traj.X, traj.F, guess[:, None]) < 0)
+    return moved(prob, guess, np.flatnonzero(per.first_valid(traj.X, traj.F, guess[:, None]) < 0),
+                 h, where)
+
+
+def moved(prob: Problem, guess: np.ndarray, bad: np.ndarray, h: float, where: str
+          ) -> np.ndarray:
+    """guess with the samples ``bad`` moved to the nearest valid d2 within two grid steps h
+    [m]; InfeasibleError names the first that has none."""
     if not bad.size:
         return guess
+    traj, per = prob.traj, prob.per_sample
     offsets = np.linspace(-2 * h, 2 * h, 81)
     offsets = offsets[np.argsort(np.abs(offsets))]
     lo, hi = prob.stroke

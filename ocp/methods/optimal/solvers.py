@@ -20,7 +20,7 @@ from ocp.methods.optimal.nlp import Outcome, Transcription
 from ocp.methods.optimal.peak import PeakSpline
 from ocp.methods.optimal.samples import Samples
 from ocp.methods.optimal.spline import Spline
-from ocp.methods.problem import Problem
+from ocp.methods.problem import Problem, Repair
 from ocp.methods.solution import Solution
 from ocp.model.poses import poses
 
@@ -47,14 +47,17 @@ def run(tr: Transcription, solver: str, x0: np.ndarray,
 
 def solve(prob: Problem, d2_guess: np.ndarray, options: dict[str, Any] | None = None,
           transcription: str = "spline", knot_spacing: float = 0.1,
-          solver: str = "auto") -> Solution:
-    """Solve one branch's statement from a valid guess; ``ok`` only for a verified success."""
+          solver: str = "auto", repair: Repair | None = None) -> Solution:
+    """Solve one branch's statement from a valid guess, or from one that ``repair`` makes
+    valid where the interval search finds it is not (problem.Intervals); ``ok`` only for a
+    verified success."""
     start = time.perf_counter()
     if transcription not in TRANSCRIPTIONS:
         raise ValueError(f"unknown transcription {transcription!r}")
     if solver not in SOLVERS:
         raise ValueError(f"unknown solver {solver!r}")
-    intervals = prob.valid_intervals(d2_guess)
+    intervals = prob.valid_intervals(d2_guess, repair)
+    d2_guess = intervals.guess
     t_int = time.perf_counter() - start
     if prob.weight("peak"):
         # The epigraph on the spline; "samples" means a knot at every sample.
