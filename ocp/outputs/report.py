@@ -206,16 +206,20 @@ def _clearance_section(root: Path) -> list[str]:
 
 
 def _targets_table(targets: dict[str, dict]) -> list[str]:
-    """The speed targets of benchmark.json: what, measured value, limit, met."""
+    """The speed targets of benchmark.json: what, measured value (with the range of a ratio
+    over its rounds, where it has them), limit, met."""
     if not targets:
         return []
-    out = ["", "Speed targets, each measured in the run above:", "",
-           "| target | measured | limit | met |", "|---|---|---|---|"]
+    out = ["", "Speed targets, each measured in the run above (a ratio of medians of "
+           "alternated rounds shows, in brackets, its least and largest value in one round):",
+           "", "| target | measured | limit | met |", "|---|---|---|---|"]
     for t in targets.values():
         unit = f" {t['unit']}" if t["unit"] not in ("", "ratio", "bool", "relative") else ""
         fmt = ".1e" if t["unit"] == "relative" else ".3g"
         what = t["what"].replace("|", "\\|")
-        out.append(f"| {what} | {_f(t['value'], fmt)}{unit} | "
+        r = t.get("rounds")
+        spread = f" [{r['least']:.3g}-{r['largest']:.3g}]" if r else ""
+        out.append(f"| {what} | {_f(t['value'], fmt)}{unit}{spread} | "
                    f"{'≤' if t['at_most'] else '≥'} {t['limit']:g}{unit} | "
                    f"{'yes' if t['met'] else '**no**'} |")
     return out

@@ -65,6 +65,12 @@ def alternated(fns: dict[str, Callable[[], Any]], repeats: int
     return {k: (times[k], last.get(k)) for k in fns}
 
 
+def round_ratios(num: list[float], den: list[float]) -> list[float]:
+    """Per round of ``alternated``, the one fn's time over the other's: how far the ratio of
+    the medians, which a target judges, moves from round to round on this machine."""
+    return [a / b for a, b in zip(num, den, strict=True)]
+
+
 def warm_up() -> dict[str, float]:
     """Build the compiled libraries (once per source version) and time that."""
     from ocp.model import clib
@@ -165,6 +171,7 @@ def pointwise_vs_ocp(scenario: Scenario, repeats: int) -> dict[str, Any]:
         "ratios": {
             "ocp_objective_over_pointwise": m_ocp["objective"] / m_pw["objective"],
             "ocp_wall_over_pointwise_wall": median(t_ocp) / median(t_pw),
+            "ocp_wall_over_pointwise_wall_rounds": round_ratios(t_ocp, t_pw),
             "ocp_wall_over_tuned_pointwise_wall": median(t_ocp) / median(t_pt),
             "ocp_one_thread_wall_over_pointwise_wall": median(t_one) / median(t_pw),
         },
@@ -245,7 +252,8 @@ def constrained_ratio(scenario: Scenario, env: str, overrides: list[str], repeat
             "nlp_iterations": {"free": free.info.get("nlp_iterations"),
                                "constrained": lim.info.get("nlp_iterations")},
             "wall_s_median": {"free": median(t_free), "constrained": median(t_lim)},
-            "ratio": median(t_lim) / median(t_free)}
+            "ratio": median(t_lim) / median(t_free),
+            "ratio_rounds": round_ratios(t_lim, t_free)}
 
 
 def commands(env: str, overrides: list[str], repeats: int) -> dict[str, Any]:
@@ -281,12 +289,17 @@ def committed_objective() -> float | None:
         return None
 
 
-def target(value: float | None, limit: float, unit: str, what: str, at_most: bool = True
-           ) -> dict[str, Any]:
-    """One target of the performance issue: the measured value against its limit."""
+def target(value: float | None, limit: float, unit: str, what: str, at_most: bool = True,
+           rounds: list[float] | None = None) -> dict[str, Any]:
+    """One target of the performance issue: the measured value against its limit; rounds:
+    the same ratio in each round that measured it (its least and largest are kept), where it
+    is a ratio of medians of alternated rounds."""
     met = value is not None and (value <= limit if at_most else value >= limit)
-    return {"what": what, "value": value, "limit": limit, "unit": unit,
-            "at_most": at_most, "met": bool(met)}
+    out = {"what": what, "value": value, "limit": limit, "unit": unit,
+           "at_most": at_most, "met": bool(met)}
+    if rounds:
+        out["rounds"] = {"count": len(rounds), "least": min(rounds), "largest": max(rounds)}
+    return out
 
 
 def targets(out: dict[str, Any], default: bool = True) -> dict[str, dict[str, Any]]:
@@ -301,7 +314,8 @@ def targets(out: dict[str, Any], default: bool = True) -> dict[str, dict[str, An
     return {
         "ocp_over_pointwise_default": target(
             base["ratios"]["ocp_wall_over_pointwise_wall"], 1.0, "ratio",
-            "OCP (branch auto) wall over the pointwise C iteration's at the default gain"),
+            "OCP (branch auto) wall over the pointwise C iteration's at the default gain",
+            rounds=base["ratios"].get("ocp_wall_over_pointwise_wall_rounds")),
         "ocp_objective_unchanged": target(
             change, 1e-6, "relative",
             f"relative change of the OCP objective from the committed results/noload ({ref})"),
@@ -310,12 +324,14 @@ def targets(out: dict[str, Any], default: bool = True) -> dict[str, dict[str, An
             at_most=False),
         "ocp_over_pointwise_payload_3kg": target(
             heavy["ratios"]["ocp_wall_over_pointwise_wall"], 1.0, "ratio",
-            "the same on the 3 kg payload"),
+            "the same on the 3 kg payload",
+            rounds=heavy["ratios"].get("ocp_wall_over_pointwise_wall_rounds")),
         "full_head_ocp_wall": target(
             out["full_head"].get("wall_s_median"), 1.0, "s",
             "OCP on the full head (the solve, in a fresh process, median)"),
         "constrained_over_free": target(out["constrained"]["ratio"], 1.5, "ratio",
-                                        "OCP with clearance and ratings over without"),
+                                        "OCP with clearance and ratings over without",
+                                        rounds=out["constrained"].get("ratio_rounds")),
         "solve_command_wall": target(cmds.get("solve", {}).get("wall_s_median"), 2.5, "s",
                                      "`headscan solve` as a whole process, median"),
         "points_command_wall": target(cmds.get("points", {}).get("wall_s_median"), 1.0, "s",

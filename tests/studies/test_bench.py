@@ -77,3 +77,18 @@ def test_alternated_rounds_call_every_function_in_turn(monkeypatch):
     out = bench.alternated({"a": fn("a", 1.0), "b": fn("b", 3.0)}, 3)
     assert calls == ["a", "b"] * 3
     assert out["a"] == ([1.0] * 3, ("a", 3)) and out["b"] == ([3.0] * 3, ("b", 3))
+
+
+def test_ratio_targets_keep_the_range_of_their_rounds(monkeypatch):
+    """A ratio of medians keeps its rounds' least and largest value (round_ratios: one fn's
+    time over the other's in the same round), and the results page shows that range."""
+    monkeypatch.setattr(bench, "committed_objective", lambda: 2352.0)
+    m = measured()
+    m["pointwise_vs_ocp_payload_3kg"]["ratios"]["ocp_wall_over_pointwise_wall_rounds"] = (
+        bench.round_ratios([3.0, 1.0, 2.2], [2.0, 1.0, 2.0]))
+    t = bench.targets(m)
+    assert t["ocp_over_pointwise_payload_3kg"]["rounds"] == {"count": 3, "least": 1.0,
+                                                             "largest": 1.5}
+    assert "rounds" not in t["ocp_over_pointwise_default"]   # none measured: none shown
+    row = next(line for line in report._targets_table(t) if "3 kg" in line)
+    assert "1.2 [1-1.5]" in row
