@@ -299,7 +299,9 @@ def test_direction_side_loops_four_at_a_time_are_the_scalar_ones(seed, rows, cor
         v[at] = rng.choice(SPECIAL, size=at.size)
     with np.errstate(all="ignore"):
         zs = z / s
-        target = 0.5 * float(np.nanmean(np.abs(s * z))) if specials else 0.3
+        sz = np.abs(s * z)
+    sz = sz[np.isfinite(sz)]
+    target = 0.5 * float(sz.mean()) if specials and sz.size else 0.3
     corr = rng.normal(scale=0.1, size=s.size) if with_corr else None
     args = (L, start, vals, row, sign, s, z, zs, rp, rd, target, corr, tau, correctors)
     with clib.ipm_scalar_sides() as four:
