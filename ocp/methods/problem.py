@@ -254,9 +254,9 @@ class Problem:
                 f"{self.traj.describe(min(v.sample, self.traj.samples - 1))}".replace("  ", " "))
 
 
-#: A guess's repair (optimal.guess.Guess.repaired): the samples found not valid -> the whole
-#: guess [m] with those moved to valid d2; InfeasibleError where it cannot.
-Repair = Callable[[np.ndarray], np.ndarray]
+#: A guess's repair (optimal.guess.Guess.repaired): (guess [m], the samples found not valid)
+#: -> valid d2 [m] at those samples; InfeasibleError where there is none.
+Repair = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
 
 class Intervals:
@@ -282,12 +282,16 @@ class Intervals:
                                   f"stroke {list(per.stroke)} m at {traj.describe(k)}")
         a, b, ok = self._windows(np.arange(self.guess.size))
         if repair is not None and not ok.all():
-            # The search's test at the guess is the statement's validity (first_valid's, the
-            # same answer: tests/methods/test_problem.py), so the samples it rejects are the
-            # ones to move; searched again there alone, one sample's answer depending only on
-            # its own inputs.
+            # The search's test at the guess is the statement's validity, first_valid's (the
+            # same answer, or stricter by the last bit at an edge, where both then refuse:
+            # tests/methods/test_grid.py), so the samples it rejects are the ones to move;
+            # searched again there alone, one sample's answer depending only on its inputs.
             bad = np.flatnonzero(~ok)
-            self.guess = np.array(repair(bad), float)
+            moved = np.asarray(repair(self.guess, bad), float)
+            if moved.shape != bad.shape:
+                raise ValueError(f"repair gave {moved.shape} values for {bad.size} samples")
+            self.guess = self.guess.copy()
+            self.guess[bad] = moved
             a[bad], b[bad], ok[bad] = self._windows(bad)
         if not ok.all():
             k = int(np.flatnonzero(~ok)[0])

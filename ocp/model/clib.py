@@ -242,14 +242,15 @@ def ipm_factor(H: np.ndarray, start: np.ndarray, vals: np.ndarray, row: np.ndarr
 @contextlib.contextmanager
 def ipm_scalar_sides() -> Iterator[bool]:
     """Within: the interior point's side loops one side at a time, not four (AVX2), in this
-    process; yields whether they ran four at a time before. For the tests, which hold the two
-    to the same bits."""
+    process; yields whether four at a time can run here (False: there is nothing to compare).
+    For the tests, which hold the two to the same bits; not while another thread solves."""
     lib = ocp_stage_batch()
-    before = bool(lib.headscan_ocp_ipm_lanes(0))
+    before = lib.headscan_ocp_ipm_lanes(0)
     try:
-        yield before
+        yield before >= 0
     finally:
-        lib.headscan_ocp_ipm_lanes(1)
+        if before >= 0:
+            lib.headscan_ocp_ipm_lanes(before)
 
 
 def ipm_direction(L: np.ndarray, start: np.ndarray, vals: np.ndarray, row: np.ndarray,

@@ -242,12 +242,51 @@ def test_windowed_search_accepts_exactly_the_valid_guesses(problem, seed, dwell)
     d2 = rng.uniform(lo, hi, k.size)
     d2[rng.random(k.size) < 0.05] = lo
     d2[rng.random(k.size) < 0.05] = hi
+    if dwell:   # the C copies a sample's answer where X, F, d2 and window repeat
+        d2[10:20] = d2[10]
     X, F, per = traj.X[:, k], traj.F[:, k], prob.per_sample
     window = (np.maximum(d2 - 0.05, lo), np.minimum(d2 + 0.05, hi))
     ok = clib.windowed_intervals(X.T, F.T, d2, per.branch, per.params, per.bounds, window,
                                  INTERVAL_STEP)[2]
     np.testing.assert_array_equal(ok, prob.valid(X, F, d2))
     np.testing.assert_array_equal(ok, per.first_valid(X, F, d2[:, None]) == 0)
+
+
+def test_windowed_search_is_never_looser_than_first_valid_at_an_edge(problem):
+    """At the edges of the valid intervals, bisected to neighbouring doubles, and four doubles
+    either side: where the interval search's test accepts a guess, first_valid does too. (It
+    may refuse the last valid double or so, by its own rounding: then Intervals refuses the
+    guess whether or not repair moved it, as before repair moved into it.) A looser search
+    would leave unmoved a sample that repair moves."""
+    prob, traj, per = problem, problem.traj, problem.per_sample
+    lo, hi = prob.stroke
+    k = np.arange(0, traj.samples, 7)
+    X, F = traj.X[:, k], traj.F[:, k]
+    grid = np.linspace(lo, hi, 301)
+    first = per.first_valid(X, F, np.broadcast_to(grid, (k.size, grid.size)))
+    X, F, start = X[:, first >= 0], F[:, first >= 0], grid[first[first >= 0]]
+    a, b, ok = per.intervals_around(X, F, start)
+    assert ok.all()
+    checked = 0
+    for edge, side in ((a, -1.0), (b, 1.0)):
+        good, bad = edge.copy(), np.clip(edge + side * 1e-7, lo, hi)
+        inner = per.first_valid(X, F, bad[:, None]) < 0     # an edge inside the stroke
+        good, bad, Xe, Fe = good[inner], bad[inner], X[:, inner], F[:, inner]
+        for _ in range(60):
+            mid = 0.5 * (good + bad)
+            v = per.first_valid(Xe, Fe, mid[:, None]) == 0
+            good, bad = np.where(v, mid, good), np.where(v, bad, mid)
+        for step in range(-4, 5):
+            pts = good.copy()
+            for _ in range(abs(step)):
+                pts = np.nextafter(pts, side * np.inf if step > 0 else -side * np.inf)
+            pts = np.clip(pts, lo, hi)
+            window = (np.maximum(pts - 0.05, lo), np.minimum(pts + 0.05, hi))
+            accepts = clib.windowed_intervals(Xe.T, Fe.T, pts, per.branch, per.params,
+                                              per.bounds, window, INTERVAL_STEP)[2]
+            assert not (accepts & (per.first_valid(Xe, Fe, pts[:, None]) != 0)).any()
+            checked += pts.size
+    assert checked > 500
 
 
 def test_repair_within_the_search_is_repair_before_it(problem, guess_and_full):
@@ -262,11 +301,25 @@ def test_repair_within_the_search_is_repair_before_it(problem, guess_and_full):
     fixed = repair(prob, guess, h, "in the test")
     assert (fixed != guess).sum() >= 20
     whole = Intervals(prob, fixed)
-    within = Intervals(prob, guess, lambda b: moved(prob, guess, b, h, "in the test"))
+    within = Intervals(prob, guess, lambda g, b: moved(prob, g, b, h, "in the test")[b])
     for name in ("guess", "wlo", "whi", "win_lo", "win_hi", "edged"):
         np.testing.assert_array_equal(getattr(within, name), getattr(whole, name))
     with pytest.raises(InfeasibleError, match="not valid"):
         Intervals(prob, guess)
+    # a repair that leaves a sample invalid is refused as before, and one that finds none
+    # says so
+    with pytest.raises(InfeasibleError, match="not valid"):
+        Intervals(prob, guess, lambda g, b: g[b])
+    with pytest.raises(InfeasibleError, match="no valid d2 near the DP path"):
+        Intervals(prob, guess, lambda g, b: moved(prob, g, b, 1e-6, "in the test")[b])
+    # every sample moved: the search again over all of them
+    everywhere = guess_and_full[0] - 3 * h
+    traj = prob.traj
+    assert (prob.per_sample.first_valid(traj.X, traj.F, everywhere[:, None]) < 0).all()
+    whole = Intervals(prob, repair(prob, everywhere, h, "in the test"))
+    within = Intervals(prob, everywhere, lambda g, b: moved(prob, g, b, h, "in the test")[b])
+    np.testing.assert_array_equal(within.guess, whole.guess)
+    np.testing.assert_array_equal(within.win_lo, whole.win_lo)
 
 
 @pytest.mark.parametrize("step", [INTERVAL_STEP, 0.3])

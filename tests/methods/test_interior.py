@@ -313,6 +313,45 @@ def test_direction_side_loops_four_at_a_time_are_the_scalar_ones(seed, rows, cor
         assert same_bits(a, b)
 
 
+@pytest.mark.parametrize("eps", [1e-16, 1e-14, 1e-13, 5e-13])
+@pytest.mark.parametrize("sign_s", [1.0, -1.0])
+def test_direction_steps_are_the_least_quotient_in_either_loop(eps, sign_s):
+    """Sides whose quotients -tau s / ds differ by eps relative, of either sign (negative
+    slacks: a step below 0), in one lane and in different lanes: both loops return the least
+    quotient, as NumPy takes it over every side with ds < 0 (and 1); a multiplier of -0 on one
+    side and +0 on another, both with dz < 0, gives the dual step +0 in both."""
+    _, start, vals, _, row, sign, s, z, zs, rp, rd, L = newton_case(1)
+    tau, target = 0.5, 0.3
+    corr = np.full(s.size, target)     # (target - corr) / s = 0: ds does not depend on s
+    ds = clib.ipm_direction(L, start, vals, row, sign, s, z, zs, rp, rd, target, corr, tau)[2]
+    neg = np.flatnonzero(ds < 0)
+    lane = next(i for i in neg if i + 4 in neg)             # sides i and i + 4: one lane
+    other = next(j for j in neg if j > lane + 4 and (j - lane) % 4)  # another lane
+    tied = [lane, lane + 4, other]
+    s = s.copy()
+    # the least where a lane holds one already: a test too strict there keeps the lane's
+    s[tied] = sign_s * -ds[tied] * np.array([1.0, 1 + 2 * eps, 1 + eps]) / tau
+    args = (L, start, vals, row, sign, s, z, zs, rp, rd, target, corr, tau)
+    with clib.ipm_scalar_sides() as four:
+        one = clib.ipm_direction(*args)
+    many = clib.ipm_direction(*args)
+    neg = one[2] < 0
+    assert one[4] == min(1.0, float((-tau * s[neg] / one[2][neg]).min()))
+    if not four:
+        pytest.skip("no AVX2 here: the side loops run one side at a time only")
+    assert same_bits(many[4], one[4]) and same_bits(many[5], one[5])
+    # dz = target / s - z at sides with zs = 0: below 0 for a target below 0, and the
+    # quotients -tau z / dz there are -0 (z = -0) and +0 (z = +0), in different lanes
+    z, zs = z.copy(), zs.copy()
+    z[1], z[4], zs[[1, 4]] = -0.0, 0.0, 0.0
+    args = (L, start, vals, row, sign, np.abs(s), z, zs, rp, rd, -1e-3, None, 0.99)
+    with clib.ipm_scalar_sides():
+        one = clib.ipm_direction(*args)
+    many = clib.ipm_direction(*args)
+    assert one[3][1] < 0 and one[3][4] < 0
+    assert same_bits(one[5], 0.0) and same_bits(many[5], 0.0)
+
+
 def test_band_rows_and_products_match_dense():
     rng = np.random.default_rng(5)
     n, R = 25, 40

@@ -90,5 +90,7 @@ def test_ratio_targets_keep_the_range_of_their_rounds(monkeypatch):
     assert t["ocp_over_pointwise_payload_3kg"]["rounds"] == {"count": 3, "least": 1.0,
                                                              "largest": 1.5}
     assert "rounds" not in t["ocp_over_pointwise_default"]   # none measured: none shown
+    m["constrained"]["ratio_rounds"] = [1.1, 1.3]
+    assert bench.targets(m)["constrained_over_free"]["rounds"]["largest"] == 1.3
     row = next(line for line in report._targets_table(t) if "3 kg" in line)
     assert "1.2 [1-1.5]" in row

@@ -3,7 +3,9 @@
 Per branch: the statement (ocp.methods.problem), a dynamic-programming initial guess (guess),
 the transcription and the NLP solver chosen in the scenario (solvers). "auto" ranks the branches
 by their guess and keeps the feasible one with the lowest objective; every branch's outcome is
-reported.
+reported. The guess is made valid between its stages (Guess.repaired) only on a branch that is
+solved: one whose path cannot be made valid is reported infeasible when it is solved, and as
+pruned where its estimate already puts it out of reach.
 """
 
 from __future__ import annotations

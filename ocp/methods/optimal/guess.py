@@ -77,10 +77,10 @@ class Guess:
         names a sample with no valid d2 near the path."""
         return repair(self.prob, self.path, self.step, self.where)
 
-    def repaired(self, bad: np.ndarray) -> np.ndarray:
-        """path with the samples ``bad``, which the caller found not valid, moved as repair
-        moves them (d2 where bad is every sample repair finds)."""
-        return moved(self.prob, self.path, bad, self.step, self.where)
+    def repaired(self, guess: np.ndarray, bad: np.ndarray) -> np.ndarray:
+        """Valid d2 [m] at the samples ``bad`` of guess (which the caller found not valid), as
+        repair moves them: on the path, d2[bad] where bad is every sample repair finds."""
+        return moved(self.prob, guess, bad, self.step, self.where)[bad]
 
 
 def initial_guess(prob: Problem) -> Guess:

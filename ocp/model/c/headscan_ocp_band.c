@@ -249,16 +249,9 @@ int headscan_ocp_ipm_factor(int n, int kd, int rows, const int *start, const dou
     return headscan_ocp_band_factor(n, kd, ab);
 }
 
-/* One Newton direction of the barrier KKT conditions for the target mu and Mehrotra's term
- * corr (sides, or NULL for none), from the factor L of headscan_ocp_ipm_factor: with
- * zs = z / s (as for the factor) and q = (target - corr) / s - z - zs rp per side,
- *   L L^T dx = -rd + A^T (per row: sum of sign q),  Adx = A dx,
- *   ds = sign Adx[row] + rp,  dz = (target - corr) / s - z - zs ds.
- * alpha[0], alpha[1]: the largest steps <= 1 with s + a ds >= (1 - tau) s and
- * z + a dz >= (1 - tau) z. work: rows doubles; ts: sides doubles. One division per side
- * (the divisions were most of the time): (target - corr) / s once, kept in ts, and a step's
- * quotient only where it may be the least (the products' test keeps a margin of 1e-12 over
- * their rounding, so the steps are the ones every quotient would give). */
+/* The AVX2 loops are the scalar ones bit for bit only with no fused multiply-add in either:
+ * target("avx2") does not enable FMA, and the library is built with -ffp-contract=off
+ * (ocp/model/clib.py), which a build with -mfma or -march=native must keep. */
 #if defined(__x86_64__) && defined(__GNUC__)
 #include <immintrin.h>
 #define HS_SIDES_AVX2 1
@@ -277,12 +270,19 @@ static int lanes(void) {
 #endif
 }
 
-/* Turns the AVX2 side loops of direction off (0) or on (1, the default); returns whether they
- * ran before. For the tests, which hold both to the same bits. */
+/* Turns the AVX2 side loops of direction off (0) or on (1, the default) in this process;
+ * returns the setting before, or -1 (and changes nothing) where they cannot run here. For the
+ * tests, which hold both to the same bits; not for a process whose threads are in a solve. */
 int headscan_ocp_ipm_lanes(int on) {
-    const int before = lanes();
+#ifdef HS_SIDES_AVX2
+    const int before = lanes_on;
+    if (!__builtin_cpu_supports("avx2")) return -1;
     lanes_on = on != 0;
     return before;
+#else
+    (void)on;
+    return -1;
+#endif
 }
 
 /* ts = (target - corr) / s and q = sign ((ts - z) - zs rp) for sides [k, sides), one side at
@@ -299,20 +299,20 @@ static void sides_rhs(int k, int sides, double target, const double *corr, const
 
 /* ds, dz of sides [k, sides) and the least of ap and the primal quotients -tau s / ds where
  * ds < 0 (likewise ad and the dual ones), one side at a time: direction's last side loop.
- * -tau s / ds < ap needs tau s < -ap ds (ds < 0): no quotient where that fails by more than
- * the products' rounding. */
+ * A quotient is divided only where tau s <= -ap ds: rounding is monotone, so every quotient
+ * below ap passes that test (fl(P / D) < ap gives P < ap D, so P <= fl(ap D)), for any signs,
+ * and the step is the least quotient whatever order the sides come in. */
 static void sides_step(int k, int sides, const int *row, const double *sign, const double *s,
                        const double *z, const double *zs, const double *rp, const double *ts,
                        const double *Adx, double tau, double *ds, double *dz, double *ap,
                        double *ad) {
-    const double margin = 1.0 + 1e-12;
     int i;
     for (i = k; i < sides; ++i) {
         ds[i] = sign[i] * Adx[row[i]] + rp[i];
         dz[i] = ts[i] - z[i] - zs[i] * ds[i];
-        if (ds[i] < 0.0 && tau * s[i] <= -*ap * ds[i] * margin && -tau * s[i] / ds[i] < *ap)
+        if (ds[i] < 0.0 && tau * s[i] <= -*ap * ds[i] && -tau * s[i] / ds[i] < *ap)
             *ap = -tau * s[i] / ds[i];
-        if (dz[i] < 0.0 && tau * z[i] <= -*ad * dz[i] * margin && -tau * z[i] / dz[i] < *ad)
+        if (dz[i] < 0.0 && tau * z[i] <= -*ad * dz[i] && -tau * z[i] / dz[i] < *ad)
             *ad = -tau * z[i] / dz[i];
     }
 }
@@ -352,10 +352,10 @@ __attribute__((target("avx2"))) static double least(__m256d v, double m) {
 
 /* sides_step four sides at a time, the same values. The steps: each lane keeps a running
  * least quotient by sides_step's tests (the product test against the lane's own least so far,
- * which is at least the step so far: the test passes every quotient below the step, by its
- * margin), and the step is the least of the lanes' (min keeps its second operand where the
- * quotient is NaN, as the scalar test skips it); the four quotients are divided where any lane
- * may need one. Returns the sides done. */
+ * which passes every quotient below it), and the step is the least of the lanes': the least
+ * quotient, as sides_step's (min keeps its second operand where the quotient is NaN, as the
+ * scalar test skips it); the four quotients are divided where any lane may need one. Returns
+ * the sides done. */
 __attribute__((target("avx2"))) static int sides_step4(int sides, const int *row,
                                                        const double *sign, const double *s,
                                                        const double *z, const double *zs,
@@ -365,7 +365,7 @@ __attribute__((target("avx2"))) static int sides_step4(int sides, const int *row
                                                        double *ad) {
     const __m256d zero = _mm256_setzero_pd(), big = _mm256_set1_pd(HUGE_VAL);
     const __m256d mtau = _mm256_set1_pd(-tau), vtau = _mm256_set1_pd(tau);
-    const __m256d sgn = _mm256_set1_pd(-0.0), vmargin = _mm256_set1_pd(1.0 + 1e-12);
+    const __m256d sgn = _mm256_set1_pd(-0.0);
     __m256d vp = _mm256_set1_pd(*ap), vd = _mm256_set1_pd(*ad);
     int i;
     for (i = 0; i + 4 <= sides; i += 4) {
@@ -384,7 +384,7 @@ __attribute__((target("avx2"))) static int sides_step4(int sides, const int *row
             const __m256d sv = _mm256_loadu_pd(s + i);
             const __m256d may = _mm256_and_pd(np, _mm256_cmp_pd(
                 _mm256_mul_pd(vtau, sv),
-                _mm256_mul_pd(_mm256_mul_pd(_mm256_xor_pd(vp, sgn), dsv), vmargin), _CMP_LE_OQ));
+                _mm256_mul_pd(_mm256_xor_pd(vp, sgn), dsv), _CMP_LE_OQ));
             if (_mm256_movemask_pd(may)) {
                 const __m256d qv = _mm256_div_pd(_mm256_mul_pd(mtau, sv), dsv);
                 vp = _mm256_min_pd(_mm256_blendv_pd(big, qv, may), vp);
@@ -394,7 +394,7 @@ __attribute__((target("avx2"))) static int sides_step4(int sides, const int *row
             const __m256d zv = _mm256_loadu_pd(z + i);
             const __m256d may = _mm256_and_pd(nd, _mm256_cmp_pd(
                 _mm256_mul_pd(vtau, zv),
-                _mm256_mul_pd(_mm256_mul_pd(_mm256_xor_pd(vd, sgn), dzv), vmargin), _CMP_LE_OQ));
+                _mm256_mul_pd(_mm256_xor_pd(vd, sgn), dzv), _CMP_LE_OQ));
             if (_mm256_movemask_pd(may)) {
                 const __m256d qv = _mm256_div_pd(_mm256_mul_pd(mtau, zv), dzv);
                 vd = _mm256_min_pd(_mm256_blendv_pd(big, qv, may), vd);
@@ -407,6 +407,18 @@ __attribute__((target("avx2"))) static int sides_step4(int sides, const int *row
 }
 #endif
 
+/* One Newton direction of the barrier KKT conditions for the target mu and Mehrotra's term
+ * corr (sides, or NULL for none), from the factor L of headscan_ocp_ipm_factor: with
+ * zs = z / s (as for the factor) and q = (target - corr) / s - z - zs rp per side,
+ *   L L^T dx = -rd + A^T (per row: sum of sign q),  Adx = A dx,
+ *   ds = sign Adx[row] + rp,  dz = (target - corr) / s - z - zs ds.
+ * alpha[0], alpha[1]: the largest steps <= 1 with s + a ds >= (1 - tau) s and
+ * z + a dz >= (1 - tau) z. work: rows doubles; ts: sides doubles. One division per side
+ * (the divisions were most of the time): (target - corr) / s once, kept in ts, and a step's
+ * quotient only where it may be the least (sides_step's product test). The side loops run
+ * four sides at a time where AVX2 is (sides_rhs4, sides_step4), the same bits; a step of -0
+ * (only where an s or z is -0, which the interior point never has) is returned as +0 by both,
+ * whichever side gave it. */
 static void direction(int n, int kd, int rows, const int *start, const double *vals, int sides,
                       const int *row, const double *sign, const double *s, const double *z,
                       const double *zs, const double *rp, const double *rd, const double *L,
@@ -438,8 +450,8 @@ static void direction(int n, int kd, int rows, const int *start, const double *v
     if (four) i = sides_step4(sides, row, sign, s, z, zs, rp, ts, Adx, tau, ds, dz, &ap, &ad);
 #endif
     sides_step(i, sides, row, sign, s, z, zs, rp, ts, Adx, tau, ds, dz, &ap, &ad);
-    alpha[0] = ap;
-    alpha[1] = ad;
+    alpha[0] = ap + 0.0; /* -0 as +0: the sides' order would decide between them */
+    alpha[1] = ad + 0.0;
 }
 
 /* Gondzio's centrality correctors (as OOQP's GondzioSolver: beta 0.1 and 10, accepted on 1 %
