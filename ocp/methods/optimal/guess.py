@@ -62,8 +62,8 @@ class Guess:
     d2, the path made valid at every sample (repair), is computed when first asked for; the
     OCP asks for repaired instead, at the samples its interval search finds not valid
     (problem.Intervals): a branch that is ranked and pruned needs neither, and a solved one
-    checks its 9372 samples once, not twice (1.1 ms each on the 3 kg payload, 3.5 ms with the
-    clearance and ratings)."""
+    checks its 9372 samples once, not twice (a check took 1.1-1.8 ms on the 3 kg payload and
+    3.5-6.1 ms with the clearance and ratings, by the minute)."""
 
     prob: Problem
     path: np.ndarray    # [m] the DP path interpolated at every sample, valid at the stages
