@@ -131,7 +131,8 @@ def spline_acceleration_gram(m: int, h: float) -> np.ndarray:
                 p, q = ii + a, ii + o + b      # G[p, q] += D[i, p] T[i, i + o] D[i + o, q]
                 keep = p >= q
                 # p = i + a: one term per entry in each (o, a, b), so a fancy-index += adds
-                # them as np.add.at did, in the same order over (o, a, b), 20 times faster
+                # them as np.add.at did, in the same order over (o, a, b) (the whole function
+                # 0.6 against 0.8 ms at 943 coefficients)
                 band[p[keep], 3 - (p[keep] - q[keep])] += t[ii[keep]] * d[a] * d[b] / h**4
     return band
 
