@@ -94,6 +94,17 @@ def test_stage_costs_stop_at_the_first_stage_without_a_valid_point(problem):
     np.testing.assert_allclose(cost[:dead], ref_k[:dead], rtol=1e-12)
 
 
+def random_samples(traj, seed: int, count: int, dwell: bool) -> tuple[np.random.Generator,
+                                                                     np.ndarray]:
+    """A generator from seed and count random sample indices; with dwell, ten in a row the
+    same sample (a dwell, which the C searches copy from the sample before)."""
+    rng = np.random.default_rng(seed)
+    k = rng.choice(traj.samples, count)
+    if dwell:
+        k[10:20] = k[10]
+    return rng, k
+
+
 @settings(max_examples=40, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), m=st.integers(1, 9), dwell=st.booleans())
 def test_first_valid_is_the_numpy_validity_first_true(problem, seed, m, dwell):
@@ -101,10 +112,7 @@ def test_first_valid_is_the_numpy_validity_first_true(problem, seed, m, dwell):
     random d2, beyond the stroke and NaN included; a run of equal samples (a dwell) keeps each
     sample's own d2."""
     prob, traj = problem, problem.traj
-    rng = np.random.default_rng(seed)
-    k = rng.choice(traj.samples, 40)
-    if dwell:
-        k[10:20] = k[10]
+    rng, k = random_samples(traj, seed, 40, dwell)
     lo, hi = prob.stroke
     d2 = rng.uniform(lo - 0.05, hi + 0.05, (k.size, m))
     d2[rng.random(d2.shape) < 0.05] = np.nan
@@ -234,10 +242,7 @@ def test_windowed_search_accepts_exactly_the_valid_guesses(problem, seed, dwell)
     refuses a guess outside the stroke, NaN included, before it searches): Intervals moves the
     samples it rejects (problem.Intervals' repair), which must be the ones repair would."""
     prob, traj = problem, problem.traj
-    rng = np.random.default_rng(seed)
-    k = rng.choice(traj.samples, 60)
-    if dwell:
-        k[10:20] = k[10]
+    rng, k = random_samples(traj, seed, 60, dwell)
     lo, hi = prob.stroke
     d2 = rng.uniform(lo, hi, k.size)
     d2[rng.random(k.size) < 0.05] = lo

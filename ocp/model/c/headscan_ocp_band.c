@@ -350,6 +350,23 @@ __attribute__((target("avx2"))) static double least(__m256d v, double m) {
     return m;
 }
 
+/* The lanes' running least quotients vmin after four sides: where neg (dv < 0) and
+ * tau v <= -vmin dv, the quotient -tau v / dv where it is below (min keeps vmin where it is
+ * NaN). v: the sides' slacks or multipliers. */
+__attribute__((target("avx2"))) static __m256d least_step(__m256d vmin, __m256d neg,
+                                                         const double *v, __m256d dv,
+                                                         double tau) {
+    const __m256d vv = _mm256_loadu_pd(v);
+    const __m256d may = _mm256_and_pd(neg, _mm256_cmp_pd(
+        _mm256_mul_pd(_mm256_set1_pd(tau), vv),
+        _mm256_mul_pd(_mm256_xor_pd(vmin, _mm256_set1_pd(-0.0)), dv), _CMP_LE_OQ));
+    if (!_mm256_movemask_pd(may)) return vmin;
+    return _mm256_min_pd(
+        _mm256_blendv_pd(_mm256_set1_pd(HUGE_VAL),
+                         _mm256_div_pd(_mm256_mul_pd(_mm256_set1_pd(-tau), vv), dv), may),
+        vmin);
+}
+
 /* sides_step four sides at a time, the same values. The steps: each lane keeps a running
  * least quotient by sides_step's tests (the product test against the lane's own least so far,
  * which passes every quotient below it), and the step is the least of the lanes': the least
@@ -363,9 +380,7 @@ __attribute__((target("avx2"))) static int sides_step4(int sides, const int *row
                                                        const double *Adx, double tau,
                                                        double *ds, double *dz, double *ap,
                                                        double *ad) {
-    const __m256d zero = _mm256_setzero_pd(), big = _mm256_set1_pd(HUGE_VAL);
-    const __m256d mtau = _mm256_set1_pd(-tau), vtau = _mm256_set1_pd(tau);
-    const __m256d sgn = _mm256_set1_pd(-0.0);
+    const __m256d zero = _mm256_setzero_pd();
     __m256d vp = _mm256_set1_pd(*ap), vd = _mm256_set1_pd(*ad);
     int i;
     for (i = 0; i + 4 <= sides; i += 4) {
@@ -380,26 +395,8 @@ __attribute__((target("avx2"))) static int sides_step4(int sides, const int *row
         const __m256d nd = _mm256_cmp_pd(dzv, zero, _CMP_LT_OQ);
         _mm256_storeu_pd(ds + i, dsv);
         _mm256_storeu_pd(dz + i, dzv);
-        if (_mm256_movemask_pd(np)) {
-            const __m256d sv = _mm256_loadu_pd(s + i);
-            const __m256d may = _mm256_and_pd(np, _mm256_cmp_pd(
-                _mm256_mul_pd(vtau, sv),
-                _mm256_mul_pd(_mm256_xor_pd(vp, sgn), dsv), _CMP_LE_OQ));
-            if (_mm256_movemask_pd(may)) {
-                const __m256d qv = _mm256_div_pd(_mm256_mul_pd(mtau, sv), dsv);
-                vp = _mm256_min_pd(_mm256_blendv_pd(big, qv, may), vp);
-            }
-        }
-        if (_mm256_movemask_pd(nd)) {
-            const __m256d zv = _mm256_loadu_pd(z + i);
-            const __m256d may = _mm256_and_pd(nd, _mm256_cmp_pd(
-                _mm256_mul_pd(vtau, zv),
-                _mm256_mul_pd(_mm256_xor_pd(vd, sgn), dzv), _CMP_LE_OQ));
-            if (_mm256_movemask_pd(may)) {
-                const __m256d qv = _mm256_div_pd(_mm256_mul_pd(mtau, zv), dzv);
-                vd = _mm256_min_pd(_mm256_blendv_pd(big, qv, may), vd);
-            }
-        }
+        if (_mm256_movemask_pd(np)) vp = least_step(vp, np, s + i, dsv, tau);
+        if (_mm256_movemask_pd(nd)) vd = least_step(vd, nd, z + i, dzv, tau);
     }
     *ap = least(vp, *ap);
     *ad = least(vd, *ad);
