@@ -280,7 +280,7 @@ class Intervals:
             k = int(outside[0])
             raise InfeasibleError(f"the initial guess d2 = {self.guess[k]:.4f} m is outside the "
                                   f"stroke {list(per.stroke)} m at {traj.describe(k)}")
-        a, b, ok = self._windows(np.arange(self.guess.size))
+        a, b, ok = self._windows(slice(None))
         if repair is not None and not ok.all():
             # The search's test at the guess is the statement's validity, first_valid's (the
             # same answer, or stricter by the last bit at an edge, where both then refuse:
@@ -293,6 +293,7 @@ class Intervals:
             self.guess = self.guess.copy()
             self.guess[bad] = moved
             a[bad], b[bad], ok[bad] = self._windows(bad)
+        self.wlo, self.whi = self._window(slice(None))
         if not ok.all():
             k = int(np.flatnonzero(~ok)[0])
             raise InfeasibleError(f"the initial guess d2 = {self.guess[k]:.4f} m is not valid "
@@ -306,21 +307,19 @@ class Intervals:
         self.win_hi = np.where(b < self.whi, np.maximum(b - BOUND_INSET, mid), np.inf)
         self.lo, self.hi = np.full(a.size, np.nan), np.full(a.size, np.nan)
 
-    def _windows(self, k: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The window's search at the samples k: (a, b, ok) of clib.windowed_intervals, the
-        window +-NEAR_EDGE around the guess (set in wlo, whi there) within the stroke."""
-        traj, per = self.prob.traj, self.prob.per_sample
-        lo, hi = per.stroke
+    def _window(self, k: np.ndarray | slice) -> tuple[np.ndarray, np.ndarray]:
+        """The first search's window at the samples k: +-NEAR_EDGE around the guess, within
+        the stroke."""
+        lo, hi = self.prob.per_sample.stroke
         g = self.guess[k]
-        if k.size == self.guess.size:
-            self.wlo, self.whi = np.maximum(g - self.NEAR_EDGE, lo), np.minimum(
-                g + self.NEAR_EDGE, hi)
-        else:
-            self.wlo[k], self.whi[k] = np.maximum(g - self.NEAR_EDGE, lo), np.minimum(
-                g + self.NEAR_EDGE, hi)
-        X, F = (traj.X, traj.F) if k.size == self.guess.size else (traj.X[:, k], traj.F[:, k])
-        return clib.windowed_intervals(X.T, F.T, g, per.branch, per.params, per.bounds,
-                                       (self.wlo[k], self.whi[k]), INTERVAL_STEP)
+        return np.maximum(g - self.NEAR_EDGE, lo), np.minimum(g + self.NEAR_EDGE, hi)
+
+    def _windows(self, k: np.ndarray | slice) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The window's search at the samples k: (a, b, ok) of clib.windowed_intervals."""
+        traj, per = self.prob.traj, self.prob.per_sample
+        return clib.windowed_intervals(traj.X[:, k].T, traj.F[:, k].T, self.guess[k],
+                                       per.branch, per.params, per.bounds, self._window(k),
+                                       INTERVAL_STEP)
 
     def near(self, distance: float) -> np.ndarray:
         """The samples whose guess is closer than distance (<= NEAR_EDGE) to an edge: an
