@@ -120,17 +120,21 @@ class SampleConstraints:
         return evaluate("path_residuals", X, F, np.asarray(d2, float)[None], np.array([si]),
                         np.array([sj]), self.params, self.bounds)
 
-    def residuals_at(self, X: np.ndarray, F: np.ndarray, d2: np.ndarray,
-                     pose: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
-        """residuals at one d2 per sample (X (4, N), F (3, N), d2 (N,)): the pose rows in
-        NumPy (from the IGM pose (Q, c4) if the caller has it), the path rows from the
-        generated C (ocp.model.cgrid.path_residuals, on parallel.threads()), what the check on
-        every sample reads: with the clearance 18 ms in NumPy against 4 in C, the pose rows
-        1.2 ms in NumPy against 2 in C."""
+    def check_rows(self, X: np.ndarray, F: np.ndarray, d2: np.ndarray,
+                   pose: tuple[np.ndarray, np.ndarray] | None = None,
+                   tol: float = CHECK_TOL) -> np.ndarray:
+        """The residual rows (R, N) a check at ``tol`` reads at one d2 per sample (X (4, N),
+        F (3, N), d2 (N,)): the pose rows in NumPy (from the IGM pose (Q, c4) if the caller
+        has it), the path rows from the generated C (ocp.model.cgrid.check_residuals, on
+        parallel.threads()), where a sample's clearance rows are -inf if the clearance's
+        certificate shows them at most tol: a group that exceeds tol has its worst rows exact
+        (tests/methods/test_grid.py). On the bench's constrained case the check's rows and
+        group maxima took 2.6 ms, against 4.8 ms with every clearance row exact (and 18 ms in
+        NumPy); the pose rows 1.2 ms in NumPy against 2 in C."""
         if self.pose_only():
             return self.residuals(X, F, d2, pose)
-        return cgrid.path_residuals(X.T, F.T, branch_signs(self.branch), self.params,
-                                    self.bounds, d2)
+        return cgrid.check_residuals(X.T, F.T, branch_signs(self.branch), self.params,
+                                     self.bounds, d2, tol, None if pose is None else pose[0])
 
     def valid(self, X: np.ndarray, F: np.ndarray, d2: np.ndarray,
               pose: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
@@ -235,7 +239,7 @@ class Problem:
             if v.size and v.max() > rate.bound * (1 + CHECK_TOL):
                 out.append(Violation(rate.name, float(v.max() - rate.bound), rate.unit,
                                      int(np.argmax(v))))
-        r = self.per_sample.residuals_at(traj.X, traj.F, d2, pose)
+        r = self.per_sample.check_rows(traj.X, traj.F, d2, pose, CHECK_TOL)
         for g in self.per_sample.groups:
             worst = r[g.rows[0]:g.rows[1]].max(axis=0)
             if worst.max() > CHECK_TOL:

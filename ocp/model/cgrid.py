@@ -57,6 +57,9 @@ def load_library(path: Path) -> ctypes.CDLL:
     lib.headscan_grid_first_valid.argtypes = [*_COMMON[:11], _INT, _D, _I]
     lib.headscan_grid_path_residuals.restype = _INT
     lib.headscan_grid_path_residuals.argtypes = [_INT, _D, _D, _DBL, _DBL, _D, _D, _D, _D]
+    lib.headscan_grid_check_residuals.restype = _INT
+    lib.headscan_grid_check_residuals.argtypes = [_INT, _D, _D, _DBL, _DBL, _D, _D, _D, _D,
+                                                  _INT, _DBL, _D, _INT]
     return lib
 
 
@@ -160,3 +163,38 @@ def path_residuals(X: np.ndarray, F: np.ndarray, signs: tuple[float, float], p: 
     if any(parallel.map_chunks(chunk, n)):
         raise ValueError(f"headscan_grid_path_residuals refused its arguments (signs {signs})")
     return out.T
+
+
+def check_residuals(X: np.ndarray, F: np.ndarray, signs: tuple[float, float], p: np.ndarray,
+                    b: np.ndarray, d2: np.ndarray, tol: float, Q: np.ndarray | None = None
+                    ) -> np.ndarray:
+    """headscan_grid_check_residuals: path_residuals' rows (R, N) of samples X (N, 4), F (N, 3)
+    at d2 (N,) as a check at ``tol`` reads them: the clearance rows of a sample -inf where the
+    certificate shows them at most tol (they cannot fail it), the exact clearance elsewhere;
+    Q (5, N): the poses at d2 if the caller has them. In parallel.map_chunks' chunks."""
+    X, F = np.ascontiguousarray(X, float), np.ascontiguousarray(F, float)
+    p, b = np.ascontiguousarray(p, float), np.ascontiguousarray(b, float)
+    d2 = np.ascontiguousarray(d2, float)
+    n = d2.size
+    if d2.shape != (n,):
+        raise ValueError(f"d2 {d2.shape} is not one value per sample")
+    if Q is not None:
+        Q = np.ascontiguousarray(Q, float)
+        if Q.shape != (5, n):
+            raise ValueError(f"Q {Q.shape} is not (5, {n})")
+    clib.check_samples(X, F, n, p, b)
+    out = np.empty((NRESIDUAL, n))
+
+    def at(a: np.ndarray, s: int) -> ctypes._Pointer:  # column s of a row-major (rows, n)
+        return ctypes.cast(a.ctypes.data + 8 * s, _D)
+
+    def chunk(s: slice) -> int:
+        return library().headscan_grid_check_residuals(
+            s.stop - s.start, clib.ptr(X[s]), clib.ptr(F[s]), signs[0], signs[1], clib.ptr(p),
+            clib.ptr(b), clib.ptr(d2[s]), None if Q is None else at(Q, s.start), n,
+            float(tol), at(out, s.start), n)
+
+    if any(parallel.map_chunks(chunk, n)):
+        raise ValueError(f"headscan_grid_check_residuals refused its arguments (signs {signs}, "
+                         f"tol {tol})")
+    return out

@@ -18,7 +18,14 @@ from hypothesis import strategies as st
 from ocp.analysis import optimum
 from ocp.base.scenario import load
 from ocp.methods.optimal.guess import _grid, moved, repair, stage_costs
-from ocp.methods.problem import BOUND_INSET, INTERVAL_STEP, InfeasibleError, Intervals, statement
+from ocp.methods.problem import (
+    BOUND_INSET,
+    CHECK_TOL,
+    INTERVAL_STEP,
+    InfeasibleError,
+    Intervals,
+    statement,
+)
 from ocp.model import cgrid, clib
 from ocp.model.functions import evaluate
 from ocp.model.poses import branch_signs, criterion, poses, torques
@@ -442,6 +449,61 @@ def test_path_residuals_in_c_are_the_numpy_rows(problem, seed):
     np.testing.assert_allclose(got[fin], ref[fin], rtol=1e-12, atol=1e-12)
     with pytest.raises(ValueError, match="not"):
         cgrid.path_residuals(X.T, F.T, (1.0, 1.0), per.params, per.bounds, d2[:-1])
+
+
+#: [m] the certificate's margin (headscan_clearance.h CLEARANCE_MARGIN).
+CERTIFICATE_MARGIN = 1e-9
+
+
+def exact_violations(prob, d2: np.ndarray, tol: float) -> list[tuple[str, float, int]]:
+    """The per-sample groups a check at tol fails, from every exact row (cgrid.path_residuals):
+    (group, excess, sample), as Problem.check reports them."""
+    traj, per = prob.traj, prob.per_sample
+    r = cgrid.path_residuals(traj.X.T, traj.F.T, branch_signs(per.branch), per.params,
+                             per.bounds, d2)
+    out = []
+    for g in per.groups:
+        worst = r[g.rows[0]:g.rows[1]].max(axis=0)
+        if worst.max() > tol:
+            out.append((g.name, float(worst.max()), int(np.argmax(worst))))
+    return out
+
+
+@settings(max_examples=10, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), tol=st.sampled_from([0.0, CHECK_TOL, 1e-3]))
+def test_the_checks_rows_are_the_exact_ones_where_they_can_fail(problem, guess_and_full, seed,
+                                                                tol):
+    """cgrid.check_residuals against every exact row (cgrid.path_residuals), at the guess (its
+    dwells copied), near it and anywhere in and beyond the stroke (NaN included), with the
+    poses given and without: the rows of the other groups the same bits; a clearance row the
+    same bits, or -inf where the exact one is at most tol less the certificate's margin. So
+    the check fails the same groups, by the same excess, at the same sample."""
+    prob, traj = problem, problem.traj
+    per = prob.per_sample
+    rng = np.random.default_rng(seed)
+    guess = guess_and_full[0]
+    end = RESIDUAL_GROUPS["head clearance"][0]
+    for d2 in (guess, guess + rng.normal(0.0, 0.05, guess.size),
+               np.where(rng.random(guess.size) < 0.01, np.nan,
+                        rng.uniform(per.stroke[0] - 0.2, per.stroke[1] + 0.2, guess.size))):
+        ref = cgrid.path_residuals(traj.X.T, traj.F.T, branch_signs(per.branch), per.params,
+                                   per.bounds, d2)
+        Q, _ = poses(traj.X, d2, prob.branch, prob.params)
+        for pose in (None, Q):
+            got = cgrid.check_residuals(traj.X.T, traj.F.T, branch_signs(per.branch),
+                                        per.params, per.bounds, d2, tol, pose)
+            np.testing.assert_array_equal(got[:end], ref[:end])
+            same = (got[end:] == ref[end:]) | (np.isnan(got[end:]) & np.isnan(ref[end:]))
+            cut = ~same
+            assert np.isneginf(got[end:][cut]).all()
+            assert (ref[end:][cut] <= tol - CERTIFICATE_MARGIN).all()
+            if pose is not None and np.isfinite(per.bounds[CLEARANCE_MIN]) and d2 is guess:
+                assert cut.any()  # the certificate decides somewhere
+        with_pose = [(v.group, v.excess, v.sample) for v in
+                     prob.check(d2, poses(traj.X, d2, prob.branch, prob.params))
+                     if v.group not in ("stroke", "d2_speed", "d2_accel")]
+        if not per.pose_only() and tol == CHECK_TOL:
+            assert with_pose == exact_violations(prob, d2, tol)
 
 
 @pytest.fixture(scope="module")

@@ -395,3 +395,46 @@ int headscan_grid_path_residuals(int n, const double *X, const double *F, double
     }
     return 0;
 }
+
+/* The rows the statement's check at tolerance tol reads (Problem.check): path_residuals of
+ * samples s < n at d2[s], row k of sample s at out[k * ldo + s]. With a clearance limit in b,
+ * where the certificate (headscan_clearance.h) shows every clearance row of a sample at most
+ * tol - CLEARANCE_MARGIN at its pose, those rows are -inf and the exact clearance is not
+ * computed: they cannot fail the check, and a group that fails has its worst rows exact. The
+ * other rows are path_residuals' bits (its clearance block alone reads the limit). Q: the
+ * poses (theta1, d2, theta3, theta4, theta5; row k of sample s at Q[k * ldq + s]) the
+ * certificate reads, or NULL for the IGM's here; a pose off by rounding changes no verdict
+ * (the certificate's margin). A sample that repeats the previous one in X, F and d2 (a dwell)
+ * copies its rows. Returns 0, or -1 for a bad argument (nothing written). */
+int headscan_grid_check_residuals(int n, const double *X, const double *F, double si, double sj,
+                                  const double *p, const double *b, const double *d2,
+                                  const double *Q, int ldq, double tol, double *out, int ldo) {
+    double b_free[HEADSCAN_NBOUND], r[HEADSCAN_NRESIDUAL], q[6];
+    const int clear = b && isfinite(b[HEADSCAN_BOUND_CLEARANCE_MIN]);
+    int s, k;
+    if (n < 0 || (n > 0 && (!X || !F || !d2 || !out)) || !p || !b ||
+        (si != 1.0 && si != -1.0) || (sj != 1.0 && sj != -1.0) || !(tol >= 0.0) || ldo < n ||
+        (Q && ldq < n))
+        return -1;
+    bounds_without_clearance(b, b_free);
+    for (s = 0; s < n; ++s) {
+        const size_t at = (size_t)s;
+        if (headscan_repeats(X, F, at) && headscan_repeats_value(d2, at)) {
+            for (k = 0; k < HEADSCAN_NRESIDUAL; ++k)
+                out[(size_t)k * (size_t)ldo + at] = out[(size_t)k * (size_t)ldo + at - 1];
+            continue;
+        }
+        if (clear) {
+            if (Q)
+                for (k = 0; k < 5; ++k) q[k] = Q[(size_t)k * (size_t)ldq + at];
+            else
+                headscan_igm_eval(X + 4 * at, d2[s], si, sj, p, q);
+        }
+        if (clear && clearance_decided(q, p, b, b[HEADSCAN_BOUND_CLEARANCE_MIN] - tol) > 0)
+            headscan_path_residuals_eval(X + 4 * at, F + 3 * at, d2[s], si, sj, p, b_free, r);
+        else
+            headscan_path_residuals_eval(X + 4 * at, F + 3 * at, d2[s], si, sj, p, b, r);
+        for (k = 0; k < HEADSCAN_NRESIDUAL; ++k) out[(size_t)k * (size_t)ldo + at] = r[k];
+    }
+    return 0;
+}
