@@ -443,8 +443,9 @@ def c_source(functions: list[Generated], reduced: list[Eliminated]) -> tuple[str
 #: one sample, and per input the elements fixed within a sample (None: all of them). Each gets
 #: headscan_<name>_fixed, the temporaries of the fixed inputs alone, once per sample, and
 #: headscan_<name>_at, the rest at each d2: the same C expressions, so *_eval's values bit for
-#: bit, without recomputing the sample's atan2, sincos and sqrt at each d2. theta1 (q[0]) is
-#: the IGM's row 0, which needs no d2.
+#: bit, without recomputing the sample's atan2, sincos and sqrt at each d2; inside a group's
+#: skip block too (the torque ratings' angle of the force, the head's constants: pow, divisions),
+#: under the block's condition. theta1 (q[0]) is the IGM's row 0, which needs no d2.
 SAMPLE_FIXED: dict[str, dict[str, tuple[int, ...] | None]] = {
     "igm": {"X": None, "si": None, "sj": None, "p": None},
     "criterion": {"q": (0,), "F": None, "p": None},
@@ -458,9 +459,12 @@ Assign = tuple[sp.Symbol, sp.Expr]
 @dataclass(frozen=True)
 class FixedPart:
     """g's code split at its fixed inputs: the temporaries (outside the skips) that need them
-    alone, the others, and each skip's own temporaries (_split); the rows that need them alone;
+    alone, the others, and each skip's own temporaries (_split), those of them that need the
+    fixed inputs alone (``inside_fixed``, computed by headscan_<name>_fixed under the skip's
+    condition, which reads b alone) and the rest (``insides``); the rows that need them alone;
     and what headscan_<name>_fixed stores besides those rows: the fixed temporaries the rest
-    reads, and the calls (sin, sqrt, ...) of fixed arguments inside the rest's expressions."""
+    reads, the calls (sin, sqrt, ...) of fixed arguments inside the rest's expressions, and
+    per skip the fixed temporaries of its own that the rest reads (``inside_temps``)."""
 
     temporaries: list[Assign]
     varying: list[Assign]
@@ -468,10 +472,19 @@ class FixedPart:
     rows: list[int]
     temps: list[sp.Symbol]
     calls: list[sp.Expr]
+    inside_fixed: list[list[Assign]]
+    inside_temps: list[list[sp.Symbol]]
 
     def stored(self, exprs: list[sp.Expr]) -> list[sp.Expr]:
-        """pre's values in order: the fixed rows of exprs, then temps, then calls."""
-        return [*(exprs[k] for k in self.rows), *self.temps, *self.calls]
+        """pre's values in order: the fixed rows of exprs, then temps, then calls, then each
+        skip's inside_temps (0 where the skip's condition holds and its rows are not
+        computed)."""
+        return [*(exprs[k] for k in self.rows), *self.temps, *self.calls,
+                *(t for temps in self.inside_temps for t in temps)]
+
+    def at_stored(self) -> list[sp.Basic]:
+        """What headscan_<name>_at reads from pre after the rows: temps, calls, inside_temps."""
+        return [*self.temps, *self.calls, *(t for temps in self.inside_temps for t in temps)]
 
 
 def _is_call(e: sp.Basic) -> bool:
@@ -506,14 +519,31 @@ def _fixed_part(g: Generated, reps: list[Assign], exprs: list[sp.Expr],
             known.add(sym)
         else:
             varying.append((sym, e))
+    # A skip's own temporaries of fixed values alone (the head's constants, the sample's
+    # angle of the force): computed once per sample too, where the skip's rows are computed.
+    inside_fixed, inside_varying, inside_known = [], [], []
+    for inside in insides:
+        mine, rest_i, k_i = [], [], set(known)
+        for sym, e in inside:
+            if e.free_symbols <= k_i:
+                mine.append((sym, e))
+                k_i.add(sym)
+            else:
+                rest_i.append((sym, e))
+        inside_fixed.append(mine)
+        inside_varying.append(rest_i)
+        inside_known.append(k_i - known)
     skipped = {k for _, rows, _ in g.skips for k in rows}
     rows = [k for k, e in enumerate(exprs)
             if k not in skipped and sp.sympify(e).free_symbols <= known]
-    rest = _rest(g, varying, insides, exprs, rows)
+    rest = _rest(g, varying, inside_varying, exprs, rows)
     calls = _fixed_calls(rest, known)
     read = _used_symbols([], [_hoisted(e, calls) for e in rest])
     temps = [sym for sym, _ in still if sym in read]
-    return FixedPart(still, varying, insides, rows, temps, calls)
+    inside_temps = [[sym for sym, _ in mine if sym in read and sym in k_i]
+                    for mine, k_i in zip(inside_fixed, inside_known, strict=True)]
+    return FixedPart(still, varying, inside_varying, rows, temps, calls, inside_fixed,
+                     inside_temps)
 
 
 def _rest(g: Generated, varying: list[Assign], insides: list[list[Assign]],
@@ -563,14 +593,28 @@ SAMPLE_ROWS: dict[str, tuple[tuple[str, tuple[int, ...]], ...]] = {
 
 def _c_fixed_function(g: Generated, part: FixedPart, exprs: list[sp.Expr], sig: str
                       ) -> list[str]:
-    """headscan_<name>_fixed: the fixed temporaries, and the stored values into pre."""
+    """headscan_<name>_fixed: the fixed temporaries, and the stored values into pre; each
+    skip's own fixed temporaries where its condition does not hold (else 0)."""
     pr = _CPrinter({"math_macros": {}})
     stored = part.stored(exprs)
-    return [f"/* headscan_{g.name}_eval's part that needs the sample alone. */", sig + " {",
-            *_c_loads(g, _used_symbols(part.temporaries, stored)),
-            *(f"    const double {s} = {pr.doprint(e)};" for s, e in part.temporaries),
-            *(f"    pre[{i}] = {pr.doprint(e)};" for i, e in enumerate(stored)),
-            "}", ""]
+    head = len(stored) - sum(len(t) for t in part.inside_temps)
+    conds = [cond for cond, _, _ in g.skips]
+    inner = [e for mine in part.inside_fixed for _, e in mine]
+    out = [f"/* headscan_{g.name}_eval's part that needs the sample alone. */", sig + " {",
+           *_c_loads(g, _used_symbols(part.temporaries, [*stored[:head], *conds, *inner])),
+           *(f"    const double {s} = {pr.doprint(e)};" for s, e in part.temporaries),
+           *(f"    pre[{i}] = {pr.doprint(e)};" for i, e in enumerate(stored[:head]))]
+    at = head
+    for cond, mine, temps in zip(conds, part.inside_fixed, part.inside_temps, strict=True):
+        if not temps:
+            continue
+        slots = range(at, at + len(temps))
+        out += [f"    if ({pr.doprint(cond)}) {{",
+                *(f"        pre[{i}] = 0;" for i in slots), "    } else {",
+                *(f"        const double {s} = {pr.doprint(e)};" for s, e in mine),
+                *(f"        pre[{i}] = {t};" for i, t in zip(slots, temps, strict=True)), "    }"]
+        at += len(temps)
+    return [*out, "}", ""]
 
 
 def _c_at_function(g: Generated, part: FixedPart, exprs: list[sp.Expr], sig: str,
@@ -578,7 +622,7 @@ def _c_at_function(g: Generated, part: FixedPart, exprs: list[sp.Expr], sig: str
     """headscan_<name>_at from pre: every row, or the rows ``only`` (none of them skipped)
     with the temporaries they need."""
     # The rows are copied whole; the temporaries and calls are read wherever they occur.
-    at = _AtPrinter({e: len(part.rows) + i for i, e in enumerate([*part.temps, *part.calls])})
+    at = _AtPrinter({e: len(part.rows) + i for i, e in enumerate(part.at_stored())})
     skipped = {k for _, skip_rows, _ in g.skips for k in skip_rows}
     rows = [k for k in range(len(exprs)) if k not in skipped and (only is None or k in only)]
     if only is None:
@@ -588,7 +632,7 @@ def _c_at_function(g: Generated, part: FixedPart, exprs: list[sp.Expr], sig: str
         need = _needs(dict(part.varying), [exprs[k] for k in rows if k not in part.rows])
         varying, blocks = [a for a in part.varying if a[0] in need], []
         rest = [*(e for _, e in varying), *(exprs[k] for k in rows if k not in part.rows)]
-    used = _used_symbols([], [_hoisted(e, part.calls) for e in rest])
+    used = _used_symbols([], [_hoisted(e, [*part.calls, *part.at_stored()]) for e in rest])
     out = [f"/* headscan_{g.name}_eval from the sample's pre (headscan_{g.name}_fixed)"
            f"{'' if only is None else f', rows {list(only)} alone'}. */", sig + " {",
            *_c_loads(g, used), *(f"    const double {s} = {at.doprint(e)};" for s, e in varying)]

@@ -80,8 +80,8 @@ void headscan_static_torques_at(const double *pre, const double *q, const double
 void headscan_criterion_fixed(const double *q, const double *F, const double *p, double *pre);
 /* headscan_criterion_eval from the sample's pre. */
 void headscan_criterion_at(const double *pre, const double *q, const double *F, const double *p, double *out);
-#define HEADSCAN_PATH_RESIDUALS_NFIXED 21
-/* headscan_path_residuals_eval's part that needs the sample alone, into pre (21); the other inputs are not read. */
+#define HEADSCAN_PATH_RESIDUALS_NFIXED 35
+/* headscan_path_residuals_eval's part that needs the sample alone, into pre (35); the other inputs are not read. */
 void headscan_path_residuals_fixed(const double *X, const double *F, double d2, double si, double sj, const double *p, const double *b, double *pre);
 /* headscan_path_residuals_eval from the sample's pre. */
 void headscan_path_residuals_at(const double *pre, const double *X, const double *F, double d2, double si, double sj, const double *p, const double *b, double *out);
