@@ -666,3 +666,36 @@ def test_correctors_lengthen_the_steps_of_a_solve(monkeypatch):
     assert len(calls) > 5
     assert all(c >= p for c, p in zip(corrected, plain, strict=True))
     assert sum(c >= 1.01 * p for c, p in zip(corrected, plain, strict=True)) >= 3
+
+
+@settings(max_examples=60, deadline=None)
+@given(gmax=st.floats(0.0, 1e12), sign=st.sampled_from([1.0, -1.0]),
+       n=st.integers(1, 20), seed=st.integers(0, 2**31 - 1))
+def test_objective_scale_is_ipopts_gradient_based_rule(gmax, sign, n, seed):
+    """IPOPT's nlp_scaling_method = gradient-based on f: 100 / max|grad f(x0)| where the
+    largest gradient entry exceeds 100 (at least nlp_scaling_min_value = 1e-8), else 1."""
+    g = np.random.default_rng(seed).uniform(-1.0, 1.0, n) * gmax
+    g[n // 2] = sign * gmax
+    sigma = interior.objective_scale(g)
+    expected = max(1e-8, 100.0 / gmax) if gmax > 100.0 else 1.0
+    assert sigma == expected
+    assert 0.0 < sigma <= 1.0
+
+
+@pytest.mark.parametrize("smoothness", [1e4, 1e6])
+def test_a_heavy_smoothness_weight_converges_as_with_ipopt(root, smoothness):
+    """ocp.smoothness of 1e4 and more (valid up to 1e6): the smoothness term's gradient has
+    terms of 1e7 and more, whose rounding alone exceeded the unscaled dual tolerance 1e-8, and
+    the interior point stalled at the iteration limit where IPOPT, which scales f, succeeded.
+    With IPOPT's scaling both converge to the same optimum: the NLP's objective (the criterion
+    and rho times the smoothness) to 1e-10 relative (measured: 2e-14 to 5e-13) and d2 to
+    1 um (3e-8 to 1e-7 m); the criterion alone, flat along what the smoothness decides, moved
+    up to 1.5e-7."""
+    sc = load(root / "environment.toml", [*SHORT, f"ocp.smoothness={smoothness:g}"])
+    traj = plan(sc)
+    a = optimal.solve(traj, sc)
+    b = optimal.solve(traj, replace(sc, ocp=replace(sc.ocp, solver="ipopt")))
+    assert a.ok and b.ok, (a.status, b.status)
+    assert a.info["solver"] == "interior" and a.info["nlp_iterations"] < 100
+    assert a.info["nlp_objective"] == pytest.approx(b.info["nlp_objective"], rel=1e-10)
+    np.testing.assert_allclose(a.d2, b.d2, atol=1e-6)

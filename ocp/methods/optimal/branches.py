@@ -127,8 +127,11 @@ def solve_branches(traj: Trajectory, scenario: Scenario, quiet: bool, prune_marg
     wall = time.perf_counter() - start
     if best is None:
         reasons = "; ".join(f"branch {k}: {v['status']}" for k, v in tried.items())
+        # Infeasible is a claim about the problem; a solver's failure on a branch is not one.
+        proven = all(v["status"].startswith(("infeasible", "pruned")) for v in tried.values())
+        head = "no feasible branch" if proven else "no branch solved"
         return Solution("ocp", branches[0], np.full((5, traj.samples), np.nan),
-                        f"no feasible branch ({reasons})", False, wall, {"branches": tried})
+                        f"{head} ({reasons})", False, wall, {"branches": tried})
     return Solution("ocp", best.branch, best.Q, best.status, True, wall,
                     {**best.info, "guess_s": guess_s[best.branch], "branches": tried,
                      "branch_wall_s": guess_s[best.branch] + best.wall_s})

@@ -13,8 +13,11 @@ in NumPy, and the tests hold the two to each other.
 
 The method is IPOPT's in the parts that decide the answer, so the two are interchangeable
 (``ocp.solver``; tests/methods/test_interior.py holds them to the same optimum):
-- the same termination test, on the unscaled problem: dual infeasibility scaled by s_d,
+- the same scaling of f (by 100 / max|grad f(x0)| where that is below 1, objective_scale)
+  and termination test: on the scaled problem the dual infeasibility scaled by s_d and the
   complementarity by s_c (IPOPT's s_max = 100), both <= tol, the rows met to ``constr_tol``;
+  on the unscaled one the dual infeasibility <= dual_inf_tol, the complementarity <=
+  compl_inf_tol;
 - inertia correction: H + delta I until the band Cholesky succeeds (the condensed matrix of a
   correct inertia is positive definite), delta grown and remembered as in IPOPT;
 - its initial multipliers (1), slack push and the safeguard on z s / mu (and, at a cold
@@ -61,7 +64,11 @@ ROUNDOFF = 10 * np.finfo(float).eps   # merit values this close (relative) compa
 KAPPA_EPS, KAPPA_MU, THETA_MU = 10.0, 0.2, 1.5        # IPOPT's monotone barrier update
 KKT_REDUCTION = 0.9999  # IPOPT's adaptive_mu_kkterror_red_fact
 KKT_REFS = 4            # IPOPT's adaptive_mu_kkterror_red_iters
-COMPL_INF_TOL = 1e-4   # IPOPT's compl_inf_tol, in its floor of the barrier (mu_min)
+COMPL_INF_TOL = 1e-4   # IPOPT's compl_inf_tol: on the unscaled problem, and in mu_min
+DUAL_INF_TOL = 1.0     # IPOPT's dual_inf_tol, on the unscaled problem
+# IPOPT's gradient-based scaling of f (nlp_scaling_max_gradient, nlp_scaling_min_value): f
+# times MAX_GRADIENT / max|grad f(x0)| where that is below 1 (objective_scale).
+MAX_GRADIENT, MIN_SCALE = 100.0, 1e-8
 KAPPA_SIGMA = 1e10     # IPOPT's bound on z s / mu after each step
 STRATEGY = "mehrotra"   # or "monotone": IPOPT's rule throughout
 Z_INIT = 1.0           # IPOPT's bound_mult_init_val: 3x fewer iterations than mu0 / s at 3 kg
@@ -175,26 +182,61 @@ def worst_row(nlp: BandedNLP, x: np.ndarray) -> tuple[str, int, float]:
 def solve(nlp: BandedNLP, x0: np.ndarray, tol: float = 1e-8, constr_tol: float = 1e-9,
           mu0: float = 1e-3, max_iter: int = 500, strategy: str = STRATEGY,
           model_start: bool = True) -> Result:
-    """Minimise nlp from x0 (any x0: infeasibility is carried by the slacks). With
-    model_start, first the same method on the convexified quadratic model of f at x0 (no
-    evaluations of f), to the central point of mu0 (model_phase): the NLP then starts from
-    there, feasible and centred, with its slacks and multipliers."""
+    """Minimise nlp from x0 (any x0: infeasibility is carried by the slacks). f is scaled as
+    IPOPT scales it (objective_scale) and the termination test is IPOPT's on that problem,
+    with its unscaled tests beside. With model_start, first the same method on the
+    convexified quadratic model of f at x0 (no evaluations of f), to the central point of mu0
+    (model_phase): the NLP then starts from there, feasible and centred, with its slacks and
+    multipliers. The objective returned is f's, unscaled."""
     if strategy not in ("mehrotra", "monotone"):
         raise ValueError(f"unknown strategy {strategy!r}")
-    if not model_start:
-        return _loop()(nlp, x0, tol, constr_tol, mu0, max_iter, strategy)
     t = time.perf_counter()
     at_x0 = nlp.evaluate(x0)
     t_model = time.perf_counter() - t
+    sigma = objective_scale(at_x0[1])
+    if sigma != 1.0:
+        nlp, at_x0 = scaled(nlp, sigma), (sigma * at_x0[0], sigma * at_x0[1], sigma * at_x0[2])
+    unscaled = {"unscaled": (DUAL_INF_TOL * sigma, COMPL_INF_TOL * sigma),
+                "mu_floor": mu_min(tol, sigma)}
+    if not model_start:
+        out = _loop()(nlp, x0, tol, constr_tol, mu0, max_iter, strategy, at_x0=at_x0,
+                      **unscaled)
+        return replace(out, objective=out.objective / sigma, evaluations=out.evaluations + 1,
+                       evaluate_s=out.evaluate_s + t_model)
     H_model = nlp.convex_model(x0) if nlp.convex_model is not None else at_x0[2]
     first = model_phase(nlp, x0, at_x0[1], H_model, constr_tol, mu0)
     if first is None or not first.success:
-        out = _loop()(nlp, x0, tol, constr_tol, mu0, max_iter, strategy, at_x0=at_x0)
-        return replace(out, evaluations=out.evaluations + 1, evaluate_s=out.evaluate_s + t_model)
-    out = _loop()(nlp, first.x, tol, constr_tol, mu0, max_iter, strategy, first.sz)
-    return replace(out, iterations=out.iterations + first.iterations,
+        out = _loop()(nlp, x0, tol, constr_tol, mu0, max_iter, strategy, at_x0=at_x0,
+                      **unscaled)
+        return replace(out, objective=out.objective / sigma, evaluations=out.evaluations + 1,
+                       evaluate_s=out.evaluate_s + t_model)
+    out = _loop()(nlp, first.x, tol, constr_tol, mu0, max_iter, strategy, first.sz,
+                  **unscaled)
+    return replace(out, objective=out.objective / sigma,
+                   iterations=out.iterations + first.iterations,
                    evaluations=out.evaluations + 1, evaluate_s=out.evaluate_s + t_model,
                    factor_s=out.factor_s + first.factor_s + first.evaluate_s)
+
+
+def objective_scale(g0: np.ndarray) -> float:
+    """IPOPT's gradient-based scale of f: MAX_GRADIENT / max|g0| where that is below 1 (at
+    least MIN_SCALE), else 1. Without it the test on the unscaled problem can ask for less
+    than f's rounding: with ocp.smoothness = 1e4 the gradient's terms are about 1e7 and its
+    rounding about 1e-8, the tolerance, and the solve stalled until its iteration limit."""
+    gmax = float(np.abs(g0).max(initial=0.0))
+    return max(MIN_SCALE, MAX_GRADIENT / gmax) if gmax > MAX_GRADIENT else 1.0
+
+
+def scaled(nlp: BandedNLP, sigma: float) -> BandedNLP:
+    """nlp with f (and its derivatives, and the convex model of its Hessian) times sigma."""
+    ev, model = nlp.evaluate, nlp.convex_model
+
+    def evaluate(x: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+        f, g, H = ev(x)
+        return sigma * f, sigma * g, sigma * H
+
+    return replace(nlp, evaluate=evaluate,
+                   convex_model=None if model is None else (lambda x: sigma * model(x)))
 
 
 def model_phase(nlp: BandedNLP, x0: np.ndarray, g0: np.ndarray, H0: np.ndarray,
@@ -240,15 +282,17 @@ def band_times(ab: np.ndarray, x: np.ndarray) -> np.ndarray:
     return y
 
 
-def mu_min(tol: float) -> float:
+def mu_min(tol: float, sigma: float = 1.0) -> float:
     """The least barrier target: the floor of IPOPT's monotone rule, min(tol, compl_inf_tol) /
-    (barrier_tol_factor + 1), 9.1e-10 at tol 1e-8, in both modes here. IPOPT 3.14's free mode
+    (barrier_tol_factor + 1), 9.1e-10 at tol 1e-8, in both modes here; with f scaled by
+    sigma (objective_scale), compl_inf_tol as the scaled problem sees it, sigma times it, so
+    that the unscaled complementarity can meet it. IPOPT 3.14's free mode
     floors at 1e-11 instead, a barrier below what the termination test needs: its tiny slacks
     cut the steps, and the last iterations are spent there. Over the 18 feasible cases of the
     committed sweep, with IPOPT's test of progress in the free mode (KKT_REFS), 478 iterations
     against 553 (the 3 kg payload 33 against 39, the constrained case 32 against 38; the
     objectives within 5e-10 relative)."""
-    return min(tol, COMPL_INF_TOL) / (KAPPA_EPS + 1.0)
+    return min(tol, sigma * COMPL_INF_TOL) / (KAPPA_EPS + 1.0)
 
 
 def _sides(nlp: BandedNLP) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -316,7 +360,8 @@ STATUSES = (CONVERGED, "evaluation not finite", "slacks underflowed", "Newton ma
 def _solve(nlp: BandedNLP, x0: np.ndarray, tol: float, constr_tol: float, mu0: float,
            max_iter: int, strategy: str, sz0: tuple[np.ndarray, np.ndarray] | None = None,
            at_x0: tuple[float, np.ndarray, np.ndarray] | None = None,
-           mu_floor: float | None = None) -> Result:
+           mu_floor: float | None = None,
+           unscaled: tuple[float, float] = (np.inf, np.inf)) -> Result:
     """solve's interior point from x0, and from the slacks and multipliers sz0 if given
     (at_x0: nlp.evaluate(x0) if the caller has it; mu_floor: the least barrier target, by
     default mu_min(tol)): _solve_numpy's loop in C (clib.ipm_solve), f evaluated by a call
@@ -331,7 +376,7 @@ def _solve(nlp: BandedNLP, x0: np.ndarray, tol: float, constr_tol: float, mu0: f
                     ROUNDOFF, KAPPA_EPS, KAPPA_MU, THETA_MU, KKT_REDUCTION, KKT_REFS,
                     KAPPA_SIGMA, tol, constr_tol, mu0,
                     mu_min(tol) if mu_floor is None else mu_floor, max_iter,
-                    strategy == "mehrotra", CORRECTORS], float)
+                    strategy == "mehrotra", CORRECTORS, *unscaled], float)
     status, f, it, t_fact = clib.ipm_solve(
         nlp.start, nlp.vals, row, sign, bound, opt, evaluate, x, Ax, s, z, float(f),
         np.array(g, float, order="C"), np.array(H, float, order="C"))
@@ -341,7 +386,8 @@ def _solve(nlp: BandedNLP, x0: np.ndarray, tol: float, constr_tol: float, mu0: f
 def _solve_numpy(nlp: BandedNLP, x0: np.ndarray, tol: float, constr_tol: float, mu0: float,
                  max_iter: int, strategy: str, sz0: tuple[np.ndarray, np.ndarray] | None = None,
                  at_x0: tuple[float, np.ndarray, np.ndarray] | None = None,
-                 mu_floor: float | None = None) -> Result:
+                 mu_floor: float | None = None,
+                 unscaled: tuple[float, float] = (np.inf, np.inf)) -> Result:
     """_solve's loop stated in NumPy, for the tests to hold the C one to: the same iterates
     but for the order of the sums."""
     floor = mu_min(tol) if mu_floor is None else mu_floor
@@ -357,7 +403,8 @@ def _solve_numpy(nlp: BandedNLP, x0: np.ndarray, tol: float, constr_tol: float, 
         comp = s * z
         if not (np.isfinite(f) and np.all(np.isfinite(rd)) and np.all(np.isfinite(H))):
             return _result(x, "evaluation not finite", it, f, evaluate, t_fact, (s, z))
-        if (err_d <= tol and comp_max <= tol * s_d and err_p <= constr_tol):
+        if (err_d <= tol and comp_max <= tol * s_d and err_p <= constr_tol
+                and err_d * s_d <= unscaled[0] and comp_max <= unscaled[1]):
             return _result(x, CONVERGED, it, f, evaluate, t_fact, (s, z))
         if it == max_iter:
             break

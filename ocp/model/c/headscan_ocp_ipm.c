@@ -23,7 +23,7 @@ enum {
     IPM_S_MAX, IPM_TAU_MIN, IPM_ARMIJO, IPM_BACKTRACKS, IPM_DELTA_FIRST, IPM_DELTA_MIN,
     IPM_DELTA_MAX, IPM_ROUNDOFF, IPM_KAPPA_EPS, IPM_KAPPA_MU, IPM_THETA_MU, IPM_KKT_REDUCTION,
     IPM_KKT_REFS, IPM_KAPPA_SIGMA, IPM_TOL, IPM_CONSTR_TOL, IPM_MU0, IPM_FLOOR, IPM_MAX_ITER,
-    IPM_FREE, IPM_CORRECTORS, IPM_NOPT
+    IPM_FREE, IPM_CORRECTORS, IPM_DUAL_INF, IPM_COMPL_INF, IPM_NOPT
 };
 /* What headscan_ocp_ipm_solve returns (interior.py names them). */
 enum {
@@ -177,7 +177,10 @@ int headscan_ocp_ipm_solve(int n, int kd, int rows, const int *start, const doub
             status = IPM_NOT_FINITE;
             break;
         }
-        if (k.err_d <= tol && k.comp_max <= tol * k.s_d && k.err_p <= opt[IPM_CONSTR_TOL]) {
+        /* IPOPT's test: on the scaled problem, and the unscaled dual infeasibility and
+         * complementarity within dual_inf_tol and compl_inf_tol (opt: times the scale of f) */
+        if (k.err_d <= tol && k.comp_max <= tol * k.s_d && k.err_p <= opt[IPM_CONSTR_TOL] &&
+            k.err_d * k.s_d <= opt[IPM_DUAL_INF] && k.comp_max <= opt[IPM_COMPL_INF]) {
             status = IPM_CONVERGED;
             break;
         }
