@@ -11,6 +11,7 @@ from pathlib import Path
 
 from ocp.base import parallel
 from ocp.base.errors import UserError
+from ocp.base.files import check_out_dir
 from ocp.base.scenario import Scenario, ScenarioError, load
 from ocp.task.planner import PlanningError
 
@@ -30,7 +31,7 @@ def cmd_points(args: argparse.Namespace) -> int:
 def cmd_derive(args: argparse.Namespace) -> int:
     from symbolic.codegen import GENERATED, derive
 
-    out = Path(args.out) if args.out else GENERATED
+    out = check_out_dir(Path(args.out), whole=False) if args.out else GENERATED
     for path in derive(out):
         print(path)
     return 0
@@ -158,6 +159,10 @@ def main(argv: list[str] | None = None) -> int:
     except UserError as exc:
         print(f"headscan: error: {exc}", file=sys.stderr)
         return exc.code
+    except OSError as exc:  # the system refused (a full disk, a quota, a read-only mount)
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"headscan: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("headscan: interrupted", file=sys.stderr)
         return 130

@@ -161,7 +161,8 @@ def switch_jumps(traj: Trajectory, sol: Solution) -> dict[str, Any]:
     if its is not None:
         at = switch_mask(traj, 1.5 * traj.dt)
         out["iterations_at_switches_max"] = int(np.max(its[at])) if at.any() else 0
-        out["iterations_elsewhere_median"] = float(np.median(its[~at]))
+        # None where every sample is at a switch (a coarse dt): no median of nothing
+        out["iterations_elsewhere_median"] = float(np.median(its[~at])) if (~at).any() else None
     return out
 
 

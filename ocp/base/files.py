@@ -77,6 +77,60 @@ def write_json(path: Path, data: Any) -> None:
     write_text(path, json_text(data))
 
 
+def _nearest_existing(path: Path) -> Path:
+    parent = path
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    return parent
+
+
+def _probe_writable(folder: Path, flag: str, path: Path) -> None:
+    """UserError unless a file can be made in ``folder`` (made and removed at once: /proc,
+    a read-only mount or a full disk refuse it here, before any work)."""
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=".headscan-probe-", dir=folder)
+        os.close(fd)
+        os.unlink(tmp)
+    except OSError as exc:
+        raise UserError(f"{flag} {path}: cannot write in {folder}: {exc.strerror}") from None
+
+
+def check_out_dir(out: Path, flag: str = "--out", whole: bool = True) -> Path:
+    """Before any work: ``out`` can become (or is) an output directory. Not a file, nor under
+    one; where a run replaces it whole, not the current directory or one above it; its
+    nearest existing folder writable. Returns out with any symlink resolved: a run writes
+    through a link to its target."""
+    out = Path(out)
+    if str(out) == "":
+        raise UserError(f"{flag} is empty: name a directory")
+    if out.is_symlink() or out.exists():
+        out = out.resolve()
+    if out.exists() and not out.is_dir():
+        raise UserError(f"{flag} {out}: exists and is not a directory")
+    here = Path.cwd().resolve()
+    if whole and out.exists() and (out == here or out in here.parents):
+        raise UserError(f"{flag} {out}: is the current directory or one above it, which a "
+                        f"run would replace whole; name a folder inside it")
+    parent = _nearest_existing(out)
+    if not parent.is_dir():
+        raise UserError(f"{flag} {out}: {parent} is not a directory")
+    _probe_writable(parent, flag, out)
+    return out
+
+
+def check_out_file(path: Path, flag: str = "--out") -> Path:
+    """Before any work: ``path`` can be written as a file (not a directory, its folder existing
+    or creatable, and writable)."""
+    path = Path(path)
+    if str(path) == "" or path.is_dir():
+        raise UserError(f"{flag} {path}: is a directory, expected a file name")
+    parent = _nearest_existing(path.parent)
+    if not parent.is_dir():
+        raise UserError(f"{flag} {path}: {parent} is not a directory")
+    _probe_writable(parent, flag, path)
+    return path
+
+
 def _alive(pid: int) -> bool:
     try:
         os.kill(pid, 0)
@@ -104,13 +158,14 @@ class Staging:
 
     ``commit()`` swaps the staged folder in for ``out`` (one atomic exchange where the system
     has it, else two renames with a staged copy that the next run cleans up). ``merge=True``
-    moves the files in one by one instead, for folders that hold other things too (results/).
+    moves the files in one by one instead, for folders that hold other things too (results/);
+    of the names in ``owns`` (the files the command writes, some only when asked), those this
+    run did not write are removed, so that none is left from an earlier run.
     """
 
-    def __init__(self, out: Path, merge: bool = False):
-        self.out, self.merge = Path(out), merge
-        if self.out.exists() and not self.out.is_dir():
-            raise UserError(f"--out {self.out}: exists and is not a directory")
+    def __init__(self, out: Path, merge: bool = False, owns: tuple[str, ...] = ()):
+        self.out, self.merge = check_out_dir(Path(out), whole=not merge), merge
+        self.owns = owns
         if not merge and self.out.is_dir() and not is_output_folder(self.out):
             raise UserError(f"--out {self.out}: exists and is not a headscan output folder "
                             f"(no {MARKER} or summary.json); choose a new or empty folder")
@@ -140,6 +195,8 @@ class Staging:
             self.out.mkdir(parents=True, exist_ok=True)
             for name in self.names:
                 os.replace(self.dir / name, self.out / name)
+            for name in set(self.owns) - set(self.names):
+                (self.out / name).unlink(missing_ok=True)
             self.discard()
             return [self.out / n for n in self.names]
         (self.dir / MARKER).write_text("written by headscan; the folder is replaced whole\n")

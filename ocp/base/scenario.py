@@ -639,6 +639,8 @@ def apply_override(raw: dict[str, Any], assignment: str, flag: str = "--set") ->
     if "=" not in assignment:
         raise ScenarioError(f"{flag} {assignment}: expected table.key=value")
     path, text = (s.strip() for s in assignment.split("=", 1))
+    if not path:
+        raise ScenarioError(f"{flag} {assignment}: no key before '=' (expected table.key=value)")
     if path not in KEYS:
         raise ScenarioError(f"{flag} {assignment}: unknown key {path}")
     *tables, key = path.split(".")

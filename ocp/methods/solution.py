@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -98,11 +98,19 @@ def clearance_report(sol: Solution, traj: Trajectory, scenario: Scenario,
 
 def measures(sol: Solution, traj: Trajectory, scenario: Scenario, on: Along | None = None
              ) -> dict[str, Any]:
-    """The summary.json entry of one method (status only if it produced no trajectory); on:
-    along(sol, ...) if already computed."""
+    """The summary.json entry of one method; on: along(sol, ...) if already computed. A
+    method that failed has its status only, and where it left a trajectory (an iteration
+    that did not converge, an OCP that failed its check) that trajectory's measures under
+    "last_iterate", for a diagnosis, never as its answer."""
+    head = {"status": sol.status, "ok": sol.ok, "branch": list(sol.branch),
+            "wall_s": sol.wall_s}
     if not np.isfinite(sol.Q).all():
-        return {"status": sol.status, "ok": sol.ok, "branch": list(sol.branch),
-                "wall_s": sol.wall_s, **sol.info}
+        return {**head, **sol.info}
+    if not sol.ok:
+        ok = replace(sol, ok=True)  # measured as if it were an answer, and filed apart
+        last = {k: v for k, v in measures(ok, traj, scenario, on).items()
+                if k not in head and k not in sol.info}
+        return {**head, **sol.info, "last_iterate": last}
     p = scenario.robot.params()
     on = on if on is not None else along(sol, traj, scenario)
     tau = on.tau

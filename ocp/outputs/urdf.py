@@ -37,7 +37,7 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 
 from ocp.base.errors import UserError
-from ocp.base.files import write_text
+from ocp.base.files import check_out_file, write_text
 from ocp.base.scenario import Link, Range, Scenario, load
 from ocp.model.functions import evaluate
 from symbolic.generated import JOINT_TYPES
@@ -207,10 +207,11 @@ def urdf_text(scenario: Scenario) -> str:
 def write_atomic(path: Path, text: str | bytes) -> None:
     """Write ``text`` to a temporary file next to ``path`` and move it into place."""
     path = Path(path)
+    if path.parent.exists() and not path.parent.is_dir():
+        raise UserError(f"--out {path}: {path.parent} is not a directory", 2)
     if not path.parent.is_dir():
         raise UserError(f"--out {path}: directory {path.parent} does not exist", 2)
-    if path.is_dir():
-        raise UserError(f"--out {path}: is a directory, expected a file name", 2)
+    check_out_file(path)
     try:
         write_text(path, text)
     except OSError as exc:

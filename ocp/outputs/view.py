@@ -33,7 +33,7 @@ from mpl_toolkits.mplot3d import Axes3D
 from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
 
 from ocp.base.errors import UserError
-from ocp.base.files import Staging
+from ocp.base.files import Staging, check_out_dir
 from ocp.base.progress import Progress
 from ocp.base.scenario import Head, Scenario, load
 from ocp.model.functions import evaluate
@@ -427,17 +427,6 @@ def animate(scenario: Scenario, traj: Trajectory, Q: np.ndarray, path: Path,
 # --- command ---------------------------------------------------------------------------------
 
 
-def _check_out(out: Path) -> None:
-    """Fail before the solve if ``out`` cannot become a directory."""
-    if out.exists() and not out.is_dir():
-        raise UserError(f"--out {out}: exists and is not a directory")
-    parent = out
-    while not parent.exists():
-        parent = parent.parent
-    if not parent.is_dir():
-        raise UserError(f"--out {out}: {parent} is not a directory")
-
-
 def _make_out(out: Path) -> None:
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -456,14 +445,14 @@ def main(args: argparse.Namespace) -> int:
         raise UserError(f"cannot plan the inspection: {exc}") from None
     ks = sample_indices(traj, times if times is not None else default_times(traj))
     out = Path(args.out)
-    _check_out(out)
+    out = check_out_dir(out, whole=False)
     if not args.quiet:
         print(f"view: solving the OCP ({traj.samples} samples)", file=sys.stderr, flush=True)
     sol = optimal.solve(traj, sc, quiet=True)
     if not sol.ok:
         raise UserError(f"ocp failed, nothing drawn: {sol.status}", 1)
     _make_out(out)
-    with Staging(out, merge=True) as stage:
+    with Staging(out, merge=True, owns=("view.png", "inspection.gif")) as stage:
         fig, _ = draw_instants(sc, traj, sol.Q, ks, sol.branch)
         write_png(fig, stage.path("view.png"), PNG_DPI)
         plt.close(fig)

@@ -23,7 +23,8 @@ import numpy as np
 
 from ocp.analysis.validation import iteration_minimum, lower_bound
 from ocp.base import parallel
-from ocp.base.files import write_json
+from ocp.base.errors import UserError
+from ocp.base.files import check_out_file, write_json
 from ocp.base.progress import Progress
 from ocp.base.scenario import Scenario, load
 from ocp.methods import optimal, pointwise
@@ -98,15 +99,30 @@ def best_gain(traj, scenario: Scenario, gains=(1e-4, 3e-4, 1e-3, 2e-3, 3e-3, 5e-
     return best[1]
 
 
-def pointwise_vs_ocp(scenario: Scenario, repeats: int) -> dict[str, Any]:
+def required(sol: Solution, what: str) -> Solution:
+    """sol, or UserError (exit 1) naming the benchmark's case where its method failed: a
+    failed solve has no objective or limits to report, and is no time to compare."""
+    if not sol.ok:
+        raise UserError(f"bench: {sol.method} does not solve {what}, so there is nothing to "
+                        f"time: {sol.status}", 1)
+    return sol
+
+
+def constrained_case() -> str:
+    return f"the scenario with {' '.join(CONSTRAINED)}"
+
+
+def pointwise_vs_ocp(scenario: Scenario, repeats: int, what: str = "the scenario"
+                     ) -> dict[str, Any]:
     """Same trajectory, same machine: the report's iteration against the OCP."""
     from dataclasses import replace
 
     traj = plan(scenario)
+    required(pointwise.solve(traj, scenario), what)
     k0 = best_gain(traj, scenario)
     tuned = replace(scenario, pointwise=replace(scenario.pointwise, k0=k0))
-    fixed = replace(scenario, ocp=replace(scenario.ocp,
-                                          branch=optimal.solve(traj, scenario).branch))
+    fixed = replace(scenario, ocp=replace(
+        scenario.ocp, branch=required(optimal.solve(traj, scenario), what).branch))
     reference = replace(scenario, ocp=replace(scenario.ocp, solver="ipopt"))
 
     def one_thread() -> Solution:
@@ -243,9 +259,11 @@ def constrained_ratio(scenario: Scenario, env: str, overrides: list[str], repeat
     trajectory, same run: wall-time medians and their ratio."""
     traj = plan(scenario)
     limited = load(env, [*overrides, *CONSTRAINED])
+    required(optimal.solve(traj, limited), constrained_case())
     runs = alternated({"free": lambda: optimal.solve(traj, scenario),
                        "limited": lambda: optimal.solve(traj, limited)}, repeats)
     (t_free, free), (t_lim, lim) = runs["free"], runs["limited"]
+    required(lim, constrained_case())
     m = measures(lim, traj, limited)
     return {"limits": list(CONSTRAINED), "status": lim.status, "ok": lim.ok,
             "within_limits": m.get("within_limits"), "objective": m.get("objective"),
@@ -522,13 +540,24 @@ def run_all(env: str, overrides: list[str], quick: bool = False, quiet: bool = F
     repeats = 2 if quick else 5
     # In-process solves, alternated (alternated): cheap, so more rounds than the processes.
     rounds = 2 if quick else 7
+    # Every case solved once before any timing: a user's scenario that one of them does not
+    # solve is reported at once, not after minutes of benchmarks.
+    traj = plan(scenario)
+    for sc, what, methods in ((scenario, "the scenario", (optimal, pointwise)),
+                              (load(env, [*overrides, "robot.payload_mass=3"]),
+                               "the scenario with a 3 kg payload", (optimal, pointwise)),
+                              (load(env, [*overrides, *CONSTRAINED]), constrained_case(),
+                               (optimal,))):
+        for method in methods:
+            required(method.solve(traj, sc), what)
     prog = Progress("bench", 6, unit="sections", quiet=quiet, every=0)
     out: dict[str, Any] = {"machine": machine(), "warm_up": warm_up(),
                            "command": "headscan bench" + (" --quick" if quick else "")}
     prog.update(1)
     out["pointwise_vs_ocp"] = pointwise_vs_ocp(scenario, rounds)
     payload = load(env, [*overrides, "robot.payload_mass=3"])
-    out["pointwise_vs_ocp_payload_3kg"] = pointwise_vs_ocp(payload, rounds)
+    out["pointwise_vs_ocp_payload_3kg"] = pointwise_vs_ocp(payload, rounds,
+                                                           "the scenario with a 3 kg payload")
     prog.update(2)
     out["full_head"] = full_head(env, overrides, 1 if quick else 3)
     out["constrained"] = constrained_ratio(scenario, env, overrides, rounds)
@@ -557,8 +586,8 @@ def run_all(env: str, overrides: list[str], quick: bool = False, quiet: bool = F
 def main(args) -> int:
     """Run the benchmarks and write the JSON atomically."""
     load(args.env, tuple(args.set or ()))  # a bad file is exit 2 before any timing
+    out = check_out_file(Path(args.out))   # and a bad --out
     result = run_all(args.env, list(args.set or ()), quick=args.quick, quiet=args.quiet)
-    out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     write_json(out, result)
     r = result["pointwise_vs_ocp"]

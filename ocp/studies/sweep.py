@@ -31,7 +31,7 @@ import numpy as np
 
 from ocp.base import parallel
 from ocp.base.errors import UserError
-from ocp.base.files import atomic_path, write_text
+from ocp.base.files import atomic_path, check_out_dir, write_text
 from ocp.base.progress import Progress
 from ocp.base.scenario import (
     KEYS,
@@ -52,6 +52,9 @@ FIELDS = ("case", "status", "ok", "objective", "peak_tau3", "peak_tau4", "peak_t
 DIGEST = "case_sha256"
 #: [s] an existing scheduler must answer (and show a worker) within this time.
 SCHEDULER_TIMEOUT = 4.0
+#: The most cases a sweep takes: every one is validated before the first is solved (about a
+#: millisecond each), and solved in about 0.15 s of a core.
+MAX_CASES = 10_000
 
 
 @dataclass(frozen=True)
@@ -80,13 +83,26 @@ def parse_param(text: str) -> Param:
                             f"integer") from None
         if count < 1:
             raise UserError(f"--param {text}: empty range (count {count})")
+        if count > MAX_CASES:
+            raise UserError(f"--param {text}: {count} values; a sweep takes at most "
+                            f"{MAX_CASES} cases")
         # Rounded so that 1.0:1.4:9 gives 1.05, not 1.0499999999999998, in the table.
         values = tuple(round(float(v), 12) for v in np.linspace(start, stop, count))
+        if _integer(parts[0]) and _integer(parts[1]) and all(v == int(v) for v in values):
+            values = tuple(int(v) for v in values)  # 10:20:3 of an integer key: 10, 15, 20
     else:
         values = tuple(parse_value(v.strip()) for v in spec.split(",") if v.strip())
         if not values:
             raise UserError(f"--param {text}: empty list")
     return Param(key, values)
+
+
+def _integer(text: str) -> bool:
+    try:
+        int(text.strip())
+    except ValueError:
+        return False
+    return True
 
 
 def _toml(value: Any) -> str:
@@ -98,7 +114,12 @@ def _toml(value: Any) -> str:
 
 
 def cases(params: list[Param]) -> list[tuple[str, ...]]:
-    """The grid: one tuple of 'table.key=value' overrides per case (cartesian product)."""
+    """The grid: one tuple of 'table.key=value' overrides per case (cartesian product);
+    UserError beyond MAX_CASES."""
+    size = int(np.prod([len(p.values) for p in params], dtype=float))
+    if size > MAX_CASES:
+        raise UserError(f"--param: {' x '.join(str(len(p.values)) for p in params)} = {size} "
+                        f"cases; a sweep takes at most {MAX_CASES}")
     return [tuple(f"{p.key}={_toml(v)}" for p, v in zip(params, combo, strict=True))
             for combo in itertools.product(*(p.values for p in params))]
 
@@ -365,6 +386,7 @@ def run_sweep(env: str, base: tuple[str, ...], params: list[Param], out: Path,
     after another in this process, without a cluster (the bench's baseline: the same work and
     outputs)."""
     check_workers(workers)
+    out = check_out_dir(out, whole=False)
     grid = cases(params)
     digests = check_cases(env, base, grid, with_pointwise)
     journal = out / "sweep.jsonl"

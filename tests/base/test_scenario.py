@@ -225,6 +225,8 @@ def test_optional_keys_can_be_set_when_absent(root, tmp_path):
     assert sc.ocp.branch == (1, 2) and sc.ocp.smoothness == 1.0
     with pytest.raises(ScenarioError, match=r"--set robot.link6.mass=1: unknown key"):
         load(root / "environment.toml", ["robot.link6.mass=1"])
+    with pytest.raises(ScenarioError, match=r"--set =3: no key before '='"):
+        load(root / "environment.toml", ["=3"])
 
 
 def test_not_utf8_is_one_line(root, tmp_path, capsys):

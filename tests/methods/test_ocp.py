@@ -4,6 +4,7 @@ failures reported as failures."""
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -219,3 +220,20 @@ def test_the_answer_does_not_depend_on_the_thread_count(scenario, monkeypatch):
     assert traj.samples >= parallel.MIN_SAMPLES  # the chunks were used
     np.testing.assert_array_equal(one.d2, two.d2)
     assert one.info["nlp_iterations"] == two.info["nlp_iterations"]
+
+
+def test_a_solver_failure_is_not_called_infeasible(short, short_scenario, monkeypatch):
+    """Where a solver fails on every branch it is asked to solve, the OCP reports that no
+    branch was solved, each branch with its reason: "no feasible branch" is a claim about the
+    problem, which only the branches proven infeasible make."""
+    traj, _ = short
+    real = solver.solve
+
+    def failing(*args, **kwargs):
+        sol = real(*args, **kwargs)
+        return replace(sol, ok=False, status="interior maximum iterations")
+
+    monkeypatch.setattr(solver, "solve", failing)
+    sol = optimal.solve(traj, short_scenario)
+    assert not sol.ok and sol.status.startswith("no branch solved (")
+    assert "interior maximum iterations" in sol.status and "infeasible" in sol.status

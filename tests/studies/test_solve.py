@@ -9,7 +9,9 @@ import pytest
 from conftest import SHORT
 
 from ocp import cli
+from ocp.base.scenario import load
 from ocp.outputs.tables import CSV_COLUMNS, read_csv
+from ocp.studies.solve import comparison_table
 
 
 @pytest.fixture(scope="module")
@@ -87,8 +89,16 @@ def test_not_converged_is_reported_not_answered(root, tmp_path, capsys):
     assert cli.main(args) == 1
     assert "not converged" in capsys.readouterr().err
     s = json.loads((out / "summary.json").read_text())
-    assert s["methods"]["pointwise"]["ok"] is False
+    entry = s["methods"]["pointwise"]
+    assert entry["ok"] is False
     assert not (out / "trajectory_pointwise.csv").exists()
+    # no number of the unconverged iterate stands as the method's answer, in the summary or
+    # the table; its measures are kept apart, for a diagnosis
+    assert "objective" not in entry and "within_limits" not in entry
+    assert entry["last_iterate"]["objective"] > 0
+    table = comparison_table(s, load(root / "environment.toml", SHORT))
+    row = next(r for r in table.splitlines() if r.startswith("pointwise"))
+    assert f"{entry['last_iterate']['objective']:.2f}" not in row and " - " in row
 
 
 def test_move_through_the_head_axis_is_exit_2(root, tmp_path, capsys):

@@ -15,12 +15,14 @@ from conftest import SHORT
 from ocp import cli
 from ocp.studies.sweep import (
     DIGEST,
+    MAX_CASES,
     Param,
     append_journal,
     case_id,
     cases,
     check_cases,
     drop_torn_line,
+    parse_param,
     read_journal,
     solve_case,
 )
@@ -175,3 +177,25 @@ def test_journal_garbage_is_ignored(tmp_path):
     journal = tmp_path / "sweep.jsonl"
     journal.write_bytes(b'1\n"x"\n{"no case": 1}\n\xff\xfe\n{"case": "a", "ok": true}\n')
     assert list(read_journal(journal)) == ["a"]
+
+
+@pytest.mark.parametrize("params", [["robot.L1=1:1.4:1000000000000"],
+                                    ["robot.L1=1:1.4:200", "robot.payload_mass=0:3:200"]])
+def test_a_grid_beyond_the_case_limit_is_one_line_at_once(root, tmp_path, capsys, params):
+    out = tmp_path / "o"
+    args = ["sweep", str(root / "environment.toml"), "--out", str(out), "--quiet"]
+    for p in params:
+        args += ["--param", p]
+    t = time.perf_counter()
+    assert cli.main(args) == 2
+    assert time.perf_counter() - t < 2.0
+    assert f"at most {MAX_CASES}" in one_line(capsys)
+    assert not out.exists()
+
+
+def test_a_range_of_whole_numbers_sweeps_an_integer_key():
+    assert parse_param("pointwise.max_iter=10:20:3").values == (10, 15, 20)
+    assert all(isinstance(v, int) for v in parse_param("pointwise.max_iter=10:20:3").values)
+    assert parse_param("robot.L1=1:2:3").values == (1.0, 1.5, 2.0)
+    assert parse_param("robot.L1=1.0:3.0:3").values == (1.0, 2.0, 3.0)
+    assert all(isinstance(v, float) for v in parse_param("robot.L1=1.0:3.0:3").values)

@@ -54,9 +54,10 @@ int main(int argc, char **argv) {
         double *x = malloc(sizeof(double) * n), *Ax = malloc(sizeof(double) * (rows + 1));
         double *g = malloc(sizeof(double) * n), *H = malloc(sizeof(double) * 4 * n);
         double *opt = malloc(sizeof(double) * nopt), f, stats[2];
-        /* IPOPT's constants (interior.py's), tol 1e-10, mu0 1e-3, either strategy */
+        /* IPOPT's constants (interior.py's), tol 1e-10, mu0 1e-3, either strategy, f
+         * unscaled (IPOPT's dual_inf_tol and compl_inf_tol as they are) */
         const double base[] = {100, 0.99, 1e-8, 30, 1e-4, 1e-20, 1e40, 2.2e-15, 10, 0.2, 1.5,
-                               0.9999, 4, 1e10, 1e-10, 1e-9, 1e-3, 9e-12, 500, 1, 3};
+                               0.9999, 4, 1e10, 1e-10, 1e-9, 1e-3, 9e-12, 500, 1, 3, 1, 1e-4};
         int rc;
         n_var = n;
         Q = malloc(sizeof(double) * n), c = malloc(sizeof(double) * n);

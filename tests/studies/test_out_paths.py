@@ -1,0 +1,115 @@
+"""Every command that writes refuses an --out it cannot write before any work, in one line
+with exit 2, and leaves nothing behind (ocp.base.files.check_out_dir, check_out_file); a
+symlinked --out is written through; the system refusing a write midway is one line too."""
+
+from __future__ import annotations
+
+import errno
+import json
+import os
+import time
+from pathlib import Path
+
+import pytest
+from conftest import SHORT
+
+from ocp import cli
+from ocp.base import files
+from ocp.base.errors import UserError
+
+#: [s] a refusal comes before the work: well under one solve of the default scenario.
+BEFORE_WORK_S = 5.0
+
+
+def command(name: str, root: Path, out: str) -> list[str]:
+    env = str(root / "environment.toml")
+    sets = [x for s in SHORT for x in ("--set", s)]
+    return {
+        "solve": ["solve", env, "--out", out, "--quiet", "--no-figures", *sets],
+        "view": ["view", env, "--out", out, "--quiet", *sets],
+        "sweep": ["sweep", env, "--out", out, "--quiet", "--no-pointwise",
+                  "--param", "robot.L1=1.2,1.3", *sets],
+        "bench": ["bench", env, "--quick", "--quiet", "--out", out],
+        "codegen": ["codegen", env, "--out", out],
+        "derive": ["derive", "--out", out],
+    }[name]
+
+
+#: Commands whose --out is a folder, and the one whose --out is a file.
+FOLDERS = ("solve", "view", "sweep", "codegen", "derive")
+
+
+@pytest.fixture
+def a_file(tmp_path) -> Path:
+    path = tmp_path / "afile"
+    path.write_text("mine")
+    return path
+
+
+@pytest.mark.parametrize("name", [*FOLDERS, "bench"])
+@pytest.mark.parametrize("where", ["under a file", "in /proc", "a folder for a file"])
+def test_an_unwritable_out_is_one_line_before_any_work(root, tmp_path, a_file, capsys, name,
+                                                       where):
+    out = {"under a file": str(a_file / "sub"), "in /proc": "/proc/headscan-out",
+           "a folder for a file": str(tmp_path)}[where]
+    if where == "a folder for a file" and name != "bench":
+        out = str(a_file)  # a folder command given a file
+    before = sorted(p.name for p in tmp_path.iterdir())
+    t = time.perf_counter()
+    assert cli.main(command(name, root, out)) == 2
+    assert time.perf_counter() - t < BEFORE_WORK_S
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("headscan: error: --out "), err
+    assert sorted(p.name for p in tmp_path.iterdir()) == before
+    assert a_file.read_text() == "mine"
+
+
+def test_the_current_folder_is_refused_where_a_run_replaces_its_folder(root, tmp_path, capsys,
+                                                                       monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    for out in (".", "", str(tmp_path.parent)):
+        assert cli.main(command("solve", root, out)) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "current directory" in err[0], err
+    assert not any(tmp_path.iterdir())
+
+
+def test_a_symlinked_out_is_written_through(root, tmp_path, capsys):
+    real, link = tmp_path / "real", tmp_path / "link"
+    assert cli.main([*command("solve", root, str(real)), "--method", "intuitive"]) == 0
+    link.symlink_to(real)
+    args = [*command("solve", root, str(link)), "--method", "intuitive",
+            "--set", "robot.payload_mass=2"]
+    assert cli.main(args) == 0
+    assert link.is_symlink() and link.resolve() == real
+    assert json.loads((real / "summary.json").read_text())["case"] == "payload 2 kg"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["link", "real"]
+
+
+def test_the_out_checks_resolve_and_probe(tmp_path, a_file):
+    assert files.check_out_dir(tmp_path / "new" / "deeper") == tmp_path / "new" / "deeper"
+    assert not (tmp_path / "new").exists()          # checked, not made
+    link = tmp_path / "l"
+    link.symlink_to(tmp_path / "new")
+    assert files.check_out_dir(link) == tmp_path / "new"
+    assert files.check_out_file(tmp_path / "x" / "b.json") == tmp_path / "x" / "b.json"
+    for bad in (a_file, a_file / "sub"):
+        with pytest.raises(UserError, match="not a directory"):
+            files.check_out_dir(bad)
+    with pytest.raises(UserError, match="is a directory"):
+        files.check_out_file(tmp_path)
+    assert files.check_out_dir(Path("."), whole=False) == Path(".").resolve()
+    assert not list(tmp_path.glob(".headscan-probe-*"))
+
+
+def test_the_system_refusing_a_write_is_one_line(root, tmp_path, capsys, monkeypatch):
+    def full(*_a, **_k):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(files.Staging, "commit", full)
+    assert cli.main([*command("solve", root, str(tmp_path / "o")), "--method",
+                     "intuitive"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["headscan: error: No space left on device"]
+    assert not (tmp_path / "o").exists()
+    assert not list(tmp_path.glob(".o.*"))
