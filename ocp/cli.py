@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import errno
 import gc
 import json
 import sys
@@ -146,12 +147,20 @@ def parser() -> argparse.ArgumentParser:
     return ap
 
 
+#: The system refusing a write midway (a full disk, a quota, a read-only mount, permissions
+#: changed under the run): one line, exit 1; the output folder is left as it was.
+REFUSED_WRITES = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES, errno.EPERM,
+                            errno.EFBIG, errno.EIO})
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point: run one subcommand; user errors print one line and exit non-zero."""
     args = parser().parse_args(argv)
     run: Callable[[argparse.Namespace], int] = args.run
     try:
         parallel.threads()  # a bad $HEADSCAN_THREADS is refused before any work
+        if getattr(args, "out", None) == "":
+            raise UserError("--out is empty: name the folder or file to write")
         return run(args)
     except (ScenarioError, PlanningError) as exc:
         print(f"headscan: error: {exc}", file=sys.stderr)
@@ -159,7 +168,9 @@ def main(argv: list[str] | None = None) -> int:
     except UserError as exc:
         print(f"headscan: error: {exc}", file=sys.stderr)
         return exc.code
-    except OSError as exc:  # the system refused (a full disk, a quota, a read-only mount)
+    except OSError as exc:
+        if exc.errno not in REFUSED_WRITES:  # not the user's system refusing: a defect, traced
+            raise
         where = f"{exc.filename}: " if exc.filename else ""
         print(f"headscan: error: {where}{exc.strerror or exc}", file=sys.stderr)
         return 1

@@ -55,6 +55,8 @@ def atomic_path(path: Path, mode: int = 0o644) -> Iterator[Path]:
     """A temporary path next to ``path``; renamed over ``path`` when the block succeeds and
     removed when it fails."""
     path = Path(path)
+    if path.is_symlink():  # written through to the link's target, the link kept
+        path = path.resolve()
     fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}-", suffix=path.suffix, dir=path.parent)
     os.close(fd)
     try:
@@ -101,10 +103,8 @@ def check_out_dir(out: Path, flag: str = "--out", whole: bool = True) -> Path:
     nearest existing folder writable. Returns out with any symlink resolved: a run writes
     through a link to its target."""
     out = Path(out)
-    if str(out) == "":
-        raise UserError(f"{flag} is empty: name a directory")
     if out.is_symlink() or out.exists():
-        out = out.resolve()
+        out = _resolved(out, flag)
     if out.exists() and not out.is_dir():
         raise UserError(f"{flag} {out}: exists and is not a directory")
     here = Path.cwd().resolve()
@@ -114,15 +114,26 @@ def check_out_dir(out: Path, flag: str = "--out", whole: bool = True) -> Path:
     parent = _nearest_existing(out)
     if not parent.is_dir():
         raise UserError(f"{flag} {out}: {parent} is not a directory")
-    _probe_writable(parent, flag, out)
+    # A run that replaces the folder writes beside it, not in it: the probe leaves an existing
+    # folder (perhaps one a later check refuses) untouched.
+    _probe_writable(_nearest_existing(out.parent) if whole else parent, flag, out)
     return out
+
+
+def _resolved(path: Path, flag: str) -> Path:
+    try:
+        return path.resolve()
+    except (RuntimeError, OSError):  # a symlink loop (RuntimeError on Python 3.11)
+        raise UserError(f"{flag} {path}: a symlink loop") from None
 
 
 def check_out_file(path: Path, flag: str = "--out") -> Path:
     """Before any work: ``path`` can be written as a file (not a directory, its folder existing
     or creatable, and writable)."""
     path = Path(path)
-    if str(path) == "" or path.is_dir():
+    if path.is_symlink():
+        path = _resolved(path, flag)
+    if path.is_dir():
         raise UserError(f"{flag} {path}: is a directory, expected a file name")
     parent = _nearest_existing(path.parent)
     if not parent.is_dir():
@@ -158,14 +169,11 @@ class Staging:
 
     ``commit()`` swaps the staged folder in for ``out`` (one atomic exchange where the system
     has it, else two renames with a staged copy that the next run cleans up). ``merge=True``
-    moves the files in one by one instead, for folders that hold other things too (results/);
-    of the names in ``owns`` (the files the command writes, some only when asked), those this
-    run did not write are removed, so that none is left from an earlier run.
+    moves the files in one by one instead, for folders that hold other things too (results/).
     """
 
-    def __init__(self, out: Path, merge: bool = False, owns: tuple[str, ...] = ()):
+    def __init__(self, out: Path, merge: bool = False):
         self.out, self.merge = check_out_dir(Path(out), whole=not merge), merge
-        self.owns = owns
         if not merge and self.out.is_dir() and not is_output_folder(self.out):
             raise UserError(f"--out {self.out}: exists and is not a headscan output folder "
                             f"(no {MARKER} or summary.json); choose a new or empty folder")
@@ -195,8 +203,6 @@ class Staging:
             self.out.mkdir(parents=True, exist_ok=True)
             for name in self.names:
                 os.replace(self.dir / name, self.out / name)
-            for name in set(self.owns) - set(self.names):
-                (self.out / name).unlink(missing_ok=True)
             self.discard()
             return [self.out / n for n in self.names]
         (self.dir / MARKER).write_text("written by headscan; the folder is replaced whole\n")

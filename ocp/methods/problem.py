@@ -229,20 +229,21 @@ class Problem:
         """Every constraint of the statement on every sample; the groups that fail (pose: d2's
         IGM pose (Q, c4) if the caller has it)."""
         traj = self.traj
+        # "not <=": a NaN fails (max and argmax take the first NaN as the largest)
         out = []
         lo, hi = self.stroke
         excess = np.maximum(lo - d2, d2 - hi)
-        if excess.max() > CHECK_TOL:
+        if not excess.max() <= CHECK_TOL:
             out.append(Violation("stroke", float(excess.max()), "m", int(np.argmax(excess))))
         for rate in self.rates:
             v = np.abs(rate.measure(d2, traj.dt))
-            if v.size and v.max() > rate.bound * (1 + CHECK_TOL):
+            if v.size and not v.max() <= rate.bound * (1 + CHECK_TOL):
                 out.append(Violation(rate.name, float(v.max() - rate.bound), rate.unit,
                                      int(np.argmax(v))))
         r = self.per_sample.check_rows(traj.X, traj.F, d2, pose, CHECK_TOL)
         for g in self.per_sample.groups:
             worst = r[g.rows[0]:g.rows[1]].max(axis=0)
-            if worst.max() > CHECK_TOL:
+            if not worst.max() <= CHECK_TOL:
                 out.append(Violation(g.name, float(worst.max()), g.unit, int(np.argmax(worst))))
         return out
 

@@ -99,9 +99,9 @@ def clearance_report(sol: Solution, traj: Trajectory, scenario: Scenario,
 def measures(sol: Solution, traj: Trajectory, scenario: Scenario, on: Along | None = None
              ) -> dict[str, Any]:
     """The summary.json entry of one method; on: along(sol, ...) if already computed. A
-    method that failed has its status only, and where it left a trajectory (an iteration
-    that did not converge, an OCP that failed its check) that trajectory's measures under
-    "last_iterate", for a diagnosis, never as its answer."""
+    method that failed has its status only, and where it left a trajectory (the pointwise
+    iteration that did not converge; a failed OCP returns none) that trajectory's measures
+    under "last_iterate", for a diagnosis, never as its answer."""
     head = {"status": sol.status, "ok": sol.ok, "branch": list(sol.branch),
             "wall_s": sol.wall_s}
     if not np.isfinite(sol.Q).all():

@@ -452,7 +452,7 @@ def main(args: argparse.Namespace) -> int:
     if not sol.ok:
         raise UserError(f"ocp failed, nothing drawn: {sol.status}", 1)
     _make_out(out)
-    with Staging(out, merge=True, owns=("view.png", "inspection.gif")) as stage:
+    with Staging(out, merge=True) as stage:
         fig, _ = draw_instants(sc, traj, sol.Q, ks, sol.branch)
         write_png(fig, stage.path("view.png"), PNG_DPI)
         plt.close(fig)

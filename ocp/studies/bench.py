@@ -118,7 +118,6 @@ def pointwise_vs_ocp(scenario: Scenario, repeats: int, what: str = "the scenario
     from dataclasses import replace
 
     traj = plan(scenario)
-    required(pointwise.solve(traj, scenario), what)
     k0 = best_gain(traj, scenario)
     tuned = replace(scenario, pointwise=replace(scenario.pointwise, k0=k0))
     fixed = replace(scenario, ocp=replace(
@@ -141,6 +140,9 @@ def pointwise_vs_ocp(scenario: Scenario, repeats: int, what: str = "the scenario
     (t_pw, pw), (t_pt, pt), (t_ocp, ocp), (t_fix, _) = (runs[k] for k in ("pw", "pt", "ocp",
                                                                          "fix"))
     (t_one, one), (t_np, np_loop), (t_ref, ref) = (runs[k] for k in ("one", "np", "ref"))
+    for sol, how in ((pw, ""), (pt, f" at k0 = {k0:g}"), (ocp, ""), (one, " on one thread"),
+                     (np_loop, " with the loop in NumPy"), (ref, " with IPOPT")):
+        required(sol, what + how)
     m_pw, m_ocp = measures(pw, traj, scenario), measures(ocp, traj, scenario)
     lim = scenario.limits
     bound, _ = lower_bound(traj, scenario)

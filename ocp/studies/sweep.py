@@ -88,8 +88,9 @@ def parse_param(text: str) -> Param:
                             f"{MAX_CASES} cases")
         # Rounded so that 1.0:1.4:9 gives 1.05, not 1.0499999999999998, in the table.
         values = tuple(round(float(v), 12) for v in np.linspace(start, stop, count))
-        if _integer(parts[0]) and _integer(parts[1]) and all(v == int(v) for v in values):
-            values = tuple(int(v) for v in values)  # 10:20:3 of an integer key: 10, 15, 20
+        if _integer(parts[0]) and _integer(parts[1]):
+            # 10:20:3 of an integer key: 10, 15, 20 (10:20:4 gives 13.333, which it refuses)
+            values = tuple(int(v) if v == int(v) else v for v in values)
     else:
         values = tuple(parse_value(v.strip()) for v in spec.split(",") if v.strip())
         if not values:

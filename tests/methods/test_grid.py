@@ -457,14 +457,16 @@ CERTIFICATE_MARGIN = 1e-9
 
 def exact_violations(prob, d2: np.ndarray, tol: float) -> list[tuple[str, float, int]]:
     """The per-sample groups a check at tol fails, from every exact row (cgrid.path_residuals):
-    (group, excess, sample), as Problem.check reports them."""
+    (group, excess, sample), as Problem.check reports them (a NaN row fails, at the first)."""
     traj, per = prob.traj, prob.per_sample
     r = cgrid.path_residuals(traj.X.T, traj.F.T, branch_signs(per.branch), per.params,
                              per.bounds, d2)
     out = []
     for g in per.groups:
         worst = r[g.rows[0]:g.rows[1]].max(axis=0)
-        if worst.max() > tol:
+        if np.isnan(worst).any():
+            out.append((g.name, np.nan, int(np.flatnonzero(np.isnan(worst))[0])))
+        elif worst.max() > tol:
             out.append((g.name, float(worst.max()), int(np.argmax(worst))))
     return out
 
@@ -503,7 +505,10 @@ def test_the_checks_rows_are_the_exact_ones_where_they_can_fail(problem, guess_a
                      prob.check(d2, poses(traj.X, d2, prob.branch, prob.params))
                      if v.group not in ("stroke", "d2_speed", "d2_accel")]
         if not per.pose_only() and tol == CHECK_TOL:
-            assert with_pose == exact_violations(prob, d2, tol)
+            # NaN compares unequal to itself: as strings
+            assert str(with_pose) == str(exact_violations(prob, d2, tol))
+            if np.isnan(d2).any():  # a NaN d2 fails the check, every group (none "passes")
+                assert {v[0] for v in with_pose} == {g.name for g in per.groups}
 
 
 @pytest.fixture(scope="module")

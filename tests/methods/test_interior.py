@@ -682,11 +682,12 @@ def test_objective_scale_is_ipopts_gradient_based_rule(gmax, sign, n, seed):
     assert 0.0 < sigma <= 1.0
 
 
-@pytest.mark.parametrize("smoothness", [1e4, 1e6])
+@pytest.mark.parametrize("smoothness", [1e5, 1e6])
 def test_a_heavy_smoothness_weight_converges_as_with_ipopt(root, smoothness):
     """ocp.smoothness of 1e4 and more (valid up to 1e6): the smoothness term's gradient has
     terms of 1e7 and more, whose rounding alone exceeded the unscaled dual tolerance 1e-8, and
-    the interior point stalled at the iteration limit where IPOPT, which scales f, succeeded.
+    the interior point stalled at the iteration limit where IPOPT, which scales f, succeeded
+    (from 1e4 on the whole inspection, from 1e5 on this short one, which these cases take).
     With IPOPT's scaling both converge to the same optimum: the NLP's objective (the criterion
     and rho times the smoothness) to 1e-10 relative (measured: 2e-14 to 5e-13) and d2 to
     1 um (3e-8 to 1e-7 m); the criterion alone, flat along what the smoothness decides, moved
@@ -699,3 +700,28 @@ def test_a_heavy_smoothness_weight_converges_as_with_ipopt(root, smoothness):
     assert a.info["solver"] == "interior" and a.info["nlp_iterations"] < 100
     assert a.info["nlp_objective"] == pytest.approx(b.info["nlp_objective"], rel=1e-10)
     np.testing.assert_allclose(a.d2, b.d2, atol=1e-6)
+
+
+@settings(max_examples=15, deadline=None, derandomize=True)
+@given(n=st.integers(5, 30), rows=st.integers(1, 40), seed=st.integers(0, 2**31 - 1))
+def test_a_scaled_objective_meets_ipopts_unscaled_tests(n, rows, seed):
+    """A random banded QP with f 1e7 times larger: f is scaled by objective_scale (about 1e-5
+    here) and the solve still ends where IPOPT's tests on the unscaled problem hold, the
+    complementarity of the unscaled multipliers z / sigma within compl_inf_tol (on the scaled
+    problem alone it would stop at 1e-8 / sigma, 1e-3), its dual infeasibility within
+    dual_inf_tol; the objective returned is f's, unscaled."""
+    nlp, x0, _, _, A, _, _ = random_qp(n, rows, seed)
+    big = 1e7
+    f0 = nlp.evaluate
+    heavy = replace(nlp, evaluate=lambda x: tuple(big * v for v in f0(x)))
+    sigma = interior.objective_scale(heavy.evaluate(x0)[1])
+    assert sigma < 1e-3
+    res = interior.solve(heavy, x0)
+    assert res.success, res.status
+    s, z = res.sz
+    assert float((s * z).max(initial=0.0)) / sigma <= interior.COMPL_INF_TOL
+    row, sign, _, _ = interior._sides(heavy)
+    g = heavy.evaluate(res.x)[1] * sigma
+    rd = g - heavy.rows_t(np.bincount(row, weights=sign * z, minlength=A.shape[0]))
+    assert float(np.abs(rd).max()) / sigma <= interior.DUAL_INF_TOL
+    assert res.objective == pytest.approx(heavy.evaluate(res.x)[0], rel=1e-12)

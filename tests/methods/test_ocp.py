@@ -237,3 +237,16 @@ def test_a_solver_failure_is_not_called_infeasible(short, short_scenario, monkey
     sol = optimal.solve(traj, short_scenario)
     assert not sol.ok and sol.status.startswith("no branch solved (")
     assert "interior maximum iterations" in sol.status and "infeasible" in sol.status
+
+
+def test_a_nan_in_d2_fails_the_check(short, short_scenario):
+    """A NaN is no answer: every constraint it touches fails, at its sample (before, the NaN
+    maxima compared false and the check passed)."""
+    traj, sol = short
+    prob = statement(traj, short_scenario, sol.branch)
+    assert prob.check(sol.d2) == []
+    d2 = sol.d2.copy()
+    d2[57] = np.nan
+    failed = {v.group: v for v in prob.check(d2)}
+    assert set(failed) >= {"stroke", "d2_speed", "d2_accel", "reach"}
+    assert failed["stroke"].sample == 57 and failed["reach"].sample == 57

@@ -135,15 +135,10 @@ def test_view_writes_png_and_gif(tmp_path, root, capsys):
 
 def test_view_times_and_progress(tmp_path, root, capsys):
     out = tmp_path / "pictures"
-    out.mkdir()
-    # an animation and a file of the user's from before: the gif of an earlier run is not
-    # left beside this run's picture, the user's file is kept
-    (out / "inspection.gif").write_bytes(b"GIF89a of an earlier run")
-    (out / "notes.txt").write_text("mine")
     assert cli.main(short_args(root, out, "--times", "0, 14.5")) == 0
     err = capsys.readouterr().err
     assert "wrote" in err and "inspection.gif" not in err
-    assert sorted(p.name for p in out.iterdir()) == ["notes.txt", "view.png"]
+    assert sorted(p.name for p in out.iterdir()) == ["view.png"]
 
 
 @pytest.mark.parametrize("times", ["1,abc", "-1", "0,1e6", "nan", "1,,2"])

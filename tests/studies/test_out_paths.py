@@ -67,7 +67,7 @@ def test_an_unwritable_out_is_one_line_before_any_work(root, tmp_path, a_file, c
 def test_the_current_folder_is_refused_where_a_run_replaces_its_folder(root, tmp_path, capsys,
                                                                        monkeypatch):
     monkeypatch.chdir(tmp_path)
-    for out in (".", "", str(tmp_path.parent)):
+    for out in (".", str(tmp_path.parent)):
         assert cli.main(command("solve", root, out)) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and "current directory" in err[0], err
@@ -113,3 +113,37 @@ def test_the_system_refusing_a_write_is_one_line(root, tmp_path, capsys, monkeyp
     assert err == ["headscan: error: No space left on device"]
     assert not (tmp_path / "o").exists()
     assert not list(tmp_path.glob(".o.*"))
+
+
+def test_symlinked_files_and_loops(tmp_path, capsys):
+    """A symlinked output file is written through (files.atomic_path), the link kept; a
+    symlink loop as --out is one line."""
+    target, link = tmp_path / "real.json", tmp_path / "link.json"
+    target.write_text("old")
+    link.symlink_to(target)
+    files.write_text(files.check_out_file(link), "new")
+    assert link.is_symlink() and target.read_text() == "new"
+    loop = tmp_path / "loop"
+    loop.symlink_to(loop)
+    for check in (files.check_out_dir, files.check_out_file):
+        with pytest.raises(UserError, match="symlink loop"):
+            check(loop)
+
+
+def test_an_empty_out_is_one_line(root, capsys):
+    for name in ("solve", "view", "sweep"):
+        assert cli.main(command(name, root, "")) == 2
+        assert capsys.readouterr().err.strip() == (
+            "headscan: error: --out is empty: name the folder or file to write")
+
+
+def test_an_existing_folder_is_not_touched_by_the_probe(root, tmp_path, capsys):
+    """The writability probe of a run that replaces its folder goes beside it: a folder it
+    then refuses keeps its modification time."""
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("keep me")
+    os.utime(mine, (1_000_000_000, 1_000_000_000))
+    assert cli.main(command("solve", root, str(mine))) == 2
+    assert "not a headscan output folder" in capsys.readouterr().err
+    assert mine.stat().st_mtime == 1_000_000_000

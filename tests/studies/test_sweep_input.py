@@ -196,6 +196,8 @@ def test_a_grid_beyond_the_case_limit_is_one_line_at_once(root, tmp_path, capsys
 def test_a_range_of_whole_numbers_sweeps_an_integer_key():
     assert parse_param("pointwise.max_iter=10:20:3").values == (10, 15, 20)
     assert all(isinstance(v, int) for v in parse_param("pointwise.max_iter=10:20:3").values)
-    assert parse_param("robot.L1=1:2:3").values == (1.0, 1.5, 2.0)
+    assert parse_param("robot.L1=1:2:3").values == (1, 1.5, 2)
+    assert [type(v) for v in parse_param("pointwise.max_iter=10:20:4").values] == [
+        int, float, float, int]
     assert parse_param("robot.L1=1.0:3.0:3").values == (1.0, 2.0, 3.0)
     assert all(isinstance(v, float) for v in parse_param("robot.L1=1.0:3.0:3").values)

@@ -141,9 +141,12 @@ def _split_inputs(name: str, scenario, rng) -> tuple[list, list]:
         blind[1:] = np.nan
         return [q, F, p], [blind, F, p]
     b = sample_constraints(scenario, (1, 1)).bounds.copy()
-    if rng.integers(0, 2):  # the torque and clearance rows on, else skipped
-        b[BOUND_NAMES.index("tau3_max"):BOUND_NAMES.index("clearance_min") + 1] = (
-            rng.uniform(1, 20), rng.uniform(1, 20), rng.uniform(0.5, 5), rng.uniform(0, 0.1))
+    # the torque rows and the clearance rows each on, or skipped (their blocks apart)
+    if rng.integers(0, 2):
+        b[BOUND_NAMES.index("tau3_max"):BOUND_NAMES.index("tau5_max") + 1] = (
+            rng.uniform(1, 20), rng.uniform(1, 20), rng.uniform(0.5, 5))
+    if rng.integers(0, 2):
+        b[BOUND_NAMES.index("clearance_min")] = rng.uniform(0, 0.1)
     return [X, F, d2, si, sj, p, b], [X, F, np.nan, si, sj, p, b]
 
 
