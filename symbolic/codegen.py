@@ -506,33 +506,34 @@ def _fixed_calls(exprs: list[sp.Basic], known: set[sp.Symbol]) -> list[sp.Expr]:
     return found
 
 
+def _by_fixed(assigns: list[Assign], known: set[sp.Symbol]
+              ) -> tuple[list[Assign], list[Assign], set[sp.Symbol]]:
+    """(those that need ``known`` symbols alone, directly or through earlier ones of them, the
+    others, known with the former's symbols), in order."""
+    known, fixed, varying = set(known), [], []
+    for sym, e in assigns:
+        if e.free_symbols <= known:
+            fixed.append((sym, e))
+            known.add(sym)
+        else:
+            varying.append((sym, e))
+    return fixed, varying, known
+
+
 def _fixed_part(g: Generated, reps: list[Assign], exprs: list[sp.Expr],
                 fixed: dict[str, tuple[int, ...] | None]) -> FixedPart:
     """Split g's code at the inputs ``fixed`` names (SAMPLE_FIXED): see FixedPart."""
     known = {s for n, vec in g.inputs if n in fixed
              for k, s in enumerate(vec) if fixed[n] is None or k in fixed[n]}
     outside, insides = _split(g, reps, exprs)
-    still, varying = [], []
-    for sym, e in outside:
-        if e.free_symbols <= known:
-            still.append((sym, e))
-            known.add(sym)
-        else:
-            varying.append((sym, e))
+    still, varying, known = _by_fixed(outside, known)
     # A skip's own temporaries of fixed values alone (the head's constants, the sample's
     # angle of the force): computed once per sample too, where the skip's rows are computed.
-    inside_fixed, inside_varying, inside_known = [], [], []
+    inside_fixed, inside_varying = [], []
     for inside in insides:
-        mine, rest_i, k_i = [], [], set(known)
-        for sym, e in inside:
-            if e.free_symbols <= k_i:
-                mine.append((sym, e))
-                k_i.add(sym)
-            else:
-                rest_i.append((sym, e))
+        mine, rest_i, _ = _by_fixed(inside, known)
         inside_fixed.append(mine)
         inside_varying.append(rest_i)
-        inside_known.append(k_i - known)
     skipped = {k for _, rows, _ in g.skips for k in rows}
     rows = [k for k, e in enumerate(exprs)
             if k not in skipped and sp.sympify(e).free_symbols <= known]
@@ -540,8 +541,7 @@ def _fixed_part(g: Generated, reps: list[Assign], exprs: list[sp.Expr],
     calls = _fixed_calls(rest, known)
     read = _used_symbols([], [_hoisted(e, calls) for e in rest])
     temps = [sym for sym, _ in still if sym in read]
-    inside_temps = [[sym for sym, _ in mine if sym in read and sym in k_i]
-                    for mine, k_i in zip(inside_fixed, inside_known, strict=True)]
+    inside_temps = [[sym for sym, _ in mine if sym in read] for mine in inside_fixed]
     return FixedPart(still, varying, inside_varying, rows, temps, calls, inside_fixed,
                      inside_temps)
 

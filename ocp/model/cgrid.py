@@ -142,17 +142,24 @@ def first_valid(X: np.ndarray, F: np.ndarray, signs: tuple[float, float], p: np.
     return first.astype(np.int64)
 
 
+def _at_one_d2(X: np.ndarray, F: np.ndarray, p: np.ndarray, b: np.ndarray, d2: np.ndarray
+               ) -> tuple[np.ndarray, ...]:
+    """The C-contiguous, checked arguments of a batch at one d2 per sample."""
+    X, F = np.ascontiguousarray(X, float), np.ascontiguousarray(F, float)
+    p, b = np.ascontiguousarray(p, float), np.ascontiguousarray(b, float)
+    d2 = np.ascontiguousarray(d2, float)
+    if d2.shape != (d2.size,):
+        raise ValueError(f"d2 {d2.shape} is not one value per sample")
+    clib.check_samples(X, F, d2.size, p, b)
+    return X, F, p, b, d2
+
+
 def path_residuals(X: np.ndarray, F: np.ndarray, signs: tuple[float, float], p: np.ndarray,
                    b: np.ndarray, d2: np.ndarray) -> np.ndarray:
     """headscan_grid_path_residuals: the path residual rows (R, N) of samples X (N, 4),
     F (N, 3) at d2 (N,) on the branch of ``signs``, in parallel.map_chunks' chunks."""
-    X, F = np.ascontiguousarray(X, float), np.ascontiguousarray(F, float)
-    p, b = np.ascontiguousarray(p, float), np.ascontiguousarray(b, float)
-    d2 = np.ascontiguousarray(d2, float)
+    X, F, p, b, d2 = _at_one_d2(X, F, p, b, d2)
     n = d2.size
-    if d2.shape != (n,):
-        raise ValueError(f"d2 {d2.shape} is not one value per sample")
-    clib.check_samples(X, F, n, p, b)
     out = np.empty((n, NRESIDUAL))
 
     def chunk(s: slice) -> int:
@@ -172,17 +179,12 @@ def check_residuals(X: np.ndarray, F: np.ndarray, signs: tuple[float, float], p:
     at d2 (N,) as a check at ``tol`` reads them: the clearance rows of a sample -inf where the
     certificate shows them at most tol (they cannot fail it), the exact clearance elsewhere;
     Q (5, N): the poses at d2 if the caller has them. In parallel.map_chunks' chunks."""
-    X, F = np.ascontiguousarray(X, float), np.ascontiguousarray(F, float)
-    p, b = np.ascontiguousarray(p, float), np.ascontiguousarray(b, float)
-    d2 = np.ascontiguousarray(d2, float)
+    X, F, p, b, d2 = _at_one_d2(X, F, p, b, d2)
     n = d2.size
-    if d2.shape != (n,):
-        raise ValueError(f"d2 {d2.shape} is not one value per sample")
     if Q is not None:
         Q = np.ascontiguousarray(Q, float)
         if Q.shape != (5, n):
             raise ValueError(f"Q {Q.shape} is not (5, {n})")
-    clib.check_samples(X, F, n, p, b)
     out = np.empty((NRESIDUAL, n))
 
     def at(a: np.ndarray, s: int) -> ctypes._Pointer:  # column s of a row-major (rows, n)

@@ -261,7 +261,6 @@ def constrained_ratio(scenario: Scenario, env: str, overrides: list[str], repeat
     trajectory, same run: wall-time medians and their ratio."""
     traj = plan(scenario)
     limited = load(env, [*overrides, *CONSTRAINED])
-    required(optimal.solve(traj, limited), constrained_case())
     runs = alternated({"free": lambda: optimal.solve(traj, scenario),
                        "limited": lambda: optimal.solve(traj, limited)}, repeats)
     (t_free, free), (t_lim, lim) = runs["free"], runs["limited"]

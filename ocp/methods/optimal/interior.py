@@ -198,13 +198,10 @@ def solve(nlp: BandedNLP, x0: np.ndarray, tol: float = 1e-8, constr_tol: float =
         nlp, at_x0 = scaled(nlp, sigma), (sigma * at_x0[0], sigma * at_x0[1], sigma * at_x0[2])
     unscaled = {"unscaled": (DUAL_INF_TOL * sigma, COMPL_INF_TOL * sigma),
                 "mu_floor": mu_min(tol, sigma)}
-    if not model_start:
-        out = _loop()(nlp, x0, tol, constr_tol, mu0, max_iter, strategy, at_x0=at_x0,
-                      **unscaled)
-        return replace(out, objective=out.objective / sigma, evaluations=out.evaluations + 1,
-                       evaluate_s=out.evaluate_s + t_model)
-    H_model = nlp.convex_model(x0) if nlp.convex_model is not None else at_x0[2]
-    first = model_phase(nlp, x0, at_x0[1], H_model, constr_tol, mu0)
+    first = None
+    if model_start:
+        H_model = nlp.convex_model(x0) if nlp.convex_model is not None else at_x0[2]
+        first = model_phase(nlp, x0, at_x0[1], H_model, constr_tol, mu0)
     if first is None or not first.success:
         out = _loop()(nlp, x0, tol, constr_tol, mu0, max_iter, strategy, at_x0=at_x0,
                       **unscaled)
