@@ -724,7 +724,8 @@ def ocp_stage_source(model_source: str) -> str:
                        ["pre"]))
     cg.add(ca.Function(f"{OCP_STAGE}_at", [*args, ca.vertcat(*holes)], [rest[0], rest[1], rest[2]],
                        [*names, "pre"], ["c", "dc", "ddc"]))
-    code = cg.dump()
+    # One 1 / b per value of b (symbolic/lanes.py reciprocals): most of the evaluation's time.
+    code = lanes.reciprocals(cg.dump())
     # _at over the samples, several at once (symbolic/lanes.py): the optimiser's evaluation.
     strides = (1, 4, 3, 0, 0, 0, len(holes))  # d2, X, F per sample; p, si, sj shared; pre
     samples = lanes.samples_function(code, f"{OCP_STAGE}_at", f"{OCP_STAGE}_at_samples", strides)

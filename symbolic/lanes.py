@@ -13,8 +13,9 @@ the sizes CasADi's header gives, is refused at generation time, never guessed at
 Per-sample inputs and outputs are read and written at lane l from ``arg[i] + l * stride_i``
 (the samples of a batch stored one after another); the shared ones (the model parameters, the
 branch signs) are read once. The optimiser's evaluation of the criterion and its d2 derivatives
-spends most of its time in the 82 divisions of headscan_ocp_at: x86-64's SSE2 divides two
-doubles at once, AVX2 four.
+spent most of its time in the 82 divisions of headscan_ocp_at (x86-64's SSE2 divides two
+doubles at once, AVX2 four); ``reciprocals`` leaves 11, one per value divided by, and the
+functions' values then differ from CasADi's own by rounding, not by the lanes.
 """
 
 from __future__ import annotations
@@ -133,6 +134,64 @@ def lane_function(name: str, parsed: tuple[list[str], tuple[int, ...], tuple[int
             raise LaneError(f"{name}: no lane form for the statement {s!r}")
     out.append("}")
     return "\n".join(out) + "\n"
+
+
+_FUNCTION = re.compile(r"(static int casadi_f\d+\([^)]*\) \{\n)(.*?)(\n\}\n)", re.S)
+_DIVIDE = re.compile(rf"({_VAR})=\(({_VAR}|1\.)/({_VAR})\);")
+_ASSIGN = re.compile(rf"({_VAR})=")
+
+
+def reciprocals(source: str) -> str:
+    """CasADi's generated C with every division x / b by a register rewritten as x * (1 / b),
+    one 1 / b for each value of b: the optimiser's stage function (headscan_ocp_at) divides 82
+    times a sample by 11 values, which the chain rule repeats (d(u / b) = (du - (u / b) db) /
+    b). A value is known by its statement, its operands by their values (value numbering), so
+    that 1 / b is reused only where b is the same operation on the same operands, the same
+    bits. A product differs from the quotient by at most an ulp; a quotient costs several
+    products' time, and these divisions were most of the evaluation's. Every function of the
+    source is rewritten alike, so that a function split in two (CasADi's extract_parametric:
+    _fixed, _at) still gives its whole's values bit for bit."""
+    def function(m: re.Match) -> str:
+        body = m.group(2).split("\n")
+        regs = [int(r[1:]) for line in body if (d := _DECL.fullmatch(line.strip()))
+                for r in d.group(1).split(", ")]
+        if not regs:
+            return m.group(0)
+        width, fresh = max(len(str(max(regs))), 2), max(regs) + 1
+        value: dict[str, int] = {}      # register -> its value's number
+        numbers: dict[str, int] = {}    # statement with its operands' numbers -> number
+        made: dict[int, str] = {}       # value number of b -> the register holding 1 / b
+        added: list[str] = []
+        out = []
+
+        def number(rhs: str) -> int:
+            key = re.sub(_VAR, lambda r: f"#{value.get(r.group(0), r.group(0))}", rhs)
+            return numbers.setdefault(key, len(numbers))
+
+        for line in body:
+            st = line.strip()
+            if d := _DIVIDE.fullmatch(st):
+                v, num, den = d.groups()
+                b = value.get(den, -1)
+                if b not in made:
+                    made[b] = f"a{fresh:0{width}d}"
+                    fresh += 1
+                    added.append(made[b])
+                    out.append(f"  {made[b]}=(1./{den});")
+                    value[made[b]] = number(f"(1./{den})")
+                rhs = made[b] if num == "1." else f"({num}*{made[b]})"
+                out.append(f"  {v}={rhs};")
+                value[v] = number(rhs)
+                continue
+            if a := _ASSIGN.match(st):
+                value[a.group(1)] = number(st[a.end():])
+            out.append(line)
+        if added:
+            last = max(i for i, line in enumerate(out) if _DECL.fullmatch(line.strip()))
+            out.insert(last + 1, f"  casadi_real {', '.join(added)};")
+        return m.group(1) + "\n".join(out) + m.group(3)
+
+    return _FUNCTION.sub(function, source)
 
 
 def lane_types(lanes: tuple[int, ...]) -> str:

@@ -8,7 +8,7 @@ import ctypes
 import casadi as ca
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from ocp.model import clib
@@ -35,18 +35,21 @@ def _test_function() -> ca.Function:
                        ["cd", "ab", "e"])
 
 
-@pytest.fixture(scope="module")
-def probe(tmp_path_factory):
-    """The test function's scalar C and its samples function in one library."""
+@pytest.fixture(scope="module", params=["as generated", "reciprocals"])
+def probe(request, tmp_path_factory):
+    """The test function's scalar C and its samples function in one library: CasADi's C as
+    it is, and rewritten by lanes.reciprocals (as the optimiser's stage function is)."""
     cg = ca.CodeGenerator("lane_probe.c", {"with_header": False})
     cg.add(_test_function())
     code = cg.dump()
+    if request.param == "reciprocals":
+        code = lanes.reciprocals(code)
     code += lanes.samples_function(code, "lane_probe", "lane_probe_samples", STRIDES)
     src = tmp_path_factory.mktemp("lanes") / "lane_probe.c"
     src.write_text(code)
     path = clib.compile_cached(((src.parent, src.name),), (), ("-O2", "-fPIC", "-shared",
-                               "-fno-math-errno", "-ffp-contract=off"), "liblane_probe.so",
-                               "the lanes' probe")
+                               "-fno-math-errno", "-ffp-contract=off"),
+                               f"liblane_probe_{request.param[:3]}.so", "the lanes' probe")
     return ctypes.CDLL(str(path))
 
 
@@ -88,6 +91,56 @@ def test_samples_are_the_scalar_function_bit_for_bit(probe, n, data):
     many, one = _call(probe, n, x, y, q)
     for a, b in zip(many, one, strict=True):
         assert same_bits(a, b)
+
+
+moderate = st.floats(-10, 10)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(1, 5), st.data())
+def test_the_probe_is_casadis_function(probe, n, data):
+    """Either library's probe against CasADi's own evaluation of the function (its virtual
+    machine divides): within 1e-12 relative (1e-9 absolute) where the divisors are away from
+    0, so that a reciprocal used for a wrong divisor would show."""
+    x = np.array(data.draw(st.lists(moderate, min_size=2 * n, max_size=2 * n)))
+    y = np.array(data.draw(st.lists(moderate, min_size=n, max_size=n)))
+    q = np.array(data.draw(st.lists(moderate, min_size=2, max_size=2)))
+    f = _test_function()
+    for k in range(n):
+        assume(abs(y[k] + q[1]) > 1e-3 and abs(q[1]) > 1e-3)
+        assume(abs(x[2 * k] * q[0] - x[2 * k + 1] / (y[k] + q[1])) > 1e-3)   # a
+    many, _ = _call(probe, n, x, y, q)
+    for k in range(n):
+        want = [np.array(o.full()).ravel() for o in f(x[2 * k:2 * k + 2], y[k], q)]
+        for got, w in zip(many, want, strict=True):
+            np.testing.assert_allclose(got[w.size * k:w.size * (k + 1)], w, rtol=1e-12,
+                                       atol=1e-9)
+
+
+def _probe_c(statements: str) -> str:
+    return ("/* p:(x[2])->(y[3]) */\nstatic int casadi_f0(const casadi_real** arg, "
+            "casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {\n"
+            "  casadi_real a0, a1, a2, a3, a4;\n" + statements + "  return 0;\n}\n")
+
+
+def test_a_reciprocal_serves_one_value():
+    """One 1 / b per value of b: shared by divisions of b, of the same value loaded again into
+    another register, and by 1 / b itself; a new one once b's register holds another value."""
+    code = _probe_c("  a0=arg[0]? arg[0][0] : 0;\n  a1=arg[0]? arg[0][1] : 0;\n"
+                    "  a2=(a0/a1);\n  a3=arg[0]? arg[0][1] : 0;\n  a4=(a2/a3);\n"
+                    "  a3=(1./a1);\n  if (res[0]!=0) res[0][0]=a4;\n"
+                    "  a1=(a1+a0);\n  a4=(a0/a1);\n  if (res[0]!=0) res[0][1]=a4;\n"
+                    "  if (res[0]!=0) res[0][2]=a3;\n")
+    out = lanes.reciprocals(code)
+    body = lanes.function_body(out, "p")[0]
+    assert body[0] == "casadi_real a0, a1, a2, a3, a4;"
+    assert body[1] == "casadi_real a05, a06;"
+    assert [s for s in body if "/" in s] == ["a05=(1./a1);", "a06=(1./a1);"]
+    assert body[body.index("a06=(1./a1);") - 1] == "a1=(a1+a0);"
+    assert "a2=(a0*a05);" in body and "a4=(a2*a05);" in body and "a3=a05;" in body
+    assert "a4=(a0*a06);" in body
+    # and the rewritten statements have lane forms
+    lanes.samples_function(out, "p", "p_samples", (2,))
 
 
 def test_a_statement_without_a_lane_form_is_refused():
