@@ -197,7 +197,8 @@ SCHEMA: tuple[Key, ...] = (
         doc='"interior": the banded interior point (spline transcription, integral objective); '
             '"ipopt": IPOPT, the reference; "auto": interior where it applies, else IPOPT'),
     Key("ocp", "knot_spacing", "number", 1e-3, 10.0, "s", default=0.1,
-        doc=f"time between spline knots (below dt: a knot per sample); at most "
+        doc=f"time between spline knots, rounded to a whole number of samples (below dt: a "
+            f"knot per sample; summary.json gives knot_stride_samples); at most "
             f"{MAX_NLP_VARIABLES} NLP variables"),
 )
 
@@ -219,7 +220,9 @@ def key_table() -> str:
         rows.append("| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |")
     rows += ["", f"Checked together: every penetration inside the head (r < a); cx and cy of "
              f"equal length; with full_head at most {MAX_PENETRATIONS} penetrations; "
-             f"task.dwell >= {MIN_DWELL_SAMPLES} task.dt; a stroke of at least {MIN_STROKE} m. "
+             f"task.dwell >= {MIN_DWELL_SAMPLES} task.dt; a stroke of at least {MIN_STROKE} m; "
+             f"with task.probe_axis = \"normal\", limits.head_clearance at most robot.L4 - "
+             f"{CLEARANCE_BELOW_L4:g} m. "
              f"After planning: task.dt below the duration, at most {MAX_SAMPLES} samples, at "
              f"most {MAX_NLP_VARIABLES} OCP variables, and every penetration in contact for "
              f"its whole dwell. The tables [pointwise] and [ocp] may be left out; every other "
@@ -291,11 +294,12 @@ class Robot:
         )
 
     def link5_with_payload(self) -> Link:
-        """Link 5 with the payload as a point mass at O5: mass, CoM and inertia at the new CoM."""
+        """Link 5 with the payload as a point mass at O5: mass, CoM and inertia at the new CoM
+        (both massless: link 5's own CoM, which then weighs nothing either way)."""
         m, M = self.link5.mass, self.payload_mass
         c = np.array(self.link5.com)
         total = m + M
-        com = m * c / total
+        com = m * c / total if total > 0 else c
         shift = lambda r: np.dot(r, r) * np.eye(3) - np.outer(r, r)  # noqa: E731
         inertia = np.array(self.link5.inertia) + m * shift(c - com) + M * shift(-com)
         return Link(total, tuple(com.tolist()), tuple(tuple(r) for r in inertia.tolist()))
@@ -375,8 +379,15 @@ class Scenario:
     origins: tuple[tuple[str, str], ...] = field(default=(), compare=False)
 
     def with_changes(self, **tables: Any) -> Scenario:
-        """A copy with whole tables replaced (values are re-validated)."""
-        return validate(replace(self, **tables))
+        """A copy with whole tables replaced, every value checked again as the file's are
+        (from_dict of to_raw): ScenarioError names the first that is not valid, a changed
+        key as coming from Scenario.with_changes."""
+        new = replace(self, **tables)
+        before, after = _values(self), _values(new)
+        origins = {p: o for p, o in self.origins if before.get(p) == after.get(p)}
+        origins.update({p: "Scenario.with_changes" for p in before.keys() | after.keys()
+                        if before.get(p) != after.get(p)})
+        return from_dict(to_raw(new), self.source, origins)
 
     def origin(self, *paths: str) -> str:
         """' (from --set task.dt=3)' for those of the keys that were overridden, else ''."""
@@ -545,6 +556,41 @@ def _link(t: _Table) -> Link:
     return Link(v["mass"], v["com"], tuple(tuple(r) for r in inertia.tolist()))
 
 
+def _toml(v: Any) -> Any:
+    """A value as the file writes it: tuples as lists, a branch of None as "auto"."""
+    if isinstance(v, tuple):
+        return [_toml(x) for x in v]
+    return v
+
+
+def _values(s: Scenario) -> dict[str, Any]:
+    """Every key of the schema that has a value, by its path, as the file writes it (an
+    optional one not set is left out)."""
+    out: dict[str, Any] = {}
+    for key in SCHEMA:
+        obj: Any = s
+        for part in key.table.split("."):
+            obj = getattr(obj, part)
+        v = getattr(obj, key.name)
+        if v is None and key.kind == "branch_or_auto":
+            v = "auto"
+        if v is not None:
+            out[key.path] = _toml(v)
+    return out
+
+
+def to_raw(s: Scenario) -> dict[str, Any]:
+    """The scenario's tables as from_dict reads them."""
+    raw: dict[str, Any] = {}
+    for path, v in _values(s).items():
+        *tables, name = path.split(".")
+        table = raw
+        for part in tables:
+            table = table.setdefault(part, {})
+        table[name] = v
+    return raw
+
+
 def from_dict(raw: dict[str, Any], where: str = "environment.toml",
               origins: Mapping[str, str] | None = None) -> Scenario:
     """Build and validate a Scenario from the parsed TOML tables; ``origins`` maps 'table.key'
@@ -602,9 +648,23 @@ def from_dict(raw: dict[str, Any], where: str = "environment.toml",
                              tuple(origins.items())))
 
 
+#: [m] how far below robot.L4 limits.head_clearance must stay with the probe along the normal.
+CLEARANCE_BELOW_L4 = 1e-6
+
+
 def validate(s: Scenario) -> Scenario:
     """Checks that span keys: every penetration inside the head (r < a); the interior solver
-    only on the banded NLP."""
+    only on the banded NLP; with the probe along the normal, a head clearance below L4 (in
+    contact the wrist centre, joint 5, is L4 from the surface whatever d2 is: a limit of L4
+    left its row at 0 give or take rounding, the valid set split into hundreds of slivers)."""
+    h = s.limits.head_clearance
+    if (s.task.probe_axis == "normal" and h is not None
+            and h > s.robot.L4 - CLEARANCE_BELOW_L4):
+        raise ScenarioError(
+            f"{s.source}: [limits] head_clearance: {h:g} m is not below robot.L4 = "
+            f"{s.robot.L4:g} m: in contact the wrist centre (joint 5) is L4 from the surface "
+            f"whatever d2 is; give at most L4 - {CLEARANCE_BELOW_L4:g} m"
+            f"{s.origin('limits.head_clearance', 'robot.L4', 'task.probe_axis')}")
     if s.ocp.solver == "interior" and (s.ocp.transcription, s.ocp.objective) != ("spline",
                                                                                 "integral"):
         raise ScenarioError(

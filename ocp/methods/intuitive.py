@@ -26,7 +26,7 @@ def on_branch(traj: Trajectory, scenario: Scenario, branch: Branch) -> Solution:
         k = int(bad[0])
         raise UnreachableError(
             f"intuitive d2 = {Q[1, k]:.4f} m at {traj.describe(k)}: not reachable on branch "
-            f"{list(branch)} (|c4| = {abs(c4[k]):.3f} > 1)")
+            f"{list(branch)} (|c4| = {abs(c4[k]):.6g} > 1)")
     return Solution("intuitive", branch, Q, "ok", True, time.perf_counter() - start)
 
 

@@ -42,7 +42,13 @@ BOUND_INSET = 1e-7
 
 
 class InfeasibleError(RuntimeError):
-    """No valid d2 at some sample on the branch, before any solver runs."""
+    """No valid d2 at some sample on the branch, before any solver runs: a claim about the
+    problem (at the resolution its message names)."""
+
+
+class GuessError(RuntimeError):
+    """An initial guess that could not be made valid: a claim about the guess, not about the
+    problem (the OCP reports its branch as not solved)."""
 
 
 @dataclass(frozen=True)
@@ -250,7 +256,7 @@ class Problem:
     def valid_intervals(self, d2_guess: np.ndarray, repair: Repair | None = None
                         ) -> Intervals:
         """The valid d2 interval around the guess per sample, searched lazily (Intervals):
-        InfeasibleError where the guess is not valid, after ``repair`` where given."""
+        GuessError where the guess is not valid, after ``repair`` where given."""
         return Intervals(self, d2_guess, repair)
 
     def describe(self, v: Violation) -> str:
@@ -260,7 +266,7 @@ class Problem:
 
 
 #: A guess's repair (optimal.guess.Guess.repaired): (guess [m], the samples found not valid)
-#: -> valid d2 [m] at those samples; InfeasibleError where there is none.
+#: -> valid d2 [m] at those samples; GuessError where it finds none.
 Repair = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
 
@@ -283,7 +289,7 @@ class Intervals:
         outside = np.flatnonzero(~((self.guess >= lo) & (self.guess <= hi)))  # NaN too
         if outside.size:
             k = int(outside[0])
-            raise InfeasibleError(f"the initial guess d2 = {self.guess[k]:.4f} m is outside the "
+            raise GuessError(f"the initial guess d2 = {self.guess[k]:.4f} m is outside the "
                                   f"stroke {list(per.stroke)} m at {traj.describe(k)}")
         a, b, ok = self._windows(slice(None))
         if repair is not None and not ok.all():
@@ -301,7 +307,7 @@ class Intervals:
         self.wlo, self.whi = self._window(slice(None))
         if not ok.all():
             k = int(np.flatnonzero(~ok)[0])
-            raise InfeasibleError(f"the initial guess d2 = {self.guess[k]:.4f} m is not valid "
+            raise GuessError(f"the initial guess d2 = {self.guess[k]:.4f} m is not valid "
                                   f"at {traj.describe(k)} on branch {list(per.branch)}")
         #: Samples with an edge of their interval inside the window.
         self.edged = (a > self.wlo) | (b < self.whi)

@@ -102,13 +102,16 @@ def test_tangent_axis_makes_the_first_penetrations_unreachable(root, capsys):
     assert "no d2 in the stroke reaches C" in rep[0]["reason"]
 
 
-@pytest.mark.parametrize(("limit", "named"), [("limits.head_clearance=0.2", "head clearance"),
-                                              ("limits.theta4=[2.9, 3.0]", "joint ranges")])
-def test_an_unreachable_penetration_names_the_limit_that_excludes_it(root, capsys, limit,
+@pytest.mark.parametrize(("limits", "named"), [
+    # a flatter head (b = 0.4 m): no d2 keeps the arm 9 cm from it
+    (["head.b=0.4", "limits.head_clearance=0.09"], "head clearance"),
+    (["limits.theta4=[2.9, 3.0]"], "joint ranges")])
+def test_an_unreachable_penetration_names_the_limit_that_excludes_it(root, capsys, limits,
                                                                      named):
     """Where C is reachable but one limit excludes every d2 that reaches it, the reason names
     that limit, not the reach; without the limit the same penetration is ok."""
-    assert cli.main(["points", str(root / "environment.toml"), "--json", "--set", limit]) == 0
+    sets = [a for limit in limits for a in ("--set", limit)]
+    assert cli.main(["points", str(root / "environment.toml"), "--json", *sets]) == 0
     rep = json.loads(capsys.readouterr().out)
     out = [r for r in rep if r["status"] == "unreachable"]
     assert out

@@ -11,6 +11,8 @@ import tomllib
 import numpy as np
 import pytest
 from conftest import SHORT
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from ocp import cli
 from ocp.base.scenario import (
@@ -19,8 +21,10 @@ from ocp.base.scenario import (
     REQUIRED,
     SCHEMA,
     ScenarioError,
+    from_dict,
     key_table,
     load,
+    to_raw,
 )
 
 
@@ -280,3 +284,46 @@ def test_digest_depends_on_values_only(root, tmp_path, scenario):
     assert load(_minimal(root, tmp_path)).digest() == scenario.digest()
     assert load(root / "environment.toml", ["task.dt=0.01"]).digest() == scenario.digest()
     assert load(root / "environment.toml", ["task.dt=0.02"]).digest() != scenario.digest()
+
+
+def _changed(s, path: str, v):
+    """s.with_changes with the key at path (table.key, table.link.key) set to v."""
+    from dataclasses import replace
+
+    *tables, name = path.split(".")
+    objs = [s]
+    for t in tables:
+        objs.append(getattr(objs[-1], t))
+    new = replace(objs[-1], **{name: v})
+    for obj, t in zip(reversed(objs[1:-1]), reversed(tables[1:]), strict=True):
+        new = replace(obj, **{t: new})
+    return s.with_changes(**{tables[0]: new})
+
+
+NUMBER_KEYS = [k for k in SCHEMA if k.kind == "number"]
+
+
+@settings(max_examples=120, deadline=None)
+@given(st.sampled_from(NUMBER_KEYS), st.floats(-3.0, 3.0))
+def test_with_changes_checks_what_the_file_checks(scenario, root, key, t):
+    """A number key set through Scenario.with_changes (as a notebook does) is refused or
+    accepted as the same value given with --set is, inside its range, at its bounds and
+    beyond them, and gives the same scenario."""
+    v = key.lo + t * (key.hi - key.lo)   # t in [0, 1]: inside; beyond it: outside the range
+    try:
+        want = load(root / "environment.toml", [f"{key.path}={v!r}"])
+    except ScenarioError:
+        with pytest.raises(ScenarioError, match=re.escape(key.name)):
+            _changed(scenario, key.path, v)
+        return
+    assert _changed(scenario, key.path, v) == want
+
+
+def test_to_raw_reads_back_as_the_same_scenario(root):
+    """to_raw of a scenario, read again, is that scenario: optional keys set and not, a branch
+    given and "auto", the full head."""
+    for sets in ([], ["limits.head_clearance=0.08", "limits.tau3_max=12.5",
+                      "limits.theta1=[-3.0, 3.0]", "ocp.branch=[1, 2]"],
+                 ["penetrations.full_head=true", "task.probe_axis='tangent'"]):
+        s = load(root / "environment.toml", sets)
+        assert from_dict(to_raw(s), s.source, dict(s.origins)) == s

@@ -70,12 +70,32 @@ def test_ocp_keeps_the_clearance_and_the_ratings_on_every_sample(solved):
 
 def test_an_impossible_clearance_is_infeasible_with_time_and_penetration(root, tmp_path,
                                                                          capsys):
-    """The wrist centre sits L4 = 0.095 m from the tip on the surface: more cannot be met."""
+    """Under a flatter head (b = 0.4 m) no d2 keeps the arm 9 cm from it: the OCP names the
+    limit, the time and the penetration."""
     args = ["solve", str(root / "environment.toml"), "--out", str(tmp_path / "o"), "--quiet",
-            "--no-figures", "--method", "ocp", "--set", "limits.head_clearance=0.1"]
+            "--no-figures", "--method", "ocp", "--set", "head.b=0.4",
+            "--set", "limits.head_clearance=0.09"]
     for s in SHORT:
         args += ["--set", s]
     assert cli.main(args) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "infeasible" in err[0] and "head clearance" in err[0]
     assert "penetration 0" in err[0] and "t = " in err[0]
+
+
+@pytest.mark.parametrize("value", ["0.095", "0.0949995", "0.1"])
+def test_a_clearance_of_l4_or_more_is_refused_naming_l4(root, tmp_path, capsys, value):
+    """With the probe along the normal the wrist centre is L4 = 0.095 m from the surface in
+    contact, whatever d2 is: a limit of L4 left its row at 0 give or take rounding (the valid
+    set split into hundreds of slivers per sample, and the solvers failed), more is never met.
+    Either is refused before any work, one line, exit 2; just below it is solved."""
+    args = ["solve", str(root / "environment.toml"), "--out", str(tmp_path / "o"), "--quiet",
+            "--no-figures", "--method", "ocp", "--set", f"limits.head_clearance={value}"]
+    for s in SHORT:
+        args += ["--set", s]
+    assert cli.main(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "robot.L4 = 0.095 m" in err[0] and "head_clearance" in err[0]
+    assert not (tmp_path / "o").exists()
+    args[args.index(f"limits.head_clearance={value}")] = "limits.head_clearance=0.0949"
+    assert cli.main(args) == 0

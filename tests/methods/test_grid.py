@@ -22,7 +22,7 @@ from ocp.methods.problem import (
     BOUND_INSET,
     CHECK_TOL,
     INTERVAL_STEP,
-    InfeasibleError,
+    GuessError,
     Intervals,
     statement,
 )
@@ -316,13 +316,13 @@ def test_repair_within_the_search_is_repair_before_it(problem, guess_and_full):
     within = Intervals(prob, guess, lambda g, b: moved(prob, g, b, h, "in the test")[b])
     for name in ("guess", "wlo", "whi", "win_lo", "win_hi", "edged"):
         np.testing.assert_array_equal(getattr(within, name), getattr(whole, name))
-    with pytest.raises(InfeasibleError, match="not valid"):
+    with pytest.raises(GuessError, match="not valid"):
         Intervals(prob, guess)
     # a repair that leaves a sample invalid is refused as before, and one that finds none
     # says so
-    with pytest.raises(InfeasibleError, match="not valid"):
+    with pytest.raises(GuessError, match="not valid"):
         Intervals(prob, guess, lambda g, b: g[b])
-    with pytest.raises(InfeasibleError, match="no valid d2 near the DP path"):
+    with pytest.raises(GuessError, match="no valid d2 near the DP path"):
         Intervals(prob, guess, lambda g, b: moved(prob, g, b, 1e-6, "in the test")[b])
     # every sample moved: the search again over all of them
     everywhere = guess_and_full[0] - 3 * h
@@ -381,15 +381,15 @@ def test_nan_costs_are_no_path():
     assert clib.dp_path(np.array([[np.nan, np.inf]]), 1, False)[1] == 0
 
 
-def test_a_guess_outside_the_stroke_is_infeasible_not_an_error(problem, guess_and_full):
-    from ocp.methods.problem import InfeasibleError
-
+def test_a_guess_outside_the_stroke_is_a_guess_error(problem, guess_and_full):
+    """A guess outside the stroke (NaN included) says so, as a claim about the guess
+    (GuessError), not a proof that the branch is infeasible."""
     guess = guess_and_full[0].copy()
     guess[3] = np.nan
-    with pytest.raises(InfeasibleError, match="outside the stroke"):
+    with pytest.raises(GuessError, match="outside the stroke"):
         Intervals(problem, guess)
     guess[3] = problem.stroke[1] + 0.2
-    with pytest.raises(InfeasibleError, match="outside the stroke"):
+    with pytest.raises(GuessError, match="outside the stroke"):
         Intervals(problem, guess)
 
 

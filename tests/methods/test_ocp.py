@@ -161,6 +161,7 @@ def test_stroke_too_short_fails_with_exit_1(root, tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1
     assert "ocp: no feasible branch" in err[0] and "penetration 2" in err[0]
+    assert "on a 0.5 mm grid" in err[0]   # the claim's resolution: the DP's second grid
     s = json.loads((out / "summary.json").read_text())
     assert s["methods"]["ocp"]["ok"] is False
     assert not (out / "trajectory_ocp.csv").exists()
@@ -250,3 +251,66 @@ def test_a_nan_in_d2_fails_the_check(short, short_scenario):
     failed = {v.group: v for v in prob.check(d2)}
     assert set(failed) >= {"stroke", "d2_speed", "d2_accel", "reach"}
     assert failed["stroke"].sample == 57 and failed["reach"].sample == 57
+
+
+def _J(traj, sc, sol) -> float:
+    return objective(traj.t, torques(sol.Q, traj.F, sc.robot.params()))
+
+
+def test_a_valid_interval_narrower_than_the_dp_grid_is_found(root):
+    """A tau4 rating of 4.5 N m leaves a valid interval of about 6.7 mm at t = 64.8 s
+    (penetration 9), which the DP's first grid (1 cm) misses: the second, FINE_STEP grid finds
+    it, and the OCP solves the problem it had called infeasible. Its optimum is the one with
+    the stroke cut to [0, 1.485] m, which puts a grid point inside that interval."""
+    from ocp.methods.optimal.guess import STAGE_SPACING, _grid, stage_costs
+
+    sc = load(root / "environment.toml", ["limits.tau4_max=4.5"])
+    traj = plan(sc)
+    prob = statement(traj, sc, (1, 1))
+    stride = round(STAGE_SPACING / traj.dt)
+    k = np.unique(np.r_[np.arange(0, traj.samples, stride), traj.samples - 1])
+    assert stage_costs(prob, k, _grid(prob, stride * traj.dt))[1] >= 0   # the first grid misses
+    sol = optimal.solve(traj, sc)
+    assert sol.ok, sol.status
+    cut = load(root / "environment.toml", ["limits.tau4_max=4.5", "limits.d2=[0.0, 1.485]"])
+    ref = optimal.solve(traj, cut)
+    assert ref.ok, ref.status
+    assert _J(traj, sc, sol) == pytest.approx(_J(traj, cut, ref), rel=1e-6)
+
+
+def test_a_path_across_a_gap_between_stages_is_guessed_again(root):
+    """With the clearance and d2_speed = 0.5 m/s the DP path, straight between its 0.2 s
+    stages, crosses a gap between valid intervals (t = 63.3 s) that the repair's two grid steps
+    cannot bridge: the DP again with a stage at every sample solves it, at an objective no
+    worse than under the tighter default speed limit, whose problem is a restriction of it."""
+    from ocp.methods.problem import GuessError
+
+    fast = load(root / "environment.toml", ["limits.head_clearance=0.08",
+                                             "limits.d2_speed=0.5"])
+    traj = plan(fast)
+    with pytest.raises(GuessError, match="near the DP path"):
+        _ = initial_guess(statement(traj, fast, (1, 1))).d2
+    sol = optimal.solve(traj, fast)
+    assert sol.ok, sol.status
+    slow = load(root / "environment.toml", ["limits.head_clearance=0.08"])
+    ref = optimal.solve(traj, slow)
+    assert ref.ok and slow.limits.d2_speed < fast.limits.d2_speed
+    assert _J(traj, fast, sol) <= _J(traj, slow, ref) * (1 + 1e-9)
+
+
+def test_a_guess_that_cannot_be_made_valid_is_not_called_infeasible(short, short_scenario,
+                                                                   monkeypatch):
+    """Where neither DP path can be made valid, the branch is reported as not solved (a
+    claim about the guess): the OCP says no branch was solved, not that none is feasible."""
+    from ocp.methods.optimal import guess
+    from ocp.methods.problem import GuessError
+
+    def refuse(*args, **kwargs):
+        raise GuessError("no valid d2 near the DP path (in the test)")
+
+    monkeypatch.setattr(guess, "moved", refuse)
+    monkeypatch.setattr(solver, "solve", lambda prob, d2, **kw: kw["repair"](d2, np.array([0])))
+    traj, _ = short
+    sol = optimal.solve(traj, short_scenario)
+    assert not sol.ok and sol.status.startswith("no branch solved (")
+    assert "not solved: no valid d2 near the DP path (in the test)" in sol.status

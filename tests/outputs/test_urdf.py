@@ -173,3 +173,17 @@ def test_cli_bad_path_is_one_line_exit_2(tmp_path, root, capsys):
     assert rc == 2
     assert err.count("\n") == 1 and "does not exist" in err
     assert not (tmp_path / "missing").exists()
+
+
+@settings(max_examples=50, deadline=None)
+@given(q=joint_vectors, v=vectors5, a=vectors5)
+def test_a_massless_link5_without_payload_is_a_finite_model(scenario, q, v, a):
+    """Link 5 of mass 0 and no payload (both allowed): the URDF holds no NaN (its CoM had been
+    0 / 0), and Pinocchio's inverse dynamics of it is the toolkit's."""
+    sc = scenario.with_changes(robot=replace(scenario.robot, payload_mass=0.0,
+                                             link5=replace(scenario.robot.link5, mass=0.0)))
+    text = urdf_text(sc)
+    assert "nan" not in text.lower()
+    model, data = model_of(sc)
+    got = pin.rnea(model, data, pin_q(model, q), v, a)
+    np.testing.assert_allclose(got, toolkit_rnea(sc, q, v, a), rtol=1e-12, atol=1e-12)

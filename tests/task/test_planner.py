@@ -118,7 +118,9 @@ def test_sector_border_duplicates_are_removed(root):
 
 
 def _with_task(scenario, **changes):
-    return scenario.with_changes(task=replace(scenario.task, **changes))
+    """The scenario with task keys changed and not checked again (Scenario.with_changes would
+    refuse a dwell below 3 dt): the planner's own checks, for a Scenario built by hand."""
+    return replace(scenario, task=replace(scenario.task, **changes))
 
 
 @pytest.mark.parametrize("changes", [{"dt": 3.0}, {"dwell": 0.001}, {"dt": 1.5}])
@@ -164,8 +166,10 @@ def test_nlp_size_is_bounded(scenario, monkeypatch):
 
 
 def test_dt_above_the_duration(short_scenario):
+    """The planner's own check, for a Scenario built without the file's checks (one read from
+    a file or made by with_changes cannot hold the dwell with such a dt)."""
     one = replace(short_scenario.penetrations, cx=(0.472,), cy=(0.0,))
-    sc = short_scenario.with_changes(penetrations=one, task=replace(short_scenario.task, dt=5.0))
+    sc = replace(short_scenario, penetrations=one, task=replace(short_scenario.task, dt=5.0))
     with pytest.raises(PlanningError, match=r"\[task\] dt: 5 s is not below the duration"):
         plan(sc)
 

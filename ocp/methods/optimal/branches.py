@@ -4,8 +4,10 @@ Per branch: the statement (ocp.methods.problem), a dynamic-programming initial g
 the transcription and the NLP solver chosen in the scenario (solvers). "auto" ranks the branches
 by their guess and keeps the feasible one with the lowest objective; every branch's outcome is
 reported. The guess is made valid between its stages (Guess.repaired) only on a branch that is
-solved: one whose path cannot be made valid is reported infeasible when it is solved, and as
-pruned where its estimate already puts it out of reach.
+solved: where its path cannot be made valid (it crossed a gap between valid intervals between
+two stages), the DP is made again with a stage at every sample, and a branch whose path still
+cannot be is reported as not solved, never as infeasible (a claim about the guess, not the
+problem); a pruned branch's path is not checked at all.
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ from ocp.base import parallel
 from ocp.base.scenario import BRANCHES, Branch, Scenario
 from ocp.methods.optimal import solvers
 from ocp.methods.optimal.guess import Guess, initial_guess
-from ocp.methods.problem import InfeasibleError, statement
+from ocp.methods.problem import GuessError, InfeasibleError, statement
 from ocp.methods.solution import Solution
 from ocp.task.planner import Trajectory
 
@@ -47,14 +49,26 @@ def solve_branch(traj: Trajectory, scenario: Scenario, branch: Branch,
     except InfeasibleError as exc:
         return _failed(branch, traj, f"infeasible: {exc}", start)
     t_guess = time.perf_counter() - start
-    try:
+
+    def solved(g: Guess) -> Solution:
         # the DP path, made valid between the stages where the interval search finds it is not
         # (Guess.repaired): the search checks every sample anyway
-        sol = solvers.solve(prob, guess.path, transcription=scenario.ocp.transcription,
-                            knot_spacing=scenario.ocp.knot_spacing,
-                            solver=scenario.ocp.solver, repair=guess.repaired)
+        return solvers.solve(prob, g.path, transcription=scenario.ocp.transcription,
+                             knot_spacing=scenario.ocp.knot_spacing,
+                             solver=scenario.ocp.solver, repair=g.repaired)
+
+    try:
+        try:
+            sol = solved(guess)
+        except GuessError:
+            # the path crossed a gap between valid intervals between two stages (a fast axis,
+            # d2_speed = 0.5 m/s with the clearance): the DP again at every sample
+            guess = initial_guess(prob, every_sample=True)
+            sol = solved(guess)
     except InfeasibleError as exc:
         return _failed(branch, traj, f"infeasible: {exc}", start)
+    except GuessError as exc:
+        return _failed(branch, traj, f"not solved: {exc}", start)
     info = {**sol.info, "guess_s": t_guess, "dp_estimate": guess.estimate}
     return Solution(sol.method, sol.branch, sol.Q, sol.status, sol.ok,
                     time.perf_counter() - start, info)

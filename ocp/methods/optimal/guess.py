@@ -4,8 +4,10 @@ Every STAGE_SPACING seconds the criterion is evaluated on a grid over the stroke
 the statement's per-sample constraints costs infinity); the cheapest path through the grid that
 moves at most d2_speed between samples is found by dynamic programming. This keeps the guess in
 one connected valid region over time, which the pointwise optimum does not (it can hop between
-disjoint valid d2 intervals), and proves infeasibility when no rate-limited path exists. The
-acceleration limit is left to IPOPT.
+disjoint valid d2 intervals). A grid can miss a valid interval narrower than its step: where
+no valid or no rate-limited path is found, the search is made again on a FINE_STEP grid, and
+only then is the branch called infeasible, at that resolution (the message names it). The
+acceleration limit is left to the NLP.
 """
 
 from __future__ import annotations
@@ -15,12 +17,16 @@ from functools import cached_property
 
 import numpy as np
 
-from ocp.methods.problem import InfeasibleError, Problem
+from ocp.methods.problem import GuessError, InfeasibleError, Problem
 from ocp.model import cgrid, clib
 from ocp.model.poses import branch_signs
 
 STAGE_SPACING = 0.2  # [s] between DP stages (at least one sample)
 MIN_GRID, MAX_GRID = 101, 801
+#: [m] the grid step of the second search, where the first found no path: on the stroke of
+#: 1.5 m 3001 points (a torque rating of 4.5 N m left a valid interval of 6.7 mm at one sample,
+#: which the first grid's 1 cm missed), at most FINE_MAX.
+FINE_STEP, FINE_MAX = 0.5e-3, 20001
 
 
 def speed_limit(prob: Problem) -> float:
@@ -28,11 +34,15 @@ def speed_limit(prob: Problem) -> float:
     return min((r.bound for r in prob.rates if r.order == 1), default=np.inf)
 
 
-def _grid(prob: Problem, dt_stage: float) -> np.ndarray:
+def _grid(prob: Problem, dt_stage: float, fine: bool = False) -> np.ndarray:
     lo, hi = prob.stroke
+    if hi <= lo:
+        return np.array([lo])
+    if fine:
+        return np.linspace(lo, hi, int(min(np.ceil((hi - lo) / FINE_STEP) + 1, FINE_MAX)))
     move = speed_limit(prob) * dt_stage
-    n = int(np.clip(np.ceil(2 * (hi - lo) / move) + 1, MIN_GRID, MAX_GRID)) if hi > lo else 1
-    return np.linspace(lo, hi, n)
+    return np.linspace(lo, hi, int(np.clip(np.ceil(2 * (hi - lo) / move) + 1, MIN_GRID,
+                                           MAX_GRID)))
 
 
 def stage_costs(prob: Problem, k: np.ndarray, grid: np.ndarray) -> tuple[np.ndarray, int]:
@@ -73,8 +83,8 @@ class Guess:
 
     @cached_property
     def d2(self) -> np.ndarray:
-        """A valid, speed-limited d2 [m] at every sample (repair of path); InfeasibleError
-        names a sample with no valid d2 near the path."""
+        """A valid, speed-limited d2 [m] at every sample (repair of path); GuessError names a
+        sample with no valid d2 near the path."""
         return repair(self.prob, self.path, self.step, self.where)
 
     def repaired(self, guess: np.ndarray, bad: np.ndarray) -> np.ndarray:
@@ -83,32 +93,50 @@ class Guess:
         return moved(self.prob, guess, bad, self.step, self.where)[bad]
 
 
-def initial_guess(prob: Problem) -> Guess:
-    """The DP path and its estimate; InfeasibleError names where no valid, speed-limited path
-    exists (the guess's d2 may still raise it where no valid d2 is near the path)."""
+def initial_guess(prob: Problem, every_sample: bool = False) -> Guess:
+    """The DP path and its estimate, on stages every STAGE_SPACING (every_sample: at every
+    sample, so that the path is valid at each one); InfeasibleError names where no valid,
+    speed-limited path exists on the FINE_STEP grid, after the first grid found none (the
+    guess's d2 may still raise GuessError where no valid d2 is near the path between stages)."""
     traj = prob.traj
     n = traj.samples
-    stride = max(1, round(STAGE_SPACING / traj.dt))
+    stride = 1 if every_sample else max(1, round(STAGE_SPACING / traj.dt))
     k = np.unique(np.r_[np.arange(0, n, stride), n - 1])
-    dt_stage = stride * traj.dt
-    grid = _grid(prob, dt_stage)
-    cost, dead = stage_costs(prob, k, grid)
     where = f"on branch {list(prob.branch)} in the stroke {list(prob.stroke)} m"
+    dt_stage = stride * traj.dt
+    found = _dp(prob, k, _grid(prob, dt_stage), dt_stage)
+    if isinstance(found, InfeasibleError):
+        found = _dp(prob, k, _grid(prob, dt_stage, fine=True), dt_stage)
+    if isinstance(found, InfeasibleError):
+        raise found
+    path, grid, along = found
+    peak = bool(prob.weight("peak"))
+    estimate = float(along.max() if peak else np.trapezoid(along, traj.t[k]))
+    h = grid[1] - grid[0] if grid.size > 1 else 1.0
+    return Guess(prob, np.interp(np.arange(n), k, grid[path]), estimate, h, where)
+
+
+def _dp(prob: Problem, k: np.ndarray, grid: np.ndarray, dt_stage: float
+        ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | InfeasibleError:
+    """The DP on the stages k (dt_stage [s] apart) over grid: the path (grid indices per
+    stage), the grid and the stage costs along the path; or the InfeasibleError naming the
+    stage no valid grid point or no speed-limited path reaches, and the grid's step."""
+    traj = prob.traj
+    h = grid[1] - grid[0] if grid.size > 1 else 1.0
+    where = (f"on branch {list(prob.branch)} in the stroke {list(prob.stroke)} m "
+             f"(on a {1e3 * h:.3g} mm grid)")
+    cost, dead = stage_costs(prob, k, grid)
     if dead >= 0:
         groups = ", ".join(g.name for g in prob.per_sample.groups)
-        raise InfeasibleError(f"no valid d2 {where} at {traj.describe(int(k[dead]))} "
-                              f"({groups} applied)")
-    h = grid[1] - grid[0] if grid.size > 1 else 1.0
+        return InfeasibleError(f"no valid d2 {where} at {traj.describe(int(k[dead]))} "
+                               f"({groups} applied)")
     vmax = speed_limit(prob)
     reach = max(1, int(np.floor(min(vmax * dt_stage / h, grid.size) + 1e-9)))
-    peak = bool(prob.weight("peak"))
-    path, stuck = clib.dp_path(cost, reach, bottleneck=peak)
+    path, stuck = clib.dp_path(cost, reach, bottleneck=bool(prob.weight("peak")))
     if stuck >= 0:
-        raise InfeasibleError(f"no d2 path {where} within d2_speed = {vmax} m/s reaches "
-                              f"{traj.describe(int(k[stuck]))}")
-    along = cost[np.arange(k.size), path]
-    estimate = float(along.max() if peak else np.trapezoid(along, traj.t[k]))
-    return Guess(prob, np.interp(np.arange(n), k, grid[path]), estimate, h, where)
+        return InfeasibleError(f"no d2 path {where} within d2_speed = {vmax} m/s reaches "
+                               f"{traj.describe(int(k[stuck]))}")
+    return path, grid, cost[np.arange(k.size), path]
 
 
 def repair(prob: Problem, guess: np.ndarray, h: float, where: str) -> np.ndarray:
@@ -121,7 +149,8 @@ def repair(prob: Problem, guess: np.ndarray, h: float, where: str) -> np.ndarray
 def moved(prob: Problem, guess: np.ndarray, bad: np.ndarray, h: float, where: str
           ) -> np.ndarray:
     """guess with the samples ``bad`` moved to the nearest valid d2 within two grid steps h
-    [m]; InfeasibleError names the first that has none."""
+    [m]; GuessError names the first that has none (the path between two DP stages crossed a
+    gap between valid intervals: initial_guess(every_sample=True) has no such samples)."""
     if not bad.size:
         return guess
     traj, per = prob.traj, prob.per_sample
@@ -132,7 +161,7 @@ def moved(prob: Problem, guess: np.ndarray, bad: np.ndarray, h: float, where: st
     first = per.first_valid(traj.X[:, bad], traj.F[:, bad], cand)
     if (first < 0).any():
         s = int(bad[np.flatnonzero(first < 0)[0]])
-        raise InfeasibleError(f"no valid d2 near the DP path {where} at {traj.describe(s)}")
+        raise GuessError(f"no valid d2 near the DP path {where} at {traj.describe(s)}")
     out = guess.copy()
     out[bad] = cand[np.arange(bad.size), first]
     return out
