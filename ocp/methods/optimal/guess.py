@@ -106,9 +106,15 @@ def initial_guess(prob: Problem, every_sample: bool = False) -> Guess:
     dt_stage = stride * traj.dt
     found = _dp(prob, k, _grid(prob, dt_stage), dt_stage)
     if isinstance(found, InfeasibleError):
-        found = _dp(prob, k, _grid(prob, dt_stage, fine=True), dt_stage)
+        fine = _grid(prob, dt_stage, fine=True)
+        # A stage with no valid point on the first grid is searched alone on the fine one:
+        # where it has none there either, that is the claim (the whole DP on 3001 points took
+        # 135 ms on the constrained case's branch [1, 2], which fails at t = 63.2 s).
+        dead = found.args[1] if len(found.args) > 1 else None
+        alone = None if dead is None else _dp(prob, k[[dead]], fine, dt_stage)
+        found = alone if isinstance(alone, InfeasibleError) else _dp(prob, k, fine, dt_stage)
     if isinstance(found, InfeasibleError):
-        raise found
+        raise InfeasibleError(found.args[0])
     path, grid, along = found
     peak = bool(prob.weight("peak"))
     estimate = float(along.max() if peak else np.trapezoid(along, traj.t[k]))
@@ -120,7 +126,8 @@ def _dp(prob: Problem, k: np.ndarray, grid: np.ndarray, dt_stage: float
         ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | InfeasibleError:
     """The DP on the stages k (dt_stage [s] apart) over grid: the path (grid indices per
     stage), the grid and the stage costs along the path; or the InfeasibleError naming the
-    stage no valid grid point or no speed-limited path reaches, and the grid's step."""
+    stage no valid grid point or no speed-limited path reaches, and the grid's step (its
+    args[1]: the index in k of a stage without a valid grid point)."""
     traj = prob.traj
     h = grid[1] - grid[0] if grid.size > 1 else 1.0
     where = (f"on branch {list(prob.branch)} in the stroke {list(prob.stroke)} m "
@@ -129,7 +136,7 @@ def _dp(prob: Problem, k: np.ndarray, grid: np.ndarray, dt_stage: float
     if dead >= 0:
         groups = ", ".join(g.name for g in prob.per_sample.groups)
         return InfeasibleError(f"no valid d2 {where} at {traj.describe(int(k[dead]))} "
-                               f"({groups} applied)")
+                               f"({groups} applied)", int(dead))
     vmax = speed_limit(prob)
     reach = max(1, int(np.floor(min(vmax * dt_stage / h, grid.size) + 1e-9)))
     path, stuck = clib.dp_path(cost, reach, bottleneck=bool(prob.weight("peak")))
