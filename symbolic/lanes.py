@@ -172,7 +172,10 @@ def reciprocals(source: str) -> str:
             st = line.strip()
             if d := _DIVIDE.fullmatch(st):
                 v, num, den = d.groups()
-                b = value.get(den, -1)
+                if den not in value:
+                    raise LaneError(f"{m.group(1).split('(')[0]}: a division by {den} before "
+                                    f"any statement assigned it: {st!r}")
+                b = value[den]
                 if b not in made:
                     made[b] = f"a{fresh:0{width}d}"
                     fresh += 1

@@ -557,10 +557,13 @@ def _link(t: _Table) -> Link:
 
 
 def _toml(v: Any) -> Any:
-    """A value as the file writes it: tuples as lists, a branch of None as "auto"."""
-    if isinstance(v, tuple):
+    """A value as the file writes it: tuples (and NumPy arrays) as lists, NumPy scalars as
+    Python's."""
+    if isinstance(v, np.ndarray):
+        v = v.tolist()
+    if isinstance(v, tuple | list):
         return [_toml(x) for x in v]
-    return v
+    return v.item() if isinstance(v, np.generic) else v
 
 
 def _values(s: Scenario) -> dict[str, Any]:

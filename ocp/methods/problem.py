@@ -43,12 +43,22 @@ BOUND_INSET = 1e-7
 
 class InfeasibleError(RuntimeError):
     """No valid d2 at some sample on the branch, before any solver runs: a claim about the
-    problem (at the resolution its message names)."""
+    problem (at the resolution its message names). dead: the DP stage without a valid grid
+    point, where that was the reason."""
+
+    def __init__(self, message: str, dead: int | None = None):
+        super().__init__(message)
+        self.dead = dead
 
 
 class GuessError(RuntimeError):
     """An initial guess that could not be made valid: a claim about the guess, not about the
-    problem (the OCP reports its branch as not solved)."""
+    problem (the OCP reports its branch as not solved). samples: where no valid d2 was found
+    near it, if known."""
+
+    def __init__(self, message: str, samples: np.ndarray | None = None):
+        super().__init__(message)
+        self.samples = np.empty(0, np.int64) if samples is None else np.asarray(samples)
 
 
 @dataclass(frozen=True)

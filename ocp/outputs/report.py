@@ -392,7 +392,8 @@ def _sweep_section(root: Path) -> list[str]:
             f"{float(best['robot.L1']):g} m ({float(best['objective']):.0f} N² m² s, peak "
             f"{peak:.2f} N m"
             + (f"; {gain:.1f} % below L1 = 1.2 m" if gain is not None else "") + ")"
-            + (f", and L1 = {', '.join(bad)} m has no feasible solution" if bad else ""))
+            + (f", and L1 = {', '.join(bad)} m has no OCP solution (infeasible or not "
+               f"solved)" if bad else ""))
     if words:
         out += ["Reading: " + "; ".join(words) + ". A lower column brings the arm's base nearer "
                 "the head, so the IGUS arm works less stretched up. Below the best height the "

@@ -286,7 +286,7 @@ def plot(path: Path, rows: list[dict[str, Any]], params: list[Param]) -> None:
         for a in (ax, ax2):
             a.plot(bad, [0.03 + 0.04 * n] * len(bad), "x", color=f"C{n}", ms=8,
                    transform=a.get_xaxis_transform(), clip_on=False,
-                   label=f"{name}: no feasible solution" if bad and a is ax else None)
+                   label=f"{name}: no OCP solution" if bad and a is ax else None)
     ax.set_ylabel("OCP objective ∫ tau3²+tau4²+tau5² dt [N² m² s]")
     ax2.set_ylabel("largest |tau3|, |tau4|, |tau5| [N m]")
     ax.set_title("Criterion over the whole inspection (OCP)")

@@ -327,3 +327,19 @@ def test_to_raw_reads_back_as_the_same_scenario(root):
                  ["penetrations.full_head=true", "task.probe_axis='tangent'"]):
         s = load(root / "environment.toml", sets)
         assert from_dict(to_raw(s), s.source, dict(s.origins)) == s
+
+
+def test_with_changes_takes_numpy_values(scenario):
+    """NumPy arrays and scalars, as a notebook computes them, are the same values as lists and
+    floats (they had raised a bare ValueError, or been refused as not numbers)."""
+    from dataclasses import replace
+
+    pen = scenario.penetrations
+    arrays = scenario.with_changes(penetrations=replace(pen, cx=np.array(pen.cx),
+                                                        cy=np.array(pen.cy)),
+                                   robot=replace(scenario.robot,
+                                                 payload_mass=np.float32(1.5)))
+    plain = scenario.with_changes(robot=replace(scenario.robot, payload_mass=1.5))
+    assert arrays == plain
+    with pytest.raises(ScenarioError, match="payload_mass"):
+        scenario.with_changes(robot=replace(scenario.robot, payload_mass=np.float64(-1.0)))

@@ -143,6 +143,21 @@ def test_a_reciprocal_serves_one_value():
     lanes.samples_function(out, "p", "p_samples", (2,))
 
 
+def test_a_statement_of_other_operands_is_another_value():
+    """The same statement text after one of its operands changed is another value: a divisor
+    recomputed so gets its own reciprocal; and a division by a register nothing assigned is
+    refused."""
+    code = _probe_c("  a0=arg[0]? arg[0][0] : 0;\n  a1=arg[0]? arg[0][1] : 0;\n"
+                    "  a2=(a0*a1);\n  a3=(a0/a2);\n  if (res[0]!=0) res[0][0]=a3;\n"
+                    "  a0=(a0+a1);\n  a2=(a0*a1);\n  a3=(a1/a2);\n"
+                    "  if (res[0]!=0) res[0][1]=a3;\n  if (res[0]!=0) res[0][2]=a2;\n")
+    body = lanes.function_body(lanes.reciprocals(code), "p")[0]
+    assert [s for s in body if "/" in s] == ["a05=(1./a2);", "a06=(1./a2);"]
+    with pytest.raises(lanes.LaneError, match="a division by a4 before"):
+        lanes.reciprocals(_probe_c("  a0=arg[0]? arg[0][0] : 0;\n  a1=(a0/a4);\n"
+                                   "  if (res[0]!=0) res[0][0]=a1;\n"))
+
+
 def test_a_statement_without_a_lane_form_is_refused():
     """An unknown call or form is a LaneError naming it, never a guess."""
     code = ("/* probe:(x)->(y) */\nstatic int casadi_f0(const casadi_real** arg, "

@@ -6,8 +6,8 @@ by their guess and keeps the feasible one with the lowest objective; every branc
 reported. The guess is made valid between its stages (Guess.repaired) only on a branch that is
 solved: where its path cannot be made valid (it crossed a gap between valid intervals between
 two stages), the DP is made again with a stage at every sample, and a branch whose path still
-cannot be is reported as not solved, never as infeasible (a claim about the guess, not the
-problem); a pruned branch's path is not checked at all.
+cannot be, or whose DP could not decide (GuessError), is reported as not solved, never as
+infeasible (a claim about the guess, not the problem); a pruned branch's path is not checked.
 """
 
 from __future__ import annotations
@@ -48,6 +48,8 @@ def solve_branch(traj: Trajectory, scenario: Scenario, branch: Branch,
         guess = guess or initial_guess(prob)
     except InfeasibleError as exc:
         return _failed(branch, traj, f"infeasible: {exc}", start)
+    except GuessError as exc:
+        return _failed(branch, traj, f"not solved: {exc}", start)
     t_guess = time.perf_counter() - start
 
     def solved(g: Guess) -> Solution:
@@ -60,10 +62,14 @@ def solve_branch(traj: Trajectory, scenario: Scenario, branch: Branch,
     try:
         try:
             sol = solved(guess)
-        except GuessError:
-            # the path crossed a gap between valid intervals between two stages (a fast axis,
+        except GuessError as exc:
+            # the path crossed a gap between valid intervals between two stages (a fast axis:
             # d2_speed = 0.5 m/s with the clearance): the DP again at every sample
+            if not exc.samples.size:
+                raise
+            t0 = time.perf_counter()
             guess = initial_guess(prob, every_sample=True)
+            t_guess += time.perf_counter() - t0
             sol = solved(guess)
     except InfeasibleError as exc:
         return _failed(branch, traj, f"infeasible: {exc}", start)
@@ -75,15 +81,16 @@ def solve_branch(traj: Trajectory, scenario: Scenario, branch: Branch,
 
 
 def branch_guesses(traj: Trajectory, scenario: Scenario, branches: tuple[Branch, ...]
-                   ) -> list[tuple[Branch, Guess | InfeasibleError, float]]:
+                   ) -> list[tuple[Branch, Guess | InfeasibleError | GuessError, float]]:
     """Each branch's DP guess (or why it has none) and its wall time [s], on parallel.threads()
     threads (measured 15 -> 8 ms on the default scenario's two feasible branches): the DP's work
     is C calls and NumPy, which release the GIL."""
-    def one(b: Branch) -> tuple[Branch, Guess | InfeasibleError, float]:
+    def one(b: Branch) -> tuple[Branch, Guess | InfeasibleError | GuessError, float]:
         t0 = time.perf_counter()
         try:
-            guess: Guess | InfeasibleError = initial_guess(statement(traj, scenario, b))
-        except InfeasibleError as exc:
+            guess: Guess | InfeasibleError | GuessError = initial_guess(
+                statement(traj, scenario, b))
+        except (InfeasibleError, GuessError) as exc:
             guess = exc
         return b, guess, time.perf_counter() - t0
 
@@ -109,8 +116,9 @@ def solve_branches(traj: Trajectory, scenario: Scenario, quiet: bool, prune_marg
     guesses: dict[Branch, Guess] = {}
     guess_s: dict[Branch, float] = {}
     for b, guess, wall in branch_guesses(traj, scenario, branches):
-        if isinstance(guess, InfeasibleError):
-            tried[f"{b[0]}{b[1]}"] = {"status": f"infeasible: {guess}", "ok": False,
+        if isinstance(guess, InfeasibleError | GuessError):
+            what = "infeasible" if isinstance(guess, InfeasibleError) else "not solved"
+            tried[f"{b[0]}{b[1]}"] = {"status": f"{what}: {guess}", "ok": False,
                                       "wall_s": wall}
         else:
             guesses[b], guess_s[b] = guess, wall

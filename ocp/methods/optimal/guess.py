@@ -25,8 +25,15 @@ STAGE_SPACING = 0.2  # [s] between DP stages (at least one sample)
 MIN_GRID, MAX_GRID = 101, 801
 #: [m] the grid step of the second search, where the first found no path: on the stroke of
 #: 1.5 m 3001 points (a torque rating of 4.5 N m left a valid interval of 6.7 mm at one sample,
-#: which the first grid's 1 cm missed), at most FINE_MAX.
+#: which the first grid's 1 cm missed), at most FINE_MAX. A stage the first grid found no valid
+#: point at is searched alone on it; the whole DP again on a grid as fine as FINE_CELLS (grid
+#: points times stages) and FINE_WORK (those times the DP's window, 2 reach + 1) allow.
 FINE_STEP, FINE_MAX = 0.5e-3, 20001
+FINE_CELLS, FINE_WORK = 4_000_000, 400_000_000
+#: Grid steps the second search's DP may move beyond d2_speed per stage: a path at the limit,
+#: its stages rounded to the grid, needs up to two more than floor(d2_speed dt / h). Also the
+#: bound on the grid of the DP at every sample (initial_guess(every_sample=True)).
+FINE_MARGIN = 2
 
 
 def speed_limit(prob: Problem) -> float:
@@ -34,15 +41,18 @@ def speed_limit(prob: Problem) -> float:
     return min((r.bound for r in prob.rates if r.order == 1), default=np.inf)
 
 
-def _grid(prob: Problem, dt_stage: float, fine: bool = False) -> np.ndarray:
+def _grid(prob: Problem, dt_stage: float, fine: bool = False, cells: int | None = None
+          ) -> np.ndarray:
+    """The DP's grid over the stroke: two points per stage's move at d2_speed (MIN_GRID to
+    MAX_GRID, at most ``cells`` where given), or (fine) the FINE_STEP one."""
     lo, hi = prob.stroke
     if hi <= lo:
         return np.array([lo])
     if fine:
         return np.linspace(lo, hi, int(min(np.ceil((hi - lo) / FINE_STEP) + 1, FINE_MAX)))
     move = speed_limit(prob) * dt_stage
-    return np.linspace(lo, hi, int(np.clip(np.ceil(2 * (hi - lo) / move) + 1, MIN_GRID,
-                                           MAX_GRID)))
+    size = int(np.clip(np.ceil(2 * (hi - lo) / move) + 1, MIN_GRID, MAX_GRID))
+    return np.linspace(lo, hi, size if cells is None else max(2, min(size, cells)))
 
 
 def stage_costs(prob: Problem, k: np.ndarray, grid: np.ndarray) -> tuple[np.ndarray, int]:
@@ -94,27 +104,21 @@ class Guess:
 
 
 def initial_guess(prob: Problem, every_sample: bool = False) -> Guess:
-    """The DP path and its estimate, on stages every STAGE_SPACING (every_sample: at every
-    sample, so that the path is valid at each one); InfeasibleError names where no valid,
-    speed-limited path exists on the FINE_STEP grid, after the first grid found none (the
-    guess's d2 may still raise GuessError where no valid d2 is near the path between stages)."""
+    """The DP path and its estimate, on stages every STAGE_SPACING, or (every_sample) at every
+    sample, so that the path is valid at each (its grid as fine as FINE_CELLS allows, at most
+    the first one's). Where the first grid finds no path, the second search (_finer);
+    InfeasibleError names where no valid, speed-limited path exists at that resolution,
+    GuessError where the second search could not decide."""
     traj = prob.traj
     n = traj.samples
     stride = 1 if every_sample else max(1, round(STAGE_SPACING / traj.dt))
     k = np.unique(np.r_[np.arange(0, n, stride), n - 1])
     where = f"on branch {list(prob.branch)} in the stroke {list(prob.stroke)} m"
     dt_stage = stride * traj.dt
-    found = _dp(prob, k, _grid(prob, dt_stage), dt_stage)
+    coarse = _grid(prob, dt_stage, cells=FINE_CELLS // k.size if every_sample else None)
+    found = _dp(prob, k, coarse, dt_stage)
     if isinstance(found, InfeasibleError):
-        fine = _grid(prob, dt_stage, fine=True)
-        # A stage with no valid point on the first grid is searched alone on the fine one:
-        # where it has none there either, that is the claim (the whole DP on 3001 points took
-        # 135 ms on the constrained case's branch [1, 2], which fails at t = 63.2 s).
-        dead = found.args[1] if len(found.args) > 1 else None
-        alone = None if dead is None else _dp(prob, k[[dead]], fine, dt_stage)
-        found = alone if isinstance(alone, InfeasibleError) else _dp(prob, k, fine, dt_stage)
-    if isinstance(found, InfeasibleError):
-        raise InfeasibleError(found.args[0])
+        found = _finer(prob, k, dt_stage, coarse, found)
     path, grid, along = found
     peak = bool(prob.weight("peak"))
     estimate = float(along.max() if peak else np.trapezoid(along, traj.t[k]))
@@ -122,12 +126,57 @@ def initial_guess(prob: Problem, every_sample: bool = False) -> Guess:
     return Guess(prob, np.interp(np.arange(n), k, grid[path]), estimate, h, where)
 
 
-def _dp(prob: Problem, k: np.ndarray, grid: np.ndarray, dt_stage: float
+def _finer(prob: Problem, k: np.ndarray, dt_stage: float, coarse: np.ndarray,
+           failed: InfeasibleError) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The second search, where the DP on the first grid (coarse) failed: a dead stage alone
+    on the FINE_STEP grid, whose failure there is the claim; then the whole DP, with
+    FINE_MARGIN on the speed, on the finest grid FINE_CELLS and FINE_WORK allow (the first
+    one if none is finer): its failure to reach a stage is the claim, on that relaxation of
+    the speed limit. Where a stage has a valid point on the FINE_STEP grid but no DP found a
+    path through it, GuessError."""
+    finest = _grid(prob, dt_stage, fine=True)
+
+    def dead_alone(exc: InfeasibleError) -> None:
+        # a stage alone on the FINE_STEP grid: no valid point there is the claim
+        if exc.dead is not None:
+            alone = _dp(prob, k[[exc.dead]], finest, dt_stage, FINE_MARGIN)
+            if isinstance(alone, InfeasibleError):
+                raise alone
+
+    dead_alone(failed)
+    grid = _fine_grid(prob, k.size, dt_stage, coarse.size)
+    found = _dp(prob, k, coarse if grid is None else grid, dt_stage, FINE_MARGIN)
+    if not isinstance(found, InfeasibleError):
+        return found
+    if found.dead is None:
+        raise found
+    dead_alone(found)
+    raise GuessError(f"the DP found no path through the valid d2 at "
+                     f"{prob.traj.describe(int(k[found.dead]))}, narrower than its grid "
+                     f"({found})")
+
+
+def _fine_grid(prob: Problem, stages: int, dt_stage: float, coarse: int) -> np.ndarray | None:
+    """The finest grid, at most the FINE_STEP one, whose DP over the stages keeps within
+    FINE_CELLS and FINE_WORK; None if none is finer than the first (coarse points)."""
+    lo, hi = prob.stroke
+    vmax = speed_limit(prob)
+    size = int(min(np.ceil((hi - lo) / FINE_STEP) + 1, FINE_MAX))
+    while size > coarse:
+        reach = min(vmax * dt_stage * (size - 1) / (hi - lo), size) + FINE_MARGIN
+        if stages * size <= FINE_CELLS and stages * size * (2 * reach + 1) <= FINE_WORK:
+            return np.linspace(lo, hi, size)
+        size = int(size * 0.8)
+    return None
+
+
+def _dp(prob: Problem, k: np.ndarray, grid: np.ndarray, dt_stage: float, margin: int = 0
         ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | InfeasibleError:
-    """The DP on the stages k (dt_stage [s] apart) over grid: the path (grid indices per
-    stage), the grid and the stage costs along the path; or the InfeasibleError naming the
-    stage no valid grid point or no speed-limited path reaches, and the grid's step (its
-    args[1]: the index in k of a stage without a valid grid point)."""
+    """The DP on the stages k (at most dt_stage [s] apart) over grid, moving at most d2_speed
+    dt_stage plus margin grid steps a stage: the path (grid indices per stage), the grid and
+    the stage costs along the path; or the InfeasibleError naming the stage no valid grid
+    point or no such path reaches, and the grid's step (its ``dead``: the index in k of a
+    stage without a valid grid point, else None)."""
     traj = prob.traj
     h = grid[1] - grid[0] if grid.size > 1 else 1.0
     where = (f"on branch {list(prob.branch)} in the stroke {list(prob.stroke)} m "
@@ -136,9 +185,9 @@ def _dp(prob: Problem, k: np.ndarray, grid: np.ndarray, dt_stage: float
     if dead >= 0:
         groups = ", ".join(g.name for g in prob.per_sample.groups)
         return InfeasibleError(f"no valid d2 {where} at {traj.describe(int(k[dead]))} "
-                               f"({groups} applied)", int(dead))
+                               f"({groups} applied)", dead=int(dead))
     vmax = speed_limit(prob)
-    reach = max(1, int(np.floor(min(vmax * dt_stage / h, grid.size) + 1e-9)))
+    reach = max(1, int(np.floor(min(vmax * dt_stage / h, grid.size) + 1e-9))) + margin
     path, stuck = clib.dp_path(cost, reach, bottleneck=bool(prob.weight("peak")))
     if stuck >= 0:
         return InfeasibleError(f"no d2 path {where} within d2_speed = {vmax} m/s reaches "
@@ -156,8 +205,9 @@ def repair(prob: Problem, guess: np.ndarray, h: float, where: str) -> np.ndarray
 def moved(prob: Problem, guess: np.ndarray, bad: np.ndarray, h: float, where: str
           ) -> np.ndarray:
     """guess with the samples ``bad`` moved to the nearest valid d2 within two grid steps h
-    [m]; GuessError names the first that has none (the path between two DP stages crossed a
-    gap between valid intervals: initial_guess(every_sample=True) has no such samples)."""
+    [m]; GuessError names the first that has none and carries them all (``samples``: the path
+    between two DP stages crossed a gap between valid intervals there;
+    initial_guess(every_sample=True) has no such samples)."""
     if not bad.size:
         return guess
     traj, per = prob.traj, prob.per_sample
@@ -167,8 +217,9 @@ def moved(prob: Problem, guess: np.ndarray, bad: np.ndarray, h: float, where: st
     cand = np.clip(guess[bad, None] + offsets[None, :], lo, hi)
     first = per.first_valid(traj.X[:, bad], traj.F[:, bad], cand)
     if (first < 0).any():
-        s = int(bad[np.flatnonzero(first < 0)[0]])
-        raise GuessError(f"no valid d2 near the DP path {where} at {traj.describe(s)}")
+        none = bad[first < 0]
+        raise GuessError(f"no valid d2 near the DP path {where} at "
+                         f"{traj.describe(int(none[0]))}", samples=none)
     out = guess.copy()
     out[bad] = cand[np.arange(bad.size), first]
     return out
