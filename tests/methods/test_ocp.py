@@ -316,14 +316,15 @@ def test_a_guess_that_cannot_be_made_valid_is_not_called_infeasible(short, short
     assert "not solved: no valid d2 near the DP path (in the test)" in sol.status
 
 
-def test_a_stage_the_dp_cannot_pass_is_not_called_infeasible(root):
-    """A 4.2 N m tau4 rating with d2_speed = 0.5 m/s: at t = 64.66 s (penetration 9) valid d2
-    exist on the 0.5 mm grid, but no DP the work bounds allow finds a path through them. The
-    feasible branches are reported as not solved, never as infeasible, and the OCP as no
-    branch solved (the whole fine DP at every sample had taken 5.5 s and 0.4 GB here)."""
-    sc = load(root / "environment.toml", ["limits.tau4_max=4.2", "limits.d2_speed=0.5"])
-    sol = optimal.solve(plan(sc), sc)
-    assert not sol.ok and sol.status.startswith("no branch solved (")
-    tried = sol.info["branches"]
-    assert tried["11"]["status"].startswith("not solved: the DP found no path through")
-    assert tried["12"]["status"].startswith("not solved: the DP found no path through")
+def test_narrow_intervals_at_many_stages_are_passed(root):
+    """A 4.2 N m tau4 rating with d2_speed = 0.5 m/s leaves valid d2 narrower than the DP's
+    first grid at several stages (penetration 9): each is searched alone on the fine grid and
+    the DP passes through them; the OCP meets every limit, at an objective no lower than under
+    the looser 4.5 N m rating, whose problem is a relaxation of it (the whole fine DP at every
+    sample had taken 5.5 s and 0.4 GB here and found no path)."""
+    tight = load(root / "environment.toml", ["limits.tau4_max=4.2", "limits.d2_speed=0.5"])
+    loose = load(root / "environment.toml", ["limits.tau4_max=4.5", "limits.d2_speed=0.5"])
+    traj = plan(tight)
+    sol, ref = optimal.solve(traj, tight), optimal.solve(traj, loose)
+    assert sol.ok and ref.ok, (sol.status, ref.status)
+    assert _J(traj, tight, sol) >= _J(traj, loose, ref) * (1 - 1e-9)

@@ -25,14 +25,13 @@ STAGE_SPACING = 0.2  # [s] between DP stages (at least one sample)
 MIN_GRID, MAX_GRID = 101, 801
 #: [m] the grid step of the second search, where the first found no path: on the stroke of
 #: 1.5 m 3001 points (a torque rating of 4.5 N m left a valid interval of 6.7 mm at one sample,
-#: which the first grid's 1 cm missed), at most FINE_MAX. A stage the first grid found no valid
-#: point at is searched alone on it; the whole DP again on a grid as fine as FINE_CELLS (grid
-#: points times stages) and FINE_WORK (those times the DP's window, 2 reach + 1) allow.
+#: which the first grid's 1 cm missed), at most FINE_MAX; only the stages without a valid
+#: point on the first grid are searched on it (_finer).
 FINE_STEP, FINE_MAX = 0.5e-3, 20001
-FINE_CELLS, FINE_WORK = 4_000_000, 400_000_000
+#: Grid points times stages at most, for the DP at every sample (its grid coarser if need be).
+FINE_CELLS = 4_000_000
 #: Grid steps the second search's DP may move beyond d2_speed per stage: a path at the limit,
-#: its stages rounded to the grid, needs up to two more than floor(d2_speed dt / h). Also the
-#: bound on the grid of the DP at every sample (initial_guess(every_sample=True)).
+#: its stages rounded to the grid, needs up to two more than floor(d2_speed dt / h).
 FINE_MARGIN = 2
 
 
@@ -107,8 +106,8 @@ def initial_guess(prob: Problem, every_sample: bool = False) -> Guess:
     """The DP path and its estimate, on stages every STAGE_SPACING, or (every_sample) at every
     sample, so that the path is valid at each (its grid as fine as FINE_CELLS allows, at most
     the first one's). Where the first grid finds no path, the second search (_finer);
-    InfeasibleError names where no valid, speed-limited path exists at that resolution,
-    GuessError where the second search could not decide."""
+    InfeasibleError names where no valid, speed-limited path exists at the resolution it
+    names."""
     traj = prob.traj
     n = traj.samples
     stride = 1 if every_sample else max(1, round(STAGE_SPACING / traj.dt))
@@ -128,46 +127,41 @@ def initial_guess(prob: Problem, every_sample: bool = False) -> Guess:
 
 def _finer(prob: Problem, k: np.ndarray, dt_stage: float, coarse: np.ndarray,
            failed: InfeasibleError) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The second search, where the DP on the first grid (coarse) failed: a dead stage alone
-    on the FINE_STEP grid, whose failure there is the claim; then the whole DP, with
-    FINE_MARGIN on the speed, on the finest grid FINE_CELLS and FINE_WORK allow (the first
-    one if none is finer): its failure to reach a stage is the claim, on that relaxation of
-    the speed limit. Where a stage has a valid point on the FINE_STEP grid but no DP found a
-    path through it, GuessError."""
+    """The second search, where the DP on the first grid (coarse) failed. Every stage without
+    a valid point on it is searched alone on the FINE_STEP grid (about 0.2 ms a stage): one
+    without a valid point there either is the claim; at one with, each first-grid point takes
+    the cost of the nearest valid fine point within half a step (the repair then moves the
+    path onto it). The DP then moves up to FINE_MARGIN grid steps a stage beyond d2_speed: a
+    stage it cannot reach is the claim, on that relaxation of the speed limit."""
+    traj = prob.traj
     finest = _grid(prob, dt_stage, fine=True)
-
-    def dead_alone(exc: InfeasibleError) -> None:
-        # a stage alone on the FINE_STEP grid: no valid point there is the claim
-        if exc.dead is not None:
-            alone = _dp(prob, k[[exc.dead]], finest, dt_stage, FINE_MARGIN)
-            if isinstance(alone, InfeasibleError):
-                raise alone
-
-    dead_alone(failed)
-    grid = _fine_grid(prob, k.size, dt_stage, coarse.size)
-    found = _dp(prob, k, coarse if grid is None else grid, dt_stage, FINE_MARGIN)
-    if not isinstance(found, InfeasibleError):
-        return found
-    if found.dead is None:
-        raise found
-    dead_alone(found)
-    raise GuessError(f"the DP found no path through the valid d2 at "
-                     f"{prob.traj.describe(int(k[found.dead]))}, narrower than its grid "
-                     f"({found})")
-
-
-def _fine_grid(prob: Problem, stages: int, dt_stage: float, coarse: int) -> np.ndarray | None:
-    """The finest grid, at most the FINE_STEP one, whose DP over the stages keeps within
-    FINE_CELLS and FINE_WORK; None if none is finer than the first (coarse points)."""
-    lo, hi = prob.stroke
+    cost, dead = stage_costs(prob, k, coarse)
+    h = coarse[1] - coarse[0] if coarse.size > 1 else 1.0
+    while dead >= 0:
+        fine, _ = stage_costs(prob, k[[dead]], finest)
+        ok = np.isfinite(fine[0])
+        if not ok.any():
+            raise _dp(prob, k[[dead]], finest, dt_stage)   # the claim, on the fine grid
+        near = np.clip(np.rint((finest[ok] - coarse[0]) / h).astype(np.int64), 0,
+                       coarse.size - 1)
+        keep = np.abs(coarse[near] - finest[ok]) <= h / 2
+        row = np.full(coarse.size, np.inf)
+        np.minimum.at(row, near[keep], fine[0][ok][keep])
+        cost[dead] = row
+        if dead + 1 == k.size:
+            break
+        rest, later = stage_costs(prob, k[dead + 1:], coarse)
+        cost[dead + 1:] = rest
+        dead = dead + 1 + later if later >= 0 else -1
     vmax = speed_limit(prob)
-    size = int(min(np.ceil((hi - lo) / FINE_STEP) + 1, FINE_MAX))
-    while size > coarse:
-        reach = min(vmax * dt_stage * (size - 1) / (hi - lo), size) + FINE_MARGIN
-        if stages * size <= FINE_CELLS and stages * size * (2 * reach + 1) <= FINE_WORK:
-            return np.linspace(lo, hi, size)
-        size = int(size * 0.8)
-    return None
+    reach = max(1, int(np.floor(min(vmax * dt_stage / h, coarse.size) + 1e-9))) + FINE_MARGIN
+    path, stuck = clib.dp_path(cost, reach, bottleneck=bool(prob.weight("peak")))
+    if stuck >= 0:
+        raise InfeasibleError(f"no d2 path on branch {list(prob.branch)} in the stroke "
+                              f"{list(prob.stroke)} m (on a {1e3 * h:.3g} mm grid, "
+                              f"{FINE_MARGIN} steps a stage beyond the limit) within d2_speed "
+                              f"= {vmax} m/s reaches {traj.describe(int(k[stuck]))}")
+    return path, coarse, cost[np.arange(k.size), path]
 
 
 def _dp(prob: Problem, k: np.ndarray, grid: np.ndarray, dt_stage: float, margin: int = 0
