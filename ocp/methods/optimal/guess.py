@@ -115,9 +115,10 @@ def initial_guess(prob: Problem, every_sample: bool = False) -> Guess:
     where = f"on branch {list(prob.branch)} in the stroke {list(prob.stroke)} m"
     dt_stage = stride * traj.dt
     coarse = _grid(prob, dt_stage, cells=FINE_CELLS // k.size if every_sample else None)
-    found = _dp(prob, k, coarse, dt_stage)
-    if isinstance(found, InfeasibleError):
-        found = _finer(prob, k, dt_stage, coarse, found)
+    cost, dead = stage_costs(prob, k, coarse)
+    found = None if dead >= 0 else _path(prob, k, coarse, cost, dt_stage)
+    if found is None:
+        found = _finer(prob, k, dt_stage, coarse, cost, dead)
     path, grid, along = found
     peak = bool(prob.weight("peak"))
     estimate = float(along.max() if peak else np.trapezoid(along, traj.t[k]))
@@ -126,22 +127,21 @@ def initial_guess(prob: Problem, every_sample: bool = False) -> Guess:
 
 
 def _finer(prob: Problem, k: np.ndarray, dt_stage: float, coarse: np.ndarray,
-           failed: InfeasibleError) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The second search, where the DP on the first grid (coarse) failed. Every stage without
-    a valid point on it is searched alone on the FINE_STEP grid (about 0.2 ms a stage): one
+           cost: np.ndarray, dead: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The second search, where the DP on the first grid (coarse, its stage costs cost up to
+    the stage dead without a valid point, -1 if none) found no path. Every stage without a
+    valid point on it is searched alone on the FINE_STEP grid (about 0.2 ms a stage): one
     without a valid point there either is the claim; at one with, each first-grid point takes
     the cost of the nearest valid fine point within half a step (the repair then moves the
     path onto it). The DP then moves up to FINE_MARGIN grid steps a stage beyond d2_speed: a
     stage it cannot reach is the claim, on that relaxation of the speed limit."""
-    traj = prob.traj
     finest = _grid(prob, dt_stage, fine=True)
-    cost, dead = stage_costs(prob, k, coarse)
     h = coarse[1] - coarse[0] if coarse.size > 1 else 1.0
     while dead >= 0:
-        fine, _ = stage_costs(prob, k[[dead]], finest)
+        fine, none = stage_costs(prob, k[[dead]], finest)
+        if none == 0:
+            raise _dead(prob, k[dead], finest)   # the claim, on the fine grid
         ok = np.isfinite(fine[0])
-        if not ok.any():
-            raise _dp(prob, k[[dead]], finest, dt_stage)   # the claim, on the fine grid
         near = np.clip(np.rint((finest[ok] - coarse[0]) / h).astype(np.int64), 0,
                        coarse.size - 1)
         keep = np.abs(coarse[near] - finest[ok]) <= h / 2
@@ -153,40 +153,50 @@ def _finer(prob: Problem, k: np.ndarray, dt_stage: float, coarse: np.ndarray,
         rest, later = stage_costs(prob, k[dead + 1:], coarse)
         cost[dead + 1:] = rest
         dead = dead + 1 + later if later >= 0 else -1
-    vmax = speed_limit(prob)
-    reach = max(1, int(np.floor(min(vmax * dt_stage / h, coarse.size) + 1e-9))) + FINE_MARGIN
-    path, stuck = clib.dp_path(cost, reach, bottleneck=bool(prob.weight("peak")))
-    if stuck >= 0:
-        raise InfeasibleError(f"no d2 path on branch {list(prob.branch)} in the stroke "
-                              f"{list(prob.stroke)} m (on a {1e3 * h:.3g} mm grid, "
-                              f"{FINE_MARGIN} steps a stage beyond the limit) within d2_speed "
-                              f"= {vmax} m/s reaches {traj.describe(int(k[stuck]))}")
-    return path, coarse, cost[np.arange(k.size), path]
+    found = _path(prob, k, coarse, cost, dt_stage, FINE_MARGIN)
+    if found is None:
+        stuck = _stuck(prob, cost, coarse, dt_stage, FINE_MARGIN)
+        raise InfeasibleError(f"no d2 path {_where(prob, coarse)} ({FINE_MARGIN} steps a stage "
+                              f"beyond the limit) within d2_speed = {speed_limit(prob)} m/s "
+                              f"reaches {prob.traj.describe(int(k[stuck]))}")
+    return found
 
 
-def _dp(prob: Problem, k: np.ndarray, grid: np.ndarray, dt_stage: float, margin: int = 0
-        ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | InfeasibleError:
-    """The DP on the stages k (at most dt_stage [s] apart) over grid, moving at most d2_speed
-    dt_stage plus margin grid steps a stage: the path (grid indices per stage), the grid and
-    the stage costs along the path; or the InfeasibleError naming the stage no valid grid
-    point or no such path reaches, and the grid's step (its ``dead``: the index in k of a
-    stage without a valid grid point, else None)."""
-    traj = prob.traj
+def _where(prob: Problem, grid: np.ndarray) -> str:
     h = grid[1] - grid[0] if grid.size > 1 else 1.0
-    where = (f"on branch {list(prob.branch)} in the stroke {list(prob.stroke)} m "
-             f"(on a {1e3 * h:.3g} mm grid)")
-    cost, dead = stage_costs(prob, k, grid)
-    if dead >= 0:
-        groups = ", ".join(g.name for g in prob.per_sample.groups)
-        return InfeasibleError(f"no valid d2 {where} at {traj.describe(int(k[dead]))} "
-                               f"({groups} applied)", dead=int(dead))
-    vmax = speed_limit(prob)
-    reach = max(1, int(np.floor(min(vmax * dt_stage / h, grid.size) + 1e-9))) + margin
-    path, stuck = clib.dp_path(cost, reach, bottleneck=bool(prob.weight("peak")))
-    if stuck >= 0:
-        return InfeasibleError(f"no d2 path {where} within d2_speed = {vmax} m/s reaches "
-                               f"{traj.describe(int(k[stuck]))}")
-    return path, grid, cost[np.arange(k.size), path]
+    return (f"on branch {list(prob.branch)} in the stroke {list(prob.stroke)} m "
+            f"(on a {1e3 * h:.3g} mm grid)")
+
+
+def _dead(prob: Problem, sample: int, grid: np.ndarray) -> InfeasibleError:
+    """The claim that sample has no valid d2 on grid."""
+    groups = ", ".join(g.name for g in prob.per_sample.groups)
+    return InfeasibleError(f"no valid d2 {_where(prob, grid)} at "
+                           f"{prob.traj.describe(int(sample))} ({groups} applied)")
+
+
+def _reach(prob: Problem, grid: np.ndarray, dt_stage: float, margin: int) -> int:
+    """Grid steps a stage the DP may move: d2_speed dt_stage, at least one, plus margin."""
+    h = grid[1] - grid[0] if grid.size > 1 else 1.0
+    return max(1, int(np.floor(min(speed_limit(prob) * dt_stage / h, grid.size) + 1e-9))
+               ) + margin
+
+
+def _path(prob: Problem, k: np.ndarray, grid: np.ndarray, cost: np.ndarray, dt_stage: float,
+          margin: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """The DP's path through cost (stages k, at most dt_stage [s] apart, over grid), moving
+    _reach grid steps a stage: (grid indices per stage, grid, the stage costs along it), or
+    None where no such path reaches the last stage."""
+    path, stuck = clib.dp_path(cost, _reach(prob, grid, dt_stage, margin),
+                               bottleneck=bool(prob.weight("peak")))
+    return None if stuck >= 0 else (path, grid, cost[np.arange(k.size), path])
+
+
+def _stuck(prob: Problem, cost: np.ndarray, grid: np.ndarray, dt_stage: float,
+           margin: int) -> int:
+    """The first stage no path of _path reaches."""
+    return clib.dp_path(cost, _reach(prob, grid, dt_stage, margin),
+                        bottleneck=bool(prob.weight("peak")))[1]
 
 
 def repair(prob: Problem, guess: np.ndarray, h: float, where: str) -> np.ndarray:
