@@ -44,13 +44,6 @@ def solve_branch(traj: Trajectory, scenario: Scenario, branch: Branch,
     """The OCP on one branch; a failure (infeasible, IPOPT, check) is a Solution with ok False."""
     start = time.perf_counter()
     prob = statement(traj, scenario, branch)
-    try:
-        guess = guess or initial_guess(prob)
-    except InfeasibleError as exc:
-        return _failed(branch, traj, f"infeasible: {exc}", start)
-    except GuessError as exc:
-        return _failed(branch, traj, f"not solved: {exc}", start)
-    t_guess = time.perf_counter() - start
 
     def solved(g: Guess) -> Solution:
         # the DP path, made valid between the stages where the interval search finds it is not
@@ -60,6 +53,8 @@ def solve_branch(traj: Trajectory, scenario: Scenario, branch: Branch,
                              solver=scenario.ocp.solver, repair=g.repaired)
 
     try:
+        guess = guess or initial_guess(prob)
+        t_guess = time.perf_counter() - start
         try:
             sol = solved(guess)
         except GuessError as exc:

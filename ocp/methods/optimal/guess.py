@@ -112,31 +112,31 @@ def initial_guess(prob: Problem, every_sample: bool = False) -> Guess:
     n = traj.samples
     stride = 1 if every_sample else max(1, round(STAGE_SPACING / traj.dt))
     k = np.unique(np.r_[np.arange(0, n, stride), n - 1])
-    where = f"on branch {list(prob.branch)} in the stroke {list(prob.stroke)} m"
     dt_stage = stride * traj.dt
-    coarse = _grid(prob, dt_stage, cells=FINE_CELLS // k.size if every_sample else None)
-    cost, dead = stage_costs(prob, k, coarse)
-    found = None if dead >= 0 else _path(prob, k, coarse, cost, dt_stage)
-    if found is None:
-        found = _finer(prob, k, dt_stage, coarse, cost, dead)
-    path, grid, along = found
+    grid = _grid(prob, dt_stage, cells=FINE_CELLS // k.size if every_sample else None)
+    cost, dead = stage_costs(prob, k, grid)
+    path = None if dead >= 0 else _path(prob, grid, cost, dt_stage)[0]
+    if path is None:
+        path = _finer(prob, k, dt_stage, grid, cost, dead)
+    along = cost[np.arange(k.size), path]
     peak = bool(prob.weight("peak"))
     estimate = float(along.max() if peak else np.trapezoid(along, traj.t[k]))
-    h = grid[1] - grid[0] if grid.size > 1 else 1.0
-    return Guess(prob, np.interp(np.arange(n), k, grid[path]), estimate, h, where)
+    return Guess(prob, np.interp(np.arange(n), k, grid[path]), estimate, _step(grid),
+                 _where(prob))
 
 
 def _finer(prob: Problem, k: np.ndarray, dt_stage: float, coarse: np.ndarray,
-           cost: np.ndarray, dead: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The second search, where the DP on the first grid (coarse, its stage costs cost up to
-    the stage dead without a valid point, -1 if none) found no path. Every stage without a
+           cost: np.ndarray, dead: int) -> np.ndarray:
+    """The DP's path (grid indices per stage) from the second search, where the DP on the
+    first grid (coarse, its stage costs cost up to the stage dead without a valid point, -1 if
+    none) found no path; cost is completed in place. Every stage without a
     valid point on it is searched alone on the FINE_STEP grid (about 0.2 ms a stage): one
     without a valid point there either is the claim; at one with, each first-grid point takes
     the cost of the nearest valid fine point within half a step (the repair then moves the
     path onto it). The DP then moves up to FINE_MARGIN grid steps a stage beyond d2_speed: a
     stage it cannot reach is the claim, on that relaxation of the speed limit."""
     finest = _grid(prob, dt_stage, fine=True)
-    h = coarse[1] - coarse[0] if coarse.size > 1 else 1.0
+    h = _step(coarse)
     while dead >= 0:
         fine, none = stage_costs(prob, k[[dead]], finest)
         if none == 0:
@@ -153,19 +153,23 @@ def _finer(prob: Problem, k: np.ndarray, dt_stage: float, coarse: np.ndarray,
         rest, later = stage_costs(prob, k[dead + 1:], coarse)
         cost[dead + 1:] = rest
         dead = dead + 1 + later if later >= 0 else -1
-    found = _path(prob, k, coarse, cost, dt_stage, FINE_MARGIN)
-    if found is None:
-        stuck = _stuck(prob, cost, coarse, dt_stage, FINE_MARGIN)
+    path, stuck = _path(prob, coarse, cost, dt_stage, FINE_MARGIN)
+    if path is None:
         raise InfeasibleError(f"no d2 path {_where(prob, coarse)} ({FINE_MARGIN} steps a stage "
                               f"beyond the limit) within d2_speed = {speed_limit(prob)} m/s "
                               f"reaches {prob.traj.describe(int(k[stuck]))}")
-    return found
+    return path
 
 
-def _where(prob: Problem, grid: np.ndarray) -> str:
-    h = grid[1] - grid[0] if grid.size > 1 else 1.0
-    return (f"on branch {list(prob.branch)} in the stroke {list(prob.stroke)} m "
-            f"(on a {1e3 * h:.3g} mm grid)")
+def _step(grid: np.ndarray) -> float:
+    """The grid's spacing [m] (1 for a single point)."""
+    return float(grid[1] - grid[0]) if grid.size > 1 else 1.0
+
+
+def _where(prob: Problem, grid: np.ndarray | None = None) -> str:
+    """'on branch [1, 1] in the stroke [0.0, 1.5] m', and the grid's step where given."""
+    at = f"on branch {list(prob.branch)} in the stroke {list(prob.stroke)} m"
+    return at if grid is None else f"{at} (on a {1e3 * _step(grid):.3g} mm grid)"
 
 
 def _dead(prob: Problem, sample: int, grid: np.ndarray) -> InfeasibleError:
@@ -177,26 +181,18 @@ def _dead(prob: Problem, sample: int, grid: np.ndarray) -> InfeasibleError:
 
 def _reach(prob: Problem, grid: np.ndarray, dt_stage: float, margin: int) -> int:
     """Grid steps a stage the DP may move: d2_speed dt_stage, at least one, plus margin."""
-    h = grid[1] - grid[0] if grid.size > 1 else 1.0
-    return max(1, int(np.floor(min(speed_limit(prob) * dt_stage / h, grid.size) + 1e-9))
-               ) + margin
+    return max(1, int(np.floor(min(speed_limit(prob) * dt_stage / _step(grid), grid.size)
+                               + 1e-9))) + margin
 
 
-def _path(prob: Problem, k: np.ndarray, grid: np.ndarray, cost: np.ndarray, dt_stage: float,
-          margin: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-    """The DP's path through cost (stages k, at most dt_stage [s] apart, over grid), moving
-    _reach grid steps a stage: (grid indices per stage, grid, the stage costs along it), or
-    None where no such path reaches the last stage."""
+def _path(prob: Problem, grid: np.ndarray, cost: np.ndarray, dt_stage: float,
+          margin: int = 0) -> tuple[np.ndarray | None, int]:
+    """The DP's path through cost (stages at most dt_stage [s] apart, over grid), moving
+    _reach grid steps a stage: (grid indices per stage, -1), or (None, the first stage no
+    such path reaches)."""
     path, stuck = clib.dp_path(cost, _reach(prob, grid, dt_stage, margin),
                                bottleneck=bool(prob.weight("peak")))
-    return None if stuck >= 0 else (path, grid, cost[np.arange(k.size), path])
-
-
-def _stuck(prob: Problem, cost: np.ndarray, grid: np.ndarray, dt_stage: float,
-           margin: int) -> int:
-    """The first stage no path of _path reaches."""
-    return clib.dp_path(cost, _reach(prob, grid, dt_stage, margin),
-                        bottleneck=bool(prob.weight("peak")))[1]
+    return (None, stuck) if stuck >= 0 else (path, -1)
 
 
 def repair(prob: Problem, guess: np.ndarray, h: float, where: str) -> np.ndarray:
