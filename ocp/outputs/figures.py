@@ -85,13 +85,22 @@ def _title_lines(fig: plt.Figure) -> int:
                                            default=0)
 
 
-def _save(fig: plt.Figure, path: Path, legend_below: bool = False) -> Path:
+def fixed_layout(fig: plt.Figure, legend_below: bool = False, columns: int = 1) -> None:
+    """The axes placed within MARGINS_IN (and the titles' lines), ``columns`` side by side
+    with the left margin between them, for each its own y label and ticks."""
     w, h = fig.get_size_inches()
     left, right, bottom, top = MARGINS_IN
     top += TITLE_LINE_IN * _title_lines(fig)
     bottom += LEGEND_BELOW_IN if legend_below else 0.0
     fig.subplots_adjust(left=left / w, right=1 - right / w, bottom=bottom / h, top=1 - top / h,
                         hspace=0.12)
+    if columns > 1:
+        width = (w - left - right - (columns - 1) * left) / columns
+        fig.subplots_adjust(wspace=left / width)
+
+
+def _save(fig: plt.Figure, path: Path, legend_below: bool = False) -> Path:
+    fixed_layout(fig, legend_below)
     write_png(fig, path, DPI)
     pyplot().close(fig)
     return path

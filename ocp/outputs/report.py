@@ -331,12 +331,14 @@ def _bench_section(root: Path) -> list[str]:
                     f"Python; the OCP takes {r['ocp']['wall_s_median']:.3f} s."]
     sw = b.get("sweep", {})
     if "speedup" in sw:
+        rounds = sw.get("speedup_rounds") or [sw["speedup"]]
         parts = (f"Design-study sweep ({sw['cases']} cases, {', '.join(sw['params'])}):",
                  f"{sw['serial_s']:.1f} s solved one after another in one process (the same",
                  "sweep without a cluster: the same checks, journal, CSV and figure),",
                  f"{sw['local_cluster_s']:.1f} s on a Dask LocalCluster with {sw['workers']}",
-                 f"workers (start-up included): speed-up {sw['speedup']:.2f}, same results:",
-                 f"{sw['same_results']}.")
+                 f"workers (start-up included; medians of {len(rounds)} alternated rounds):",
+                 f"speed-up {sw['speedup']:.2f} ({min(rounds):.2f} to {max(rounds):.2f} by",
+                 f"round), same results: {sw['same_results']}.")
         if "serial_one_thread_s" in sw:
             parts += ("Solved one after another on one thread each (HEADSCAN_THREADS=1, as a",
                       f"worker solves them): {sw['serial_one_thread_s']:.1f} s, speed-up",

@@ -356,7 +356,8 @@ def targets(out: dict[str, Any], default: bool = True) -> dict[str, dict[str, An
         "points_command_wall": target(cmds.get("points", {}).get("wall_s_median"), 1.0, "s",
                                       "`headscan points` as a whole process, median"),
         "sweep_speedup": target(out["sweep"].get("speedup"), 1.8, "ratio",
-                                "32-case sweep on 2 local workers over serial", at_most=False),
+                                "32-case sweep on 2 local workers over serial", at_most=False,
+                                rounds=out["sweep"].get("speedup_rounds")),
         "scaling_exponent": target(out["scaling"].get("largest_step_exponent"), 1.05, "",
                                    "OCP wall ~ samples^k on the largest step (10k -> 100k)"),
     }
@@ -444,45 +445,60 @@ def notebook_time() -> dict[str, Any]:
 SWEEP_PARAMS = ("robot.L1=1.15:1.5:8", "robot.payload_mass=0,1,2,3")  # 32 cases
 
 
+#: Alternated rounds of the sweep's serial and cluster runs (each about 5 and 3 s).
+SWEEP_ROUNDS = 3
+
+
 def sweep_speedup(env: str, overrides: list[str], quick: bool) -> dict[str, Any]:
     """A 32-case sweep on a LocalCluster (one worker per core) against the same sweep solved
     one after another in this process (run_sweep's serial mode: the same checks, journal, CSV
-    and figure); the cluster's start-up is included in its time."""
+    and figure), in SWEEP_ROUNDS alternated rounds (medians); the cluster's start-up is
+    included in its time. Both start as warm: matplotlib is imported first (the serial run
+    had paid its import, about 0.4 s, and the cluster's parent then found it imported)."""
     import tempfile
 
+    from ocp.outputs.figures import pyplot
     from ocp.studies.sweep import cases, parse_param, run_sweep
 
     params = [parse_param(p) for p in SWEEP_PARAMS]
-    grid = cases(params)
     if quick:
         params = [parse_param("robot.L1=1.15:1.5:4"), parse_param("robot.payload_mass=0")]
-        grid = cases(params)
+    grid = cases(params)
     base = tuple(overrides)
     env_abs = str(Path(env).resolve())
+    pyplot()
+    t_serial, t_cluster, sums = [], [], {"serial": [], "local_cluster": []}
     with tempfile.TemporaryDirectory() as tmp:
-        t0 = time.perf_counter()
-        serial = run_sweep(env_abs, base, params, Path(tmp) / "serial", quiet=True, serial=True)
-        t_serial = time.perf_counter() - t0
+        for n in range(1 if quick else SWEEP_ROUNDS):
+            t0 = time.perf_counter()
+            serial = run_sweep(env_abs, base, params, Path(tmp) / f"serial{n}", quiet=True,
+                               serial=True)
+            t_serial.append(time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            rows = run_sweep(env_abs, base, params, Path(tmp) / f"sweep{n}", quiet=True)
+            t_cluster.append(time.perf_counter() - t0)
+            sums["serial"].append(sum(r["wall_s"] for r in serial))
+            sums["local_cluster"].append(sum(r["wall_s"] for r in rows))
         # Each case as a worker solves it: one thread (the cases' own threads compete with the
         # cluster's workers for the same cores).
         with parallel.single_threaded():
             t0 = time.perf_counter()
-            run_sweep(env_abs, base, params, Path(tmp) / "serial1", quiet=True, serial=True)
+            run_sweep(env_abs, base, params, Path(tmp) / "one_thread", quiet=True,
+                      serial=True)
             t_serial_one = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        rows = run_sweep(env_abs, base, params, Path(tmp) / "sweep", quiet=True)
-        t_cluster = time.perf_counter() - t0
     same = all(a.get("objective") == b.get("objective") and a["status"] == b["status"]
                for a, b in zip(serial, rows, strict=True))
     ceiling = parallel_ceiling(os.cpu_count() or 1, 1 if quick else 3)
-    walls = {"serial": sum(r["wall_s"] for r in serial),
-             "local_cluster": sum(r["wall_s"] for r in rows)}
+    walls = {k: median(v) for k, v in sums.items()}
     workers = os.cpu_count() or 1
+    speedup = median(t_serial) / median(t_cluster)
     return {"cases": len(grid), "params": list(SWEEP_PARAMS) if not quick else "quick",
-            "workers": workers, "serial_s": t_serial, "local_cluster_s": t_cluster,
-            "speedup": t_serial / t_cluster, "same_results": same,
-            "serial_one_thread_s": t_serial_one,
-            "speedup_over_one_thread_serial": t_serial_one / t_cluster,
+            "workers": workers, "rounds": len(t_serial), "serial_s": median(t_serial),
+            "local_cluster_s": median(t_cluster), "serial_s_rounds": t_serial,
+            "local_cluster_s_rounds": t_cluster, "speedup": speedup,
+            "speedup_rounds": [a / b for a, b in zip(t_serial, t_cluster, strict=True)],
+            "same_results": same, "serial_one_thread_s": t_serial_one,
+            "speedup_over_one_thread_serial": t_serial_one / median(t_cluster),
             "solved": sum(1 for r in rows if r["ok"]),
             "case_wall_s_sum": walls,
             # The speed-up with no start-up and the workers never idle, at the pace the cases
@@ -490,7 +506,7 @@ def sweep_speedup(env: str, overrides: list[str], quick: bool) -> dict[str, Any]
             # this work, where machine_ceiling is the one for pure Python.
             "same_work_ceiling": workers * walls["serial"] / walls["local_cluster"],
             "machine_ceiling": ceiling,
-            "speedup_over_ceiling": t_serial / t_cluster / ceiling["speedup_ceiling"]}
+            "speedup_over_ceiling": speedup / ceiling["speedup_ceiling"]}
 
 
 #: A fixed CPU-bound kernel (pure Python, about a second), for parallel_ceiling.

@@ -42,7 +42,7 @@ from ocp.base.scenario import (
     parse_value,
     read_raw,
 )
-from ocp.outputs.figures import DPI, pyplot, write_png
+from ocp.outputs.figures import DPI, fixed_layout, pyplot, write_png
 from ocp.task.planner import PlanningError, schedule
 
 FIELDS = ("case", "status", "ok", "objective", "peak_tau3", "peak_tau4", "peak_tau5",
@@ -296,7 +296,7 @@ def plot(path: Path, rows: list[dict[str, Any]], params: list[Param]) -> None:
         a.grid(alpha=0.3)
     ax.legend(fontsize=8)
     ax2.legend(fontsize=8)
-    fig.tight_layout()
+    fixed_layout(fig, columns=2)
     with atomic_path(path) as tmp:
         write_png(fig, tmp, DPI)
     plt.close(fig)
