@@ -52,6 +52,15 @@ FIELDS = ("case", "status", "ok", "objective", "peak_tau3", "peak_tau4", "peak_t
 DIGEST = "case_sha256"
 #: [s] an existing scheduler must answer (and show a worker) within this time.
 SCHEDULER_TIMEOUT = 4.0
+#: Dask settings for the LocalCluster a sweep starts: its workers' statistical profiler (for a
+#: dashboard, which this cluster has none of) off, and their event loop's tick and memory and
+#: system monitors every second instead of every 20, 100 and 500 ms. Each wake-up takes the GIL
+#: from the case's thread, between its many short C calls: alternated with the defaults (two
+#: runs of six rounds of the bench's 32 cases) the cases' wall times summed to 0.92 and 0.96
+#: of theirs (lower in 11 of the 12 rounds), the cluster's wall to 0.93 and 0.95.
+QUIET = {"distributed.worker.profile.enabled": False, "distributed.admin.tick.interval": "1s",
+         "distributed.worker.memory.monitor-interval": "1s",
+         "distributed.admin.system-monitor.interval": "1s"}
 #: The most cases a sweep takes: every one is validated before the first is solved (about a
 #: millisecond each), and solved in about 0.15 s of a core.
 MAX_CASES = 10_000
@@ -289,8 +298,10 @@ def plot(path: Path, rows: list[dict[str, Any]], params: list[Param]) -> None:
                    label=f"{name}: no OCP solution" if bad and a is ax else None)
     ax.set_ylabel("OCP objective ∫ tau3²+tau4²+tau5² dt [N² m² s]")
     ax2.set_ylabel("largest |tau3|, |tau4|, |tau5| [N m]")
-    ax.set_title("Criterion over the whole inspection (OCP)")
-    ax2.set_title("Peak IGUS joint torque (OCP)")
+    # y given: no search for the top ticks' labels to clear (none here; the same pixels),
+    # which took 0.1 s of the figure's 0.28
+    ax.set_title("Criterion over the whole inspection (OCP)", y=1.0)
+    ax2.set_title("Peak IGUS joint torque (OCP)", y=1.0)
     for a in (ax, ax2):
         a.set_xlabel(label(first.key))
         a.grid(alpha=0.3)
@@ -371,7 +382,7 @@ def client_for(scheduler: str | None, workers: int | None):
     # the toolkit again; results/benchmark.json has the committed run's speed-up.
     # Linux only: fork is unsafe on macOS, where Python's default is spawn for that reason.
     method = "fork" if sys.platform.startswith("linux") else "spawn"
-    with dask.config.set({"distributed.worker.multiprocessing-method": method}):
+    with dask.config.set({"distributed.worker.multiprocessing-method": method, **QUIET}):
         # One thread per worker, and one per case (parallel.ENV): the workers take the cores.
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                dashboard_address=None, env={parallel.ENV: "1"})
