@@ -332,13 +332,14 @@ def _bench_section(root: Path) -> list[str]:
     sw = b.get("sweep", {})
     if "speedup" in sw:
         rounds = sw.get("speedup_rounds") or [sw["speedup"]]
+        how = (f"; medians of {len(rounds)} alternated rounds, speed-up {min(rounds):.2f} to "
+               f"{max(rounds):.2f} by round" if len(rounds) > 1 else "")
         parts = (f"Design-study sweep ({sw['cases']} cases, {', '.join(sw['params'])}):",
                  f"{sw['serial_s']:.1f} s solved one after another in one process (the same",
                  "sweep without a cluster: the same checks, journal, CSV and figure),",
                  f"{sw['local_cluster_s']:.1f} s on a Dask LocalCluster with {sw['workers']}",
-                 f"workers (start-up included; medians of {len(rounds)} alternated rounds):",
-                 f"speed-up {sw['speedup']:.2f} ({min(rounds):.2f} to {max(rounds):.2f} by",
-                 f"round), same results: {sw['same_results']}.")
+                 f"workers (start-up included{how}): speed-up {sw['speedup']:.2f}, same",
+                 f"results: {sw['same_results']}.")
         if "serial_one_thread_s" in sw:
             parts += ("Solved one after another on one thread each (HEADSCAN_THREADS=1, as a",
                       f"worker solves them): {sw['serial_one_thread_s']:.1f} s, speed-up",
@@ -350,12 +351,18 @@ def _bench_section(root: Path) -> list[str]:
                       f"machine's ceiling for {ceil['workers']} workers is a speed-up of",
                       f"{ceil['speedup_ceiling']:.2f}, and the sweep reaches",
                       f"{100 * sw['speedup_over_ceiling']:.0f} % of it.")
-        if "same_work_ceiling" in sw:
-            walls = sw["case_wall_s_sum"]
+        walls = sw.get("case_wall_s_sum", {})
+        if "serial_one_thread" in walls:
             parts += ("The cases themselves took",
-                      f"{walls['local_cluster'] / walls['serial']:.2f}x as long on the cluster as",
-                      "one after another (their C and NumPy work slows when both cores run):",
-                      f"at that pace the ceiling for this work is {sw['same_work_ceiling']:.2f}.")
+                      f"{walls['local_cluster'] / walls['serial_one_thread']:.2f}x as long on",
+                      "the cluster as one after another on one thread each: at that pace the",
+                      f"ceiling for this work is {sw['same_work_ceiling']:.2f}.")
+        dd = sw.get("dask_defaults")
+        if dd:
+            parts += ("With Dask's default worker settings instead of the sweep's (sweep.QUIET),",
+                      f"alternated with them, the cluster took {dd['local_cluster_s']:.1f} s",
+                      f"(ours {dd['quiet_over_defaults_wall']:.2f} of it; the cases' walls",
+                      f"{dd['quiet_over_defaults_case_walls']:.2f}).")
         out += ["", " ".join(parts)]
     nb = b.get("notebook", {})
     if "wall_s" in nb:

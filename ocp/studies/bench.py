@@ -445,7 +445,7 @@ def notebook_time() -> dict[str, Any]:
 SWEEP_PARAMS = ("robot.L1=1.15:1.5:8", "robot.payload_mass=0,1,2,3")  # 32 cases
 
 
-#: Alternated rounds of the sweep's serial and cluster runs (each about 5 and 3 s).
+#: Alternated rounds of the sweep's serial, cluster and Dask-defaults runs (about 5, 3 and 3 s).
 SWEEP_ROUNDS = 3
 
 
@@ -453,8 +453,12 @@ def sweep_speedup(env: str, overrides: list[str], quick: bool) -> dict[str, Any]
     """A 32-case sweep on a LocalCluster (one worker per core) against the same sweep solved
     one after another in this process (run_sweep's serial mode: the same checks, journal, CSV
     and figure), in SWEEP_ROUNDS alternated rounds (medians); the cluster's start-up is
-    included in its time. Both start as warm: matplotlib is imported first (the serial run
-    had paid its import, about 0.4 s, and the cluster's parent then found it imported)."""
+    included in its time. Both start as warm: matplotlib and distributed are imported first
+    (the serial run had paid matplotlib's import, about 0.4 s, and the first cluster
+    distributed's, 0.25 s). Each round also runs the cluster with Dask's default settings
+    (sweep.QUIET's comparison; the two in turn first), and
+    once the serial sweep on one thread per case, as a worker solves them: the same work as
+    the cluster's, whose pace on the cluster gives the same-work ceiling."""
     import tempfile
 
     from ocp.outputs.figures import pyplot
@@ -466,45 +470,61 @@ def sweep_speedup(env: str, overrides: list[str], quick: bool) -> dict[str, Any]
     grid = cases(params)
     base = tuple(overrides)
     env_abs = str(Path(env).resolve())
+    runs = {"serial": {"serial": True}, "local_cluster": {},
+            "dask_defaults": {"dask_defaults": True}}
+    walls: dict[str, list[float]] = {k: [] for k in runs}
+    sums: dict[str, list[float]] = {k: [] for k in runs}
+    same, reference = True, None
     pyplot()
-    t_serial, t_cluster, sums = [], [], {"serial": [], "local_cluster": []}
+    import distributed  # noqa: F401  (imported here, not in the first cluster's time)
+
+    def run(name: str, out: Path, **kw: Any) -> list[dict[str, Any]]:
+        nonlocal same, reference
+        t0 = time.perf_counter()
+        rows = run_sweep(env_abs, base, params, out, quiet=True, **kw)
+        walls.setdefault(name, []).append(time.perf_counter() - t0)
+        sums.setdefault(name, []).append(sum(r["wall_s"] for r in rows))
+        reference = reference or rows
+        same = same and all(a.get("objective") == b.get("objective") and
+                            a["status"] == b["status"]
+                            for a, b in zip(reference, rows, strict=True))
+        return rows
+
     with tempfile.TemporaryDirectory() as tmp:
         for n in range(1 if quick else SWEEP_ROUNDS):
-            t0 = time.perf_counter()
-            serial = run_sweep(env_abs, base, params, Path(tmp) / f"serial{n}", quiet=True,
-                               serial=True)
-            t_serial.append(time.perf_counter() - t0)
-            t0 = time.perf_counter()
-            rows = run_sweep(env_abs, base, params, Path(tmp) / f"sweep{n}", quiet=True)
-            t_cluster.append(time.perf_counter() - t0)
-            sums["serial"].append(sum(r["wall_s"] for r in serial))
-            sums["local_cluster"].append(sum(r["wall_s"] for r in rows))
-        # Each case as a worker solves it: one thread (the cases' own threads compete with the
-        # cluster's workers for the same cores).
+            order = ["serial", *(["local_cluster", "dask_defaults"][::1 - 2 * (n % 2)])]
+            for name in order:
+                run(name, Path(tmp) / f"{name}{n}", **runs[name])
         with parallel.single_threaded():
-            t0 = time.perf_counter()
-            run_sweep(env_abs, base, params, Path(tmp) / "one_thread", quiet=True,
-                      serial=True)
-            t_serial_one = time.perf_counter() - t0
-    same = all(a.get("objective") == b.get("objective") and a["status"] == b["status"]
-               for a, b in zip(serial, rows, strict=True))
+            run("serial_one_thread", Path(tmp) / "one_thread", serial=True)
     ceiling = parallel_ceiling(os.cpu_count() or 1, 1 if quick else 3)
-    walls = {k: median(v) for k, v in sums.items()}
+    wall = {k: median(v) for k, v in walls.items()}
+    work = {k: median(v) for k, v in sums.items()}
     workers = os.cpu_count() or 1
-    speedup = median(t_serial) / median(t_cluster)
+    speedup = wall["serial"] / wall["local_cluster"]
     return {"cases": len(grid), "params": list(SWEEP_PARAMS) if not quick else "quick",
-            "workers": workers, "rounds": len(t_serial), "serial_s": median(t_serial),
-            "local_cluster_s": median(t_cluster), "serial_s_rounds": t_serial,
-            "local_cluster_s_rounds": t_cluster, "speedup": speedup,
-            "speedup_rounds": [a / b for a, b in zip(t_serial, t_cluster, strict=True)],
-            "same_results": same, "serial_one_thread_s": t_serial_one,
-            "speedup_over_one_thread_serial": t_serial_one / median(t_cluster),
-            "solved": sum(1 for r in rows if r["ok"]),
-            "case_wall_s_sum": walls,
+            "workers": workers, "rounds": len(walls["serial"]), "serial_s": wall["serial"],
+            "local_cluster_s": wall["local_cluster"], "serial_s_rounds": walls["serial"],
+            "local_cluster_s_rounds": walls["local_cluster"], "speedup": speedup,
+            "speedup_rounds": [a / b for a, b in zip(walls["serial"], walls["local_cluster"],
+                                                     strict=True)],
+            "same_results": same, "serial_one_thread_s": wall["serial_one_thread"],
+            "speedup_over_one_thread_serial": wall["serial_one_thread"] / wall["local_cluster"],
+            "solved": sum(1 for r in reference or [] if r["ok"]),
+            "case_wall_s_sum": work,
             # The speed-up with no start-up and the workers never idle, at the pace the cases
-            # keep on the cluster (each slower while the other worker runs): the ceiling for
-            # this work, where machine_ceiling is the one for pure Python.
-            "same_work_ceiling": workers * walls["serial"] / walls["local_cluster"],
+            # keep on the cluster (each slower while the other worker runs) against the same
+            # cases on one thread one after another: the ceiling for this work, where
+            # machine_ceiling is the one for pure Python.
+            "same_work_ceiling": workers * work["serial_one_thread"] / work["local_cluster"],
+            "dask_defaults": {
+                "meaning": "the same cluster sweep with Dask's default worker settings, not "
+                           "sweep.QUIET, alternated with it",
+                "local_cluster_s": wall["dask_defaults"],
+                "local_cluster_s_rounds": walls["dask_defaults"],
+                "case_wall_s_sum": work["dask_defaults"],
+                "quiet_over_defaults_wall": wall["local_cluster"] / wall["dask_defaults"],
+                "quiet_over_defaults_case_walls": work["local_cluster"] / work["dask_defaults"]},
             "machine_ceiling": ceiling,
             "speedup_over_ceiling": speedup / ceiling["speedup_ceiling"]}
 

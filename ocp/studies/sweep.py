@@ -53,13 +53,12 @@ DIGEST = "case_sha256"
 #: [s] an existing scheduler must answer (and show a worker) within this time.
 SCHEDULER_TIMEOUT = 4.0
 #: Dask settings for the LocalCluster a sweep starts: its workers' statistical profiler (for a
-#: dashboard, which this cluster has none of) off, and their event loop's tick and memory and
-#: system monitors every second instead of every 20, 100 and 500 ms. Each wake-up takes the GIL
-#: from the case's thread, between its many short C calls: alternated with the defaults (two
-#: runs of six rounds of the bench's 32 cases) the cases' wall times summed to 0.92 and 0.96
-#: of theirs (lower in 11 of the 12 rounds), the cluster's wall to 0.93 and 0.95.
+#: dashboard, which this cluster has none of) off, and their event loop's tick and system
+#: monitor every second instead of every 20 and 500 ms. Each wake-up takes the GIL from the
+#: case's thread, between its many short C calls. The memory monitor, which enforces the
+#: workers' memory limit, keeps its 100 ms. `headscan bench` measures the sweep with these
+#: settings against Dask's defaults (sweep.dask_defaults in results/benchmark.json).
 QUIET = {"distributed.worker.profile.enabled": False, "distributed.admin.tick.interval": "1s",
-         "distributed.worker.memory.monitor-interval": "1s",
          "distributed.admin.system-monitor.interval": "1s"}
 #: The most cases a sweep takes: every one is validated before the first is solved (about a
 #: millisecond each), and solved in about 0.15 s of a core.
@@ -299,11 +298,13 @@ def plot(path: Path, rows: list[dict[str, Any]], params: list[Param]) -> None:
     ax.set_ylabel("OCP objective ∫ tau3²+tau4²+tau5² dt [N² m² s]")
     ax2.set_ylabel("largest |tau3|, |tau4|, |tau5| [N m]")
     # y given: no search for the top ticks' labels to clear (none here; the same pixels),
-    # which took 0.1 s of the figure's 0.28
+    # which took 0.1 s of the figure's 0.28; and so no offset above the y ticks either, which
+    # the title would then overlap (values close together far from zero: full numbers)
     ax.set_title("Criterion over the whole inspection (OCP)", y=1.0)
     ax2.set_title("Peak IGUS joint torque (OCP)", y=1.0)
     for a in (ax, ax2):
         a.set_xlabel(label(first.key))
+        a.ticklabel_format(axis="y", useOffset=False)
         a.grid(alpha=0.3)
     ax.legend(fontsize=8)
     ax2.legend(fontsize=8)
@@ -355,9 +356,10 @@ def check_scheduler(address: str, timeout: float = SCHEDULER_TIMEOUT) -> None:
         raise UserError(f"--scheduler {address}: answers, but is not a Dask scheduler")
 
 
-def client_for(scheduler: str | None, workers: int | None):
+def client_for(scheduler: str | None, workers: int | None, dask_defaults: bool = False):
     """A Dask client: an existing scheduler (UserError if it does not answer or has no worker
-    within SCHEDULER_TIMEOUT), or a LocalCluster (one process per core)."""
+    within SCHEDULER_TIMEOUT), or a LocalCluster (one process per core) with QUIET's settings,
+    or (dask_defaults) without them."""
     import dask
     from distributed import Client, LocalCluster
 
@@ -382,7 +384,8 @@ def client_for(scheduler: str | None, workers: int | None):
     # the toolkit again; results/benchmark.json has the committed run's speed-up.
     # Linux only: fork is unsafe on macOS, where Python's default is spawn for that reason.
     method = "fork" if sys.platform.startswith("linux") else "spawn"
-    with dask.config.set({"distributed.worker.multiprocessing-method": method, **QUIET}):
+    settings = {} if dask_defaults else QUIET
+    with dask.config.set({"distributed.worker.multiprocessing-method": method, **settings}):
         # One thread per worker, and one per case (parallel.ENV): the workers take the cores.
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                dashboard_address=None, env={parallel.ENV: "1"})
@@ -391,12 +394,12 @@ def client_for(scheduler: str | None, workers: int | None):
 
 def run_sweep(env: str, base: tuple[str, ...], params: list[Param], out: Path,
               scheduler: str | None = None, workers: int | None = None, resume: bool = False,
-              quiet: bool = False, with_pointwise: bool = True, serial: bool = False
-              ) -> list[dict[str, Any]]:
+              quiet: bool = False, with_pointwise: bool = True, serial: bool = False,
+              dask_defaults: bool = False) -> list[dict[str, Any]]:
     """Solve every case not yet in the journal; returns all rows in grid order. Every input
     is checked, and the scheduler reached, before anything is written. serial: the cases one
     after another in this process, without a cluster (the bench's baseline: the same work and
-    outputs)."""
+    outputs); dask_defaults: a LocalCluster without QUIET (the bench's comparison)."""
     check_workers(workers)
     out = check_out_dir(out, whole=False)
     grid = cases(params)
@@ -413,7 +416,8 @@ def run_sweep(env: str, base: tuple[str, ...], params: list[Param], out: Path,
     prog.update(len(done), f", {failures} failed")
     if todo:
         env_abs = str(Path(env).resolve())
-        with _solved(env_abs, base, todo, with_pointwise, scheduler, workers, serial) as rows:
+        with _solved(env_abs, base, todo, with_pointwise, scheduler, workers, serial,
+                     dask_defaults) as rows:
             out.mkdir(parents=True, exist_ok=True)
             drop_torn_line(journal)
             for row in rows:
@@ -433,8 +437,8 @@ def run_sweep(env: str, base: tuple[str, ...], params: list[Param], out: Path,
 
 @contextlib.contextmanager
 def _solved(env: str, base: tuple[str, ...], todo: list[tuple[str, ...]], with_pointwise: bool,
-            scheduler: str | None, workers: int | None, serial: bool
-            ) -> Iterator[Iterator[dict[str, Any]]]:
+            scheduler: str | None, workers: int | None, serial: bool,
+            dask_defaults: bool = False) -> Iterator[Iterator[dict[str, Any]]]:
     """The rows of the cases in ``todo`` as they finish: on the cluster (client_for), closed
     on leaving, or (serial) solved here one after another."""
     if serial:
@@ -442,7 +446,7 @@ def _solved(env: str, base: tuple[str, ...], todo: list[tuple[str, ...]], with_p
         return
     from distributed import as_completed
 
-    client, cluster = client_for(scheduler, workers)
+    client, cluster = client_for(scheduler, workers, dask_defaults)
     try:
         futures = [client.submit(solve_case, env, base, c, with_pointwise, pure=False,
                                  key=f"case-{i}-{abs(hash(case_id(c)))}")
