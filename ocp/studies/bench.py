@@ -14,6 +14,7 @@ import resource
 import subprocess
 import sys
 import time
+from collections import defaultdict
 from collections.abc import Callable
 from pathlib import Path
 from statistics import median
@@ -472,8 +473,8 @@ def sweep_speedup(env: str, overrides: list[str], quick: bool) -> dict[str, Any]
     env_abs = str(Path(env).resolve())
     runs = {"serial": {"serial": True}, "local_cluster": {},
             "dask_defaults": {"dask_defaults": True}}
-    walls: dict[str, list[float]] = {k: [] for k in runs}
-    sums: dict[str, list[float]] = {k: [] for k in runs}
+    walls: dict[str, list[float]] = defaultdict(list)
+    sums: dict[str, list[float]] = defaultdict(list)
     same, reference = True, None
     pyplot()
     import distributed  # noqa: F401  (imported here, not in the first cluster's time)
@@ -482,8 +483,8 @@ def sweep_speedup(env: str, overrides: list[str], quick: bool) -> dict[str, Any]
         nonlocal same, reference
         t0 = time.perf_counter()
         rows = run_sweep(env_abs, base, params, out, quiet=True, **kw)
-        walls.setdefault(name, []).append(time.perf_counter() - t0)
-        sums.setdefault(name, []).append(sum(r["wall_s"] for r in rows))
+        walls[name].append(time.perf_counter() - t0)
+        sums[name].append(sum(r["wall_s"] for r in rows))
         reference = reference or rows
         same = same and all(a.get("objective") == b.get("objective") and
                             a["status"] == b["status"]
@@ -491,9 +492,9 @@ def sweep_speedup(env: str, overrides: list[str], quick: bool) -> dict[str, Any]
         return rows
 
     with tempfile.TemporaryDirectory() as tmp:
+        clusters = ["local_cluster", "dask_defaults"]
         for n in range(1 if quick else SWEEP_ROUNDS):
-            order = ["serial", *(["local_cluster", "dask_defaults"][::1 - 2 * (n % 2)])]
-            for name in order:
+            for name in ["serial", *(clusters if n % 2 == 0 else clusters[::-1])]:
                 run(name, Path(tmp) / f"{name}{n}", **runs[name])
         with parallel.single_threaded():
             run("serial_one_thread", Path(tmp) / "one_thread", serial=True)
