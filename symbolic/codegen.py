@@ -211,6 +211,12 @@ def model_functions() -> list[Generated]:
             "frame_axes", "z_0..z_5 in F0, 3x6 row-major.", (("q", q), ("p", p)), axes,
         ),
         Generated(
+            "joint_centres",
+            "(r, z) [m] in F0 of O2, O3, O4 (joints 3-5), 3x2 row-major: the head clearance's "
+            "inputs, two sincos where frame_origins takes four (headscan_clearance.h).",
+            (("q", q), ("p", p)), sp.Matrix([[r, z] for r, z in clearance.joint_centres()]),
+        ),
+        Generated(
             "clearances",
             "Signed distances [m] of O2, O3, O4 (joints 3-5) from the head's surface, positive "
             "inside; h = [a, b, d] (symbolic/clearance.py).",

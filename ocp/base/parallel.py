@@ -13,15 +13,17 @@ from __future__ import annotations
 import contextlib
 import itertools
 import os
+import queue
 import sys
 import threading
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from typing import TypeVar
 
 from ocp.base.errors import UserError
 
 T = TypeVar("T")
+U = TypeVar("U")
 
 #: The sample ranges a batch call is split into.
 CHUNKS = 2
@@ -110,6 +112,43 @@ def map_chunks(fn: Callable[[slice], T], n: int) -> list[T]:
         return [fn(s) for s in parts]
     first = fn(parts[0])
     return [first, *(f.result() for f in futures)]
+
+
+def map_items(fn: Callable[[T], U], items: Sequence[T]) -> list[U]:
+    """fn on each item, results in order, on up to threads_here() runners (the caller and at
+    most CHUNKS threads of the pool) that each take the next item left; batch calls within an
+    item run in place. A pool made per call cost 0.1 ms to the pool's 0.03 (0.6 ms at p90
+    with the other core busy), and its threads split their batch calls onto the pool again."""
+    runners = min(threads_here(), len(items), CHUNKS + 1)
+    if runners <= 1:
+        return [fn(x) for x in items]
+    todo: queue.SimpleQueue[int] = queue.SimpleQueue()
+    for i in range(len(items)):
+        todo.put(i)
+    out: dict[int, U] = {}
+
+    def run() -> None:
+        was, _local.in_pool = getattr(_local, "in_pool", False), True
+        try:
+            while True:
+                try:
+                    i = todo.get_nowait()
+                except queue.Empty:
+                    return
+                out[i] = fn(items[i])
+        finally:
+            _local.in_pool = was
+
+    try:
+        helpers = [_executor().submit(run) for _ in range(runners - 1)]
+    except RuntimeError:  # another thread forked meanwhile and shut the pool down
+        helpers = []
+    try:
+        run()
+    finally:
+        for f in helpers:
+            f.result()
+    return [out[i] for i in range(len(items))]
 
 
 #: How much nicer than the foreground background threads run: Linux's scheduler then gives

@@ -38,6 +38,7 @@ ARGS = {
     "pointwise_terms": ("q", "F", "p"),
     "inverse_dynamics": ("q", "dq", "ddq", "F", "p", "I"),
     "frame_origins": ("q", "p"),
+    "joint_centres": ("q", "p"),
     "frame_axes": ("q", "p"),
     "clearances": ("q", "p", "h"),
     "probe_axis": ("q", "p"),

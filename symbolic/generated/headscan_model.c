@@ -846,6 +846,25 @@ void headscan_frame_axes_eval(const double *q, const double *p, double *out) {
     out[17] = 0;
 }
 
+/* (r, z) [m] in F0 of O2, O3, O4 (joints 3-5), 3x2 row-major: the head clearance's inputs, two sincos where frame_origins takes four (headscan_clearance.h). */
+void headscan_joint_centres_eval(const double *q, const double *p, double *out) {
+    const double d2 = q[1];
+    const double theta3 = q[2];
+    const double theta4 = q[3];
+    const double L1 = p[0];
+    const double L2 = p[1];
+    const double L3 = p[2];
+    const double t0 = L2*sin(theta3) + d2;
+    const double t1 = L1 + L2*cos(theta3);
+    const double t2 = theta3 + theta4;
+    out[0] = fabs(d2);
+    out[1] = L1;
+    out[2] = fabs(t0);
+    out[3] = t1;
+    out[4] = fabs(L3*sin(t2) + t0);
+    out[5] = L3*cos(t2) + t1;
+}
+
 /* Signed distances [m] of O2, O3, O4 (joints 3-5) from the head's surface, positive inside; h = [a, b, d] (symbolic/clearance.py). */
 void headscan_clearances_eval(const double *q, const double *p, const double *h, double *out) {
     const double d2 = q[1];

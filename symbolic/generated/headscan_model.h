@@ -54,6 +54,8 @@ void headscan_inverse_dynamics_eval(const double *q, const double *dq, const dou
 void headscan_frame_origins_eval(const double *q, const double *p, double *out);
 /* z_0..z_5 in F0, 3x6 row-major. out: 3x6. */
 void headscan_frame_axes_eval(const double *q, const double *p, double *out);
+/* (r, z) [m] in F0 of O2, O3, O4 (joints 3-5), 3x2 row-major: the head clearance's inputs, two sincos where frame_origins takes four (headscan_clearance.h). out: 3x2. */
+void headscan_joint_centres_eval(const double *q, const double *p, double *out);
 /* Signed distances [m] of O2, O3, O4 (joints 3-5) from the head's surface, positive inside; h = [a, b, d] (symbolic/clearance.py). out: 3x1. */
 void headscan_clearances_eval(const double *q, const double *p, const double *h, double *out);
 /* Per-sample constraint rows at the IGM pose of d2, feasible where <= 0 (symbolic/constraints.py). out: 15x1. */

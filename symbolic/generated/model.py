@@ -861,6 +861,26 @@ def frame_axes(q, p, m):
         0,
     ]
 
+def joint_centres(q, p, m):
+    """(r, z) [m] in F0 of O2, O3, O4 (joints 3-5), 3x2 row-major: the head clearance's inputs, two sincos where frame_origins takes four (headscan_clearance.h). Shape 3x2."""
+    d2 = q[1]
+    theta3 = q[2]
+    theta4 = q[3]
+    L1 = p[0]
+    L2 = p[1]
+    L3 = p[2]
+    t0 = L2*m.sin(theta3) + d2
+    t1 = L1 + L2*m.cos(theta3)
+    t2 = theta3 + theta4
+    return [
+        m.abs(d2),
+        L1,
+        m.abs(t0),
+        t1,
+        m.abs(L3*m.sin(t2) + t0),
+        L3*m.cos(t2) + t1,
+    ]
+
 def clearances(q, p, h, m):
     """Signed distances [m] of O2, O3, O4 (joints 3-5) from the head's surface, positive inside; h = [a, b, d] (symbolic/clearance.py). Shape 3x1."""
     d2 = q[1]
@@ -1540,4 +1560,4 @@ def probe_axis(q, p, m):
     ]
 
 
-SHAPES = {"dgm": (4, 1), "jacobian": (4, 5), "jacobian_derivative": (4, 5), "igm": (6, 1), "static_torques": (3, 1), "static_torques_recursion": (3, 1), "k_coefficients": (6, 1), "criterion": (1, 1), "criterion_gradient": (5, 1), "pointwise_terms": (29, 1), "inverse_dynamics": (5, 1), "frame_origins": (3, 6), "frame_axes": (3, 6), "clearances": (3, 1), "path_residuals": (15, 1), "pose_residuals": (9, 1), "dh_table": (5, 4), "probe_axis": (3, 1)}
+SHAPES = {"dgm": (4, 1), "jacobian": (4, 5), "jacobian_derivative": (4, 5), "igm": (6, 1), "static_torques": (3, 1), "static_torques_recursion": (3, 1), "k_coefficients": (6, 1), "criterion": (1, 1), "criterion_gradient": (5, 1), "pointwise_terms": (29, 1), "inverse_dynamics": (5, 1), "frame_origins": (3, 6), "frame_axes": (3, 6), "joint_centres": (3, 2), "clearances": (3, 1), "path_residuals": (15, 1), "pose_residuals": (9, 1), "dh_table": (5, 4), "probe_axis": (3, 1)}

@@ -139,3 +139,67 @@ def test_a_background_thread_is_nicer_and_the_caller_is_not():
     t.join()
     assert seen == [min(parallel.NICE_MAX, mine + parallel.BACKGROUND_NICE)]
     assert os.getpriority(os.PRIO_PROCESS, threading.get_native_id()) == mine
+
+
+# --- map_items: whole items (a solve's branches) on the caller and the pool ---------------------
+
+@given(st.lists(st.integers(), max_size=12), st.sampled_from(["1", "2", "5"]))
+def test_map_items_returns_fn_of_each_item_in_order(items, threads):
+    os.environ[parallel.ENV] = threads
+    try:
+        assert parallel.map_items(lambda x: 3 * x + 1, items) == [3 * x + 1 for x in items]
+    finally:
+        del os.environ[parallel.ENV]
+
+
+@pytest.mark.parametrize("threads", ["1", "2"])
+def test_map_items_runs_on_as_many_runners_as_threads(monkeypatch, threads):
+    monkeypatch.setenv(parallel.ENV, threads)
+    barrier = threading.Barrier(int(threads), timeout=10)
+
+    def one(x: int) -> str:
+        if x < int(threads):  # the first items wait for each other: they ran at once
+            barrier.wait()
+        return threading.current_thread().name
+
+    names = parallel.map_items(one, list(range(6)))
+    assert threading.current_thread().name in names
+    assert len(set(names)) == int(threads)
+
+
+def test_batch_calls_within_an_item_run_in_place_and_the_caller_is_left_as_it_was(monkeypatch):
+    monkeypatch.setenv(parallel.ENV, "2")
+    n = 10 * parallel.MIN_SAMPLES
+
+    def one(_: int) -> tuple[int, set[str]]:
+        seen = parallel.map_chunks(lambda s: threading.current_thread().name, n)
+        return parallel.threads_here(), set(seen)
+
+    for here, names in parallel.map_items(one, list(range(4))):
+        assert here == 1 and len(names) == 1
+    assert parallel.threads_here() == 2
+
+
+def test_an_item_that_raises_raises_in_the_caller(monkeypatch):
+    monkeypatch.setenv(parallel.ENV, "2")
+
+    def one(x: int) -> int:
+        if x == 3:
+            raise ValueError("item 3")
+        return x
+
+    with pytest.raises(ValueError, match="item 3"):
+        parallel.map_items(one, list(range(6)))
+    assert parallel.threads_here() == 2
+
+
+def test_map_items_with_a_pool_shut_down_meanwhile_runs_every_item_in_place(monkeypatch):
+    from concurrent.futures import ThreadPoolExecutor
+
+    monkeypatch.setenv(parallel.ENV, "2")
+    closed = ThreadPoolExecutor(max_workers=1)
+    closed.shutdown()
+    monkeypatch.setattr(parallel, "_pool", (os.getpid(), closed))
+    me = threading.current_thread().name
+    assert parallel.map_items(lambda x: (x, threading.current_thread().name), [1, 2, 3]) == [
+        (1, me), (2, me), (3, me)]

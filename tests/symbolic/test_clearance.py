@@ -164,6 +164,21 @@ def test_clearances_equal_brute_force_at_random_poses(scenario):
         ref = [brute_force(r, z, head) for r, z in joint_centres(q, p)]
         np.testing.assert_allclose(clearances(q, p, head), ref, rtol=0, atol=TOL)
 
+angles = st.floats(-4.0, 4.0)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.tuples(angles, st.floats(-0.5, 2.0), angles, angles, angles),
+       st.lists(st.floats(0.5, 1.5), min_size=4, max_size=4))
+def test_joint_centres_are_the_frame_origins_in_the_meridian_plane(scenario, q, scale):
+    """joint_centres (the certificate's inputs in C) against frame_origins' (hypot(x, y), z)."""
+    q = np.array(q)
+    p = scenario.robot.params().copy()
+    p[:4] *= scale
+    got = evaluate("joint_centres", q, p).ravel().reshape(3, 2)
+    np.testing.assert_allclose(got, joint_centres(q, p), rtol=0, atol=1e-14)
+
+
 
 def test_clearance_is_finite_and_silent_everywhere(scenario):
     """No NaN, no overflow and no NumPy warning, for wild poses and extreme heads."""

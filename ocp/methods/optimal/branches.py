@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import sys
 import time
-from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 import numpy as np
@@ -89,11 +88,7 @@ def branch_guesses(traj: Trajectory, scenario: Scenario, branches: tuple[Branch,
             guess = exc
         return b, guess, time.perf_counter() - t0
 
-    threads = parallel.threads()
-    if len(branches) == 1 or threads == 1:
-        return [one(b) for b in branches]
-    with ThreadPoolExecutor(max_workers=threads) as pool:
-        return list(pool.map(one, branches))
+    return parallel.map_items(one, branches)
 
 
 def solve(traj: Trajectory, scenario: Scenario, quiet: bool = True) -> Solution:

@@ -78,14 +78,17 @@ static inline int clearance_decided(const double *q, const double *p, const doub
     (void)q, (void)p, (void)b, (void)h;
     return 0;
 #else
-    double O[18];
+    /* (r, z) of each centre, 3 x 2 row-major: its meridian-plane point is (r, z - d). From
+     * frame_origins it took four sincos (theta1's and O5's among them) and a hypot: with the
+     * IGM's pose before it, 116 against 91 ns a call (the constrained case's 9372 samples near
+     * its solution, one thread, medians of three runs of best-of-seven) */
+    double rz[6];
     const double a = b[HEADSCAN_BOUND_HEAD_A], bb = b[HEADSCAN_BOUND_HEAD_B];
     const double d = b[HEADSCAN_BOUND_HEAD_D];
     int k, all = 1;
-    headscan_frame_origins_eval(q, p, O); /* 3 x 6 row-major: x, y, z of origins 0..5 */
-    for (k = 2; k <= 4; ++k) {
-        const double x = O[k], y = O[6 + k];
-        const int side = clearance_side(sqrt(x * x + y * y), O[12 + k] - d, a, bb, h);
+    headscan_joint_centres_eval(q, p, rz);
+    for (k = 0; k < 3; ++k) {
+        const int side = clearance_side(rz[2 * k], rz[2 * k + 1] - d, a, bb, h);
         if (side < 0) return -1;
         all &= side > 0;
     }
