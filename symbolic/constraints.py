@@ -72,14 +72,22 @@ def path_residuals() -> tuple[sp.Matrix, Steps, tuple[sp.Symbol, sp.Symbol, sp.S
     """Residual rows (GROUPS) at the IGM pose of d2: (r, steps the rows use, (d2, si, sj))."""
     Q, c4, syms = igm()
     b = dict(zip(BOUND_NAMES, bounds(), strict=True))
-    tau = holding_torques().subs(dict(zip(joint_coordinates(), Q, strict=True)),
+    # The torque ratings and the head clearance (symbolic/clearance.py) from theta3 and theta4
+    # of the pose as steps of their own, theta5 = alpha_arm - theta3 - theta4 (eq. 10): the
+    # torques in static_torques' form at the IGM pose (to 1e-12 N m, tests/symbolic/
+    # test_generated.py), one sincos per angle where the substituted sin(atan2(..)) forms took
+    # two more atan2, a pow and two sqrt (the DP guess's stage costs with the clearance and
+    # ratings of ocp.studies.bench.CONSTRAINED: 10.7 -> 8.3 ms). Each group has steps of its
+    # own, so that its sincos stay inside its skip block (shared, they would be computed where
+    # neither group is).
+    rated = sp.symbols("rated_theta3 rated_theta4", real=True)
+    at_rated = sp.Matrix([Q[0], Q[1], *rated, Q[4] + Q[2] + Q[3] - rated[0] - rated[1]])
+    tau = holding_torques().subs(dict(zip(joint_coordinates(), at_rated, strict=True)),
                                  simultaneous=True)
     rows = pose_rows(Q, c4)
     rows += [sp.Abs(tau[k]) - b[f"tau{j}_max"] for k, j in enumerate((3, 4, 5))]
-    # Head clearance of the joint centres O2, O3, O4 (symbolic/clearance.py), from theta3 and
-    # theta4 of the pose as steps of their own: so the common subexpressions of the rows above,
-    # and with them their values, are those they had before this group.
     pose = sp.symbols("pose_theta3 pose_theta4", real=True)
     steps, clearance = clearances(sp.Matrix([Q[0], Q[1], *pose, Q[4]]))
     rows += [b["clearance_min"] - c for c in clearance]
-    return sp.Matrix(rows), [(pose[0], Q[2]), (pose[1], Q[3]), *steps], syms
+    return sp.Matrix(rows), [(rated[0], Q[2]), (rated[1], Q[3]), (pose[0], Q[2]),
+                             (pose[1], Q[3]), *steps], syms

@@ -174,3 +174,20 @@ def test_split_functions_give_the_eval_bit_for_bit_without_reading_the_varying_i
         assert np.array_equal(whole[rows].view(np.int64), alone[rows].view(np.int64)), subset
         assert np.all(np.delete(alone, rows) == -9.0), f"{subset} wrote other rows"
 
+
+
+@settings(max_examples=200, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1))
+def test_torque_rating_rows_are_the_static_torques_at_the_igm_pose(seed, scenario):
+    """path_residuals' torque ratings rows (theta3, theta4 of its pose as steps) against the
+    IGM and static_torques (the k-form, itself held to Pinocchio) called one after the other."""
+    rng = np.random.default_rng(seed)
+    args, _ = _split_inputs("path_residuals", scenario, rng)
+    X, F, d2, si, sj, p, b = args
+    b = b.copy()
+    b[BOUND_NAMES.index("tau3_max"):BOUND_NAMES.index("tau5_max") + 1] = rng.uniform(0.5, 20, 3)
+    rows = np.array(function("path_residuals")(X, F, d2, si, sj, p, b)).ravel()
+    q = np.array(function("igm")(X, d2, si, sj, p)).ravel()
+    tau = np.array(function("static_torques")(q[:5], F, p)).ravel()
+    ratings = b[BOUND_NAMES.index("tau3_max"):BOUND_NAMES.index("tau5_max") + 1]
+    np.testing.assert_allclose(rows[9:12], np.abs(tau) - ratings, rtol=0, atol=1e-12)
