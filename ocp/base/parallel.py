@@ -49,9 +49,10 @@ def threads() -> int:
     return n
 
 
-def chunks(n: int) -> list[slice]:
-    """CHUNKS contiguous ranges covering range(n), one if n < MIN_SAMPLES."""
-    if n < MIN_SAMPLES:
+def chunks(n: int, cost: float = 1.0) -> list[slice]:
+    """CHUNKS contiguous ranges covering range(n), one if n items of ``cost`` samples' work
+    each come to less than MIN_SAMPLES (a DP stage's row of G grid points costs G)."""
+    if n * cost < MIN_SAMPLES:
         return [slice(0, n)]
     edges = [n * k // CHUNKS for k in range(CHUNKS + 1)]
     return [slice(a, b) for a, b in itertools.pairwise(edges)]
@@ -100,10 +101,10 @@ def threads_here() -> int:
     return 1 if getattr(_local, "in_pool", False) else threads()
 
 
-def map_chunks(fn: Callable[[slice], T], n: int) -> list[T]:
-    """fn on each of chunks(n), in order; the first in the caller's thread, the others on the
-    pool when threads_here() > 1."""
-    parts = chunks(n)
+def map_chunks(fn: Callable[[slice], T], n: int, cost: float = 1.0) -> list[T]:
+    """fn on each of chunks(n, cost), in order; the first in the caller's thread, the others on
+    the pool when threads_here() > 1."""
+    parts = chunks(n, cost)
     if len(parts) == 1 or threads_here() == 1:
         return [fn(s) for s in parts]
     try:

@@ -115,12 +115,28 @@ def grid_costs(X: np.ndarray, F: np.ndarray, signs: tuple[float, float], p: np.n
     """headscan_grid_costs: the cost (N, G) of every sample at every grid d2, inf where d2 is
     not valid (arguments as for grid_minimum), and the first sample with no valid grid point
     (-1 if none), where the evaluation stops: the rows after it stay inf."""
-    args, (r, _keep) = _common(X, F, signs, p, b, rows, path, stroke, grid, ratings)
-    cost = np.full((args[0], args[11]), np.inf)
-    dead = library().headscan_grid_costs(*args, r, clib.ptr(cost))
-    if dead < -1:
+    args, (r, keep) = _common(X, F, signs, p, b, rows, path, stroke, grid, ratings)
+    n, size = args[0], args[11]
+    cost = np.full((n, size), np.inf)
+
+    def chunk(s: slice) -> int:
+        dead = library().headscan_grid_costs(
+            s.stop - s.start, clib.ptr(keep[0][s]), clib.ptr(keep[1][s]), *args[3:], r,
+            clib.ptr(cost[s]))
+        return dead if dead < 0 else s.start + dead
+
+    # On one thread one call, which stops at the first dead row; on two the halves at once
+    # (the rows are independent: the same costs), the second's rows past a dead row of the
+    # first reset. A DP stage's row is G points: 470 rows of 151 took 4-9 ms on one thread.
+    parts = parallel.chunks(n, cost=size)
+    deads = ([chunk(slice(0, n))] if len(parts) == 1 or parallel.threads_here() == 1
+             else parallel.map_chunks(chunk, n, cost=size))
+    if min(deads) < -1:
         raise ValueError(f"headscan_grid_costs refused its arguments (signs {signs}, "
-                         f"{args[11]} grid points)")
+                         f"{size} grid points)")
+    dead = next((d for d in deads if d >= 0), -1)
+    if dead >= 0:
+        cost[dead + 1:] = np.inf
     return cost, dead
 
 

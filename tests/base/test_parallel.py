@@ -17,12 +17,12 @@ from ocp.base import parallel
 from ocp.base.errors import UserError
 
 
-@given(st.integers(0, 100_000))
-def test_chunks_partition_the_samples_in_order(n):
-    parts = parallel.chunks(n)
+@given(st.integers(0, 100_000), st.sampled_from([1.0, 0.5, 61.0, 801.0]))
+def test_chunks_partition_the_samples_in_order(n, cost):
+    parts = parallel.chunks(n, cost)
     assert parts[0].start == 0 and parts[-1].stop == n
     assert all(a.stop == b.start for a, b in itertools.pairwise(parts))
-    assert len(parts) == (1 if n < parallel.MIN_SAMPLES else parallel.CHUNKS)
+    assert len(parts) == (1 if n * cost < parallel.MIN_SAMPLES else parallel.CHUNKS)
     assert all(s.stop > s.start for s in parts) or n == 0
 
 

@@ -16,6 +16,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from ocp.analysis import optimum
+from ocp.base import parallel
 from ocp.base.scenario import load
 from ocp.methods.optimal.guess import _grid, moved, repair, stage_costs
 from ocp.methods.problem import (
@@ -99,6 +100,34 @@ def test_stage_costs_stop_at_the_first_stage_without_a_valid_point(problem):
     cost, dead = stage_costs(prob, k, grid[keep])
     assert dead == dead_ref[0]
     np.testing.assert_allclose(cost[:dead], ref_k[:dead], rtol=1e-12)
+
+
+@pytest.mark.parametrize("dead_in", [None, 0, 1])
+def test_stage_costs_are_the_same_on_one_thread_and_two(problem, monkeypatch, dead_in):
+    """The rows in two halves at once (parallel.chunks by a row's G points) against one call:
+    the same costs bit for bit, the same first dead stage, inf after it, with that stage in
+    neither, the first or the second half."""
+    prob = problem
+    k = np.arange(0, prob.traj.samples, 5)
+    grid = np.linspace(*prob.stroke, 61)
+    if dead_in is not None:
+        ref = numpy_costs(prob, k, grid)
+        tightest = int(np.argmin(np.isfinite(ref).sum(axis=1)))
+        grid = grid[~np.isfinite(ref[tightest])]
+        k = np.roll(k, (k.size // 4 if dead_in == 0 else 3 * k.size // 4) - tightest)
+    halves = parallel.chunks(k.size, cost=grid.size)
+    assert len(halves) == 2
+    monkeypatch.setenv(parallel.ENV, "1")
+    one, dead_one = stage_costs(prob, k, grid)
+    monkeypatch.setenv(parallel.ENV, "2")
+    two, dead_two = stage_costs(prob, k, grid)
+    assert dead_two == dead_one
+    if dead_in is None:
+        assert dead_one == -1
+    else:
+        assert halves[dead_in].start <= dead_one < halves[dead_in].stop
+        assert np.isinf(two[dead_one + 1:]).all()
+    np.testing.assert_array_equal(two, one)
 
 
 def random_samples(traj, seed: int, count: int, dwell: bool) -> tuple[np.random.Generator,
