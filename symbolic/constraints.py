@@ -80,14 +80,18 @@ def path_residuals() -> tuple[sp.Matrix, Steps, tuple[sp.Symbol, sp.Symbol, sp.S
     # ratings of ocp.studies.bench.CONSTRAINED: 10.7 -> 8.3 ms). Each group has steps of its
     # own, so that its sincos stay inside its skip block (shared, they would be computed where
     # neither group is).
+    alpha_arm = Q[2] + Q[3] + Q[4]
+
+    def at(theta3: sp.Symbol, theta4: sp.Symbol) -> sp.Matrix:
+        return sp.Matrix([Q[0], Q[1], theta3, theta4, alpha_arm - theta3 - theta4])
+
     rated = sp.symbols("rated_theta3 rated_theta4", real=True)
-    at_rated = sp.Matrix([Q[0], Q[1], *rated, Q[4] + Q[2] + Q[3] - rated[0] - rated[1]])
-    tau = holding_torques().subs(dict(zip(joint_coordinates(), at_rated, strict=True)),
+    tau = holding_torques().subs(dict(zip(joint_coordinates(), at(*rated), strict=True)),
                                  simultaneous=True)
     rows = pose_rows(Q, c4)
     rows += [sp.Abs(tau[k]) - b[f"tau{j}_max"] for k, j in enumerate((3, 4, 5))]
     pose = sp.symbols("pose_theta3 pose_theta4", real=True)
-    steps, clearance = clearances(sp.Matrix([Q[0], Q[1], *pose, Q[4]]))
+    steps, clearance = clearances(at(*pose))
     rows += [b["clearance_min"] - c for c in clearance]
     return sp.Matrix(rows), [(rated[0], Q[2]), (rated[1], Q[3]), (pose[0], Q[2]),
                              (pose[1], Q[3]), *steps], syms

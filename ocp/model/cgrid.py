@@ -125,11 +125,11 @@ def grid_costs(X: np.ndarray, F: np.ndarray, signs: tuple[float, float], p: np.n
             clib.ptr(cost[s]))
         return dead if dead < 0 else s.start + dead
 
-    # On one thread one call, which stops at the first dead row; on two the halves at once
-    # (the rows are independent: the same costs), the second's rows past a dead row of the
-    # first reset. A DP stage's row is G points: 470 rows of 151 took 4-9 ms on one thread.
-    parts = parallel.chunks(n, cost=size)
-    deads = ([chunk(slice(0, n))] if len(parts) == 1 or parallel.threads_here() == 1
+    # On one thread one call, which stops at the first dead row (halves one after the other
+    # would not); on two the halves at once (the rows are independent: the same costs), the
+    # second's rows past a dead row of the first reset. A DP stage's row is G points: 470 rows
+    # of 151 took 4-9 ms on one thread.
+    deads = ([chunk(slice(0, n))] if parallel.threads_here() == 1
              else parallel.map_chunks(chunk, n, cost=size))
     if min(deads) < -1:
         raise ValueError(f"headscan_grid_costs refused its arguments (signs {signs}, "
