@@ -52,7 +52,6 @@ from collections.abc import Callable
 import sympy as sp
 
 from .geometry import frames
-from .parameters import joint_coordinates
 
 #: Names of the head parameters h = [a, b, d] [m] (environment.toml [head]).
 HEAD_NAMES: tuple[str, ...] = ("head_a", "head_b", "head_d")
@@ -202,13 +201,14 @@ def joint_centres() -> list[tuple[sp.Expr, sp.Expr]]:
     return out
 
 
-def clearances(Q: sp.Matrix | None = None) -> tuple[Steps, sp.Matrix]:
-    """(steps, clearances [m] of O2, O3, O4 from the head's surface) at Q (default: q)."""
-    at = {} if Q is None else dict(zip(joint_coordinates(), Q, strict=True))
+def clearances(at: Callable[[sp.Expr], sp.Expr] | None = None) -> tuple[Steps, sp.Matrix]:
+    """(steps, clearances [m] of O2, O3, O4 from the head's surface) in the joint coordinates
+    q, or with the centres' coordinates rewritten by ``at`` (a pose)."""
     programs, out = [], []
     for i, (r, z) in zip(JOINT_CENTRE_FRAMES, joint_centres(), strict=True):
-        steps, c = point_clearance(r.subs(at, simultaneous=True), z.subs(at, simultaneous=True),
-                                   head(), f"o{i}")
+        if at is not None:
+            r, z = at(r), at(z)
+        steps, c = point_clearance(r, z, head(), f"o{i}")
         programs.append(steps)
         out.append(c)
     # The three iterations interleaved, step by step: independent chains side by side, which a

@@ -154,6 +154,7 @@ def model_functions() -> list[Generated]:
     residual_inputs = (("X", X), ("F", F), ("d2", sp.Matrix([rd2])), ("si", sp.Matrix([rsi])),
                        ("sj", sp.Matrix([rsj])), ("p", p), ("b", constraints.bounds()))
     clearance_steps, joint_clearances = clearance.clearances()
+    centres, centre_steps, (cd2, csi, csj) = constraints.pose_centres()
     origins = sp.Matrix.hstack(*(T[:3, 3] for T in geometry.frames()))
     axes = sp.Matrix.hstack(*(T[:3, 2] for T in geometry.frames()))
     return [
@@ -215,6 +216,14 @@ def model_functions() -> list[Generated]:
             "(r, z) [m] in F0 of O2, O3, O4 (joints 3-5), 3x2 row-major: the head clearance's "
             "inputs, two sincos where frame_origins takes four (headscan_clearance.h).",
             (("q", q), ("p", p)), sp.Matrix([[r, z] for r, z in clearance.joint_centres()]),
+        ),
+        Generated(
+            "pose_centres",
+            "(r, z) [m] in F0 of O2, O3, O4 at the IGM pose of d2, 3x2 row-major: joint_centres "
+            "of igm's pose, without its atan2 and sincos (the head clearance rows' own).",
+            (("X", X), ("d2", sp.Matrix([cd2])), ("si", sp.Matrix([csi])),
+             ("sj", sp.Matrix([csj])), ("p", p)),
+            centres, tuple(centre_steps),
         ),
         Generated(
             "clearances",
@@ -457,6 +466,7 @@ SAMPLE_FIXED: dict[str, dict[str, tuple[int, ...] | None]] = {
     "criterion": {"q": (0,), "F": None, "p": None},
     "static_torques": {"q": (0,), "F": None, "p": None},
     "path_residuals": {"X": None, "F": None, "si": None, "sj": None, "p": None, "b": None},
+    "pose_centres": {"X": None, "si": None, "sj": None, "p": None},
 }
 
 Assign = tuple[sp.Symbol, sp.Expr]

@@ -18,9 +18,11 @@ The bound vector b, in order (BOUND_NAMES):
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import sympy as sp
 
-from .clearance import Steps, clearances
+from .clearance import Steps, clearances, joint_centres
 from .geometry import igm
 from .parameters import joint_coordinates
 from .statics import holding_torques
@@ -72,26 +74,61 @@ def path_residuals() -> tuple[sp.Matrix, Steps, tuple[sp.Symbol, sp.Symbol, sp.S
     """Residual rows (GROUPS) at the IGM pose of d2: (r, steps the rows use, (d2, si, sj))."""
     Q, c4, syms = igm()
     b = dict(zip(BOUND_NAMES, bounds(), strict=True))
-    # The torque ratings and the head clearance (symbolic/clearance.py) from theta3 and theta4
-    # of the pose as steps of their own, theta5 = alpha_arm - theta3 - theta4 (eq. 10): the
-    # torques in static_torques' form at the IGM pose (to 1e-12 N m, tests/symbolic/
-    # test_generated.py), one sincos per angle where the substituted sin(atan2(..)) forms took
-    # two more atan2, a pow and two sqrt (the DP guess's stage costs with the clearance and
-    # ratings of ocp.studies.bench.CONSTRAINED: 10.7 -> 8.3 ms). Each group has steps of its
-    # own, so that its sincos stay inside its skip block (shared, they would be computed where
+    # The torque ratings and the head clearance (symbolic/clearance.py) need the sines and
+    # cosines of theta3 and theta3 + theta4 alone (theta3 + theta4 + theta5 = alpha_arm needs
+    # the sample alone, eq. 10): from the IGM's own s3, c3, s4, c4 (eq. 9), normalised, by the
+    # angle sum. Through the angles (sincos(atan2(..))) they cost two sincos a probe in each
+    # group. The torques are static_torques' at the IGM
+    # pose to 1e-12 N m (tests/symbolic/test_generated.py). Each group has steps of its own,
+    # so that its products stay inside its skip block (shared, they would be computed where
     # neither group is).
-    alpha_arm = Q[2] + Q[3] + Q[4]
-
-    def at(theta3: sp.Symbol, theta4: sp.Symbol) -> sp.Matrix:
-        return sp.Matrix([Q[0], Q[1], theta3, theta4, alpha_arm - theta3 - theta4])
-
-    rated = sp.symbols("rated_theta3 rated_theta4", real=True)
-    tau = holding_torques().subs(dict(zip(joint_coordinates(), at(*rated), strict=True)),
-                                 simultaneous=True)
     rows = pose_rows(Q, c4)
+    rated_at, rated = at_pose(Q, "rated")
+    tau = rated_at(holding_torques())
     rows += [sp.Abs(tau[k]) - b[f"tau{j}_max"] for k, j in enumerate((3, 4, 5))]
-    pose = sp.symbols("pose_theta3 pose_theta4", real=True)
-    steps, clearance = clearances(at(*pose))
+    posed_at, posed = at_pose(Q, "pose")
+    steps, clearance = clearances(posed_at)
     rows += [b["clearance_min"] - c for c in clearance]
-    return sp.Matrix(rows), [(rated[0], Q[2]), (rated[1], Q[3]), (pose[0], Q[2]),
-                             (pose[1], Q[3]), *steps], syms
+    return sp.Matrix(rows), [*rated, *posed, *steps], syms
+
+
+def at_pose(Q: sp.Matrix, tag: str) -> tuple[Callable[[sp.Expr], sp.Expr], Steps]:
+    """A map of expressions in the joint coordinates to the IGM pose Q, where sin and cos of
+    theta3 and of theta3 + theta4 are the symbols tag_s3, tag_c3, tag_s34, tag_c34; and their
+    steps, from theta3 = atan2(s3, c3) and theta4 = atan2(s4, c4) of igm. The map raises
+    ValueError where an expression needs theta3 or theta4 otherwise."""
+    (s3, c3), (s4, c4) = Q[2].args, Q[3].args
+    U3, V3, R3, S3, C3, U4, V4, R4, S4, C4, S34, C34 = sp.symbols(
+        " ".join(f"{tag}_{n}" for n in "u3 v3 r3 s3 c3 u4 v4 r4 s4 c4 s34 c34".split()),
+        real=True)
+    th3, th4 = sp.symbols(f"{tag}_theta3 {tag}_theta4", real=True)
+    alpha_arm = Q[2] + Q[3] + Q[4]
+    pose = dict(zip(joint_coordinates(), [Q[0], Q[1], th3, th4, alpha_arm - th3 - th4],
+                    strict=True))
+    trig = {sp.sin(th3): S3, sp.cos(th3): C3, sp.sin(th3 + th4): S34, sp.cos(th3 + th4): C34}
+
+    def rewrite(expr: sp.Expr) -> sp.Expr:
+        out = expr.subs(pose, simultaneous=True).xreplace(trig)
+        if out.free_symbols & {th3, th4}:
+            raise ValueError(f"{expr} needs theta3 or theta4 beyond the sines and cosines of "
+                             f"theta3 and theta3 + theta4")
+        return out
+
+    # Normalised: beyond the reach (|c4| > 1, s4 clamped to 0) the pairs are not of unit
+    # length, and the rows there are the clamped pose's, as through the angles, which the edge
+    # search's interpolation reads. Two square roots and divisions against two sincos. s3, c3,
+    # s4, c4 are steps of their own, so that SymPy does not expand their squares.
+    return rewrite, [(U3, s3), (V3, c3), (R3, 1 / sp.sqrt(U3**2 + V3**2)), (S3, U3 * R3),
+                     (C3, V3 * R3), (U4, s4), (V4, c4), (R4, 1 / sp.sqrt(U4**2 + V4**2)),
+                     (S4, U4 * R4), (C4, V4 * R4), (S34, S3 * C4 + C3 * S4),
+                     (C34, C3 * C4 - S3 * S4)]
+
+
+def pose_centres() -> tuple[sp.Matrix, Steps, tuple[sp.Symbol, sp.Symbol, sp.Symbol]]:
+    """(r, z) [m] of the joint centres O2, O3, O4 at the IGM pose of d2 (3x2), as the head
+    clearance rows see them (at_pose: no atan2, no sincos): (centres, steps, (d2, si, sj)).
+    The clearance's certificate reads them where joint_centres of the IGM's pose cost two
+    atan2 and two sincos."""
+    Q, _, syms = igm()
+    rewrite, steps = at_pose(Q, "pose")
+    return sp.Matrix([[rewrite(r), rewrite(z)] for r, z in joint_centres()]), steps, syms

@@ -11,6 +11,7 @@ made in C: a hand-off to this pool and back costs about a quarter of a milliseco
 from __future__ import annotations
 
 import contextlib
+import functools
 import itertools
 import os
 import queue
@@ -37,11 +38,18 @@ _pool: tuple[int, ThreadPoolExecutor] | None = None
 _local = threading.local()
 
 
+@functools.cache
+def cores() -> int:
+    """os.cpu_count(), read once: glibc reads /sys for it at every call (13-40 us here, and
+    threads() is asked at every batch call, 17 times an OCP solve)."""
+    return os.cpu_count() or 1
+
+
 def threads() -> int:
     """The thread count: $HEADSCAN_THREADS (a whole number >= 1), else min(CHUNKS, cores)."""
     raw = os.environ.get(ENV, "")
     try:
-        n = int(raw) if raw else min(CHUNKS, os.cpu_count() or 1)
+        n = int(raw) if raw else min(CHUNKS, cores())
     except ValueError:
         raise UserError(f"${ENV} = {raw!r} is not a whole number of threads") from None
     if n < 1:

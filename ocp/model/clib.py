@@ -305,15 +305,24 @@ def ipm_solve(start: np.ndarray, vals: np.ndarray, row: np.ndarray, sign: np.nda
     failure: list[BaseException] = []
     fv = ctypes.c_double(f)
 
+    views: dict[tuple[int, int], np.ndarray] = {}
+
+    def view(pointer, size: int) -> np.ndarray:
+        # the loop hands over the same few buffers at every call: their views made once
+        key = (ctypes.addressof(pointer.contents), size)
+        if key not in views:
+            views[key] = np.ctypeslib.as_array(pointer, (size,))
+        return views[key]
+
     def call(xp, fp, gp, hp) -> int:
         try:
-            ft, gt, Ht = evaluate(np.ctypeslib.as_array(xp, (n,)).copy())
+            ft, gt, Ht = evaluate(view(xp, n).copy())
             if np.shape(gt) != (n,) or np.shape(Ht) != (n, w):
                 raise ValueError(f"evaluate returned a gradient {np.shape(gt)} and a Hessian "
                                  f"band {np.shape(Ht)}, not ({n},) and ({n}, {w})")
             fp[0] = ft
-            np.ctypeslib.as_array(gp, (n,))[:] = gt
-            np.ctypeslib.as_array(hp, (n * w,))[:] = np.asarray(Ht).ravel()
+            view(gp, n)[:] = gt
+            view(hp, n * w)[:] = np.asarray(Ht).ravel()
             return 0
         except BaseException as e:
             failure.append(e)
@@ -449,22 +458,50 @@ def spline_terms(c: np.ndarray, span: np.ndarray, bw: np.ndarray, w: np.ndarray,
     SplineEvaluator), X (n, 4), F (n, 3), pre = stage_fixed(X, F, p, si, sj). The samples'
     chunks (ocp.base.parallel) run on threads made in C and are summed in chunk order: the same
     bits on one thread as on several, about 0.25 ms an evaluation less than a hand-off to
-    Python's pool (1.10 against 1.34 ms at 3 kg on two threads)."""
-    c = np.ascontiguousarray(c, float)
-    m, n = c.size, span.size
-    check_pre(pre, n)
-    edges = np.array(parallel.edges(n), dtype=np.intc)
-    chunks = edges.size - 1
-    work = np.empty(4 * n + (chunks - 1) * (m + nnz))
-    f, grad, hess, ddc = ctypes.c_double(), np.empty(m), np.empty(nnz), np.empty(n)
-    rc = ocp_stage_batch().headscan_ocp_spline_chunks(
-        n, chunks, edges.ctypes.data_as(_I), parallel.threads_here(), m, ptr(c),
-        span.ctypes.data_as(_I), ptr(bw), ptr(w), pos.ctypes.data_as(_I), ptr(pv), nnz, ptr(X),
-        ptr(F), ptr(p), si, sj, ptr(pre), ptr(work), ctypes.byref(f), ptr(grad), ptr(hess),
-        ptr(ddc))
-    if rc:
-        raise RuntimeError(f"headscan_ocp_spline_chunks failed with {rc}")
-    return f.value, grad, hess, ddc
+    Python's pool (1.10 against 1.34 ms at 3 kg on two threads). SplineTerms binds everything
+    but c once, for an NLP's many calls."""
+    return SplineTerms(span, bw, w, pos, pv, nnz, X, F, p, si, sj, pre)(c)
+
+
+class SplineTerms:
+    """spline_terms with everything but c bound once: the inputs' pointers and the scratch
+    are made here, not at each of an NLP's evaluations (each pointer about 6 us on this
+    machine, 15 of them a call, and the scratch, 0.3 MB at 9372 samples, mapped afresh)."""
+
+    def __init__(self, span: np.ndarray, bw: np.ndarray, w: np.ndarray, pos: np.ndarray,
+                 pv: np.ndarray, nnz: int, X: np.ndarray, F: np.ndarray, p: np.ndarray,
+                 si: float, sj: float, pre: np.ndarray):
+        n = span.size
+        check_pre(pre, n)
+        self.n, self.nnz, self.si, self.sj = n, nnz, si, sj
+        # the arrays are kept, so that their pointers stay valid
+        self._keep = (span, bw, w, pos, pv, X, F, p, pre)
+        self._args = (span.ctypes.data_as(_I), ptr(bw), ptr(w), pos.ctypes.data_as(_I), ptr(pv),
+                      nnz, ptr(X), ptr(F), ptr(p), si, sj, ptr(pre))
+        self._work: tuple[tuple[int, int, int], np.ndarray, np.ndarray, ctypes._Pointer,
+                          ctypes._Pointer] | None = None
+
+    def _scratch(self, m: int) -> tuple[np.ndarray, ctypes._Pointer, ctypes._Pointer]:
+        """The chunks' edges and the work array for m coefficients on this call's threads."""
+        edges = np.array(parallel.edges(self.n), dtype=np.intc)
+        key = (m, edges.size, *edges.tolist())
+        if self._work is None or self._work[0] != key:
+            work = np.empty(4 * self.n + (edges.size - 2) * (m + self.nnz))
+            self._work = (key, edges, work, edges.ctypes.data_as(_I), ptr(work))
+        _, edges, _, edges_p, work_p = self._work
+        return edges, edges_p, work_p
+
+    def __call__(self, c: np.ndarray) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+        c = np.ascontiguousarray(c, float)
+        m, n = c.size, self.n
+        edges, edges_p, work_p = self._scratch(m)
+        f, grad, hess, ddc = ctypes.c_double(), np.empty(m), np.empty(self.nnz), np.empty(n)
+        rc = ocp_stage_batch().headscan_ocp_spline_chunks(
+            n, edges.size - 1, edges_p, parallel.threads_here(), m, ptr(c), *self._args,
+            work_p, ctypes.byref(f), ptr(grad), ptr(hess), ptr(ddc))
+        if rc:
+            raise RuntimeError(f"headscan_ocp_spline_chunks failed with {rc}")
+        return f.value, grad, hess, ddc
 
 
 def check_pre(pre: np.ndarray, n: int) -> None:

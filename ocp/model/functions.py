@@ -39,6 +39,7 @@ ARGS = {
     "inverse_dynamics": ("q", "dq", "ddq", "F", "p", "I"),
     "frame_origins": ("q", "p"),
     "joint_centres": ("q", "p"),
+    "pose_centres": ("X", "d2", "si", "sj", "p"),
     "frame_axes": ("q", "p"),
     "clearances": ("q", "p", "h"),
     "probe_axis": ("q", "p"),

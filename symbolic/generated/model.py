@@ -881,6 +881,54 @@ def joint_centres(q, p, m):
         L3*m.cos(t2) + t1,
     ]
 
+def pose_centres(X, d2, si, sj, p, m):
+    """(r, z) [m] in F0 of O2, O3, O4 at the IGM pose of d2, 3x2 row-major: joint_centres of igm's pose, without its atan2 and sincos (the head clearance rows' own). Shape 3x2."""
+    x = X[0]
+    y = X[1]
+    z = X[2]
+    alpha = X[3]
+    d2 = d2[0]
+    si = si[0]
+    sj = sj[0]
+    L1 = p[0]
+    L2 = p[1]
+    L3 = p[2]
+    L4 = p[3]
+    t2 = alpha*si
+    t3 = -L1 - L4*m.cos(t2) + z
+    t5 = -L4*m.sin(t2) - d2 + si*m.sqrt(x**2 + y**2)
+    t4 = t3**2
+    t6 = t5**2
+    t7 = 1/(t4 + t6)
+    t8 = L2**2
+    t9 = L3**2
+    t10 = t4 + t6 - t8 - t9
+    t11 = (1/2)*t10/L2
+    t12 = sj*m.sqrt(m.fmax(0, -1/4*t10**2/(t8*t9) + 1))
+    t13 = L3*t12
+    pose_u3 = t7*(L2*t5 + t11*t5 - t13*t3)
+    pose_v3 = t7*(L2*t3 + t11*t3 + t13*t5)
+    pose_r3 = 1/m.sqrt(pose_u3**2 + pose_v3**2)
+    pose_s3 = pose_r3*pose_u3
+    pose_c3 = pose_r3*pose_v3
+    pose_u4 = t12
+    pose_v4 = t11/L3
+    pose_r4 = 1/m.sqrt(pose_u4**2 + pose_v4**2)
+    pose_s4 = pose_r4*pose_u4
+    pose_c4 = pose_r4*pose_v4
+    pose_s34 = pose_c3*pose_s4 + pose_c4*pose_s3
+    pose_c34 = pose_c3*pose_c4 - pose_s3*pose_s4
+    t0 = L2*pose_s3 + d2
+    t1 = L1 + L2*pose_c3
+    return [
+        m.abs(d2),
+        L1,
+        m.abs(t0),
+        t1,
+        m.abs(L3*pose_s34 + t0),
+        L3*pose_c34 + t1,
+    ]
+
 def clearances(q, p, h, m):
     """Signed distances [m] of O2, O3, O4 (joints 3-5) from the head's surface, positive inside; h = [a, b, d] (symbolic/clearance.py). Shape 3x1."""
     d2 = q[1]
@@ -1183,116 +1231,137 @@ def path_residuals(X, F, d2, si, sj, p, b, m):
     t23 = t22*t8
     t24 = sj*m.sqrt(m.fmax(0, -1/4*t21**2/(t5*t6) + 1))
     t25 = L3*t24
-    t26 = m.atan2(t20*(L2*t18 - t16*t25 + t18*t23), t20*(L2*t16 + t16*t23 + t18*t25))
+    t26 = t20*(L2*t18 - t16*t25 + t18*t23)
+    t27 = t20*(L2*t16 + t16*t23 + t18*t25)
     t9 = t8/L3
-    t28 = m.atan2(t24, t22*t9)
+    t30 = t22*t9
     t10 = m.atan2(x, -y)
     t11 = -t10
     t12 = si - 1
     t13 = (1/2)*m.pi
     t14 = -t12*t13
     t15 = t11 - t14 + 2*m.pi*m.floor((1/2)*(t10 + t14 - theta1_min)/m.pi)
-    t27 = -t26
+    t28 = m.atan2(t26, t27)
     t29 = -t28
-    t30 = -t0 + t26 + t28
+    t31 = m.atan2(t24, t30)
+    t32 = -t31
+    t33 = -t0 + t28 + t31
     if m.skip((m.fmin(tau3_max, m.fmin(tau4_max, tau5_max)) == float('inf'))):
         row9 = float('-inf')
         row10 = float('-inf')
         row11 = float('-inf')
     else:
-        rated_theta3 = t26
-        rated_theta4 = t28
-        t31 = t11 + t12*t13
-        t32 = Fx*m.sin(t31) + Fy*m.cos(t31)
-        t33 = 9.81*m3
-        t34 = 9.81*m4
-        t35 = 9.81*m5
-        t36 = 9.81*M + t35
-        t37 = t34 + t36
-        t38 = rated_theta3 + rated_theta4
-        t39 = t1*(-L4*t32 + 9.81*c5y*m5) + t3*(-Fz*L4 + L4*t36 + c5x*t35)
-        t40 = t39 + (-L3*t32 + 9.81*c4y*m4)*m.cos(t38) + (-Fz*L3 + L3*t37 + c4x*t34)*m.sin(t38)
-        row9 = -tau3_max + m.abs(t40 + (-L2*t32 + 9.81*c3y*m3)*m.cos(rated_theta3) + (-Fz*L2 + L2*(t33 + t37) + c3x*t33)*m.sin(rated_theta3))
-        row10 = -tau4_max + m.abs(t40)
-        row11 = -tau5_max + m.abs(t39)
+        rated_u3 = t26
+        rated_v3 = t27
+        rated_r3 = 1/m.sqrt(rated_u3**2 + rated_v3**2)
+        rated_s3 = rated_r3*rated_u3
+        rated_c3 = rated_r3*rated_v3
+        rated_u4 = t24
+        rated_v4 = t30
+        rated_r4 = 1/m.sqrt(rated_u4**2 + rated_v4**2)
+        rated_s4 = rated_r4*rated_u4
+        rated_c4 = rated_r4*rated_v4
+        rated_s34 = rated_c3*rated_s4 + rated_c4*rated_s3
+        rated_c34 = rated_c3*rated_c4 - rated_s3*rated_s4
+        t34 = t11 + t12*t13
+        t35 = Fx*m.sin(t34) + Fy*m.cos(t34)
+        t36 = 9.81*m3
+        t37 = 9.81*m4
+        t38 = 9.81*m5
+        t39 = 9.81*M + t38
+        t40 = t37 + t39
+        t41 = t1*(-L4*t35 + 9.81*c5y*m5) + t3*(-Fz*L4 + L4*t39 + c5x*t38)
+        t42 = rated_c34*(-L3*t35 + 9.81*c4y*m4) + rated_s34*(-Fz*L3 + L3*t40 + c4x*t37) + t41
+        row9 = -tau3_max + m.abs(rated_c3*(-L2*t35 + 9.81*c3y*m3) + rated_s3*(-Fz*L2 + L2*(t36 + t40) + c3x*t36) + t42)
+        row10 = -tau4_max + m.abs(t42)
+        row11 = -tau5_max + m.abs(t41)
     if m.skip((clearance_min == float('-inf'))):
         row12 = float('-inf')
         row13 = float('-inf')
         row14 = float('-inf')
     else:
-        pose_theta3 = t26
-        pose_theta4 = t28
+        pose_u3 = t26
+        pose_v3 = t27
+        pose_r3 = 1/m.sqrt(pose_u3**2 + pose_v3**2)
+        pose_s3 = pose_r3*pose_u3
+        pose_c3 = pose_r3*pose_v3
+        pose_u4 = t24
+        pose_v4 = t30
+        pose_r4 = 1/m.sqrt(pose_u4**2 + pose_v4**2)
+        pose_s4 = pose_r4*pose_u4
+        pose_c4 = pose_r4*pose_v4
+        pose_s34 = pose_c3*pose_s4 + pose_c4*pose_s3
+        pose_c34 = pose_c3*pose_c4 - pose_s3*pose_s4
         o2_u = m.abs(d2)
-        t58 = L2*m.sin(pose_theta3) + d2
-        o3_u = m.abs(t58)
-        t59 = pose_theta3 + pose_theta4
-        o4_u = m.abs(L3*m.sin(t59) + t58)
-        t60 = L1 - head_d
-        o2_v = t60
-        t61 = L2*m.cos(pose_theta3) + t60
-        o3_v = t61
-        o4_v = L3*m.cos(t59) + t61
-        t43 = (head_a < head_b)
-        t44 = m.fmax(head_a, head_b)
-        t62 = 1/t44
-        t63 = (head_b < head_a)
-        t64 = m.where(t63, o2_v, m.abs(o2_v))
-        o2_z0 = t62*m.where(t43, t64, o2_u)
-        t65 = m.where(t63, o3_v, m.abs(o3_v))
-        o3_z0 = t62*m.where(t43, t65, o3_u)
-        t66 = m.where(t63, o4_v, m.abs(o4_v))
-        o4_z0 = t62*m.where(t43, t66, o4_u)
-        t41 = m.fmin(head_a, head_b)
-        t67 = 1/t41
-        o2_z1 = t67*m.where(t43, o2_u, t64)
-        o3_z1 = t67*m.where(t43, o3_u, t65)
-        o4_z1 = t67*m.where(t43, o4_u, t66)
-        t68 = t44**2
-        t69 = t41**2
-        t70 = t68/t69
-        o2_rz0 = o2_z0*t70
-        o3_rz0 = o3_z0*t70
-        o4_rz0 = o4_z0*t70
-        t71 = 1 - t70
-        o2_delta = o2_rz0 + t71
-        o3_delta = o3_rz0 + t71
-        o4_delta = o4_rz0 + t71
-        t72 = o2_z1**2
-        o2_kappa = (1/2)*o2_rz0*t72
-        t73 = o3_z1**2
-        o3_kappa = (1/2)*o3_rz0*t73
-        t74 = o4_z1**2
-        o4_kappa = (1/2)*o4_rz0*t74
-        t75 = (o2_z1 < -1.0e-100)
-        o2_sign = m.where(t75, -1, 1)
-        t76 = (o3_z1 < -1.0e-100)
-        o3_sign = m.where(t76, -1, 1)
-        t77 = (o4_z1 < -1.0e-100)
-        o4_sign = m.where(t77, -1, 1)
+        t60 = L2*pose_s3 + d2
+        o3_u = m.abs(t60)
+        o4_u = m.abs(L3*pose_s34 + t60)
+        t61 = L1 - head_d
+        o2_v = t61
+        t62 = L2*pose_c3 + t61
+        o3_v = t62
+        o4_v = L3*pose_c34 + t62
+        t45 = (head_a < head_b)
+        t46 = m.fmax(head_a, head_b)
+        t63 = 1/t46
+        t64 = (head_b < head_a)
+        t65 = m.where(t64, o2_v, m.abs(o2_v))
+        o2_z0 = t63*m.where(t45, t65, o2_u)
+        t66 = m.where(t64, o3_v, m.abs(o3_v))
+        o3_z0 = t63*m.where(t45, t66, o3_u)
+        t67 = m.where(t64, o4_v, m.abs(o4_v))
+        o4_z0 = t63*m.where(t45, t67, o4_u)
+        t43 = m.fmin(head_a, head_b)
+        t68 = 1/t43
+        o2_z1 = t68*m.where(t45, o2_u, t65)
+        o3_z1 = t68*m.where(t45, o3_u, t66)
+        o4_z1 = t68*m.where(t45, o4_u, t67)
+        t69 = t46**2
+        t70 = t43**2
+        t71 = t69/t70
+        o2_rz0 = o2_z0*t71
+        o3_rz0 = o3_z0*t71
+        o4_rz0 = o4_z0*t71
+        t72 = 1 - t71
+        o2_delta = o2_rz0 + t72
+        o3_delta = o3_rz0 + t72
+        o4_delta = o4_rz0 + t72
+        t73 = o2_z1**2
+        o2_kappa = (1/2)*o2_rz0*t73
+        t74 = o3_z1**2
+        o3_kappa = (1/2)*o3_rz0*t74
+        t75 = o4_z1**2
+        o4_kappa = (1/2)*o4_rz0*t75
+        t76 = (o2_z1 < -1.0e-100)
+        o2_sign = m.where(t76, -1, 1)
+        t77 = (o3_z1 < -1.0e-100)
+        o3_sign = m.where(t77, -1, 1)
+        t78 = (o4_z1 < -1.0e-100)
+        o4_sign = m.where(t78, -1, 1)
         o2_cusp = m.sqrt(o2_kappa/m.fmax(-2*o2_delta, 1.0e-100))
         o3_cusp = m.sqrt(o3_kappa/m.fmax(-2*o3_delta, 1.0e-100))
         o4_cusp = m.sqrt(o4_kappa/m.fmax(-2*o4_delta, 1.0e-100))
-        t78 = o2_z0**2
-        o2_n2 = t72 + t78
-        t79 = o3_z0**2
-        o3_n2 = t73 + t79
-        t80 = o4_z0**2
-        o4_n2 = t74 + t80
-        t81 = t69/t68
-        o2_slope1 = t72 + t78*t81
-        o3_slope1 = t73 + t79*t81
-        o4_slope1 = t74 + t80*t81
-        t82 = m.sqrt(2)
-        t83 = (1/2)*2**(2/3)
-        o2_sigma0 = m.where(t75, m.fmax(m.fmin(o2_z1, -o2_cusp*t82), o2_delta), m.fmax(m.fmax(m.fmax(o2_z1, o2_delta), m.fmin(o2_kappa**(1/3)*t83, o2_cusp)), m.where((o2_slope1 > 1.0e-100), o2_n2*(m.sqrt(o2_n2) - 1)/m.fmax(o2_slope1, 1.0e-100) + 1, o2_delta)))
-        o3_sigma0 = m.where(t76, m.fmax(m.fmin(o3_z1, -o3_cusp*t82), o3_delta), m.fmax(m.fmax(m.fmax(o3_z1, o3_delta), m.fmin(o3_kappa**(1/3)*t83, o3_cusp)), m.where((o3_slope1 > 1.0e-100), o3_n2*(m.sqrt(o3_n2) - 1)/m.fmax(o3_slope1, 1.0e-100) + 1, o3_delta)))
-        o4_sigma0 = m.where(t77, m.fmax(m.fmin(o4_z1, -o4_cusp*t82), o4_delta), m.fmax(m.fmax(m.fmax(o4_z1, o4_delta), m.fmin(o4_kappa**(1/3)*t83, o4_cusp)), m.where((o4_slope1 > 1.0e-100), o4_n2*(m.sqrt(o4_n2) - 1)/m.fmax(o4_slope1, 1.0e-100) + 1, o4_delta)))
-        t84 = m.abs(o2_z1)
-        o2_floor = m.fmax(t84, 1.0e-100)
-        t85 = m.abs(o3_z1)
-        o3_floor = m.fmax(t85, 1.0e-100)
-        t86 = m.abs(o4_z1)
-        o4_floor = m.fmax(t86, 1.0e-100)
+        t79 = o2_z0**2
+        o2_n2 = t73 + t79
+        t80 = o3_z0**2
+        o3_n2 = t74 + t80
+        t81 = o4_z0**2
+        o4_n2 = t75 + t81
+        t82 = t70/t69
+        o2_slope1 = t73 + t79*t82
+        o3_slope1 = t74 + t80*t82
+        o4_slope1 = t75 + t81*t82
+        t83 = m.sqrt(2)
+        t84 = (1/2)*2**(2/3)
+        o2_sigma0 = m.where(t76, m.fmax(m.fmin(o2_z1, -o2_cusp*t83), o2_delta), m.fmax(m.fmax(m.fmax(o2_z1, o2_delta), m.fmin(o2_kappa**(1/3)*t84, o2_cusp)), m.where((o2_slope1 > 1.0e-100), o2_n2*(m.sqrt(o2_n2) - 1)/m.fmax(o2_slope1, 1.0e-100) + 1, o2_delta)))
+        o3_sigma0 = m.where(t77, m.fmax(m.fmin(o3_z1, -o3_cusp*t83), o3_delta), m.fmax(m.fmax(m.fmax(o3_z1, o3_delta), m.fmin(o3_kappa**(1/3)*t84, o3_cusp)), m.where((o3_slope1 > 1.0e-100), o3_n2*(m.sqrt(o3_n2) - 1)/m.fmax(o3_slope1, 1.0e-100) + 1, o3_delta)))
+        o4_sigma0 = m.where(t78, m.fmax(m.fmin(o4_z1, -o4_cusp*t83), o4_delta), m.fmax(m.fmax(m.fmax(o4_z1, o4_delta), m.fmin(o4_kappa**(1/3)*t84, o4_cusp)), m.where((o4_slope1 > 1.0e-100), o4_n2*(m.sqrt(o4_n2) - 1)/m.fmax(o4_slope1, 1.0e-100) + 1, o4_delta)))
+        t85 = m.abs(o2_z1)
+        o2_floor = m.fmax(t85, 1.0e-100)
+        t86 = m.abs(o3_z1)
+        o3_floor = m.fmax(t86, 1.0e-100)
+        t87 = m.abs(o4_z1)
+        o4_floor = m.fmax(t87, 1.0e-100)
         o2_m0 = m.fmax(o2_sigma0*o2_sign, o2_floor)
         o3_m0 = m.fmax(o3_sigma0*o3_sign, o3_floor)
         o4_m0 = m.fmax(o4_sigma0*o4_sign, o4_floor)
@@ -1308,18 +1377,18 @@ def path_residuals(X, F, d2, si, sj, p, b, m):
         o2_w10 = o2_inv0*o2_q0*o2_z1
         o3_w10 = o3_inv0*o3_q0*o3_z1
         o4_w10 = o4_inv0*o4_q0*o4_z1
-        t87 = o2_w00**2
-        t88 = o2_w10**2
-        o2_n20 = t87 + t88
-        t89 = o3_w00**2
-        t90 = o3_w10**2
-        o3_n20 = t89 + t90
-        t91 = o4_w00**2
-        t92 = o4_w10**2
-        o4_n20 = t91 + t92
-        o2_sigma1 = m.fmax(o2_n20*o2_sign*(m.sqrt(o2_n20) - 1)/m.fmax(o2_inv0*(o2_m0*o2_sign*t87 + o2_q0*t88), 1.0e-100) + o2_sigma0, o2_delta)
-        o3_sigma1 = m.fmax(o3_n20*o3_sign*(m.sqrt(o3_n20) - 1)/m.fmax(o3_inv0*(o3_m0*o3_sign*t89 + o3_q0*t90), 1.0e-100) + o3_sigma0, o3_delta)
-        o4_sigma1 = m.fmax(o4_n20*o4_sign*(m.sqrt(o4_n20) - 1)/m.fmax(o4_inv0*(o4_m0*o4_sign*t91 + o4_q0*t92), 1.0e-100) + o4_sigma0, o4_delta)
+        t88 = o2_w00**2
+        t89 = o2_w10**2
+        o2_n20 = t88 + t89
+        t90 = o3_w00**2
+        t91 = o3_w10**2
+        o3_n20 = t90 + t91
+        t92 = o4_w00**2
+        t93 = o4_w10**2
+        o4_n20 = t92 + t93
+        o2_sigma1 = m.fmax(o2_n20*o2_sign*(m.sqrt(o2_n20) - 1)/m.fmax(o2_inv0*(o2_m0*o2_sign*t88 + o2_q0*t89), 1.0e-100) + o2_sigma0, o2_delta)
+        o3_sigma1 = m.fmax(o3_n20*o3_sign*(m.sqrt(o3_n20) - 1)/m.fmax(o3_inv0*(o3_m0*o3_sign*t90 + o3_q0*t91), 1.0e-100) + o3_sigma0, o3_delta)
+        o4_sigma1 = m.fmax(o4_n20*o4_sign*(m.sqrt(o4_n20) - 1)/m.fmax(o4_inv0*(o4_m0*o4_sign*t92 + o4_q0*t93), 1.0e-100) + o4_sigma0, o4_delta)
         o2_m1 = m.fmax(o2_sigma1*o2_sign, o2_floor)
         o3_m1 = m.fmax(o3_sigma1*o3_sign, o3_floor)
         o4_m1 = m.fmax(o4_sigma1*o4_sign, o4_floor)
@@ -1335,18 +1404,18 @@ def path_residuals(X, F, d2, si, sj, p, b, m):
         o2_w11 = o2_inv1*o2_q1*o2_z1
         o3_w11 = o3_inv1*o3_q1*o3_z1
         o4_w11 = o4_inv1*o4_q1*o4_z1
-        t93 = o2_w01**2
-        t94 = o2_w11**2
-        o2_n21 = t93 + t94
-        t95 = o3_w01**2
-        t96 = o3_w11**2
-        o3_n21 = t95 + t96
-        t97 = o4_w01**2
-        t98 = o4_w11**2
-        o4_n21 = t97 + t98
-        o2_sigma2 = m.fmax(o2_n21*o2_sign*(m.sqrt(o2_n21) - 1)/m.fmax(o2_inv1*(o2_m1*o2_sign*t93 + o2_q1*t94), 1.0e-100) + o2_sigma1, o2_delta)
-        o3_sigma2 = m.fmax(o3_n21*o3_sign*(m.sqrt(o3_n21) - 1)/m.fmax(o3_inv1*(o3_m1*o3_sign*t95 + o3_q1*t96), 1.0e-100) + o3_sigma1, o3_delta)
-        o4_sigma2 = m.fmax(o4_n21*o4_sign*(m.sqrt(o4_n21) - 1)/m.fmax(o4_inv1*(o4_m1*o4_sign*t97 + o4_q1*t98), 1.0e-100) + o4_sigma1, o4_delta)
+        t94 = o2_w01**2
+        t95 = o2_w11**2
+        o2_n21 = t94 + t95
+        t96 = o3_w01**2
+        t97 = o3_w11**2
+        o3_n21 = t96 + t97
+        t98 = o4_w01**2
+        t99 = o4_w11**2
+        o4_n21 = t98 + t99
+        o2_sigma2 = m.fmax(o2_n21*o2_sign*(m.sqrt(o2_n21) - 1)/m.fmax(o2_inv1*(o2_m1*o2_sign*t94 + o2_q1*t95), 1.0e-100) + o2_sigma1, o2_delta)
+        o3_sigma2 = m.fmax(o3_n21*o3_sign*(m.sqrt(o3_n21) - 1)/m.fmax(o3_inv1*(o3_m1*o3_sign*t96 + o3_q1*t97), 1.0e-100) + o3_sigma1, o3_delta)
+        o4_sigma2 = m.fmax(o4_n21*o4_sign*(m.sqrt(o4_n21) - 1)/m.fmax(o4_inv1*(o4_m1*o4_sign*t98 + o4_q1*t99), 1.0e-100) + o4_sigma1, o4_delta)
         o2_m2 = m.fmax(o2_sigma2*o2_sign, o2_floor)
         o3_m2 = m.fmax(o3_sigma2*o3_sign, o3_floor)
         o4_m2 = m.fmax(o4_sigma2*o4_sign, o4_floor)
@@ -1362,18 +1431,18 @@ def path_residuals(X, F, d2, si, sj, p, b, m):
         o2_w12 = o2_inv2*o2_q2*o2_z1
         o3_w12 = o3_inv2*o3_q2*o3_z1
         o4_w12 = o4_inv2*o4_q2*o4_z1
-        t99 = o2_w02**2
-        t100 = o2_w12**2
-        o2_n22 = t100 + t99
-        t101 = o3_w02**2
-        t102 = o3_w12**2
-        o3_n22 = t101 + t102
-        t103 = o4_w02**2
-        t104 = o4_w12**2
-        o4_n22 = t103 + t104
-        o2_sigma3 = m.fmax(o2_n22*o2_sign*(m.sqrt(o2_n22) - 1)/m.fmax(o2_inv2*(o2_m2*o2_sign*t99 + o2_q2*t100), 1.0e-100) + o2_sigma2, o2_delta)
-        o3_sigma3 = m.fmax(o3_n22*o3_sign*(m.sqrt(o3_n22) - 1)/m.fmax(o3_inv2*(o3_m2*o3_sign*t101 + o3_q2*t102), 1.0e-100) + o3_sigma2, o3_delta)
-        o4_sigma3 = m.fmax(o4_n22*o4_sign*(m.sqrt(o4_n22) - 1)/m.fmax(o4_inv2*(o4_m2*o4_sign*t103 + o4_q2*t104), 1.0e-100) + o4_sigma2, o4_delta)
+        t100 = o2_w02**2
+        t101 = o2_w12**2
+        o2_n22 = t100 + t101
+        t102 = o3_w02**2
+        t103 = o3_w12**2
+        o3_n22 = t102 + t103
+        t104 = o4_w02**2
+        t105 = o4_w12**2
+        o4_n22 = t104 + t105
+        o2_sigma3 = m.fmax(o2_n22*o2_sign*(m.sqrt(o2_n22) - 1)/m.fmax(o2_inv2*(o2_m2*o2_sign*t100 + o2_q2*t101), 1.0e-100) + o2_sigma2, o2_delta)
+        o3_sigma3 = m.fmax(o3_n22*o3_sign*(m.sqrt(o3_n22) - 1)/m.fmax(o3_inv2*(o3_m2*o3_sign*t102 + o3_q2*t103), 1.0e-100) + o3_sigma2, o3_delta)
+        o4_sigma3 = m.fmax(o4_n22*o4_sign*(m.sqrt(o4_n22) - 1)/m.fmax(o4_inv2*(o4_m2*o4_sign*t104 + o4_q2*t105), 1.0e-100) + o4_sigma2, o4_delta)
         o2_m3 = m.fmax(o2_sigma3*o2_sign, o2_floor)
         o3_m3 = m.fmax(o3_sigma3*o3_sign, o3_floor)
         o4_m3 = m.fmax(o4_sigma3*o4_sign, o4_floor)
@@ -1389,18 +1458,18 @@ def path_residuals(X, F, d2, si, sj, p, b, m):
         o2_w13 = o2_inv3*o2_q3*o2_z1
         o3_w13 = o3_inv3*o3_q3*o3_z1
         o4_w13 = o4_inv3*o4_q3*o4_z1
-        t105 = o2_w03**2
-        t106 = o2_w13**2
-        o2_n23 = t105 + t106
-        t107 = o3_w03**2
-        t108 = o3_w13**2
-        o3_n23 = t107 + t108
-        t109 = o4_w03**2
-        t110 = o4_w13**2
-        o4_n23 = t109 + t110
-        o2_sigma4 = m.fmax(o2_n23*o2_sign*(m.sqrt(o2_n23) - 1)/m.fmax(o2_inv3*(o2_m3*o2_sign*t105 + o2_q3*t106), 1.0e-100) + o2_sigma3, o2_delta)
-        o3_sigma4 = m.fmax(o3_n23*o3_sign*(m.sqrt(o3_n23) - 1)/m.fmax(o3_inv3*(o3_m3*o3_sign*t107 + o3_q3*t108), 1.0e-100) + o3_sigma3, o3_delta)
-        o4_sigma4 = m.fmax(o4_n23*o4_sign*(m.sqrt(o4_n23) - 1)/m.fmax(o4_inv3*(o4_m3*o4_sign*t109 + o4_q3*t110), 1.0e-100) + o4_sigma3, o4_delta)
+        t106 = o2_w03**2
+        t107 = o2_w13**2
+        o2_n23 = t106 + t107
+        t108 = o3_w03**2
+        t109 = o3_w13**2
+        o3_n23 = t108 + t109
+        t110 = o4_w03**2
+        t111 = o4_w13**2
+        o4_n23 = t110 + t111
+        o2_sigma4 = m.fmax(o2_n23*o2_sign*(m.sqrt(o2_n23) - 1)/m.fmax(o2_inv3*(o2_m3*o2_sign*t106 + o2_q3*t107), 1.0e-100) + o2_sigma3, o2_delta)
+        o3_sigma4 = m.fmax(o3_n23*o3_sign*(m.sqrt(o3_n23) - 1)/m.fmax(o3_inv3*(o3_m3*o3_sign*t108 + o3_q3*t109), 1.0e-100) + o3_sigma3, o3_delta)
+        o4_sigma4 = m.fmax(o4_n23*o4_sign*(m.sqrt(o4_n23) - 1)/m.fmax(o4_inv3*(o4_m3*o4_sign*t110 + o4_q3*t111), 1.0e-100) + o4_sigma3, o4_delta)
         o2_m4 = m.fmax(o2_sigma4*o2_sign, o2_floor)
         o3_m4 = m.fmax(o3_sigma4*o3_sign, o3_floor)
         o4_m4 = m.fmax(o4_sigma4*o4_sign, o4_floor)
@@ -1419,46 +1488,46 @@ def path_residuals(X, F, d2, si, sj, p, b, m):
         o2_scale = 1/m.fmax(m.sqrt(o2_w0**2 + o2_w1**2), 1.0e-100)
         o3_scale = 1/m.fmax(m.sqrt(o3_w0**2 + o3_w1**2), 1.0e-100)
         o4_scale = 1/m.fmax(m.sqrt(o4_w0**2 + o4_w1**2), 1.0e-100)
-        t111 = 1/m.fmax(t70 - 1, 1.0e-100)
-        t112 = m.fmin(1, o2_rz0*t111)
-        t113 = (t84 <= 1.0e-16)
-        o2_c = m.where(t113, t112, o2_scale*o2_w0)
-        t114 = m.fmin(1, o3_rz0*t111)
-        t115 = (t85 <= 1.0e-16)
-        o3_c = m.where(t115, t114, o3_scale*o3_w0)
-        t116 = m.fmin(1, o4_rz0*t111)
-        t117 = (t86 <= 1.0e-16)
-        o4_c = m.where(t117, t116, o4_scale*o4_w0)
-        o2_s = m.where(t113, m.sqrt(m.fmax(0, 1 - t112**2)), o2_scale*o2_w1)
-        o3_s = m.where(t115, m.sqrt(m.fmax(0, 1 - t114**2)), o3_scale*o3_w1)
-        o4_s = m.where(t117, m.sqrt(m.fmax(0, 1 - t116**2)), o4_scale*o4_w1)
-        t42 = o2_s*t41
-        t45 = o2_c*t44
-        t46 = -head_a + o2_u
-        t47 = m.fmin(m.sqrt((o2_u - m.where(t43, t42, t45))**2 + (o2_v - m.where(t43, t45, t42))**2), m.sqrt(t46**2 + m.fmax(o2_v, 0)**2))
-        t48 = head_a**(-2)
-        t49 = head_b**(-2)
-        t50 = o3_s*t41
-        t51 = o3_c*t44
-        t52 = -head_a + o3_u
-        t53 = m.fmin(m.sqrt((o3_u - m.where(t43, t50, t51))**2 + (o3_v - m.where(t43, t51, t50))**2), m.sqrt(t52**2 + m.fmax(o3_v, 0)**2))
-        t54 = o4_s*t41
-        t55 = o4_c*t44
-        t56 = -head_a + o4_u
-        t57 = m.fmin(m.sqrt((o4_u - m.where(t43, t54, t55))**2 + (o4_v - m.where(t43, t55, t54))**2), m.sqrt(t56**2 + m.fmax(o4_v, 0)**2))
-        row12 = clearance_min - m.where((m.fmax(t46, m.fmin(o2_v, o2_u**2*t48 + o2_v**2*t49 - 1)) <= 0), t47, -t47)
-        row13 = clearance_min - m.where((m.fmax(t52, m.fmin(o3_v, o3_u**2*t48 + o3_v**2*t49 - 1)) <= 0), t53, -t53)
-        row14 = clearance_min - m.where((m.fmax(t56, m.fmin(o4_v, o4_u**2*t48 + o4_v**2*t49 - 1)) <= 0), t57, -t57)
+        t112 = 1/m.fmax(t71 - 1, 1.0e-100)
+        t113 = m.fmin(1, o2_rz0*t112)
+        t114 = (t85 <= 1.0e-16)
+        o2_c = m.where(t114, t113, o2_scale*o2_w0)
+        t115 = m.fmin(1, o3_rz0*t112)
+        t116 = (t86 <= 1.0e-16)
+        o3_c = m.where(t116, t115, o3_scale*o3_w0)
+        t117 = m.fmin(1, o4_rz0*t112)
+        t118 = (t87 <= 1.0e-16)
+        o4_c = m.where(t118, t117, o4_scale*o4_w0)
+        o2_s = m.where(t114, m.sqrt(m.fmax(0, 1 - t113**2)), o2_scale*o2_w1)
+        o3_s = m.where(t116, m.sqrt(m.fmax(0, 1 - t115**2)), o3_scale*o3_w1)
+        o4_s = m.where(t118, m.sqrt(m.fmax(0, 1 - t117**2)), o4_scale*o4_w1)
+        t44 = o2_s*t43
+        t47 = o2_c*t46
+        t48 = -head_a + o2_u
+        t49 = m.fmin(m.sqrt((o2_u - m.where(t45, t44, t47))**2 + (o2_v - m.where(t45, t47, t44))**2), m.sqrt(t48**2 + m.fmax(o2_v, 0)**2))
+        t50 = head_a**(-2)
+        t51 = head_b**(-2)
+        t52 = o3_s*t43
+        t53 = o3_c*t46
+        t54 = -head_a + o3_u
+        t55 = m.fmin(m.sqrt((o3_u - m.where(t45, t52, t53))**2 + (o3_v - m.where(t45, t53, t52))**2), m.sqrt(t54**2 + m.fmax(o3_v, 0)**2))
+        t56 = o4_s*t43
+        t57 = o4_c*t46
+        t58 = -head_a + o4_u
+        t59 = m.fmin(m.sqrt((o4_u - m.where(t45, t56, t57))**2 + (o4_v - m.where(t45, t57, t56))**2), m.sqrt(t58**2 + m.fmax(o4_v, 0)**2))
+        row12 = clearance_min - m.where((m.fmax(t48, m.fmin(o2_v, o2_u**2*t50 + o2_v**2*t51 - 1)) <= 0), t49, -t49)
+        row13 = clearance_min - m.where((m.fmax(t54, m.fmin(o3_v, o3_u**2*t50 + o3_v**2*t51 - 1)) <= 0), t55, -t55)
+        row14 = clearance_min - m.where((m.fmax(t58, m.fmin(o4_v, o4_u**2*t50 + o4_v**2*t51 - 1)) <= 0), t59, -t59)
     return [
         -c4_max + (1/2)*m.abs(t9*(t2**2 + t4**2 - t7)),
         t15 + theta1_min,
         -t15 - theta1_max,
-        t27 + theta3_min,
-        -t27 - theta3_max,
-        t29 + theta4_min,
-        -t29 - theta4_max,
-        t30 + theta5_min,
-        -t30 - theta5_max,
+        t29 + theta3_min,
+        -t29 - theta3_max,
+        t32 + theta4_min,
+        -t32 - theta4_max,
+        t33 + theta5_min,
+        -t33 - theta5_max,
         row9,
         row10,
         row11,
@@ -1546,4 +1615,4 @@ def probe_axis(q, p, m):
     ]
 
 
-SHAPES = {"dgm": (4, 1), "jacobian": (4, 5), "jacobian_derivative": (4, 5), "igm": (6, 1), "static_torques": (3, 1), "static_torques_recursion": (3, 1), "k_coefficients": (6, 1), "criterion": (1, 1), "criterion_gradient": (5, 1), "pointwise_terms": (29, 1), "inverse_dynamics": (5, 1), "frame_origins": (3, 6), "frame_axes": (3, 6), "joint_centres": (3, 2), "clearances": (3, 1), "path_residuals": (15, 1), "pose_residuals": (9, 1), "dh_table": (5, 4), "probe_axis": (3, 1)}
+SHAPES = {"dgm": (4, 1), "jacobian": (4, 5), "jacobian_derivative": (4, 5), "igm": (6, 1), "static_torques": (3, 1), "static_torques_recursion": (3, 1), "k_coefficients": (6, 1), "criterion": (1, 1), "criterion_gradient": (5, 1), "pointwise_terms": (29, 1), "inverse_dynamics": (5, 1), "frame_origins": (3, 6), "frame_axes": (3, 6), "joint_centres": (3, 2), "pose_centres": (3, 2), "clearances": (3, 1), "path_residuals": (15, 1), "pose_residuals": (9, 1), "dh_table": (5, 4), "probe_axis": (3, 1)}

@@ -206,6 +206,35 @@ def test_chunks_on_threads_are_the_chunks_summed_in_order(short_scenario, seed, 
         np.testing.assert_array_equal(a, b)
 
 
+@settings(max_examples=10, deadline=None)
+@given(st.integers(0, 2**31), st.sampled_from(["1", "2"]))
+def test_the_bound_terms_are_the_fresh_call_at_every_point(short_scenario, seed, threads):
+    """clib.SplineTerms (the inputs' pointers and the scratch made once, for an NLP's many
+    evaluations) gives spline_terms' bits at each of several points in turn, its outputs not
+    overwritten by the next call, also where the chunks change between calls."""
+    from ocp.base import parallel
+    from ocp.model import clib
+
+    rng = np.random.default_rng(seed)
+    traj = plan(short_scenario)
+    ev = SplineEvaluator(statement(traj, short_scenario, (1, 2)), 10)
+    bound = clib.SplineTerms(*ev._c_args, ev.X, ev.F, ev.p, ev.si, ev.sj, ev.pre)
+    points = [rng.uniform(0.2, 1.2, ev.m) for _ in range(3)]
+    fresh = lambda c: clib.spline_terms(c, *ev._c_args, ev.X, ev.F, ev.p, ev.si,  # noqa: E731
+                                        ev.sj, ev.pre)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv(parallel.ENV, threads)
+        got = [bound(c) for c in points]
+        want = [fresh(c) for c in points]
+        mp.setattr(parallel, "edges", lambda n: [0, n // 3, n // 2, n])
+        got.append(bound(points[0]))
+        want.append(fresh(points[0]))
+    for g, w in zip(got, want, strict=True):
+        assert g[0] == w[0]
+        for a, b in zip(g[1:], w[1:], strict=True):
+            np.testing.assert_array_equal(a, b)
+
+
 def test_chunks_out_of_order_are_refused(short_scenario, monkeypatch):
     """Edges that do not start at 0, decrease or do not end at the samples' count, or too many
     chunks: -1, a RuntimeError."""

@@ -179,6 +179,23 @@ def test_joint_centres_are_the_frame_origins_in_the_meridian_plane(scenario, q, 
     np.testing.assert_allclose(got, joint_centres(q, p), rtol=0, atol=1e-14)
 
 
+@settings(max_examples=300, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), branch=st.sampled_from(BRANCHES))
+def test_pose_centres_are_the_frame_origins_at_the_igm_pose(scenario, seed, branch):
+    """pose_centres (the certificate's inputs in the searches: the IGM's s3, c3, s4, c4
+    normalised) against frame_origins at the IGM's pose, reachable or not (clamped: s4 = 0)."""
+    rng = np.random.default_rng(seed)
+    p = scenario.robot.params().copy()
+    p[:4] *= rng.uniform(0.5, 1.5, 4)
+    X = np.array([rng.uniform(-1.5, 1.5), rng.uniform(-1.5, 1.5), rng.uniform(0.5, 2.5),
+                  rng.uniform(-4, 4)])
+    d2 = rng.uniform(-0.5, 2.0)
+    si, sj = branch_signs(branch)
+    q = np.array(function("igm")(X, d2, si, sj, p)).ravel()
+    got = np.array(function("pose_centres")(X, d2, si, sj, p)).ravel().reshape(3, 2)
+    np.testing.assert_allclose(got, joint_centres(q[:5], p), rtol=0, atol=1e-12)
+
+
 
 def test_clearance_is_finite_and_silent_everywhere(scenario):
     """No NaN, no overflow and no NumPy warning, for wild poses and extreme heads."""

@@ -111,7 +111,7 @@ def test_c_pointwise_step_is_eq26(lib, scenario):
 
 #: The split functions' signatures after pre: for each input, "v" a vector, "s" a scalar.
 SPLIT_INPUTS = {"igm": "vsssv", "criterion": "vvv", "static_torques": "vvv",
-                "path_residuals": "vvsssvv"}
+                "path_residuals": "vvsssvv", "pose_centres": "vsssv"}
 
 
 def _nfixed(name: str) -> int:
@@ -133,7 +133,7 @@ def _split_inputs(name: str, scenario, rng) -> tuple[list, list]:
                   rng.uniform(-1.5, 1.5)])
     F = rng.uniform(-30, 30, 3) * rng.integers(0, 2)
     d2, si, sj = rng.uniform(-0.5, 1.8), rng.choice([-1.0, 1.0]), rng.choice([-1.0, 1.0])
-    if name == "igm":
+    if name in ("igm", "pose_centres"):
         return [X, d2, si, sj, p], [X, np.nan, si, sj, p]
     if name in ("criterion", "static_torques"):
         q = rng.uniform(-3, 3, 5)
@@ -179,8 +179,9 @@ def test_split_functions_give_the_eval_bit_for_bit_without_reading_the_varying_i
 @settings(max_examples=200, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1))
 def test_torque_rating_rows_are_the_static_torques_at_the_igm_pose(seed, scenario):
-    """path_residuals' torque ratings rows (theta3, theta4 of its pose as steps) against the
-    IGM and static_torques (the k-form, itself held to Pinocchio) called one after the other."""
+    """path_residuals' torque ratings rows (sin and cos of theta3, theta4 of its pose as steps)
+    against the IGM and static_torques (the k-form, itself held to Pinocchio) called one after
+    the other."""
     rng = np.random.default_rng(seed)
     args, _ = _split_inputs("path_residuals", scenario, rng)
     X, F, d2, si, sj, p, b = args

@@ -46,8 +46,8 @@ def spline_weights(n: int, stride: int) -> tuple[np.ndarray, np.ndarray, int]:
     spans = max(int(np.ceil(u[-1])), 1)
     span = np.minimum(np.floor(u).astype(int), spans - 1)
     x = u - span
-    w = np.stack([(1 - x) ** 3, 3 * x**3 - 6 * x**2 + 4, -3 * x**3 + 3 * x**2 + 3 * x + 1,
-                  x**3]) / 6.0
+    x2, x3 = x**2, x**3     # x**3 once: np.power calls pow per element (1.3 -> 0.4 ms)
+    w = np.stack([(1 - x) ** 3, 3 * x3 - 6 * x2 + 4, -3 * x3 + 3 * x2 + 3 * x + 1, x3]) / 6.0
     return span, w, spans + 3
 
 
@@ -123,17 +123,17 @@ def spline_acceleration_gram(m: int, h: float) -> np.ndarray:
     diag[[0, -1]] = h / 3
     d = (1.0, -2.0, 1.0)
     band = np.zeros((m, 4))
-    i = np.arange(k)
     for o, t in ((0, diag), (1, np.full(k, h / 6)), (-1, np.full(k, h / 6))):  # T[i, i + o]
-        ii = i[(i + o >= 0) & (i + o < k)]
+        first, end = max(0, -o), min(k, k - o)      # the i with 0 <= i + o < k
+        ti = t[first:end]
         for a in range(3):
             for b in range(3):
-                p, q = ii + a, ii + o + b      # G[p, q] += D[i, p] T[i, i + o] D[i + o, q]
-                keep = p >= q
-                # p = i + a: one term per entry in each (o, a, b), so a fancy-index += adds
-                # them as np.add.at did, in the same order over (o, a, b) (the whole function
-                # 0.6 against 0.8 ms at 943 coefficients)
-                band[p[keep], 3 - (p[keep] - q[keep])] += t[ii[keep]] * d[a] * d[b] / h**4
+                # G[i + a, i + o + b] += D[i, i + a] T[i, i + o] D[i + o, i + o + b]: in the
+                # lower band where a >= o + b, at band column 3 - (a - o - b), one term per
+                # entry in each (o, a, b), added in the same order as np.add.at did (slices:
+                # 1.2 -> 0.2 ms at 941 coefficients, the same bits)
+                if a >= o + b:
+                    band[first + a:end + a, 3 - (a - o - b)] += ti * d[a] * d[b] / h**4
     return band
 
 
@@ -183,6 +183,12 @@ class SplineEvaluator:
         """The stage function's part that needs the sample alone (clib.stage_fixed)."""
         return clib.stage_fixed(self.X, self.F, self.p, self.si, self.sj)
 
+    @cached_property
+    def terms(self) -> clib.SplineTerms:
+        """The C call of the criterion term, bound to these samples (clib.SplineTerms)."""
+        return clib.SplineTerms(*self._c_args, self.X, self.F, self.p, self.si, self.sj,
+                                self.pre)
+
     def d2(self, c: np.ndarray) -> np.ndarray:
         return sum(self.bw[a] * c[self.span + a] for a in range(4))
 
@@ -205,8 +211,7 @@ class SplineEvaluator:
         key = c.tobytes()
         if key != self._key:
             self._key = key
-            self._cached = clib.spline_terms(c, *self._c_args, self.X, self.F, self.p,
-                                             self.si, self.sj, self.pre)
+            self._cached = self.terms(c)
         return self._cached
 
     def f(self, c: np.ndarray) -> float:

@@ -185,14 +185,15 @@ int headscan_pointwise_trajectory(int n, const double *X, int i, const double *F
 
 /* One sample of the interval march: the path residuals' part that needs the sample alone
  * (headscan_path_residuals_fixed), computed once for all its d2; with a clearance limit
- * (clear) also the IGM's and the residuals' without that limit (b_free: there
- * path_residuals computes no clearance), for the certificate of headscan_clearance.h. */
+ * (clear) also the joint centres' (headscan_pose_centres_fixed) and the residuals' without
+ * that limit (b_free: there path_residuals computes no clearance), for the certificate of
+ * headscan_clearance.h. */
 typedef struct {
     const double *X, *F, *p, *b;
     double si, sj;
     int clear;
     double pre[HEADSCAN_PATH_RESIDUALS_NFIXED], pre_free[HEADSCAN_PATH_RESIDUALS_NFIXED];
-    double igm[HEADSCAN_IGM_NFIXED], b_free[HEADSCAN_NBOUND];
+    double centres[HEADSCAN_POSE_CENTRES_NFIXED], b_free[HEADSCAN_NBOUND];
 } Sample;
 
 static void sample_setup(Sample *m, const double *X, const double *F, double d2, double si,
@@ -203,7 +204,7 @@ static void sample_setup(Sample *m, const double *X, const double *F, double d2,
     if (!m->clear) return;
     bounds_without_clearance(b, m->b_free);
     headscan_path_residuals_fixed(X, F, d2, si, sj, p, m->b_free, m->pre_free);
-    headscan_igm_fixed(X, d2, si, sj, p, m->igm);
+    headscan_pose_centres_fixed(X, d2, si, sj, p, m->centres);
 }
 
 /* 1 where rows r[0 .. end) are all <= 0; *worst: the largest finite one (NaN if none is). */
@@ -224,14 +225,14 @@ static int rows_valid(const double *r, int end, double *worst) {
  * certificate shows every clearance row below their largest, the answer and *worst are
  * theirs. */
 static int pose_valid(const Sample *m, double d2, double *worst, int cert) {
-    double r[HEADSCAN_NRESIDUAL], q[6];
+    double r[HEADSCAN_NRESIDUAL], rz[6];
     if (cert) {
         const double h = m->b[HEADSCAN_BOUND_CLEARANCE_MIN];
         int valid;
         headscan_path_residuals_at(m->pre_free, m->X, m->F, d2, m->si, m->sj, m->p, m->b_free, r);
         valid = rows_valid(r, HEADSCAN_NRESIDUAL, worst);
-        headscan_igm_at(m->igm, m->X, d2, m->si, m->sj, m->p, q);
-        if (clearance_decided(q, m->p, m->b, h - *worst) > 0) return valid;
+        headscan_pose_centres_at(m->centres, m->X, d2, m->si, m->sj, m->p, rz);
+        if (clearance_decided(rz, m->b, h - *worst) > 0) return valid;
     }
     headscan_path_residuals_at(m->pre, m->X, m->F, d2, m->si, m->sj, m->p, m->b, r);
     return rows_valid(r, HEADSCAN_NRESIDUAL, worst);
@@ -240,14 +241,14 @@ static int pose_valid(const Sample *m, double d2, double *worst, int cert) {
 /* pose_valid's answer; *worst and *known = 1 where the exact rows were evaluated (*known = 0
  * where, with a clearance limit, the other rows and the clearance's certificate decided). */
 static int valid_at(const Sample *m, double d2, double *worst, int *known) {
-    double r[HEADSCAN_NRESIDUAL], q[6];
+    double r[HEADSCAN_NRESIDUAL], rz[6];
     int k;
     *known = 0;
     if (m->clear) {
         headscan_path_residuals_at(m->pre_free, m->X, m->F, d2, m->si, m->sj, m->p, m->b_free, r);
         if (!rows_valid(r, HEADSCAN_NRESIDUAL, worst)) return 0;
-        headscan_igm_at(m->igm, m->X, d2, m->si, m->sj, m->p, q);
-        k = clearance_decided(q, m->p, m->b, m->b[HEADSCAN_BOUND_CLEARANCE_MIN]);
+        headscan_pose_centres_at(m->centres, m->X, d2, m->si, m->sj, m->p, rz);
+        k = clearance_decided(rz, m->b, m->b[HEADSCAN_BOUND_CLEARANCE_MIN]);
         if (k) return k > 0;
     }
     *known = 1;

@@ -68,25 +68,22 @@ static inline int clearance_side(double u, double v, double a, double b, double 
     return 0;
 }
 
-/* The joint centres at the pose q (headscan_igm's; the head's cap from the bounds b of
- * headscan_path_residuals): 1 if all three are surely at least h from the surface, -1 if one is
- * surely nearer, 0 if the exact rows must decide. With h = clearance_min, the clearance rows'
- * verdict; with h = clearance_min - w, whether every clearance row is below w. */
-static inline int clearance_decided(const double *q, const double *p, const double *b, double h) {
+/* The joint centres rz ((r, z) of O2, O3, O4, 3 x 2 row-major; the head's cap from the bounds b
+ * of headscan_path_residuals): 1 if all three are surely at least h from the surface, -1 if
+ * one is surely nearer, 0 if the exact rows must decide. With h = clearance_min, the clearance
+ * rows' verdict; with h = clearance_min - w, whether every clearance row is below w. The
+ * searches take rz from headscan_pose_centres_at (the IGM's s3, c3, s4, c4, normalised: two
+ * square roots), where headscan_igm_at and headscan_joint_centres_eval of its pose cost two
+ * atan2 and two sincos; the two differ by rounding, far inside CLEARANCE_MARGIN. */
+static inline int clearance_decided(const double *rz, const double *b, double h) {
 #ifdef HEADSCAN_EXACT_CLEARANCE
     /* the tests' reference build: no verdict from the bounds, the exact rows everywhere */
-    (void)q, (void)p, (void)b, (void)h;
+    (void)rz, (void)b, (void)h;
     return 0;
 #else
-    /* (r, z) of each centre, 3 x 2 row-major: its meridian-plane point is (r, z - d). From
-     * frame_origins it took four sincos (theta1's and O5's among them) and a hypot: with the
-     * IGM's pose before it, 116 against 91 ns a call (the constrained case's 9372 samples near
-     * its solution, one thread, medians of three runs of best-of-seven) */
-    double rz[6];
     const double a = b[HEADSCAN_BOUND_HEAD_A], bb = b[HEADSCAN_BOUND_HEAD_B];
     const double d = b[HEADSCAN_BOUND_HEAD_D];
     int k, all = 1;
-    headscan_joint_centres_eval(q, p, rz);
     for (k = 0; k < 3; ++k) {
         const int side = clearance_side(rz[2 * k], rz[2 * k + 1] - d, a, bb, h);
         if (side < 0) return -1;
@@ -94,6 +91,14 @@ static inline int clearance_decided(const double *q, const double *p, const doub
     }
     return all;
 #endif
+}
+
+/* clearance_decided at the pose q (theta1, d2, theta3, theta4, theta5) and the parameters p. */
+static inline int clearance_decided_at_pose(const double *q, const double *p, const double *b,
+                                            double h) {
+    double rz[6];
+    headscan_joint_centres_eval(q, p, rz);
+    return clearance_decided(rz, b, h);
 }
 
 #endif

@@ -34,6 +34,7 @@ typedef struct {
     /* The generated functions' parts that need the sample alone (headscan_*_fixed). */
     double igm[HEADSCAN_IGM_NFIXED], criterion[HEADSCAN_CRITERION_NFIXED];
     double torques[HEADSCAN_STATIC_TORQUES_NFIXED], residuals[HEADSCAN_PATH_RESIDUALS_NFIXED];
+    double centres[HEADSCAN_POSE_CENTRES_NFIXED]; /* the certificate's (clear) */
     /* clear: the head-clearance rows count, decided first by their certificate
      * (headscan_clearance.h); the other rows from b_free, b without the clearance limit, whose
      * path_residuals computes no clearance, and its own fixed part. */
@@ -82,14 +83,15 @@ static double pose_cost(const Sample *s, const double *q) {
 #ifdef __GNUC__
 __attribute__((noinline))
 #endif
-static int certified(const Sample *s, double d2, const double *q) {
-    double r[HEADSCAN_NRESIDUAL];
+static int certified(const Sample *s, double d2) {
+    double r[HEADSCAN_NRESIDUAL], rz[6];
     int k;
     headscan_path_residuals_at(s->residuals_free, s->X, s->F, d2, s->si, s->sj, s->p, s->b_free,
                                r);
     for (k = 0; k < HEADSCAN_NRESIDUAL; ++k)
         if (s->rows[k] && !(r[k] <= 0.0)) return 0;
-    k = clearance_decided(q, s->p, s->b, s->b[HEADSCAN_BOUND_CLEARANCE_MIN]);
+    headscan_pose_centres_at(s->centres, s->X, d2, s->si, s->sj, s->p, rz);
+    k = clearance_decided(rz, s->b, s->b[HEADSCAN_BOUND_CLEARANCE_MIN]);
     return k ? k > 0 : -1;
 }
 
@@ -99,7 +101,7 @@ static int certified(const Sample *s, double d2, const double *q) {
 static int valid(const Sample *s, double d2, const double *q) {
     double r[HEADSCAN_NRESIDUAL] = {0};
     int k;
-    if (s->clear && (k = certified(s, d2, q)) >= 0) return k;
+    if (s->clear && (k = certified(s, d2)) >= 0) return k;
     if (s->path)
         headscan_path_residuals_at(s->residuals, s->X, s->F, d2, s->si, s->sj, s->p, s->b, r);
     else
@@ -287,9 +289,11 @@ static int sample_at(Sample *smp, const double *X, const double *F, int s) {
     if (smp->path)
         headscan_path_residuals_fixed(smp->X, smp->F, smp->lo, smp->si, smp->sj, smp->p, smp->b,
                                       smp->residuals);
-    if (smp->clear)
+    if (smp->clear) {
         headscan_path_residuals_fixed(smp->X, smp->F, smp->lo, smp->si, smp->sj, smp->p,
                                       smp->b_free, smp->residuals_free);
+        headscan_pose_centres_fixed(smp->X, smp->lo, smp->si, smp->sj, smp->p, smp->centres);
+    }
     return 0;
 }
 
@@ -430,7 +434,7 @@ int headscan_grid_check_residuals(int n, const double *X, const double *F, doubl
             else
                 headscan_igm_eval(X + 4 * at, d2[s], si, sj, p, q);
         }
-        if (clear && clearance_decided(q, p, b, b[HEADSCAN_BOUND_CLEARANCE_MIN] - tol) > 0)
+        if (clear && clearance_decided_at_pose(q, p, b, b[HEADSCAN_BOUND_CLEARANCE_MIN] - tol) > 0)
             headscan_path_residuals_eval(X + 4 * at, F + 3 * at, d2[s], si, sj, p, b_free, r);
         else
             headscan_path_residuals_eval(X + 4 * at, F + 3 * at, d2[s], si, sj, p, b, r);
