@@ -255,20 +255,22 @@ static int valid_at(const Sample *m, double d2, double *worst, int *known) {
     return pose_valid(m, d2, worst, 0);
 }
 
-/* From a valid d2 towards `limit`: the last valid point before the first invalid step. At most
+/* From a valid d2 (f_d2 its largest row, valid_at's: exact where known_d2, else the largest of
+ * the rows but the clearance's) towards `limit`: the last valid point before the first invalid
+ * step. At most
  * HEADSCAN_MAX_MARCH + 1 steps (the points d2 + k step, k = 1, 2, ...), then the edge inside
  * the first invalid step, to tol or to adjacent doubles: regula falsi (Illinois) on the largest
  * row, which the rows' smoothness in d2 makes converge in a few evaluations where bisection
  * took 24 from a 0.02 m step to 1e-9 m; a trial point is kept at least tol / 2 inside the
  * bracket, and bisection takes a step wherever the largest row is not finite or the bracket
  * did not halve over the last two steps. */
-static double march(const Sample *m, double d2, double f_d2, double limit, double step,
-                    double tol) {
+static double march(const Sample *m, double d2, double f_d2, int known_d2, double limit,
+                    double step, double tol) {
     double dir = limit > d2 ? 1.0 : -1.0, good = d2, bad = limit, fg = f_d2, fb = NAN;
     double shortest = fabs(limit - d2) / HEADSCAN_MAX_MARCH; /* inf for a huge stroke: fine */
     double width, w1 = INFINITY, w2 = INFINITY;
     long k;
-    int steps, kept = 0, known_g = 1, known_b, cert = 0;
+    int steps, kept = 0, known_g = known_d2, known_b, cert = 0;
     if (step < shortest) step = shortest;
     for (k = 1;; ++k) {
         double next = d2 + dir * ((double)k * step), f;
@@ -359,11 +361,14 @@ static int interval(const double *X, const double *F, double d2, double si, doub
                     double tol, double *lo, double *hi) {
     Sample m;
     double worst;
+    int known;
     sample_setup(&m, X, F, d2, si, sj, p, b);
-    /* NaN d2 fails pose_valid: every residual row is NaN. */
-    if (d2 < d2_min || d2 > d2_max || !pose_valid(&m, d2, &worst, 0)) return 1;
-    *lo = march(&m, d2, worst, d2_min, step, tol);
-    *hi = march(&m, d2, worst, d2_max, step, tol);
+    /* NaN d2 fails valid_at: every residual row is NaN. At the start too the clearance's
+     * certificate decides where it can (the exact rows there had been a third of the
+     * constrained search's time); march evaluates them where its bracket needs them. */
+    if (d2 < d2_min || d2 > d2_max || !valid_at(&m, d2, &worst, &known)) return 1;
+    *lo = march(&m, d2, worst, known, d2_min, step, tol);
+    *hi = march(&m, d2, worst, known, d2_max, step, tol);
     return 0;
 }
 
