@@ -109,9 +109,12 @@ def hessian_map(spans: np.ndarray, weights: np.ndarray, m: int, g_band: np.ndarr
     the band of 2 G). Sample k's basis values weights[:, k] multiply c[spans[k] : spans[k] + 4];
     the pair (r, c), r <= c, is the band's row c, column 3 - (c - r)."""
     a, b = np.triu_indices(4)                 # the 10 basis pairs of one sample, a <= b
-    r = spans[None, :] + a[:, None]           # Hessian column (smaller index)
-    c = spans[None, :] + b[:, None]           # Hessian row
-    return HessianMap(4 * c + 3 - (c - r), weights[a] * weights[b], g_band)
+    # Row c = span + b, column r = span + a: flat position 4 c + 3 - (c - r) = 4 span + 3 b +
+    # a + 3. Made sample by sample (N, 10), the C evaluation's layout, and kept as its (10, N)
+    # view: the same values as made (10, N) and copied for C (0.45 -> 0.1 ms at 9372 samples).
+    pos = 4 * spans.astype(np.intc)[:, None] + (3 * b + a + 3).astype(np.intc)[None, :]
+    bw = weights.T
+    return HessianMap(pos.T, (bw[:, a] * bw[:, b]).T, g_band)
 
 
 def spline_acceleration_gram(m: int, h: float) -> np.ndarray:

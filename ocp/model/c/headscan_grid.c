@@ -95,7 +95,8 @@ static int certified(const Sample *s, double d2) {
     return k ? k > 0 : -1;
 }
 
-/* Whether every row of the groups is <= 0 at d2, q its IGM pose. With the clearance rows, the
+/* Whether every row of the groups is <= 0 at d2, q its IGM pose (read by the pose rows alone,
+ * without path: NULL will do with it). With the clearance rows, the
  * other rows first and then the certificate; the exact clearance only where it cannot decide:
  * the same answer, at half the cost where it decides. */
 static int valid(const Sample *s, double d2, const double *q) {
@@ -118,9 +119,16 @@ static int valid_at(const Sample *s, double d2) {
     return valid(s, d2, q);
 }
 
-/* optimum.cost at a reachable d2: pose_cost where d2 is valid, +inf elsewhere. */
+/* optimum.cost at a reachable d2: pose_cost where d2 is valid, +inf elsewhere. The rows of
+ * path_residuals need no pose (it makes its own), so there the pose is made where d2 is valid
+ * alone: with the clearance and ratings 60 % of the DP's grid points are not. */
 static double reachable_cost(const Sample *s, double d2) {
     double q[6];
+    if (s->path) {
+        if (!valid(s, d2, NULL)) return INFINITY;
+        headscan_igm_at(s->igm, s->X, d2, s->si, s->sj, s->p, q);
+        return pose_cost(s, q);
+    }
     headscan_igm_at(s->igm, s->X, d2, s->si, s->sj, s->p, q);
     return valid(s, d2, q) ? pose_cost(s, q) : INFINITY;
 }
