@@ -57,6 +57,10 @@ def load_library(path: Path) -> ctypes.CDLL:
     lib.headscan_grid_first_valid.argtypes = [*_COMMON[:11], _INT, _D, _I]
     lib.headscan_grid_path_residuals.restype = _INT
     lib.headscan_grid_path_residuals.argtypes = [_INT, _D, _D, _DBL, _DBL, _D, _D, _D, _D]
+    lib.headscan_grid_poses.restype = _INT
+    lib.headscan_grid_poses.argtypes = [_INT, _D, _INT, _D, _DBL, _DBL, _D, _D, _INT, _D]
+    lib.headscan_grid_torques.restype = _INT
+    lib.headscan_grid_torques.argtypes = [_INT, _D, _INT, _D, _INT, _D, _D, _INT]
     lib.headscan_grid_check_residuals.restype = _INT
     lib.headscan_grid_check_residuals.argtypes = [_INT, _D, _D, _DBL, _DBL, _D, _D, _D, _D,
                                                   _INT, _DBL, _D, _INT]
@@ -188,6 +192,52 @@ def path_residuals(X: np.ndarray, F: np.ndarray, signs: tuple[float, float], p: 
     return out.T
 
 
+def _column(a: np.ndarray, s: int) -> ctypes._Pointer:
+    """Column s of a C-contiguous row-major (rows, n) float64 array."""
+    return ctypes.cast(a.ctypes.data + 8 * s, _D)
+
+
+def poses(X: np.ndarray, d2: np.ndarray, signs: tuple[float, float], p: np.ndarray
+          ) -> tuple[np.ndarray, np.ndarray]:
+    """headscan_grid_poses: the IGM's Q (5, N) and c4 (N,) at X (4, N) and d2 (N,) on the
+    branch of ``signs``, in parallel.map_chunks' chunks (ocp.model.poses.poses' values)."""
+    X, d2 = np.ascontiguousarray(X, float), np.ascontiguousarray(d2, float)
+    p = np.ascontiguousarray(p, float)
+    n = d2.size
+    if X.shape != (4, n) or d2.shape != (n,) or p.size != len(PARAM_NAMES):
+        raise ValueError(f"X {X.shape}, d2 {d2.shape} or p ({p.size}) do not fit")
+    Q, c4 = np.empty((5, n)), np.empty(n)
+
+    def chunk(s: slice) -> int:
+        return library().headscan_grid_poses(
+            s.stop - s.start, _column(X, s.start), n, clib.ptr(d2[s]), signs[0], signs[1],
+            clib.ptr(p), _column(Q, s.start), n, clib.ptr(c4[s]))
+
+    if any(parallel.map_chunks(chunk, n)):
+        raise ValueError(f"headscan_grid_poses refused its arguments (signs {signs})")
+    return Q, c4
+
+
+def torques(Q: np.ndarray, F: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """headscan_grid_torques: tau3..5 (3, N) [N m] at poses Q (5, N) and forces F (3, N), in
+    parallel.map_chunks' chunks (ocp.model.poses.torques' values)."""
+    Q, F = np.ascontiguousarray(Q, float), np.ascontiguousarray(F, float)
+    p = np.ascontiguousarray(p, float)
+    n = Q.shape[-1] if Q.ndim == 2 else -1
+    if Q.shape != (5, n) or F.shape != (3, n) or p.size != len(PARAM_NAMES):
+        raise ValueError(f"Q {Q.shape}, F {F.shape} or p ({p.size}) do not fit")
+    tau = np.empty((3, n))
+
+    def chunk(s: slice) -> int:
+        return library().headscan_grid_torques(
+            s.stop - s.start, _column(Q, s.start), n, _column(F, s.start), n, clib.ptr(p),
+            _column(tau, s.start), n)
+
+    if any(parallel.map_chunks(chunk, n)):
+        raise ValueError("headscan_grid_torques refused its arguments")
+    return tau
+
+
 def check_residuals(X: np.ndarray, F: np.ndarray, signs: tuple[float, float], p: np.ndarray,
                     b: np.ndarray, d2: np.ndarray, tol: float, Q: np.ndarray | None = None
                     ) -> np.ndarray:
@@ -203,14 +253,11 @@ def check_residuals(X: np.ndarray, F: np.ndarray, signs: tuple[float, float], p:
             raise ValueError(f"Q {Q.shape} is not (5, {n})")
     out = np.empty((NRESIDUAL, n))
 
-    def at(a: np.ndarray, s: int) -> ctypes._Pointer:  # column s of a row-major (rows, n)
-        return ctypes.cast(a.ctypes.data + 8 * s, _D)
-
     def chunk(s: slice) -> int:
         return library().headscan_grid_check_residuals(
             s.stop - s.start, clib.ptr(X[s]), clib.ptr(F[s]), signs[0], signs[1], clib.ptr(p),
-            clib.ptr(b), clib.ptr(d2[s]), None if Q is None else at(Q, s.start), n,
-            float(tol), at(out, s.start), n)
+            clib.ptr(b), clib.ptr(d2[s]), None if Q is None else _column(Q, s.start), n,
+            float(tol), _column(out, s.start), n)
 
     if any(parallel.map_chunks(chunk, n)):
         raise ValueError(f"headscan_grid_check_residuals refused its arguments (signs {signs}, "

@@ -423,7 +423,12 @@ def stage_fixed(X: np.ndarray, F: np.ndarray, p: np.ndarray, si: float, sj: floa
     check_samples(X, F, n, p)
     lib = ocp_stage_batch()
     pre = np.empty((n, lib.headscan_ocp_nfixed()))
-    rc = lib.headscan_ocp_stage_fixed(n, ptr(X), ptr(F), ptr(p), si, sj, ptr(pre))
+
+    def chunk(s: slice) -> int:   # a sample's part needs its inputs alone: any split
+        return lib.headscan_ocp_stage_fixed(s.stop - s.start, ptr(X[s]), ptr(F[s]), ptr(p), si,
+                                            sj, ptr(pre[s]))
+
+    rc = next((r for r in parallel.map_chunks(chunk, n) if r), 0)
     if rc:
         raise RuntimeError(f"headscan_ocp_stage_fixed failed with {rc}")
     return pre

@@ -1,7 +1,11 @@
 """Poses over the redundant d2 (the IGM on a branch) and the static torques at them.
 
 Everything is vectorised with the generated NumPy path: X has shape (4, ...) and d2 broadcasts
-against the trailing axes, so a whole trajectory times a d2 grid is one evaluation.
+against the trailing axes, so a whole trajectory times a d2 grid is one evaluation. One d2 per
+sample of a trajectory (X (4, N), d2 (N,)), as after every solve, takes the same generated
+expressions in C instead (ocp.model.cgrid.poses and torques, on the batch threads: 1.2-1.5 ms
+in NumPy at 9372 samples each), the same values where NumPy's sin and cos are libm's (here:
+tests/methods/test_grid.py).
 """
 
 from __future__ import annotations
@@ -9,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from ocp.base.scenario import Branch, Head
+from ocp.model import cgrid
 from ocp.model.functions import evaluate
 
 
@@ -22,7 +27,10 @@ def poses(X: np.ndarray, d2: np.ndarray, branch: Branch, p: np.ndarray
           ) -> tuple[np.ndarray, np.ndarray]:
     """Q (5, ...) and c4 (...) of the IGM at X (4, ...) and d2 (...) on one branch."""
     si, sj = branch_signs(branch)
-    out = evaluate("igm", X, np.asarray(d2, float)[None], np.array([si]), np.array([sj]), p)
+    d2 = np.asarray(d2, float)
+    if np.ndim(X) == 2 and d2.shape == (np.shape(X)[1],):
+        return cgrid.poses(X, d2, (si, sj), p)
+    out = evaluate("igm", X, d2[None], np.array([si]), np.array([sj]), p)
     return out[:5], out[5]
 
 
@@ -33,6 +41,8 @@ def criterion(Q: np.ndarray, F: np.ndarray, p: np.ndarray) -> np.ndarray:
 
 def torques(Q: np.ndarray, F: np.ndarray, p: np.ndarray) -> np.ndarray:
     """Static holding torques tau3..tau5 (3, ...) [N m] (eq. 23)."""
+    if np.ndim(Q) == 2 and np.shape(Q)[0] == 5 and np.shape(F) == (3, np.shape(Q)[1]):
+        return cgrid.torques(Q, F, p)
     return evaluate("static_torques", Q, F, p)
 
 

@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 
 from ocp.analysis import optimum
 from ocp.base import parallel
-from ocp.base.scenario import load
+from ocp.base.scenario import BRANCHES, load
 from ocp.methods.optimal.guess import _grid, moved, repair, stage_costs
 from ocp.methods.problem import (
     BOUND_INSET,
@@ -579,3 +579,35 @@ def test_the_certificate_changes_no_bit(problem, guess_and_full, exact_clearance
     for got, ref in zip(with_certificate, exact, strict=True):
         for a, b in zip(got, ref, strict=True):
             np.testing.assert_array_equal(a, b)
+
+
+@settings(max_examples=20, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), branch=st.sampled_from(BRANCHES),
+       threads=st.sampled_from(["1", "2"]))
+def test_poses_and_torques_in_c_are_the_generated_numpy(scenario, seed, branch, threads):
+    """cgrid.poses and cgrid.torques (poses' and torques' path for one d2 per sample) against
+    the generated NumPy functions, reachable or not, NaN where NumPy has NaN, on one thread and
+    two: the same expressions, so equal but where NumPy's sin and cos are not libm's."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv(parallel.ENV, threads)
+        _poses_and_torques_against_numpy(scenario, np.random.default_rng(seed), branch)
+
+
+def _poses_and_torques_against_numpy(scenario, rng, branch) -> None:
+    n = int(rng.integers(0, 5000))
+    p = scenario.robot.params() * rng.uniform(0.9, 1.1, scenario.robot.params().size)
+    X = np.stack([rng.uniform(-1.5, 1.5, n), rng.uniform(-1.5, 1.5, n), rng.uniform(0.5, 2.5, n),
+                  rng.uniform(-4, 4, n)])
+    d2 = rng.uniform(-0.5, 2.0, n)
+    d2[rng.random(n) < 0.01] = np.nan
+    F = rng.uniform(-30, 30, (3, n))
+    si, sj = branch_signs(branch)
+    Q, c4 = cgrid.poses(X, d2, (si, sj), p)
+    ref = evaluate("igm", X, d2[None], np.array([si]), np.array([sj]), p)
+    np.testing.assert_allclose(Q, ref[:5], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(c4, ref[5], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(cgrid.torques(Q, F, p), evaluate("static_torques", Q, F, p),
+                               rtol=0, atol=1e-10)
+    got_q, _ = poses(X, d2, branch, p)                    # the dispatch to C
+    np.testing.assert_array_equal(got_q, Q)
+    np.testing.assert_array_equal(torques(Q, F, p), cgrid.torques(Q, F, p))

@@ -450,3 +450,42 @@ int headscan_grid_check_residuals(int n, const double *X, const double *F, doubl
     }
     return 0;
 }
+
+/* The IGM (headscan_igm_eval) of samples s < n at d2[s] on the branch (si, sj): X row k of
+ * sample s at X[k * ldx + s] (4 rows), Q row k (theta1, d2, theta3, theta4, theta5) at
+ * Q[k * ldq + s] and c4[s]: ocp.model.poses.poses' layout, its values bit for bit (the same
+ * generated expressions; tests/methods/test_grid.py). Returns 0, or -1 for a bad argument
+ * (nothing written). */
+int headscan_grid_poses(int n, const double *X, int ldx, const double *d2, double si,
+                        double sj, const double *p, double *Q, int ldq, double *c4) {
+    double x[4], q[6];
+    int s, k;
+    if (n < 0 || (n > 0 && (!X || !d2 || !Q || !c4)) || !p || ldx < n || ldq < n ||
+        (si != 1.0 && si != -1.0) || (sj != 1.0 && sj != -1.0))
+        return -1;
+    for (s = 0; s < n; ++s) {
+        for (k = 0; k < 4; ++k) x[k] = X[(size_t)k * (size_t)ldx + (size_t)s];
+        headscan_igm_eval(x, d2[s], si, sj, p, q);
+        for (k = 0; k < 5; ++k) Q[(size_t)k * (size_t)ldq + (size_t)s] = q[k];
+        c4[s] = q[5];
+    }
+    return 0;
+}
+
+/* headscan_static_torques_eval at poses Q (row k of sample s at Q[k * ldq + s], 5 rows) and
+ * forces F (row k at F[k * ldf + s], 3 rows): tau3..5 at tau[k * ldt + s], as
+ * ocp.model.poses.torques lays them out. Returns 0, or -1 for a bad argument. */
+int headscan_grid_torques(int n, const double *Q, int ldq, const double *F, int ldf,
+                          const double *p, double *tau, int ldt) {
+    double q[5], f[3], t[3];
+    int s, k;
+    if (n < 0 || (n > 0 && (!Q || !F || !tau)) || !p || ldq < n || ldf < n || ldt < n)
+        return -1;
+    for (s = 0; s < n; ++s) {
+        for (k = 0; k < 5; ++k) q[k] = Q[(size_t)k * (size_t)ldq + (size_t)s];
+        for (k = 0; k < 3; ++k) f[k] = F[(size_t)k * (size_t)ldf + (size_t)s];
+        headscan_static_torques_eval(q, f, p, t);
+        for (k = 0; k < 3; ++k) tau[(size_t)k * (size_t)ldt + (size_t)s] = t[k];
+    }
+    return 0;
+}
