@@ -362,6 +362,17 @@ def test_certificate_never_contradicts_the_brute_force(certificate, data):
         assert ref < h - CERTIFICATE_MARGIN + TOL / 100
 
 
+@pytest.mark.parametrize("u", [7.130635095377657e-162, 1e-160, 1e-200, 5e-324, 1e-154])
+@pytest.mark.parametrize("v", [-0.0, 0.0, -1e-170])
+def test_certificate_near_the_centre_of_a_sphere(certificate, u, v):
+    """At the centre of a = b = 1, d = 0 (clearance 1), within 1e-154 of the axis and z = d,
+    where the squared gradient underflows: never "surely less" than 1 or 1 - 1e-9 (hypothesis
+    found u = 7.1e-162, v = -0.0, h = 1 declared nearer)."""
+    for h in (1.0, 1.0 - CERTIFICATE_MARGIN, 1.0 - 2 * CERTIFICATE_MARGIN):
+        assert certificate(u, v, 1.0, 1.0, h) >= 0
+    assert certificate(u, v, 1.0, 1.0, 1.0 + 2 * CERTIFICATE_MARGIN) <= 0
+
+
 def test_certificate_decides_away_from_the_limit(certificate):
     """Not vacuous: on the default head, points at least 1 mm inside or beyond the 0.08 m
     limit, uniform over the cap and the wall below it, are nearly all decided (the wrist's

@@ -55,10 +55,15 @@ static inline int clearance_side(double u, double v, double a, double b, double 
     if (wall < L) return -1;
     if (G <= 1.0) {
         /* G(p + t n) = A t^2 + B t + C along n = grad G / |grad G|; B > 0 >= C: the root t >= 0
-         * in the form without cancellation */
-        const double gu = u / (a * a), gv = v / (b * b), g = sqrt(gu * gu + gv * gv);
-        if (g > 0.0) {
-            const double nu = gu / g, nv = gv / g;
+         * in the form without cancellation. n is normalised from the gradient divided by its
+         * larger component: squared as it is, a gradient below 1e-154 (a point that near the
+         * axis and z = d) underflowed, n came out longer than 1 and t, the distance only
+         * where |n| = 1, understated it (hypothesis found a = b = 1, the centre, h = 1: "surely
+         * nearer" where the clearance is 1) */
+        const double gu = u / (a * a), gv = v / (b * b), m = fmax(fabs(gu), fabs(gv));
+        if (m > 0.0) {
+            const double su = gu / m, sv = gv / m, g = sqrt(su * su + sv * sv);
+            const double nu = su / g, nv = sv / g;
             const double A = (nu / a) * (nu / a) + (nv / b) * (nv / b);
             const double B = 2.0 * (u * nu / (a * a) + v * nv / (b * b)), C = G - 1.0;
             const double t = -2.0 * C / (B + sqrt(B * B - 4.0 * A * C));
