@@ -78,10 +78,9 @@ def path_residuals() -> tuple[sp.Matrix, Steps, tuple[sp.Symbol, sp.Symbol, sp.S
     # cosines of theta3 and theta3 + theta4 alone (theta3 + theta4 + theta5 = alpha_arm needs
     # the sample alone, eq. 10): from the IGM's own s3, c3, s4, c4 (eq. 9), normalised, by the
     # angle sum. Through the angles (sincos(atan2(..))) they cost two sincos a probe in each
-    # group. The torques are static_torques' at the IGM
-    # pose to 1e-12 N m (tests/symbolic/test_generated.py). Each group has steps of its own,
-    # so that its products stay inside its skip block (shared, they would be computed where
-    # neither group is).
+    # group. The torques are static_torques' at the IGM pose to 1e-12 N m (tests/symbolic/
+    # test_generated.py). Each group has steps of its own, so that its products stay inside
+    # its skip block (shared, they would be computed where neither group is).
     rows = pose_rows(Q, c4)
     rated_at, rated = at_pose(Q, "rated")
     tau = rated_at(holding_torques())

@@ -478,18 +478,19 @@ class SplineTerms:
                  si: float, sj: float, pre: np.ndarray):
         n = span.size
         check_pre(pre, n)
-        self.n, self.nnz, self.si, self.sj = n, nnz, si, sj
+        self.n, self.nnz = n, nnz
         # the arrays are kept, so that their pointers stay valid
         self._keep = (span, bw, w, pos, pv, X, F, p, pre)
         self._args = (span.ctypes.data_as(_I), ptr(bw), ptr(w), pos.ctypes.data_as(_I), ptr(pv),
                       nnz, ptr(X), ptr(F), ptr(p), si, sj, ptr(pre))
-        self._work: tuple[tuple[int, int, int], np.ndarray, np.ndarray, ctypes._Pointer,
+        # (m and the chunks' edges it was made for, edges, work, their pointers)
+        self._work: tuple[tuple[int, ...], np.ndarray, np.ndarray, ctypes._Pointer,
                           ctypes._Pointer] | None = None
 
     def _scratch(self, m: int) -> tuple[np.ndarray, ctypes._Pointer, ctypes._Pointer]:
         """The chunks' edges and the work array for m coefficients on this call's threads."""
         edges = np.array(parallel.edges(self.n), dtype=np.intc)
-        key = (m, edges.size, *edges.tolist())
+        key = (m, *edges.tolist())
         if self._work is None or self._work[0] != key:
             work = np.empty(4 * self.n + (edges.size - 2) * (m + self.nnz))
             self._work = (key, edges, work, edges.ctypes.data_as(_I), ptr(work))
