@@ -155,6 +155,7 @@ def model_functions() -> list[Generated]:
                        ("sj", sp.Matrix([rsj])), ("p", p), ("b", constraints.bounds()))
     clearance_steps, joint_clearances = clearance.clearances()
     centres, centre_steps, (cd2, csi, csj) = constraints.pose_centres()
+    posed, posed_steps, (pd2, psi, psj) = constraints.pose_criterion()
     origins = sp.Matrix.hstack(*(T[:3, 3] for T in geometry.frames()))
     axes = sp.Matrix.hstack(*(T[:3, 2] for T in geometry.frames()))
     return [
@@ -224,6 +225,14 @@ def model_functions() -> list[Generated]:
             (("X", X), ("d2", sp.Matrix([cd2])), ("si", sp.Matrix([csi])),
              ("sj", sp.Matrix([csj])), ("p", p)),
             centres, tuple(centre_steps),
+        ),
+        Generated(
+            "pose_criterion",
+            "[tau3^2 + tau4^2 + tau5^2 (eq. 24) [N^2 m^2], c4] at the IGM pose of d2: criterion "
+            "of igm's pose, without its atan2 and sincos (the grid searches' cost).",
+            (("X", X), ("F", F), ("d2", sp.Matrix([pd2])), ("si", sp.Matrix([psi])),
+             ("sj", sp.Matrix([psj])), ("p", p)),
+            posed, tuple(posed_steps),
         ),
         Generated(
             "clearances",
@@ -467,6 +476,7 @@ SAMPLE_FIXED: dict[str, dict[str, tuple[int, ...] | None]] = {
     "static_torques": {"q": (0,), "F": None, "p": None},
     "path_residuals": {"X": None, "F": None, "si": None, "sj": None, "p": None, "b": None},
     "pose_centres": {"X": None, "si": None, "sj": None, "p": None},
+    "pose_criterion": {"X": None, "F": None, "si": None, "sj": None, "p": None},
 }
 
 Assign = tuple[sp.Symbol, sp.Expr]

@@ -25,7 +25,7 @@ import sympy as sp
 from .clearance import Steps, clearances, joint_centres
 from .geometry import igm
 from .parameters import joint_coordinates
-from .statics import holding_torques
+from .statics import criterion, holding_torques
 
 BOUND_NAMES: tuple[str, ...] = (
     "c4_max", "theta1_min", "theta1_max", "theta3_min", "theta3_max", "theta4_min",
@@ -131,3 +131,12 @@ def pose_centres() -> tuple[sp.Matrix, Steps, tuple[sp.Symbol, sp.Symbol, sp.Sym
     Q, _, syms = igm()
     rewrite, steps = at_pose(Q, "pose")
     return sp.Matrix([[rewrite(r), rewrite(z)] for r, z in joint_centres()]), steps, syms
+
+
+def pose_criterion() -> tuple[sp.Matrix, Steps, tuple[sp.Symbol, sp.Symbol, sp.Symbol]]:
+    """[criterion (eq. 24) [N^2 m^2], c4] at the IGM pose of d2 (at_pose: no atan2, no sincos):
+    (rows, steps, (d2, si, sj)). The grid searches read it at every reachable grid point, where
+    the criterion of igm's pose costs two atan2 and three sincos."""
+    Q, c4, syms = igm()
+    rewrite, steps = at_pose(Q, "crit")
+    return sp.Matrix([criterion(rewrite(holding_torques())), c4]), steps, syms

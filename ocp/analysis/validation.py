@@ -16,15 +16,13 @@ from ocp.analysis.optimum import (
 )
 from ocp.base.scenario import BRANCHES, Scenario
 from ocp.methods.solution import Solution
+from ocp.model import cgrid
 from ocp.model.functions import evaluate
 from ocp.model.iik import joint_rates, time_derivatives
-from ocp.model.poses import criterion, poses, torques
+from ocp.model.poses import branch_signs, criterion, torques
 from ocp.task.planner import Trajectory
 
 BEAT_TOL = 1e-9  # relative: a perturbation "beats" the optimum only by more than this
-#: Samples per evaluation of the perturbed poses: NumPy's temporaries then stay in the cache
-#: (the default scenario's 937,200 draws: 0.128 -> 0.089 s, the same values bit for bit).
-PERTURBATION_CHUNK = 256
 
 
 def perturbation(traj: Trajectory, sol: Solution, scenario: Scenario, draws: int = 100,
@@ -37,12 +35,11 @@ def perturbation(traj: Trajectory, sol: Solution, scenario: Scenario, draws: int
     rng = np.random.default_rng(seed)
     p = scenario.robot.params()
     d2p = sol.d2[:, None] + spread * (rng.random((traj.samples, draws)) - 0.5)
-    reach, cost = np.empty(d2p.shape, bool), np.empty(d2p.shape)
-    for s in (slice(a, a + PERTURBATION_CHUNK) for a in range(0, traj.samples,
-                                                              PERTURBATION_CHUNK)):
-        Q, c4 = poses(traj.X[:, s, None], d2p[s], sol.branch, p)
-        reach[s] = np.abs(c4) <= 1
-        cost[s] = np.where(reach[s], criterion(Q, traj.F[:, s, None], p), np.inf)
+    # The default scenario's 937,200 draws in C, the sample's fixed parts once: 0.29 s of
+    # NumPy before, in chunks of 256 samples.
+    cost, c4 = cgrid.draws(traj.X, traj.F, d2p, branch_signs(sol.branch), p)
+    reach = np.abs(c4) <= 1
+    cost[~reach] = np.inf
     best = criterion(sol.Q, traj.F, p)
     beaten = cost < (best * (1 - BEAT_TOL) - BEAT_TOL)[:, None]
     gain = np.where(beaten, best[:, None] - cost, 0.0)

@@ -61,6 +61,8 @@ def load_library(path: Path) -> ctypes.CDLL:
     lib.headscan_grid_poses.argtypes = [_INT, _D, _INT, _D, _DBL, _DBL, _D, _D, _INT, _D]
     lib.headscan_grid_torques.restype = _INT
     lib.headscan_grid_torques.argtypes = [_INT, _D, _INT, _D, _INT, _D, _D, _INT]
+    lib.headscan_grid_draws.restype = _INT
+    lib.headscan_grid_draws.argtypes = [_INT, _INT, _D, _D, _DBL, _DBL, _D, _D, _D, _D]
     lib.headscan_grid_check_residuals.restype = _INT
     lib.headscan_grid_check_residuals.argtypes = [_INT, _D, _D, _DBL, _DBL, _D, _D, _D, _D,
                                                   _INT, _DBL, _D, _INT]
@@ -216,6 +218,29 @@ def poses(X: np.ndarray, d2: np.ndarray, signs: tuple[float, float], p: np.ndarr
     if any(parallel.map_chunks(chunk, n)):
         raise ValueError(f"headscan_grid_poses refused its arguments (signs {signs})")
     return Q, c4
+
+
+def draws(X: np.ndarray, F: np.ndarray, d2: np.ndarray, signs: tuple[float, float],
+          p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """headscan_grid_draws: the criterion [N^2 m^2] and c4, each (N, m), at m values of d2 per
+    sample (d2 (N, m)) of X (4, N), F (3, N) on the branch of ``signs``, reachable or not, in
+    parallel.map_chunks' chunks (the IGM's and the criterion's generated expressions)."""
+    d2, p = np.ascontiguousarray(d2, float), np.ascontiguousarray(p, float)
+    n, m = d2.shape if d2.ndim == 2 else (-1, -1)
+    if np.shape(X) != (4, n) or np.shape(F) != (3, n) or p.size != len(PARAM_NAMES):
+        raise ValueError(f"X {np.shape(X)}, F {np.shape(F)}, d2 {d2.shape} or p ({p.size}) do "
+                         f"not fit")
+    Xs, Fs = (np.ascontiguousarray(np.transpose(a), float) for a in (X, F))
+    cost, c4 = np.empty((n, m)), np.empty((n, m))
+
+    def chunk(s: slice) -> int:
+        return library().headscan_grid_draws(
+            s.stop - s.start, m, clib.ptr(Xs[s]), clib.ptr(Fs[s]), signs[0], signs[1],
+            clib.ptr(p), clib.ptr(d2[s]), clib.ptr(cost[s]), clib.ptr(c4[s]))
+
+    if any(parallel.map_chunks(chunk, n, cost=m)):
+        raise ValueError(f"headscan_grid_draws refused its arguments (signs {signs})")
+    return cost, c4
 
 
 def torques(Q: np.ndarray, F: np.ndarray, p: np.ndarray) -> np.ndarray:

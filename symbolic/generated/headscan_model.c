@@ -909,6 +909,69 @@ void headscan_pose_centres_eval(const double *X, double d2, double si, double sj
     out[5] = L3*pose_c34 + t1;
 }
 
+/* [tau3^2 + tau4^2 + tau5^2 (eq. 24) [N^2 m^2], c4] at the IGM pose of d2: criterion of igm's pose, without its atan2 and sincos (the grid searches' cost). */
+void headscan_pose_criterion_eval(const double *X, const double *F, double d2, double si, double sj, const double *p, double *out) {
+    const double x = X[0];
+    const double y = X[1];
+    const double z = X[2];
+    const double alpha = X[3];
+    const double Fx = F[0];
+    const double Fy = F[1];
+    const double Fz = F[2];
+    const double L1 = p[0];
+    const double L2 = p[1];
+    const double L3 = p[2];
+    const double L4 = p[3];
+    const double m3 = p[4];
+    const double c3x = p[5];
+    const double c3y = p[6];
+    const double m4 = p[8];
+    const double c4x = p[9];
+    const double c4y = p[10];
+    const double m5 = p[12];
+    const double c5x = p[13];
+    const double c5y = p[14];
+    const double M = p[16];
+    const double t0 = alpha*si;
+    const double t4 = cos(t0);
+    const double t14 = -L1 - L4*t4 + z;
+    const double t1 = sin(t0);
+    const double t16 = -L4*t1 - d2 + si*sqrt(x*x + y*y);
+    const double t12 = L2*L2;
+    const double t13 = L3*L3;
+    const double t15 = t14*t14;
+    const double t17 = t16*t16;
+    const double t18 = -t12 - t13 + t15 + t17;
+    const double t19 = (1.0/2.0)*t18/L2;
+    const double t21 = 1.0/(t15 + t17);
+    const double t22 = sj*sqrt(fmax(0, 1 - 1.0/4.0*t18*t18/(t12*t13)));
+    const double t23 = L3*t22;
+    const double crit_u3 = t21*(L2*t16 - t14*t23 + t16*t19);
+    const double crit_v3 = t21*(L2*t14 + t14*t19 + t16*t23);
+    const double crit_r3 = 1.0/sqrt(crit_u3*crit_u3 + crit_v3*crit_v3);
+    const double crit_s3 = crit_r3*crit_u3;
+    const double crit_c3 = crit_r3*crit_v3;
+    const double crit_u4 = t22;
+    const double t20 = t19/L3;
+    const double crit_v4 = t20;
+    const double crit_r4 = 1.0/sqrt(crit_u4*crit_u4 + crit_v4*crit_v4);
+    const double crit_s4 = crit_r4*crit_u4;
+    const double crit_c4 = crit_r4*crit_v4;
+    const double crit_s34 = crit_c3*crit_s4 + crit_c4*crit_s3;
+    const double crit_c34 = crit_c3*crit_c4 - crit_s3*crit_s4;
+    const double t2 = 9.8100000000000005*m5;
+    const double t3 = 9.8100000000000005*M + t2;
+    const double t5 = (1.0/2.0)*3.14159265358979323846*(1 - si) + atan2(x, -y);
+    const double t6 = Fx*sin(t5) - Fy*cos(t5);
+    const double t7 = t1*(Fz*L4 - L4*t3 - c5x*t2) + t4*(-L4*t6 - c5y*t2);
+    const double t8 = 9.8100000000000005*m4;
+    const double t9 = t3 + t8;
+    const double t10 = crit_c34*(-L3*t6 - c4y*t8) + crit_s34*(Fz*L3 - L3*t9 - c4x*t8) + t7;
+    const double t11 = 9.8100000000000005*m3;
+    out[0] = t10*t10 + t7*t7 + (crit_c3*(-L2*t6 - c3y*t11) + crit_s3*(Fz*L2 + L2*(-t11 - t9) - c3x*t11) + t10)*(crit_c3*(-L2*t6 - c3y*t11) + crit_s3*(Fz*L2 + L2*(-t11 - t9) - c3x*t11) + t10);
+    out[1] = t20;
+}
+
 /* Signed distances [m] of O2, O3, O4 (joints 3-5) from the head's surface, positive inside; h = [a, b, d] (symbolic/clearance.py). */
 void headscan_clearances_eval(const double *q, const double *p, const double *h, double *out) {
     const double d2 = q[1];
@@ -1785,6 +1848,91 @@ void headscan_pose_centres_at(const double *pre, const double *X, double d2, dou
     out[3] = t1;
     out[4] = fabs(L3*pose_s34 + t0);
     out[5] = L3*pose_c34 + t1;
+}
+
+/* headscan_pose_criterion_eval's part that needs the sample alone. */
+void headscan_pose_criterion_fixed(const double *X, const double *F, double d2, double si, double sj, const double *p, double *pre) {
+    const double x = X[0];
+    const double y = X[1];
+    const double z = X[2];
+    const double alpha = X[3];
+    const double Fx = F[0];
+    const double Fy = F[1];
+    const double Fz = F[2];
+    (void)d2;
+    (void)sj;
+    const double L1 = p[0];
+    const double L2 = p[1];
+    const double L3 = p[2];
+    const double L4 = p[3];
+    const double m3 = p[4];
+    const double m4 = p[8];
+    const double m5 = p[12];
+    const double c5x = p[13];
+    const double c5y = p[14];
+    const double M = p[16];
+    const double t0 = alpha*si;
+    const double t4 = cos(t0);
+    const double t14 = -L1 - L4*t4 + z;
+    const double t1 = sin(t0);
+    const double t12 = L2*L2;
+    const double t13 = L3*L3;
+    const double t15 = t14*t14;
+    const double t2 = 9.8100000000000005*m5;
+    const double t3 = 9.8100000000000005*M + t2;
+    const double t5 = (1.0/2.0)*3.14159265358979323846*(1 - si) + atan2(x, -y);
+    const double t6 = Fx*sin(t5) - Fy*cos(t5);
+    const double t7 = t1*(Fz*L4 - L4*t3 - c5x*t2) + t4*(-L4*t6 - c5y*t2);
+    const double t8 = 9.8100000000000005*m4;
+    const double t9 = t3 + t8;
+    const double t11 = 9.8100000000000005*m3;
+    pre[0] = t14;
+    pre[1] = t1;
+    pre[2] = t12;
+    pre[3] = t13;
+    pre[4] = t15;
+    pre[5] = t6;
+    pre[6] = t7;
+    pre[7] = t8;
+    pre[8] = t9;
+    pre[9] = t11;
+    pre[10] = sqrt(x*x + y*y);
+}
+
+/* headscan_pose_criterion_eval from the sample's pre (headscan_pose_criterion_fixed). */
+void headscan_pose_criterion_at(const double *pre, const double *X, const double *F, double d2, double si, double sj, const double *p, double *out) {
+    (void)X;
+    const double Fz = F[2];
+    const double L2 = p[1];
+    const double L3 = p[2];
+    const double L4 = p[3];
+    const double c3x = p[5];
+    const double c3y = p[6];
+    const double c4x = p[9];
+    const double c4y = p[10];
+    const double t16 = -L4*pre[1] - d2 + si*pre[10];
+    const double t17 = t16*t16;
+    const double t18 = -pre[2] - pre[3] + pre[4] + t17;
+    const double t19 = (1.0/2.0)*t18/L2;
+    const double t21 = 1.0/(pre[4] + t17);
+    const double t22 = sj*sqrt(fmax(0, 1 - 1.0/4.0*t18*t18/(pre[2]*pre[3])));
+    const double t23 = L3*t22;
+    const double crit_u3 = t21*(L2*t16 - pre[0]*t23 + t16*t19);
+    const double crit_v3 = t21*(L2*pre[0] + pre[0]*t19 + t16*t23);
+    const double crit_r3 = 1.0/sqrt(crit_u3*crit_u3 + crit_v3*crit_v3);
+    const double crit_s3 = crit_r3*crit_u3;
+    const double crit_c3 = crit_r3*crit_v3;
+    const double crit_u4 = t22;
+    const double t20 = t19/L3;
+    const double crit_v4 = t20;
+    const double crit_r4 = 1.0/sqrt(crit_u4*crit_u4 + crit_v4*crit_v4);
+    const double crit_s4 = crit_r4*crit_u4;
+    const double crit_c4 = crit_r4*crit_v4;
+    const double crit_s34 = crit_c3*crit_s4 + crit_c4*crit_s3;
+    const double crit_c34 = crit_c3*crit_c4 - crit_s3*crit_s4;
+    const double t10 = crit_c34*(-L3*pre[5] - c4y*pre[7]) + crit_s34*(Fz*L3 - L3*pre[8] - c4x*pre[7]) + pre[6];
+    out[0] = t10*t10 + pre[6]*pre[6] + (crit_c3*(-L2*pre[5] - c3y*pre[9]) + crit_s3*(Fz*L2 + L2*(-pre[9] - pre[8]) - c3x*pre[9]) + t10)*(crit_c3*(-L2*pre[5] - c3y*pre[9]) + crit_s3*(Fz*L2 + L2*(-pre[9] - pre[8]) - c3x*pre[9]) + t10);
+    out[1] = t20;
 }
 
 /* headscan_path_residuals_eval's part that needs the sample alone. */

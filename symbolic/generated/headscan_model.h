@@ -58,6 +58,8 @@ void headscan_frame_axes_eval(const double *q, const double *p, double *out);
 void headscan_joint_centres_eval(const double *q, const double *p, double *out);
 /* (r, z) [m] in F0 of O2, O3, O4 at the IGM pose of d2, 3x2 row-major: joint_centres of igm's pose, without its atan2 and sincos (the head clearance rows' own). out: 3x2. */
 void headscan_pose_centres_eval(const double *X, double d2, double si, double sj, const double *p, double *out);
+/* [tau3^2 + tau4^2 + tau5^2 (eq. 24) [N^2 m^2], c4] at the IGM pose of d2: criterion of igm's pose, without its atan2 and sincos (the grid searches' cost). out: 2x1. */
+void headscan_pose_criterion_eval(const double *X, const double *F, double d2, double si, double sj, const double *p, double *out);
 /* Signed distances [m] of O2, O3, O4 (joints 3-5) from the head's surface, positive inside; h = [a, b, d] (symbolic/clearance.py). out: 3x1. */
 void headscan_clearances_eval(const double *q, const double *p, const double *h, double *out);
 /* Per-sample constraint rows at the IGM pose of d2, feasible where <= 0 (symbolic/constraints.py). out: 15x1. */
@@ -89,6 +91,11 @@ void headscan_criterion_at(const double *pre, const double *q, const double *F, 
 void headscan_pose_centres_fixed(const double *X, double d2, double si, double sj, const double *p, double *pre);
 /* headscan_pose_centres_eval from the sample's pre. */
 void headscan_pose_centres_at(const double *pre, const double *X, double d2, double si, double sj, const double *p, double *out);
+#define HEADSCAN_POSE_CRITERION_NFIXED 11
+/* headscan_pose_criterion_eval's part that needs the sample alone, into pre (11); the other inputs are not read. */
+void headscan_pose_criterion_fixed(const double *X, const double *F, double d2, double si, double sj, const double *p, double *pre);
+/* headscan_pose_criterion_eval from the sample's pre. */
+void headscan_pose_criterion_at(const double *pre, const double *X, const double *F, double d2, double si, double sj, const double *p, double *out);
 #define HEADSCAN_PATH_RESIDUALS_NFIXED 35
 /* headscan_path_residuals_eval's part that needs the sample alone, into pre (35); the other inputs are not read. */
 void headscan_path_residuals_fixed(const double *X, const double *F, double d2, double si, double sj, const double *p, const double *b, double *pre);

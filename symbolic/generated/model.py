@@ -929,6 +929,73 @@ def pose_centres(X, d2, si, sj, p, m):
         L3*pose_c34 + t1,
     ]
 
+def pose_criterion(X, F, d2, si, sj, p, m):
+    """[tau3^2 + tau4^2 + tau5^2 (eq. 24) [N^2 m^2], c4] at the IGM pose of d2: criterion of igm's pose, without its atan2 and sincos (the grid searches' cost). Shape 2x1."""
+    x = X[0]
+    y = X[1]
+    z = X[2]
+    alpha = X[3]
+    Fx = F[0]
+    Fy = F[1]
+    Fz = F[2]
+    d2 = d2[0]
+    si = si[0]
+    sj = sj[0]
+    L1 = p[0]
+    L2 = p[1]
+    L3 = p[2]
+    L4 = p[3]
+    m3 = p[4]
+    c3x = p[5]
+    c3y = p[6]
+    m4 = p[8]
+    c4x = p[9]
+    c4y = p[10]
+    m5 = p[12]
+    c5x = p[13]
+    c5y = p[14]
+    M = p[16]
+    t0 = alpha*si
+    t4 = m.cos(t0)
+    t14 = -L1 - L4*t4 + z
+    t1 = m.sin(t0)
+    t16 = -L4*t1 - d2 + si*m.sqrt(x**2 + y**2)
+    t12 = L2**2
+    t13 = L3**2
+    t15 = t14**2
+    t17 = t16**2
+    t18 = -t12 - t13 + t15 + t17
+    t19 = (1/2)*t18/L2
+    t21 = 1/(t15 + t17)
+    t22 = sj*m.sqrt(m.fmax(0, 1 - 1/4*t18**2/(t12*t13)))
+    t23 = L3*t22
+    crit_u3 = t21*(L2*t16 - t14*t23 + t16*t19)
+    crit_v3 = t21*(L2*t14 + t14*t19 + t16*t23)
+    crit_r3 = 1/m.sqrt(crit_u3**2 + crit_v3**2)
+    crit_s3 = crit_r3*crit_u3
+    crit_c3 = crit_r3*crit_v3
+    crit_u4 = t22
+    t20 = t19/L3
+    crit_v4 = t20
+    crit_r4 = 1/m.sqrt(crit_u4**2 + crit_v4**2)
+    crit_s4 = crit_r4*crit_u4
+    crit_c4 = crit_r4*crit_v4
+    crit_s34 = crit_c3*crit_s4 + crit_c4*crit_s3
+    crit_c34 = crit_c3*crit_c4 - crit_s3*crit_s4
+    t2 = 9.81*m5
+    t3 = 9.81*M + t2
+    t5 = (1/2)*m.pi*(1 - si) + m.atan2(x, -y)
+    t6 = Fx*m.sin(t5) - Fy*m.cos(t5)
+    t7 = t1*(Fz*L4 - L4*t3 - c5x*t2) + t4*(-L4*t6 - c5y*t2)
+    t8 = 9.81*m4
+    t9 = t3 + t8
+    t10 = crit_c34*(-L3*t6 - c4y*t8) + crit_s34*(Fz*L3 - L3*t9 - c4x*t8) + t7
+    t11 = 9.81*m3
+    return [
+        t10**2 + t7**2 + (crit_c3*(-L2*t6 - c3y*t11) + crit_s3*(Fz*L2 + L2*(-t11 - t9) - c3x*t11) + t10)**2,
+        t20,
+    ]
+
 def clearances(q, p, h, m):
     """Signed distances [m] of O2, O3, O4 (joints 3-5) from the head's surface, positive inside; h = [a, b, d] (symbolic/clearance.py). Shape 3x1."""
     d2 = q[1]
@@ -1615,4 +1682,4 @@ def probe_axis(q, p, m):
     ]
 
 
-SHAPES = {"dgm": (4, 1), "jacobian": (4, 5), "jacobian_derivative": (4, 5), "igm": (6, 1), "static_torques": (3, 1), "static_torques_recursion": (3, 1), "k_coefficients": (6, 1), "criterion": (1, 1), "criterion_gradient": (5, 1), "pointwise_terms": (29, 1), "inverse_dynamics": (5, 1), "frame_origins": (3, 6), "frame_axes": (3, 6), "joint_centres": (3, 2), "pose_centres": (3, 2), "clearances": (3, 1), "path_residuals": (15, 1), "pose_residuals": (9, 1), "dh_table": (5, 4), "probe_axis": (3, 1)}
+SHAPES = {"dgm": (4, 1), "jacobian": (4, 5), "jacobian_derivative": (4, 5), "igm": (6, 1), "static_torques": (3, 1), "static_torques_recursion": (3, 1), "k_coefficients": (6, 1), "criterion": (1, 1), "criterion_gradient": (5, 1), "pointwise_terms": (29, 1), "inverse_dynamics": (5, 1), "frame_origins": (3, 6), "frame_axes": (3, 6), "joint_centres": (3, 2), "pose_centres": (3, 2), "pose_criterion": (2, 1), "clearances": (3, 1), "path_residuals": (15, 1), "pose_residuals": (9, 1), "dh_table": (5, 4), "probe_axis": (3, 1)}

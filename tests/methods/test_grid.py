@@ -611,3 +611,38 @@ def _poses_and_torques_against_numpy(scenario, rng, branch) -> None:
     got_q, _ = poses(X, d2, branch, p)                    # the dispatch to C
     np.testing.assert_array_equal(got_q, Q)
     np.testing.assert_array_equal(torques(Q, F, p), cgrid.torques(Q, F, p))
+
+
+@settings(max_examples=20, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), branch=st.sampled_from(BRANCHES),
+       threads=st.sampled_from(["1", "2"]))
+def test_draws_in_c_are_the_generated_numpy(scenario, seed, branch, threads):
+    """cgrid.draws (the perturbation's m values of d2 per sample, the sample's fixed parts
+    once) against the generated igm and criterion in NumPy at every draw, reachable or not,
+    NaN where NumPy has NaN, on one thread and two."""
+    rng = np.random.default_rng(seed)
+    n, m = int(rng.integers(0, 400)), int(rng.integers(0, 40))
+    p = scenario.robot.params() * rng.uniform(0.9, 1.1, scenario.robot.params().size)
+    X = np.stack([rng.uniform(-1.5, 1.5, n), rng.uniform(-1.5, 1.5, n), rng.uniform(0.5, 2.5, n),
+                  rng.uniform(-4, 4, n)])
+    F = rng.uniform(-30, 30, (3, n))
+    d2 = rng.uniform(-0.5, 2.0, (n, m))
+    d2[rng.random((n, m)) < 0.01] = np.nan
+    signs = branch_signs(branch)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv(parallel.ENV, threads)
+        cost, c4 = cgrid.draws(X, F, d2, signs, p)
+    ref = evaluate("igm", X[:, :, None], d2[None], np.array([signs[0]]), np.array([signs[1]]), p)
+    np.testing.assert_allclose(c4, ref[5], rtol=0, atol=1e-12)
+    want = criterion(ref[:5], F[:, :, None], p)
+    np.testing.assert_allclose(cost, want, rtol=1e-12, atol=1e-9)
+    assert np.array_equal(np.isnan(cost), np.isnan(want))
+
+
+def test_draws_refuse_what_does_not_fit(scenario):
+    """A d2 block that is not one row per sample, or a branch sign that is not +-1."""
+    p, X, F = scenario.robot.params(), np.zeros((4, 3)), np.zeros((3, 3))
+    with pytest.raises(ValueError, match="do not fit"):
+        cgrid.draws(X, F, np.zeros((2, 5)), (1.0, 1.0), p)
+    with pytest.raises(ValueError, match="refused"):
+        cgrid.draws(X, F, np.zeros((3, 5)), (0.5, 1.0), p)

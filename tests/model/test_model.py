@@ -145,3 +145,24 @@ def test_functions_are_finite(scenario, name):
     args = [rng.uniform(-1, 1, f.size1_in(k)) for k in range(f.n_in())]
     args[f.index_in("p")] = scenario.robot.params()
     assert np.all(np.isfinite(np.array(f(*args))))
+
+
+@settings(max_examples=300, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), si=st.sampled_from([-1.0, 1.0]),
+       sj=st.sampled_from([-1.0, 1.0]))
+def test_pose_criterion_is_the_recursions_at_the_igm_pose(scenario, seed, si, sj):
+    """pose_criterion (the grid searches' cost: the IGM's s3, c3, s4, c4 normalised, no atan2)
+    against the sum of squares of the recursion's torques (eq. 21-22, a derivation of its own)
+    at the IGM's pose, and its c4 against igm's, reachable or not (clamped: s4 = 0)."""
+    rng = np.random.default_rng(seed)
+    p = scenario.robot.params().copy()
+    p[:4] *= rng.uniform(0.5, 1.5, 4)
+    p[-1] = rng.uniform(0, 5)
+    X = np.array([rng.uniform(-1.5, 1.5), rng.uniform(-1.5, 1.5), rng.uniform(0.5, 2.5),
+                  rng.uniform(-4, 4)])
+    F, d2 = rng.uniform(-30, 30, 3) * rng.integers(0, 2), rng.uniform(-0.5, 2.0)
+    q = call("igm", X, d2, si, sj, p)
+    tau = call("static_torques_recursion", q[:5], F, p)
+    got = call("pose_criterion", X, F, d2, si, sj, p)
+    np.testing.assert_allclose(got[0], np.sum(tau**2), rtol=1e-12, atol=1e-10)
+    np.testing.assert_allclose(got[1], q[5], rtol=1e-14, atol=1e-15)

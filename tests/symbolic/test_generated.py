@@ -111,7 +111,8 @@ def test_c_pointwise_step_is_eq26(lib, scenario):
 
 #: The split functions' signatures after pre: for each input, "v" a vector, "s" a scalar.
 SPLIT_INPUTS = {"igm": "vsssv", "criterion": "vvv", "static_torques": "vvv",
-                "path_residuals": "vvsssvv", "pose_centres": "vsssv"}
+                "path_residuals": "vvsssvv", "pose_centres": "vsssv",
+                "pose_criterion": "vvsssv"}
 
 
 def _nfixed(name: str) -> int:
@@ -135,6 +136,8 @@ def _split_inputs(name: str, scenario, rng) -> tuple[list, list]:
     d2, si, sj = rng.uniform(-0.5, 1.8), rng.choice([-1.0, 1.0]), rng.choice([-1.0, 1.0])
     if name in ("igm", "pose_centres"):
         return [X, d2, si, sj, p], [X, np.nan, si, sj, p]
+    if name == "pose_criterion":
+        return [X, F, d2, si, sj, p], [X, F, np.nan, si, sj, p]
     if name in ("criterion", "static_torques"):
         q = rng.uniform(-3, 3, 5)
         blind = q.copy()

@@ -21,18 +21,20 @@
 
 /* One sample on one branch, with what decides its validity (SampleConstraints.valid), and the
  * parts of the model that need the sample alone, computed once per sample (the generated
- * headscan_*_fixed; symbolic/codegen.py SAMPLE_FIXED): a grid point then costs two atan2 and
- * three sincos, not three and five, and a reach test no libm call at all. The compiler did not
- * hoist them itself (libm calls under a condition stay in the loop). */
+ * headscan_*_fixed; symbolic/codegen.py SAMPLE_FIXED): the criterion at a grid point
+ * (headscan_pose_criterion_at) then costs three square roots and no atan2 or sincos, the pose
+ * two atan2, and a reach test no libm call at all. The compiler did not hoist them itself (libm
+ * calls under a condition stay in the loop). */
 typedef struct {
     double X[4], F[3], p[HEADSCAN_NPARAM], b[HEADSCAN_NBOUND];
     double si, sj, lo, hi;
     int rows[HEADSCAN_NRESIDUAL]; /* 1 where the row is in a group */
     int path;              /* 1: rows of path_residuals, 0: of pose_residuals at the pose
                             * (the caller flags none of the rows beyond those) */
+    int reach_only;        /* no row but the reach row counts: reachable() decides validity */
     const double *ratings; /* NULL: the criterion; else max_i |tau_i| / ratings[i] */
     /* The generated functions' parts that need the sample alone (headscan_*_fixed). */
-    double igm[HEADSCAN_IGM_NFIXED], criterion[HEADSCAN_CRITERION_NFIXED];
+    double igm[HEADSCAN_IGM_NFIXED], criterion[HEADSCAN_POSE_CRITERION_NFIXED];
     double torques[HEADSCAN_STATIC_TORQUES_NFIXED], residuals[HEADSCAN_PATH_RESIDUALS_NFIXED];
     double centres[HEADSCAN_POSE_CENTRES_NFIXED]; /* the certificate's (clear) */
     /* clear: the head-clearance rows count, decided first by their certificate
@@ -60,13 +62,18 @@ static int reachable(const Sample *s, double d2) {
     return d2 >= s->lo && d2 <= s->hi && (!s->rows[0] || reach_row(s, d2) <= 0.0); /* NaN: 0 */
 }
 
-/* The criterion (or the largest torque over its rating) at the pose q, valid or not. */
-static double pose_cost(const Sample *s, const double *q) {
-    double tau[3], c;
+/* The criterion at the IGM pose of d2 (pose_criterion, which needs no pose), or the largest
+ * torque over its rating at that pose q (NULL: made here), valid or not. */
+static double pose_cost(const Sample *s, double d2, const double *q) {
+    double tau[3], c, out[2], pose[6];
     int k;
     if (!s->ratings) {
-        headscan_criterion_at(s->criterion, q, s->F, s->p, &c);
-        return c;
+        headscan_pose_criterion_at(s->criterion, s->X, s->F, d2, s->si, s->sj, s->p, out);
+        return out[0];
+    }
+    if (!q) {
+        headscan_igm_at(s->igm, s->X, d2, s->si, s->sj, s->p, pose);
+        q = pose;
     }
     headscan_static_torques_at(s->torques, q, s->F, s->p, tau);
     c = fabs(tau[0] / s->ratings[0]);
@@ -119,18 +126,15 @@ static int valid_at(const Sample *s, double d2) {
     return valid(s, d2, q);
 }
 
-/* optimum.cost at a reachable d2: pose_cost where d2 is valid, +inf elsewhere. The rows of
- * path_residuals need no pose (it makes its own), so there the pose is made where d2 is valid
- * alone: with the clearance and ratings 60 % of the DP's grid points are not. */
+/* optimum.cost at a reachable d2: pose_cost where d2 is valid, +inf elsewhere. Neither the rows
+ * of path_residuals nor the criterion need the pose (each makes its own), so it is made where
+ * the pose rows count alone; with reach alone counting, reachable() has decided. */
 static double reachable_cost(const Sample *s, double d2) {
     double q[6];
-    if (s->path) {
-        if (!valid(s, d2, NULL)) return INFINITY;
-        headscan_igm_at(s->igm, s->X, d2, s->si, s->sj, s->p, q);
-        return pose_cost(s, q);
-    }
+    if (s->reach_only) return pose_cost(s, d2, NULL);
+    if (s->path) return valid(s, d2, NULL) ? pose_cost(s, d2, NULL) : INFINITY;
     headscan_igm_at(s->igm, s->X, d2, s->si, s->sj, s->p, q);
-    return valid(s, d2, q) ? pose_cost(s, q) : INFINITY;
+    return valid(s, d2, q) ? pose_cost(s, d2, q) : INFINITY;
 }
 
 /* optimum.cost at one d2: +inf where d2 is not valid. */
@@ -176,12 +180,10 @@ static void pick_first(Candidate *cand, int n) {
  * rows beyond reach (the clearances above all) are evaluated where they can decide the
  * minimum, not at every point. cand: scratch of grid Candidates. */
 static int argmin(const Sample *s, const double *g, int grid, Candidate *cand, double *best) {
-    double q[6];
     int k, n = 0;
     for (k = 0; k < grid; ++k) {
         if (!reachable(s, g[k])) continue;
-        headscan_igm_at(s->igm, s->X, g[k], s->si, s->sj, s->p, q);
-        cand[n].c = pose_cost(s, q);
+        cand[n].c = pose_cost(s, g[k], NULL);
         cand[n++].k = k;
     }
     for (k = 0; k < n; ++k) {
@@ -189,7 +191,7 @@ static int argmin(const Sample *s, const double *g, int grid, Candidate *cand, d
             pick_first(cand + k, n - k);
         else if (k == ARGMIN_PICKS)
             qsort(cand + k, (size_t)(n - k), sizeof *cand, candidate_order);
-        if (valid_at(s, g[cand[k].k])) {
+        if (s->reach_only || valid_at(s, g[cand[k].k])) {
             *best = cand[k].c;
             return cand[k].k;
         }
@@ -271,6 +273,8 @@ static int sample_setup(Sample *smp, double si, double sj, const double *p, cons
     smp->lo = lo;
     smp->hi = hi;
     smp->path = path != 0;
+    smp->reach_only = !smp->path;
+    for (k = 1; k < HEADSCAN_NRESIDUAL; ++k) smp->reach_only &= !smp->rows[k];
     smp->ratings = ratings;
     smp->clear = 0;
     for (k = HEADSCAN_ROWS_HEAD_CLEARANCE; k < HEADSCAN_NRESIDUAL; ++k)
@@ -289,11 +293,12 @@ static int sample_at(Sample *smp, const double *X, const double *F, int s) {
     memcpy(smp->X, X + 4 * at, sizeof smp->X);
     memcpy(smp->F, F + 3 * at, sizeof smp->F);
     headscan_igm_fixed(smp->X, smp->lo, smp->si, smp->sj, smp->p, smp->igm);
-    headscan_igm_at(smp->igm, smp->X, smp->lo, smp->si, smp->sj, smp->p, q);
-    if (smp->ratings) /* pose_cost reads the one it needs */
+    if (smp->ratings) { /* pose_cost reads the one it needs */
+        headscan_igm_at(smp->igm, smp->X, smp->lo, smp->si, smp->sj, smp->p, q);
         headscan_static_torques_fixed(q, smp->F, smp->p, smp->torques);
-    else
-        headscan_criterion_fixed(q, smp->F, smp->p, smp->criterion);
+    } else
+        headscan_pose_criterion_fixed(smp->X, smp->F, smp->lo, smp->si, smp->sj, smp->p,
+                                      smp->criterion);
     if (smp->path)
         headscan_path_residuals_fixed(smp->X, smp->F, smp->lo, smp->si, smp->sj, smp->p, smp->b,
                                       smp->residuals);
@@ -486,6 +491,30 @@ int headscan_grid_torques(int n, const double *Q, int ldq, const double *F, int 
         for (k = 0; k < 3; ++k) f[k] = F[(size_t)k * (size_t)ldf + (size_t)s];
         headscan_static_torques_eval(q, f, p, t);
         for (k = 0; k < 3; ++k) tau[(size_t)k * (size_t)ldt + (size_t)s] = t[k];
+    }
+    return 0;
+}
+
+/* The criterion at m values of d2 per sample, reachable or not (the report's perturbation,
+ * eq. 28): for samples s < n (X n x 4, F n x 3, row-major) on the branch (si, sj), d2 (n x m,
+ * row-major), cost[s * m + k] the criterion at the IGM pose of d2[s * m + k] and c4 likewise
+ * (headscan_pose_criterion_eval's, its part that needs the sample alone computed once per
+ * sample). Returns 0, or -1 for a bad argument (nothing written). */
+int headscan_grid_draws(int n, int m, const double *X, const double *F, double si, double sj,
+                        const double *p, const double *d2, double *cost, double *c4) {
+    double pre[HEADSCAN_POSE_CRITERION_NFIXED], out[2];
+    int s, k;
+    if (n < 0 || m < 0 || (n > 0 && m > 0 && (!X || !F || !d2 || !cost || !c4)) || !p ||
+        (si != 1.0 && si != -1.0) || (sj != 1.0 && sj != -1.0))
+        return -1;
+    for (s = 0; s < n && m > 0; ++s) {
+        const size_t at = (size_t)s, row = at * (size_t)m;
+        headscan_pose_criterion_fixed(X + 4 * at, F + 3 * at, d2[row], si, sj, p, pre);
+        for (k = 0; k < m; ++k) {
+            headscan_pose_criterion_at(pre, X + 4 * at, F + 3 * at, d2[row + k], si, sj, p, out);
+            cost[row + k] = out[0];
+            c4[row + k] = out[1];
+        }
     }
     return 0;
 }
