@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import io
+import threading
 import zlib
+from collections.abc import Callable
 from pathlib import Path
 from types import ModuleType
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -32,6 +34,46 @@ def pyplot() -> ModuleType:
     return matplotlib.pyplot
 
 
+#: The figures drawn in this thread, by layout, each with its axes, kept for the next figure of
+#: the same layout (matplotlib is not thread-safe, so a thread reuses its own alone): making the
+#: axes and their ticks was two fifths of a torque figure's time. A reused figure gives the
+#: pixels of a new one (tests/outputs/test_figures.py).
+_KEPT = threading.local()
+
+
+def layout(key: tuple, make: Callable[[], tuple[plt.Figure, Any]]) -> tuple[plt.Figure, Any]:
+    """make()'s (figure, axes), or those of the last figure of layout ``key`` in this thread,
+    emptied: every artist, legend, title and label removed, autoscaling on again."""
+    kept = getattr(_KEPT, "figures", None)
+    if kept is None:
+        kept = _KEPT.figures = {}
+    if key not in kept:
+        kept[key] = make()
+        return kept[key]
+    fig, axes = kept[key]
+    for ax in fig.axes:
+        for artist in (*ax.lines, *ax.collections, *ax.patches, *ax.texts, *ax.images):
+            artist.remove()
+        ax.containers.clear()
+        if ax.get_legend() is not None:
+            ax.get_legend().remove()
+        ax.set_title("")
+        ax.set_xlabel("")
+        ax.set_ylabel("")
+        ax.relim()
+        ax.set_autoscale_on(True)
+    if fig.get_suptitle():
+        fig.suptitle("")
+    return fig, axes
+
+
+def drop_kept() -> None:
+    """Forget this thread's kept figures (layout): the next of each layout is made new."""
+    for fig, _ in getattr(_KEPT, "figures", {}).values():
+        pyplot().close(fig)
+    _KEPT.figures = {}
+
+
 def case_label(scenario: Scenario) -> str:
     """'no load' or 'payload 3 kg': the load case in titles and summaries."""
     m = scenario.robot.payload_mass
@@ -47,7 +89,8 @@ def shade_contact(ax: plt.Axes, traj: Trajectory) -> None:
 
 
 def _torque_axes(title: str, rows: int = 4) -> tuple[plt.Figure, np.ndarray]:
-    fig, axes = pyplot().subplots(rows, 1, figsize=(11, 2.1 * rows + 0.6), sharex=True)
+    fig, axes = layout(("torques", rows), lambda: pyplot().subplots(
+        rows, 1, figsize=(11, 2.1 * rows + 0.6), sharex=True))
     fig.suptitle(title)
     return fig, axes
 
@@ -100,10 +143,15 @@ def fixed_layout(fig: plt.Figure, legend_below: bool = False, columns: int = 1) 
 
 
 def _save(fig: plt.Figure, path: Path, legend_below: bool = False) -> Path:
+    """fig into the PNG file path, kept (layout) for the next figure of its layout."""
     fixed_layout(fig, legend_below)
     write_png(fig, path, DPI)
-    pyplot().close(fig)
     return path
+
+
+def _single(size: tuple[float, float] = (11, 4.2)) -> tuple[plt.Figure, plt.Axes]:
+    """A figure of one axes of ``size`` [in] (layout)."""
+    return layout(("single", size), lambda: pyplot().subplots(figsize=size))
 
 
 def write_png(fig: plt.Figure, path: Path | str, dpi: float) -> None:
@@ -133,7 +181,7 @@ def write_png(fig: plt.Figure, path: Path | str, dpi: float) -> None:
 def fig09_perturbation(traj: Trajectory, criterion: np.ndarray, perturbed: np.ndarray,
                        case: str, beaten: int, path: Path, stride: int = 10) -> Path:
     """Criterion of the optimum and of the perturbed d2 (eq. 28) over time."""
-    fig, ax = pyplot().subplots(figsize=(11, 4.2))
+    fig, ax = _single()
     shade_contact(ax, traj)
     k = np.arange(0, traj.samples, stride)
     tt = np.repeat(traj.t[k], perturbed.shape[1])
@@ -168,8 +216,8 @@ def fig_torques(traj: Trajectory, curves: dict[str, np.ndarray], title: str, pat
 def fig_d2(traj: Trajectory, sols: dict[str, np.ndarray], scenario: Scenario, title: str,
            path: Path) -> Path:
     """d2(t) of several methods with the stroke drawn, and d2's speed against its limit."""
-    fig, (ax, av) = pyplot().subplots(2, 1, figsize=(11, 6.2), sharex=True,
-                                      gridspec_kw={"height_ratios": [2, 1]})
+    fig, (ax, av) = layout(("d2",), lambda: pyplot().subplots(
+        2, 1, figsize=(11, 6.2), sharex=True, gridspec_kw={"height_ratios": [2, 1]}))
     for a in (ax, av):
         shade_contact(a, traj)
     lo, hi = scenario.limits.d2
@@ -211,7 +259,7 @@ def fig12_static_vs_dynamic(traj: Trajectory, static: np.ndarray, dynamic: np.nd
 def fig_criterion(traj: Trajectory, curves: dict[str, np.ndarray], title: str, path: Path
                   ) -> Path:
     """tau3² + tau4² + tau5² over time for several methods."""
-    fig, ax = pyplot().subplots(figsize=(11, 4.2))
+    fig, ax = _single()
     shade_contact(ax, traj)
     for name, c in curves.items():
         color, ls = STYLE.get(name, ("C4", "-"))
@@ -228,7 +276,7 @@ def fig_clearance(traj: Trajectory, curves: dict[str, np.ndarray], limit: float 
                   title: str, path: Path) -> Path:
     """The smallest clearance of joints 3-5 from the head over time, per method, with the limit
     (negative: a joint outside the head)."""
-    fig, ax = pyplot().subplots(figsize=(11, 4.2))
+    fig, ax = _single()
     shade_contact(ax, traj)
     for name, c in curves.items():
         color, ls = STYLE.get(name, ("C4", "-"))
@@ -247,7 +295,7 @@ def fig_clearance(traj: Trajectory, curves: dict[str, np.ndarray], limit: float 
 def fig_peak_torques(peaks: dict[str, np.ndarray], ratings: np.ndarray | None, title: str,
                      path: Path) -> Path:
     """max |tau_i| over the trajectory per joint and method, beside the ratings where given."""
-    fig, ax = pyplot().subplots(figsize=(8, 4.2))
+    fig, ax = _single((8, 4.2))
     width = 0.8 / max(len(peaks), 1)
     x = np.arange(3)
     for n, (name, peak) in enumerate(peaks.items()):
