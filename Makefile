@@ -13,7 +13,11 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[dev]'
 	touch $(STAMP)
 
+# The package's bytecode, as a non-editable install writes it: an editable one is compiled on
+# first import, and not at all where PYTHONDONTWRITEBYTECODE is set (then at every start, 0.15 s
+# of each command's). compileall rewrites only what changed since.
 setup: $(STAMP)
+	$(BIN)/python -m compileall -q ocp symbolic
 
 # The main job: plan the inspection, solve it three ways, validate, write out/.
 run: setup
