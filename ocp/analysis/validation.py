@@ -35,8 +35,8 @@ def perturbation(traj: Trajectory, sol: Solution, scenario: Scenario, draws: int
     rng = np.random.default_rng(seed)
     p = scenario.robot.params()
     d2p = sol.d2[:, None] + spread * (rng.random((traj.samples, draws)) - 0.5)
-    # The default scenario's 937,200 draws in C, the sample's fixed parts once: 0.29 s of
-    # NumPy before, in chunks of 256 samples.
+    # In C, the criterion at the IGM pose without atan2 or sincos, the sample's part once for
+    # its 100 draws: the default scenario's 937,200 took 0.17-0.25 s of CPU in NumPy, 0.06-0.08.
     cost, c4 = cgrid.draws(traj.X, traj.F, d2p, branch_signs(sol.branch), p)
     reach = np.abs(c4) <= 1
     cost[~reach] = np.inf

@@ -224,7 +224,8 @@ def draws(X: np.ndarray, F: np.ndarray, d2: np.ndarray, signs: tuple[float, floa
           p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """headscan_grid_draws: the criterion [N^2 m^2] and c4, each (N, m), at m values of d2 per
     sample (d2 (N, m)) of X (4, N), F (3, N) on the branch of ``signs``, reachable or not, in
-    parallel.map_chunks' chunks (the IGM's and the criterion's generated expressions)."""
+    parallel.map_chunks' chunks (the generated pose_criterion: the criterion of the IGM's pose to
+    rounding, tests/methods/test_grid.py)."""
     d2, p = np.ascontiguousarray(d2, float), np.ascontiguousarray(p, float)
     n, m = d2.shape if d2.ndim == 2 else (-1, -1)
     if np.shape(X) != (4, n) or np.shape(F) != (3, n) or p.size != len(PARAM_NAMES):
