@@ -6,6 +6,7 @@ few samples, keeps the NumPy search."""
 from __future__ import annotations
 
 import ctypes
+from collections.abc import Callable
 from functools import cache
 from pathlib import Path
 
@@ -189,9 +190,15 @@ def path_residuals(X: np.ndarray, F: np.ndarray, signs: tuple[float, float], p: 
             s.stop - s.start, clib.ptr(X[s]), clib.ptr(F[s]), signs[0], signs[1], clib.ptr(p),
             clib.ptr(b), clib.ptr(d2[s]), clib.ptr(out[s]))
 
-    if any(parallel.map_chunks(chunk, n)):
-        raise ValueError(f"headscan_grid_path_residuals refused its arguments (signs {signs})")
+    _in_chunks(chunk, n, f"headscan_grid_path_residuals refused its arguments (signs {signs})")
     return out.T
+
+
+def _in_chunks(chunk: Callable[[slice], int], n: int, refused: str, cost: float = 1.0) -> None:
+    """chunk on parallel.map_chunks' chunks of n samples (``cost`` each); ValueError(refused)
+    if a C call returned non-zero (it refused its arguments)."""
+    if any(parallel.map_chunks(chunk, n, cost)):
+        raise ValueError(refused)
 
 
 def _column(a: np.ndarray, s: int) -> ctypes._Pointer:
@@ -215,8 +222,7 @@ def poses(X: np.ndarray, d2: np.ndarray, signs: tuple[float, float], p: np.ndarr
             s.stop - s.start, _column(X, s.start), n, clib.ptr(d2[s]), signs[0], signs[1],
             clib.ptr(p), _column(Q, s.start), n, clib.ptr(c4[s]))
 
-    if any(parallel.map_chunks(chunk, n)):
-        raise ValueError(f"headscan_grid_poses refused its arguments (signs {signs})")
+    _in_chunks(chunk, n, f"headscan_grid_poses refused its arguments (signs {signs})")
     return Q, c4
 
 
@@ -239,8 +245,7 @@ def draws(X: np.ndarray, F: np.ndarray, d2: np.ndarray, signs: tuple[float, floa
             s.stop - s.start, m, clib.ptr(Xs[s]), clib.ptr(Fs[s]), signs[0], signs[1],
             clib.ptr(p), clib.ptr(d2[s]), clib.ptr(cost[s]), clib.ptr(c4[s]))
 
-    if any(parallel.map_chunks(chunk, n, cost=m)):
-        raise ValueError(f"headscan_grid_draws refused its arguments (signs {signs})")
+    _in_chunks(chunk, n, f"headscan_grid_draws refused its arguments (signs {signs})", cost=m)
     return cost, c4
 
 
@@ -259,8 +264,7 @@ def torques(Q: np.ndarray, F: np.ndarray, p: np.ndarray) -> np.ndarray:
             s.stop - s.start, _column(Q, s.start), n, _column(F, s.start), n, clib.ptr(p),
             _column(tau, s.start), n)
 
-    if any(parallel.map_chunks(chunk, n)):
-        raise ValueError("headscan_grid_torques refused its arguments")
+    _in_chunks(chunk, n, "headscan_grid_torques refused its arguments")
     return tau
 
 
@@ -285,7 +289,6 @@ def check_residuals(X: np.ndarray, F: np.ndarray, signs: tuple[float, float], p:
             clib.ptr(b), clib.ptr(d2[s]), None if Q is None else _column(Q, s.start), n,
             float(tol), _column(out, s.start), n)
 
-    if any(parallel.map_chunks(chunk, n)):
-        raise ValueError(f"headscan_grid_check_residuals refused its arguments (signs {signs}, "
-                         f"tol {tol})")
+    _in_chunks(chunk, n, f"headscan_grid_check_residuals refused its arguments (signs {signs}, "
+               f"tol {tol})")
     return out
