@@ -90,8 +90,9 @@ def build(extra_flags: tuple[str, ...] = (), sources: Files = SOURCES, headers: 
 _D = ctypes.POINTER(ctypes.c_double)
 _I = ctypes.POINTER(ctypes.c_int)
 _INT, _DBL = ctypes.c_int, ctypes.c_double
-#: headscan_ocp_ipm_solve's evaluate: (x, f, g, H) -> 0, or nonzero to stop the solve.
-_IPM_EVALUATE = ctypes.CFUNCTYPE(_INT, _D, _D, _D, _D)
+_P = ctypes.c_void_p
+#: headscan_ocp_ipm_solve's evaluate: (ctx, x, f, g, H) -> 0, or nonzero to stop the solve.
+_IPM_EVALUATE = ctypes.CFUNCTYPE(_INT, _P, _D, _D, _D, _D)
 #: Every public function of headscan.h returns an int status (0: success, see the header).
 _SIGNATURES = {
     "headscan_dgm": (_INT, [_D, _D, _D]),
@@ -167,11 +168,10 @@ def ocp_stage_batch() -> ctypes.CDLL:
 _OCP_SIGNATURES = {
     "headscan_ocp_dp_path": (_INT, [_INT, _INT, _D, _INT, _INT, _D, _I, _I]),
     "headscan_ocp_spline": (
-        _INT, [_INT, _INT, _D, _I, _D, _D, _I, _D, _INT, _D, _D, _D, _DBL, _DBL, _D, _D, _D, _D,
-               _D, _D]),
+        _INT, [_INT, _INT, _D, _I, _D, _D, _INT, _D, _D, _D, _DBL, _DBL, _D, _D, _D, _D, _D, _D]),
     "headscan_ocp_spline_chunks": (
-        _INT, [_INT, _INT, _I, _INT, _INT, _D, _I, _D, _D, _I, _D, _INT, _D, _D, _D, _DBL, _DBL, _D,
-               _D, _D, _D, _D, _D]),
+        _INT, [_INT, _INT, _I, _INT, _INT, _D, _I, _D, _D, _INT, _D, _D, _D, _DBL, _DBL, _D, _D,
+               _D, _D, _D, _D]),
     "headscan_ocp_nfixed": (_INT, []),
     "headscan_ocp_at_samples": (None, [_INT, ctypes.POINTER(_D), ctypes.POINTER(_D)]),
     "headscan_ocp_stage_fixed": (_INT, [_INT, _D, _D, _D, _DBL, _DBL, _D]),
@@ -188,7 +188,18 @@ _OCP_SIGNATURES = {
     "headscan_ocp_ipm_lanes": (_INT, [_INT]),
     "headscan_ocp_ipm_nopt": (_INT, []),
     "headscan_ocp_ipm_solve": (_INT, [_INT, _INT, _INT, _I, _D, _INT, _I, _D, _D, _D,
-                                      _IPM_EVALUATE, _D, _D, _D, _D, _D, _D, _D, _D]),
+                                      _P, _P, _D, _D, _D, _D, _D, _D, _D, _D]),
+    "headscan_ocp_spline_nlp_size": (_INT, []),
+    "headscan_ocp_spline_nlp_init": (
+        _INT, [_P, _INT, _INT, _INT, _I, _INT, _I, _D, _D, _INT, _D, _D, _D, _DBL, _DBL, _D, _D,
+               _DBL, _DBL, _DBL, _D, _D, _D, _D]),
+    "headscan_ocp_spline_nlp_set": (None, [_P, _INT, _I, _INT, _D, _DBL]),
+    "headscan_ocp_spline_nlp_eval": (_INT, [_P, _D, _D, _D, _D]),
+    "headscan_ocp_spline_nlp_count": (None, [_P, _D]),
+    "headscan_ocp_band_model_size": (_INT, []),
+    "headscan_ocp_band_model_init": (_INT, [_P, _INT, _INT, _D, _D, _D, _D, _D]),
+    "headscan_ocp_band_model_eval": (_INT, [_P, _D, _D, _D, _D]),
+    "headscan_ocp_band_model_count": (None, [_P, _D]),
     "headscan_ocp_ipm_dual_residual": (None, [_INT, _INT, _INT, _I, _D, _INT, _I, _D, _D, _D, _D,
                                               _D]),
 }
@@ -288,8 +299,9 @@ def ipm_solve(start: np.ndarray, vals: np.ndarray, row: np.ndarray, sign: np.nda
     (n), A x (R), the sides' s and z (S), f, g (n) and the Hessian band H (n, kd + 1) at x; x,
     Ax, s, z, g and H are overwritten with the last iterate. Rows start (R,) int32, vals
     (R, kd + 1); sides row (S,) int32, sign and bound (S,); opt: the method's settings in
-    headscan_ocp_ipm.c's order. evaluate(x) -> (f, g, H) is called for every trial point; an
-    exception it raises is raised here. Returns (status, f, iterations, seconds spent on the
+    headscan_ocp_ipm.c's order. evaluate(x) -> (f, g, H) is called for every trial point: a
+    Native one in C without Python, any other through a callback (an exception it raises is
+    raised here). Returns (status, f, iterations, seconds spent on the
     band systems)."""
     lib = ocp_stage_batch()
     n, w = H.shape
@@ -314,7 +326,7 @@ def ipm_solve(start: np.ndarray, vals: np.ndarray, row: np.ndarray, sign: np.nda
             views[key] = np.ctypeslib.as_array(pointer, (size,))
         return views[key]
 
-    def call(xp, fp, gp, hp) -> int:
+    def call(_ctx, xp, fp, gp, hp) -> int:
         try:
             ft, gt, Ht = evaluate(view(xp, n).copy())
             if np.shape(gt) != (n,) or np.shape(Ht) != (n, w):
@@ -329,9 +341,16 @@ def ipm_solve(start: np.ndarray, vals: np.ndarray, row: np.ndarray, sign: np.nda
             return 1
 
     stats = np.zeros(2)
+    if isinstance(evaluate, Native):
+        if evaluate.shape != (n, w):
+            raise ValueError(f"the native evaluation is for ({n}, {w}), not {evaluate.shape}")
+        evaluate.prepare()
+        fn, ctx = evaluate.function, evaluate.ctx
+    else:
+        fn, ctx = ctypes.cast(_IPM_EVALUATE(call), _P), None
     rc = lib.headscan_ocp_ipm_solve(
         n, w - 1, R, start.ctypes.data_as(_I), ptr(vals), S, row.ctypes.data_as(_I), ptr(sign),
-        ptr(bound), ptr(opt), _IPM_EVALUATE(call), ptr(x), ptr(Ax), ptr(s), ptr(z),
+        ptr(bound), ptr(opt), fn, ctx, ptr(x), ptr(Ax), ptr(s), ptr(z),
         ctypes.byref(fv), ptr(g), ptr(H), ptr(stats))
     if failure:
         raise failure[0]
@@ -454,18 +473,18 @@ def stage_samples(d2: np.ndarray, X: np.ndarray, F: np.ndarray, p: np.ndarray, s
 
 
 def spline_terms(c: np.ndarray, span: np.ndarray, bw: np.ndarray, w: np.ndarray,
-                 pos: np.ndarray, pv: np.ndarray, nnz: int, X: np.ndarray, F: np.ndarray,
+                 nnz: int, X: np.ndarray, F: np.ndarray,
                  p: np.ndarray, si: float, sj: float, pre: np.ndarray
                  ) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
     """headscan_ocp_spline_chunks: the spline NLP's criterion term at coefficients c, as (f,
     gradient, Hessian nonzeros, the criterion's second d2 derivative per sample): span (n,) int,
-    bw (n, 4), w (n,), pos and pv (n, 10) C-contiguous (ocp.methods.optimal.spline.
+    bw (n, 4), w (n,) C-contiguous, nnz = 4 m (ocp.methods.optimal.spline.
     SplineEvaluator), X (n, 4), F (n, 3), pre = stage_fixed(X, F, p, si, sj). The samples'
     chunks (ocp.base.parallel) run on threads made in C and are summed in chunk order: the same
     bits on one thread as on several, about 0.25 ms an evaluation less than a hand-off to
     Python's pool (1.10 against 1.34 ms at 3 kg on two threads). SplineTerms binds everything
     but c once, for an NLP's many calls."""
-    return SplineTerms(span, bw, w, pos, pv, nnz, X, F, p, si, sj, pre)(c)
+    return SplineTerms(span, bw, w, nnz, X, F, p, si, sj, pre)(c)
 
 
 class SplineTerms:
@@ -473,16 +492,16 @@ class SplineTerms:
     are made here, not at each of an NLP's evaluations (each pointer about 6 us on this
     machine, 15 of them a call, and the scratch, 0.3 MB at 9372 samples, mapped afresh)."""
 
-    def __init__(self, span: np.ndarray, bw: np.ndarray, w: np.ndarray, pos: np.ndarray,
-                 pv: np.ndarray, nnz: int, X: np.ndarray, F: np.ndarray, p: np.ndarray,
+    def __init__(self, span: np.ndarray, bw: np.ndarray, w: np.ndarray, nnz: int,
+                 X: np.ndarray, F: np.ndarray, p: np.ndarray,
                  si: float, sj: float, pre: np.ndarray):
         n = span.size
         check_pre(pre, n)
         self.n, self.nnz = n, nnz
         # the arrays are kept, so that their pointers stay valid
-        self._keep = (span, bw, w, pos, pv, X, F, p, pre)
-        self._args = (span.ctypes.data_as(_I), ptr(bw), ptr(w), pos.ctypes.data_as(_I), ptr(pv),
-                      nnz, ptr(X), ptr(F), ptr(p), si, sj, ptr(pre))
+        self._keep = (span, bw, w, X, F, p, pre)
+        self._args = (span.ctypes.data_as(_I), ptr(bw), ptr(w), nnz, ptr(X), ptr(F), ptr(p), si,
+                      sj, ptr(pre))
         # (m and the chunks' edges it was made for, edges, work, their pointers)
         self._work: tuple[tuple[int, ...], np.ndarray, np.ndarray, ctypes._Pointer,
                           ctypes._Pointer] | None = None
@@ -508,6 +527,121 @@ class SplineTerms:
         if rc:
             raise RuntimeError(f"headscan_ocp_spline_chunks failed with {rc}")
         return f.value, grad, hess, ddc
+
+
+class Native:
+    """An evaluation x -> (f, g (n,), H (n, kd + 1)) in C: a function of headscan_ocp_ipm_solve's
+    evaluate type and its context, which ipm_solve's loop calls without Python (a callback
+    into Python cost about 0.15 ms an evaluation of the spline NLP); callable from Python too,
+    with the same bits. The context and every array it points to are kept here."""
+
+    #: The C functions' names: NAME_size, NAME_init, NAME_eval, NAME_count.
+    NAME = ""
+
+    def __init__(self, n: int, w: int, keep: tuple[object, ...]):
+        lib = ocp_stage_batch()
+        self.shape = (n, w)
+        self._keep = keep
+        size = getattr(lib, f"{self.NAME}_size")()
+        self._ctx = np.zeros(-(-size // 8))   # doubles: the context's alignment
+        self.ctx = ctypes.c_void_p(self._ctx.ctypes.data)
+        self._eval = getattr(lib, f"{self.NAME}_eval")
+        self.function = ctypes.cast(self._eval, _P)
+        self._count = getattr(lib, f"{self.NAME}_count")
+
+    def prepare(self) -> None:
+        """Set what may change between solves (the spline's threads); before each solve."""
+
+    def counts(self) -> tuple[int, float]:
+        """The evaluations made so far and their seconds."""
+        out = np.zeros(2)
+        self._count(self.ctx, ptr(out))
+        return int(out[0]), float(out[1])
+
+    def __call__(self, x: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+        x = np.ascontiguousarray(x, float)
+        n, w = self.shape
+        if x.shape != (n,):
+            raise ValueError(f"x {x.shape} is not ({n},)")
+        self.prepare()
+        f, g, H = ctypes.c_double(), np.empty(n), np.empty((n, w))
+        rc = self._eval(self.ctx, ptr(x), ctypes.byref(f), ptr(g), ptr(H))
+        if rc:
+            raise RuntimeError(f"{self.NAME}_eval failed with {rc}")
+        return f.value, g, H
+
+
+class SplineNLP(Native):
+    """headscan_ocp_spline_nlp: the spline NLP's whole objective (the criterion term of
+    SplineTerms, bound the same way, plus the smoothness term: h2 = h^2, h6 = h / 6, rho,
+    tdiag (m - 2) and g_band (m, 4) of ocp.methods.optimal.spline.SplineEvaluator), times sigma
+    (scaled); ``at`` adds the samples' criterion c''."""
+
+    NAME = "headscan_ocp_spline_nlp"
+
+    def __init__(self, terms: SplineTerms, m: int, h2: float, h6: float, rho: float,
+                 tdiag: np.ndarray, g_band: np.ndarray, sigma: float = 1.0):
+        tdiag, g_band = np.ascontiguousarray(tdiag, float), np.ascontiguousarray(g_band, float)
+        if m < 3 or tdiag.shape != (m - 2,) or g_band.shape != (m, 4) or terms.nnz != 4 * m:
+            raise ValueError(f"tdiag {tdiag.shape}, g_band {g_band.shape} or the Hessian's "
+                             f"{terms.nnz} entries do not fit {m} coefficients")
+        self.terms, self.m, self.sigma = terms, m, sigma
+        self._smooth = (h2, h6, rho, tdiag, g_band)
+        acc, self._ddc = np.empty(2 * (m - 2)), np.empty(terms.n)
+        self._key: bytes | None = None
+        self._last: tuple[float, np.ndarray, np.ndarray, np.ndarray] = (
+            0.0, np.zeros(0), np.zeros(0), np.zeros(0))
+        super().__init__(m, 4, (tdiag, g_band, acc, self._ddc))
+        edges, edges_p, work_p = terms._scratch(m)
+        rc = ocp_stage_batch().headscan_ocp_spline_nlp_init(
+            self.ctx, terms.n, m, edges.size - 1, edges_p, parallel.threads_here(),
+            *terms._args, work_p, h2, h6, rho, ptr(tdiag), ptr(g_band), ptr(acc), ptr(self._ddc))
+        if rc:
+            raise ValueError(f"headscan_ocp_spline_nlp_init refused its arguments ({rc})")
+
+    def __call__(self, x: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+        f, g, H, _ = self.at(x)
+        return f, g.copy(), H.copy()
+
+    def at(self, x: np.ndarray) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+        """f, g, H and the samples' criterion c'' at x, kept for the next call from Python at
+        the same x (IPOPT asks for f, its gradient and the Hessian at one point; the loop's own
+        calls in C neither read nor change what is kept). Read only."""
+        key = np.ascontiguousarray(x, float).tobytes()
+        if key != self._key:
+            f, g, H = super().__call__(x)
+            self._key, self._last = key, (f, g, H, self._ddc.copy())
+        return self._last
+
+    def scaled(self, sigma: float) -> SplineNLP:
+        """The same objective times sigma (its own context and counts)."""
+        return SplineNLP(self.terms, self.m, *self._smooth, sigma=sigma)
+
+    def prepare(self) -> None:
+        edges, edges_p, work_p = self.terms._scratch(self.m)
+        ocp_stage_batch().headscan_ocp_spline_nlp_set(
+            self.ctx, edges.size - 1, edges_p, parallel.threads_here(), work_p, self.sigma)
+
+
+
+class BandModel(Native):
+    """headscan_ocp_band_model: q(x) = g0 (x - x0) + (x - x0) M (x - x0) / 2, M's lower band ab
+    (n, kd + 1): the interior point's model phase (ocp.methods.optimal.interior.model_phase)."""
+
+    NAME = "headscan_ocp_band_model"
+
+    def __init__(self, x0: np.ndarray, g0: np.ndarray, ab: np.ndarray):
+        x0, g0 = np.array(x0, float), np.array(g0, float)
+        ab = np.array(ab, float, order="C")
+        n, w = ab.shape
+        if x0.shape != (n,) or g0.shape != (n,):
+            raise ValueError(f"x0 {x0.shape} and g0 {g0.shape} do not fit the band {ab.shape}")
+        d, Md = np.empty(n), np.empty(n)
+        super().__init__(n, w, (x0, g0, ab, d, Md))
+        rc = ocp_stage_batch().headscan_ocp_band_model_init(self.ctx, n, w - 1, ptr(x0),
+                                                            ptr(g0), ptr(ab), ptr(d), ptr(Md))
+        if rc:
+            raise ValueError(f"headscan_ocp_band_model_init refused its arguments ({rc})")
 
 
 def check_pre(pre: np.ndarray, n: int) -> None:

@@ -625,7 +625,7 @@ def test_convex_model_drops_only_the_negative_curvature(spline_problem):
     for c in (tr.x0(), tr.x0() + 0.2 * rng.standard_normal(ev.m)):
         _, _, H = nlp.evaluate(c)
         M = nlp.convex_model(c)
-        ddc = ev._criterion(c)[3]
+        ddc = ev.curvature(c)
         eig = np.linalg.eigvalsh(interior.dense(M))
         assert eig.min() >= -1e-9 * eig.max()
         expected = H - ev.hmap.band(ev.w * np.minimum(ddc, 0.0)) + ev.hmap.g_band

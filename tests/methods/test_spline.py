@@ -159,7 +159,7 @@ def chunk_by_chunk(ev: SplineEvaluator, c: np.ndarray, edges: list[int]
 
     from ocp.model import clib
 
-    span, bw, w, pos, pv, nnz = ev._c_args
+    span, bw, w, nnz = ev._c_args
     lib = clib.ocp_stage_batch()
     f, grad, hess, ddc = 0.0, np.zeros(c.size), np.zeros(nnz), []
     for a, b in itertools.pairwise(edges):
@@ -168,8 +168,7 @@ def chunk_by_chunk(ev: SplineEvaluator, c: np.ndarray, edges: list[int]
         fk, gk, hk = ctypes.c_double(), np.empty(c.size), np.empty(nnz)
         rc = lib.headscan_ocp_spline(
             b - a, c.size, clib.ptr(c), span[s].ctypes.data_as(clib._I), clib.ptr(bw[s]),
-            clib.ptr(w[s]), pos[s].ctypes.data_as(clib._I), clib.ptr(pv[s]), nnz,
-            clib.ptr(ev.X[s]), clib.ptr(ev.F[s]), clib.ptr(ev.p), ev.si, ev.sj,
+            clib.ptr(w[s]), nnz, clib.ptr(ev.X[s]), clib.ptr(ev.F[s]), clib.ptr(ev.p), ev.si, ev.sj,
             clib.ptr(ev.pre[s]), clib.ptr(terms), clib.ptr(d2), ctypes.byref(fk), clib.ptr(gk),
             clib.ptr(hk))
         assert rc == 0
@@ -314,3 +313,97 @@ def test_the_stage_is_the_criterion_and_its_d2_derivatives(short_scenario, branc
         scale = np.abs(w[reach]).max()
         np.testing.assert_allclose(g[reach], w[reach], rtol=0, atol=1e-12 * scale)
         assert np.all(np.isfinite(g))
+
+
+@settings(max_examples=10, deadline=None)
+@given(st.sampled_from([(1, 1), (1, 2)]), st.integers(0, 2**31), st.sampled_from(["1", "2"]))
+def test_the_criterion_sums_are_numpys_in_the_samples_order(short_scenario, branch, seed,
+                                                            threads):
+    """spline_terms' gradient B^T (w c') and Hessian band (its run of samples on one span in
+    registers) against NumPy's np.add.at of the same terms in the samples' order, on one chunk:
+    bit for bit; its value the stage's w-weighted sum."""
+    from ocp.base import parallel
+    from ocp.model import clib
+
+    traj = plan(short_scenario)
+    ev = SplineEvaluator(statement(traj, short_scenario, branch), 10)
+    c = np.random.default_rng(seed).uniform(0.2, 1.2, ev.m)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(parallel, "edges", lambda n: [0, n])
+        mp.setenv(parallel.ENV, threads)
+        f, grad, hess, ddc = clib.spline_terms(c, *ev._c_args, ev.X, ev.F, ev.p, ev.si, ev.sj,
+                                               ev.pre)
+    val, dc, ddc_ref = clib.stage_samples(ev.d2(c), ev.X, ev.F, ev.p, ev.si, ev.sj, ev.pre)
+    np.testing.assert_array_equal(ddc, ddc_ref)
+    g_ref = np.zeros(ev.m)
+    np.add.at(g_ref, (ev.span[:, None] + np.arange(4)[None, :]).ravel(),
+              (ev.bw.T * (ev.w * dc)[:, None]).ravel())
+    h_ref = np.zeros(4 * ev.m)
+    np.add.at(h_ref, ev.hmap.pos.T.ravel(), (ev.hmap.vals.T * (ev.w * ddc)[:, None]).ravel())
+    np.testing.assert_array_equal(grad, g_ref)
+    np.testing.assert_array_equal(hess, h_ref)
+    assert np.isclose(f, float(ev.w @ val), rtol=1e-13, atol=0)
+
+
+@settings(max_examples=10, deadline=None)
+@given(st.integers(0, 2**31), st.sampled_from([1.0, 0.37, 3e-5]), st.sampled_from(["1", "2"]))
+def test_the_native_objective_is_the_terms_and_the_smoothness(short_scenario, seed, sigma,
+                                                             threads):
+    """clib.SplineNLP (the objective in C, which the interior point's loop calls without
+    Python) against its statement: spline_terms plus _smooth in NumPy, all times sigma; the
+    gradient and the band bit for bit, the value to the smoothness sum's order (1e-14), and
+    the same bits from Python as from the interior point's loop (clib.ipm_solve); its calls
+    counted."""
+    from ocp.base import parallel
+    from ocp.methods.optimal import interior
+    from ocp.model import clib
+
+    traj = plan(short_scenario)
+    prob = statement(traj, short_scenario, (1, 2))
+    ev = SplineEvaluator(prob, 10)
+    c = np.random.default_rng(seed).uniform(0.2, 1.2, ev.m)
+    native = ev.native.scaled(sigma)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv(parallel.ENV, threads)
+        f, g, H = native(c)
+        ft, gt, Ht, _ = clib.spline_terms(c, *ev._c_args, ev.X, ev.F, ev.p, ev.si, ev.sj,
+                                          ev.pre)
+    sv, sg = ev._smooth(c)
+    np.testing.assert_array_equal(g, sigma * (gt + sg))
+    np.testing.assert_array_equal(H, sigma * (Ht + ev.hmap.g_band.ravel()).reshape(ev.m, 4))
+    assert np.isclose(f, sigma * (ft + sv), rtol=1e-14, atol=0)
+    assert native.counts()[0] == 1
+    # the loop's own call at x0: a solve stopped at once (max_iter 0) returns f there
+    nlp = interior.scaled(spline_nlp(prob, ev), sigma)
+    assert isinstance(nlp.evaluate, clib.SplineNLP)
+    out = interior._solve(nlp, c, 1e-8, 1e-9, 1e-3, 0, "mehrotra")
+    assert out.objective == f and out.evaluations == 1
+
+
+def spline_nlp(prob, ev):
+    """The banded NLP of ev with no interval rows."""
+    from ocp.methods.optimal.spline import banded
+
+    empty = np.zeros(0, dtype=int)
+    return banded(prob, ev, empty, (np.zeros(0), np.zeros(0)))
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(4, 40), st.integers(0, 3), st.integers(0, 2**31))
+def test_the_native_band_model_is_the_quadratic(n, kd, seed):
+    """clib.BandModel (the model phase's quadratic in C) against NumPy: g0 + M d with
+    interior.band_times' terms bit for bit, M's band itself, the value g0 d + d M d / 2 to the
+    sums' order."""
+    from ocp.methods.optimal import interior
+    from ocp.model import clib
+
+    rng = np.random.default_rng(seed)
+    ab = rng.standard_normal((n, kd + 1))
+    x0, g0, x = rng.standard_normal(n), rng.standard_normal(n), rng.standard_normal(n)
+    f, g, H = clib.BandModel(x0, g0, ab)(x)
+    d = x - x0
+    Md = interior.band_times(ab, d)
+    np.testing.assert_array_equal(g, g0 + Md)
+    np.testing.assert_array_equal(H, ab)
+    np.testing.assert_allclose(f, g0 @ d + 0.5 * d @ (interior.dense(ab) @ d), rtol=1e-12,
+                               atol=1e-12 * (np.abs(g0 @ d) + np.abs(d) @ np.abs(Md)))

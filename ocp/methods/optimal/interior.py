@@ -225,14 +225,15 @@ def objective_scale(g0: np.ndarray) -> float:
 
 
 def scaled(nlp: BandedNLP, sigma: float) -> BandedNLP:
-    """nlp with f (and its derivatives, and the convex model of its Hessian) times sigma."""
+    """nlp with f (and its derivatives, and the convex model of its Hessian) times sigma (in
+    C where f is: clib.SplineNLP.scaled, the same bits)."""
     ev, model = nlp.evaluate, nlp.convex_model
 
     def evaluate(x: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
         f, g, H = ev(x)
         return sigma * f, sigma * g, sigma * H
 
-    return replace(nlp, evaluate=evaluate,
+    return replace(nlp, evaluate=ev.scaled(sigma) if isinstance(ev, clib.SplineNLP) else evaluate,
                    convex_model=None if model is None else (lambda x: sigma * model(x)))
 
 
@@ -254,13 +255,8 @@ def model_phase(nlp: BandedNLP, x0: np.ndarray, g0: np.ndarray, H0: np.ndarray,
     Hc = np.array(H0, float)
     if not clib.band_factor(Hc.copy()):
         return None
-
-    def model(x: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
-        d = x - x0
-        Hd = band_times(Hc, d)
-        return float(g0 @ d + 0.5 * d @ Hd), g0 + Hd, Hc
-
-    quad = replace(nlp, evaluate=model)
+    # in C (band_times' terms, the sums in order), so that the loop calls no Python
+    quad = replace(nlp, evaluate=clib.BandModel(x0, g0, Hc))
     return _loop()(quad, x0, KAPPA_EPS * mu0, constr_tol, mu0, MODEL_ITER, "mehrotra",
                   mu_floor=mu0)
 
@@ -324,16 +320,34 @@ def _loop() -> Callable[..., Result]:
 
 
 class _Timed:
-    """An Evaluate, its calls counted and timed."""
+    """An Evaluate, its calls counted and timed (a native one's by itself, in C)."""
 
     def __init__(self, evaluate: Evaluate):
-        self.evaluate, self.calls, self.seconds = evaluate, 0, 0.0
+        self.evaluate, self._calls, self._seconds = evaluate, 0, 0.0
+        self.native = isinstance(evaluate, clib.Native)
+        self._base = evaluate.counts() if isinstance(evaluate, clib.Native) else (0, 0.0)
+
+    @property
+    def calls(self) -> int:
+        return self._counts()[0]
+
+    @property
+    def seconds(self) -> float:
+        return self._counts()[1]
+
+    def _counts(self) -> tuple[int, float]:
+        if isinstance(self.evaluate, clib.Native):
+            calls, seconds = self.evaluate.counts()
+            return calls - self._base[0], seconds - self._base[1]
+        return self._calls, self._seconds
 
     def __call__(self, x: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+        if self.native:
+            return self.evaluate(x)
         t = time.perf_counter()
         out = self.evaluate(x)
-        self.seconds += time.perf_counter() - t
-        self.calls += 1
+        self._seconds += time.perf_counter() - t
+        self._calls += 1
         return out
 
 
@@ -375,7 +389,8 @@ def _solve(nlp: BandedNLP, x0: np.ndarray, tol: float, constr_tol: float, mu0: f
                     mu_min(tol) if mu_floor is None else mu_floor, max_iter,
                     strategy == "mehrotra", CORRECTORS, *unscaled], float)
     status, f, it, t_fact = clib.ipm_solve(
-        nlp.start, nlp.vals, row, sign, bound, opt, evaluate, x, Ax, s, z, float(f),
+        nlp.start, nlp.vals, row, sign, bound, opt,
+        evaluate.evaluate if evaluate.native else evaluate, x, Ax, s, z, float(f),
         np.array(g, float, order="C"), np.array(H, float, order="C"))
     return _result(x, STATUSES[status], it, f, evaluate, t_fact, (s, z))
 

@@ -152,10 +152,10 @@ def knot_stride(dt: float, spacing: float) -> int:
 
 
 class SplineEvaluator:
-    """Objective, gradient and Hessian of the spline NLP (module comment above): the criterion
-    term in one C call per distinct c (clib.spline_terms: d2 = B c, the per-sample criterion and
-    its d2 derivatives, B^T (w c') and the band of B^T diag(w c'') B), the smoothness term in
-    NumPy."""
+    """Objective, gradient and Hessian of the spline NLP (module comment above) in one C call
+    per distinct c (clib.SplineNLP, ``native``): the criterion term (d2 = B c, the per-sample
+    criterion and its d2 derivatives, B^T (w c') and the band of B^T diag(w c'') B) and the
+    smoothness term (_smooth's statement)."""
 
     def __init__(self, prob: Problem, stride: int):
         traj = prob.traj
@@ -172,14 +172,9 @@ class SplineEvaluator:
         self.tdiag[[0, -1]] = self.h / 3
         self.hmap = hessian_map(self.span, self.bw, self.m,
                                 2 * self.rho * spline_acceleration_gram(self.m, self.h))
-        # The C call's layout: per sample its span, 4 basis values, 10 Hessian positions.
+        # The C call's layout: per sample its span and 4 basis values; the Hessian's band.
         self._c_args = (np.ascontiguousarray(self.span, dtype=np.intc),
-                        np.ascontiguousarray(self.bw.T), self.w,
-                        np.ascontiguousarray(self.hmap.pos.T, dtype=np.intc),
-                        np.ascontiguousarray(self.hmap.vals.T), 4 * self.m)
-        self._key: bytes | None = None
-        self._cached: tuple[float, np.ndarray, np.ndarray, np.ndarray] = (
-            0.0, np.zeros(0), np.zeros(0), np.zeros(0))
+                        np.ascontiguousarray(self.bw.T), self.w, 4 * self.m)
 
     @cached_property
     def pre(self) -> np.ndarray:
@@ -192,10 +187,19 @@ class SplineEvaluator:
         return clib.SplineTerms(*self._c_args, self.X, self.F, self.p, self.si, self.sj,
                                 self.pre)
 
+    @cached_property
+    def native(self) -> clib.SplineNLP:
+        """The whole objective in C (clib.SplineNLP: the criterion term and _smooth's), which
+        the interior point's loop calls without Python."""
+        return clib.SplineNLP(self.terms, self.m, self.h**2, self.h / 6, self.rho, self.tdiag,
+                              self.hmap.g_band)
+
     def d2(self, c: np.ndarray) -> np.ndarray:
         return sum(self.bw[a] * c[self.span + a] for a in range(4))
 
     def _smooth(self, c: np.ndarray) -> tuple[float, np.ndarray]:
+        """The smoothness term and its gradient in NumPy (the native one's statement, and the
+        peak transcription's term)."""
         acc = (c[:-2] - 2 * c[1:-1] + c[2:]) / self.h**2
         Ta = self.tdiag * acc
         Ta[:-1] += self.h / 6 * acc[1:]
@@ -207,45 +211,33 @@ class SplineEvaluator:
         grad[2:] += g
         return float(self.rho * acc @ Ta), grad
 
-    def _criterion(self, c: np.ndarray) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
-        """The criterion term's value, gradient and Hessian band (flat) at c, from one
-        C call per distinct c: IPOPT asks for f, its gradient and the Hessian at the same
-        point."""
-        key = c.tobytes()
-        if key != self._key:
-            self._key = key
-            self._cached = self.terms(c)
-        return self._cached
-
     def f(self, c: np.ndarray) -> float:
-        return self.f_grad(c)[0]
+        return self.native.at(c)[0]
 
     def f_grad(self, c: np.ndarray) -> tuple[float, np.ndarray]:
-        f, grad, _, _ = self._criterion(c)
-        sv, sg = self._smooth(c)
-        return f + sv, grad + sg
+        f, grad, _, _ = self.native.at(c)
+        return f, grad.copy()
 
     @property
     def S(self) -> ca.Sparsity:
         return self.hmap.S
 
-    def _hessian_band(self, c: np.ndarray) -> np.ndarray:
-        """The Hessian's lower band at c, flat (m * 4): the criterion's and the smoothness's."""
-        return self._criterion(c)[2] + self.hmap.g_band.ravel()
-
     def hessian_nonzeros(self, c: np.ndarray, lam_f: float) -> np.ndarray:
         """lam_f times the Hessian's nonzeros in S's order (IPOPT's)."""
-        return lam_f * self._hessian_band(c)[self.hmap.s_index]
+        return lam_f * self.native.at(c)[2].ravel()[self.hmap.s_index]
 
     def banded(self, c: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
         """f, its gradient and the lower band (m, 4) of its Hessian (interior.Evaluate)."""
-        f, grad = self.f_grad(c)
-        return f, grad, self._hessian_band(c).reshape(self.m, 4)
+        return self.native(c)
+
+    def curvature(self, c: np.ndarray) -> np.ndarray:
+        """The criterion's second d2 derivative per sample at c."""
+        return self.native.at(c)[3]
 
     def convex_hessian(self, c: np.ndarray) -> np.ndarray:
         """The band of B^T diag(w max(c'', 0)) B + 2 G: the Hessian with each sample's
         negative curvature dropped, positive semidefinite (interior.BandedNLP.convex_model)."""
-        return self.hmap.band(self.w * np.maximum(self._criterion(c)[3], 0.0))
+        return self.hmap.band(self.w * np.maximum(self.curvature(c), 0.0))
 
 
 class Spline:
@@ -335,7 +327,7 @@ def banded(prob: Problem, ev: SplineEvaluator, rows: np.ndarray,
     lo = np.concatenate([np.full(m, prob.stroke[0]), -ub, bounds[0]])
     hi = np.concatenate([np.full(m, prob.stroke[1]), ub, bounds[1]])
     groups = row_groups([("bounds", m), *sizes, (INTERVAL_GROUP, rows.size)])
-    return BandedNLP(m, start, vals, lo, hi, groups, ev.banded, ev.convex_hessian)
+    return BandedNLP(m, start, vals, lo, hi, groups, ev.native, ev.convex_hessian)
 
 
 def transcribe(prob: Problem, ev: SplineEvaluator, rows: np.ndarray,

@@ -9,6 +9,7 @@
 #include <math.h>
 #include <stddef.h>
 #include <string.h>
+#include <time.h>
 
 #include "headscan_ocp_band.h"
 
@@ -504,4 +505,72 @@ void headscan_ocp_ipm_direction(int n, int kd, int rows, const int *start, const
         alpha[1] = calpha[1];
         cur = ccorr;
     }
+}
+
+/* The interior point's model phase (ocp/methods/optimal/interior.py, model_phase): the
+ * quadratic q(x) = g0 (x - x0) + (x - x0) M (x - x0) / 2 of the symmetric band matrix M (its
+ * lower band ab by rows, n x (kd + 1)), for headscan_ocp_ipm_solve's loop to call without
+ * Python. In memory of headscan_ocp_band_model_size bytes that the caller owns, like every
+ * array it points to. */
+typedef struct {
+    int n, kd;
+    const double *x0, *g0, *ab;
+    double *d, *Md; /* n each: scratch */
+    double calls, seconds;
+} hs_band_model;
+
+int headscan_ocp_band_model_size(void) { return (int)sizeof(hs_band_model); }
+
+static double wall_seconds(void) {
+    struct timespec t;
+    clock_gettime(CLOCK_MONOTONIC, &t);
+    return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
+}
+
+/* Fill ctx (headscan_ocp_band_model_size bytes); d and Md: n doubles of scratch each. Returns
+ * 0, or -1 for n < 1 or kd < 0. */
+int headscan_ocp_band_model_init(void *ctx, int n, int kd, const double *x0, const double *g0,
+                                 const double *ab, double *d, double *Md) {
+    hs_band_model *q = ctx;
+    if (n < 1 || kd < 0) return -1;
+    q->n = n, q->kd = kd, q->x0 = x0, q->g0 = g0, q->ab = ab, q->d = d, q->Md = Md;
+    q->calls = 0.0, q->seconds = 0.0;
+    return 0;
+}
+
+/* q(x), its gradient g0 + M (x - x0) (n) and M's band (n x (kd + 1)) into f, g and H: M d's
+ * terms in interior.band_times' order (per entry the diagonal, then for each band column the
+ * term below the diagonal before the one above), and the sums in order. Returns 0. */
+int headscan_ocp_band_model_eval(void *ctx, const double *x, double *f, double *g, double *H) {
+    hs_band_model *q = ctx;
+    const int n = q->n, kd = q->kd, w = kd + 1;
+    const double *ab = q->ab;
+    double *d = q->d, *Md = q->Md, lin = 0.0, quad = 0.0, t0 = wall_seconds();
+    int i, k;
+    for (i = 0; i < n; ++i) d[i] = x[i] - q->x0[i];
+    for (i = 0; i < n; ++i) {
+        double y = ab[(size_t)w * i + kd] * d[i];
+        for (k = 0; k < kd; ++k) {
+            const int off = kd - k;
+            if (off >= n) continue;
+            if (i >= off) y += ab[(size_t)w * i + k] * d[i - off];
+            if (i < n - off) y += ab[(size_t)w * (i + off) + k] * d[i + off];
+        }
+        Md[i] = y;
+    }
+    for (i = 0; i < n; ++i) lin += q->g0[i] * d[i];
+    for (i = 0; i < n; ++i) quad += 0.5 * d[i] * Md[i];
+    for (i = 0; i < n; ++i) g[i] = q->g0[i] + Md[i];
+    memcpy(H, ab, sizeof(double) * (size_t)n * (size_t)w);
+    *f = lin + quad;
+    q->calls += 1.0;
+    q->seconds += wall_seconds() - t0;
+    return 0;
+}
+
+/* The calls of headscan_ocp_band_model_eval on ctx so far and their seconds (out: 2). */
+void headscan_ocp_band_model_count(const void *ctx, double *out) {
+    const hs_band_model *q = ctx;
+    out[0] = q->calls;
+    out[1] = q->seconds;
 }

@@ -3,6 +3,7 @@
  * embeddable library (libheadscan); compiled together with headscan_ocp.c for the optimiser. */
 #include <pthread.h>
 #include <stddef.h>
+#include <time.h>
 
 typedef long long int hs_casadi_int; /* CasADi's default casadi_int in headscan_ocp.c */
 
@@ -83,14 +84,14 @@ static void stage_terms(int n, const double *d2, const double *X, const double *
  * (m), in one pass: d2 = B c at the n samples (sample k: coefficients span[k] .. span[k] + 3
  * with the basis values bw[4k .. 4k + 3]), the criterion and its two d2 derivatives there
  * (terms: 3 n doubles of work, left holding them), and
- *   f = sum_k w_k c_k,   grad = B^T (w c'),   hess[pos[10k + i]] += pv[10k + i] w_k c''_k
- * (i over the 10 basis pairs of sample k; hess has nnz entries, the band of B^T diag B),
+ *   f = sum_k w_k c_k,   grad = B^T (w c'),   hess = the band of B^T diag(w c'') B,
+ * hess the lower band by rows (nnz = 4 m entries: M[j][i] at 4 j + 3 - (j - i)), sample k adding
+ * bw[4k + a] bw[4k + b] w_k c''_k at M[span[k] + b][span[k] + a] for a <= b,
  * pre: the samples' headscan_ocp_stage_fixed. d2 (n) is written too. Returns 0. */
 int headscan_ocp_spline(int n, int m, const double *c, const int *span, const double *bw,
-                        const double *w, const int *pos, const double *pv, int nnz,
-                        const double *X, const double *F, const double *p, double si,
-                        double sj, const double *pre, double *terms, double *d2, double *f,
-                        double *grad, double *hess) {
+                        const double *w, int nnz, const double *X, const double *F,
+                        const double *p, double si, double sj, const double *pre, double *terms,
+                        double *d2, double *f, double *grad, double *hess) {
     const double *dc = terms + n, *ddc = terms + 2 * (size_t)n;
     double sum = 0.0;
     int k, a;
@@ -101,12 +102,30 @@ int headscan_ocp_spline(int n, int m, const double *c, const int *span, const do
     stage_terms(n, d2, X, F, p, si, sj, pre, terms, terms + n, terms + 2 * (size_t)n);
     for (a = 0; a < m; ++a) grad[a] = 0.0;
     for (a = 0; a < nnz; ++a) hess[a] = 0.0;
-    for (k = 0; k < n; ++k) {
-        const double *b = bw + 4 * (size_t)k;
-        const double wd = w[k] * dc[k], wdd = w[k] * ddc[k];
-        sum += w[k] * terms[k];
-        for (a = 0; a < 4; ++a) grad[span[k] + a] += b[a] * wd;
-        for (a = 0; a < 10; ++a) hess[pos[10 * (size_t)k + a]] += pv[10 * (size_t)k + a] * wdd;
+    k = 0;
+    while (k < n) {
+        /* a run of samples on one span: its 4 gradient and 10 band entries in registers, each
+         * entry's terms added in the samples' order as through memory */
+        const int s = span[k];
+        double *gs = grad + s, *hs = hess + 4 * (size_t)s;
+        double g0 = gs[0], g1 = gs[1], g2 = gs[2], g3 = gs[3];
+        /* h<a><b>: M[s + b][s + a], a <= b, at 4 s + 3 b + a + 3 */
+        double h00 = hs[3], h01 = hs[6], h11 = hs[7], h02 = hs[9], h12 = hs[10], h22 = hs[11];
+        double h03 = hs[12], h13 = hs[13], h23 = hs[14], h33 = hs[15];
+        for (; k < n && span[k] == s; ++k) {
+            const double *b = bw + 4 * (size_t)k;
+            const double wd = w[k] * dc[k], wdd = w[k] * ddc[k];
+            sum += w[k] * terms[k];
+            g0 += b[0] * wd, g1 += b[1] * wd, g2 += b[2] * wd, g3 += b[3] * wd;
+            h00 += b[0] * b[0] * wdd;
+            h01 += b[0] * b[1] * wdd, h11 += b[1] * b[1] * wdd;
+            h02 += b[0] * b[2] * wdd, h12 += b[1] * b[2] * wdd, h22 += b[2] * b[2] * wdd;
+            h03 += b[0] * b[3] * wdd, h13 += b[1] * b[3] * wdd, h23 += b[2] * b[3] * wdd;
+            h33 += b[3] * b[3] * wdd;
+        }
+        gs[0] = g0, gs[1] = g1, gs[2] = g2, gs[3] = g3;
+        hs[3] = h00, hs[6] = h01, hs[7] = h11, hs[9] = h02, hs[10] = h12, hs[11] = h22;
+        hs[12] = h03, hs[13] = h13, hs[14] = h23, hs[15] = h33;
     }
     *f = sum;
     return 0;
@@ -118,14 +137,14 @@ int headscan_ocp_spline(int n, int m, const double *c, const int *span, const do
 /* One chunk's call of headscan_ocp_spline, for a thread. */
 typedef struct {
     int n, m, nnz;
-    const double *c, *bw, *w, *pv, *X, *F, *p, *pre;
-    const int *span, *pos;
+    const double *c, *bw, *w, *X, *F, *p, *pre;
+    const int *span;
     double si, sj, *terms, *d2, f, *grad, *hess;
 } spline_chunk;
 
 static void *spline_chunk_run(void *arg) {
     spline_chunk *j = arg;
-    headscan_ocp_spline(j->n, j->m, j->c, j->span, j->bw, j->w, j->pos, j->pv, j->nnz,
+    headscan_ocp_spline(j->n, j->m, j->c, j->span, j->bw, j->w, j->nnz,
                         j->X, j->F, j->p, j->si, j->sj, j->pre, j->terms, j->d2, &j->f, j->grad,
                         j->hess);
     return NULL;
@@ -141,7 +160,7 @@ static void *spline_chunk_run(void *arg) {
  * order or not ending at n, or nchunks outside [1, HS_MAX_CHUNKS]. */
 int headscan_ocp_spline_chunks(int n, int nchunks, const int *edges, int threads, int m,
                                const double *c, const int *span, const double *bw,
-                               const double *w, const int *pos, const double *pv, int nnz,
+                               const double *w, int nnz,
                                const double *X, const double *F, const double *p, double si,
                                double sj, const double *pre, double *work, double *f,
                                double *grad, double *hess, double *ddc) {
@@ -168,8 +187,6 @@ int headscan_ocp_spline_chunks(int n, int nchunks, const int *edges, int threads
         j->span = span + s;
         j->bw = bw + 4 * s;
         j->w = w + s;
-        j->pos = pos + 10 * s;
-        j->pv = pv + 10 * s;
         j->X = X + 4 * s;
         j->F = F + 3 * s;
         j->p = p;
@@ -196,4 +213,108 @@ int headscan_ocp_spline_chunks(int n, int nchunks, const int *edges, int threads
     for (i = 0; i < nchunks; ++i)
         for (k = 0; k < job[i].n; ++k) ddc[edges[i] + k] = job[i].terms[2 * (size_t)job[i].n + k];
     return 0;
+}
+
+/* The spline NLP's objective whole (ocp/methods/optimal/spline.py, SplineEvaluator), for the
+ * interior point's loop to call without Python (headscan_ocp_ipm_solve's evaluate and its
+ * context): the criterion term of headscan_ocp_spline_chunks plus the smoothness term
+ *   rho integral of d2ddot^2 = rho acc^T T acc,  acc = second differences of c / h^2,
+ * (T the mass matrix of d2ddot linear between the knots: tdiag on its diagonal, h / 6 beside
+ * it), its gradient and the constant band of its Hessian (g_band, 2 rho G), all times sigma
+ * (the interior point's scale of f). Every term in the order of SplineEvaluator's NumPy
+ * statement (tests/methods/test_spline.py), but the smoothness value's sum, which is added in
+ * order here. Made by headscan_ocp_spline_nlp_init in memory of headscan_ocp_spline_nlp_size
+ * bytes that the caller owns, like every array it points to. */
+typedef struct {
+    int n, m, nnz, nchunks, threads;
+    const int *edges, *span;
+    const double *bw, *w, *X, *F, *p, *pre, *tdiag, *g_band;
+    double si, sj, h2, h6, rho, sigma;
+    double *work; /* 4 n + (nchunks - 1) (m + nnz): headscan_ocp_spline_chunks' */
+    double *acc;  /* 2 (m - 2): acc and T acc */
+    double *ddc;  /* n: the samples' c'' at the last point */
+    double calls, seconds;
+} hs_spline_nlp;
+
+int headscan_ocp_spline_nlp_size(void) { return (int)sizeof(hs_spline_nlp); }
+
+/* Fill ctx (headscan_ocp_spline_nlp_size bytes): the arguments of headscan_ocp_spline_chunks
+ * but c and its outputs; the smoothness's h^2, h / 6, rho, tdiag (m - 2) and g_band (4 m);
+ * acc (2 (m - 2)) and ddc (n) scratch; sigma 1, no calls counted. Returns 0, or -1 for m < 3
+ * or nnz other than 4 m. */
+int headscan_ocp_spline_nlp_init(void *ctx, int n, int m, int nchunks, const int *edges,
+                                 int threads, const int *span, const double *bw,
+                                 const double *w, int nnz,
+                                 const double *X, const double *F, const double *p, double si,
+                                 double sj, const double *pre, double *work, double h2,
+                                 double h6, double rho, const double *tdiag,
+                                 const double *g_band, double *acc, double *ddc) {
+    hs_spline_nlp *e = ctx;
+    if (m < 3 || nnz != 4 * m) return -1;
+    e->n = n, e->m = m, e->nnz = nnz, e->nchunks = nchunks, e->threads = threads;
+    e->edges = edges, e->span = span;
+    e->bw = bw, e->w = w, e->X = X, e->F = F, e->p = p, e->pre = pre;
+    e->tdiag = tdiag, e->g_band = g_band;
+    e->si = si, e->sj = sj, e->h2 = h2, e->h6 = h6, e->rho = rho, e->sigma = 1.0;
+    e->work = work, e->acc = acc, e->ddc = ddc;
+    e->calls = 0.0, e->seconds = 0.0;
+    return 0;
+}
+
+/* Set the chunks (edges, nchunks + 1 of them), the threads, their work array and sigma. */
+void headscan_ocp_spline_nlp_set(void *ctx, int nchunks, const int *edges, int threads,
+                                 double *work, double sigma) {
+    hs_spline_nlp *e = ctx;
+    e->nchunks = nchunks, e->edges = edges, e->threads = threads, e->work = work;
+    e->sigma = sigma;
+}
+
+static double wall_seconds(void) {
+    struct timespec t;
+    clock_gettime(CLOCK_MONOTONIC, &t);
+    return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
+}
+
+/* f, its gradient g (m) and the lower band H (m x 4) at the coefficients c (m); the samples'
+ * c'' into the context's ddc, one more call and its seconds counted. Returns 0, or
+ * headscan_ocp_spline_chunks' error. */
+int headscan_ocp_spline_nlp_eval(void *ctx, const double *c, double *f, double *g,
+                                 double *H) {
+    hs_spline_nlp *e = ctx;
+    const int m = e->m, k = m - 2;
+    double *acc = e->acc, *Ta = e->acc + k;
+    double crit, sv = 0.0, t0 = wall_seconds();
+    int i, rc;
+    rc = headscan_ocp_spline_chunks(e->n, e->nchunks, e->edges, e->threads, m, c, e->span,
+                                    e->bw, e->w, e->nnz, e->X, e->F, e->p, e->si,
+                                    e->sj, e->pre, e->work, &crit, g, H, e->ddc);
+    if (rc) return rc;
+    for (i = 0; i < k; ++i) acc[i] = (c[i] - 2 * c[i + 1] + c[i + 2]) / e->h2;
+    for (i = 0; i < k; ++i) {
+        double t = e->tdiag[i] * acc[i];
+        if (i + 1 < k) t += e->h6 * acc[i + 1];
+        if (i > 0) t += e->h6 * acc[i - 1];
+        Ta[i] = t;
+    }
+    for (i = 0; i < k; ++i) sv += e->rho * acc[i] * Ta[i];
+    /* gk = 2 rho Ta / h^2 adds to the gradient at i, -2 gk at i + 1 and gk at i + 2 */
+    for (i = 0; i < m; ++i) {
+        double sg = 0.0;
+        if (i < k) sg += 2 * e->rho * Ta[i] / e->h2;
+        if (i >= 1 && i <= k) sg -= 2 * (2 * e->rho * Ta[i - 1] / e->h2);
+        if (i >= 2) sg += 2 * e->rho * Ta[i - 2] / e->h2;
+        g[i] = e->sigma * (g[i] + sg);
+    }
+    for (i = 0; i < e->nnz; ++i) H[i] = e->sigma * (H[i] + e->g_band[i]);
+    *f = e->sigma * (crit + sv);
+    e->calls += 1.0;
+    e->seconds += wall_seconds() - t0;
+    return 0;
+}
+
+/* The calls of headscan_ocp_spline_nlp_eval on ctx so far and their seconds (out: 2). */
+void headscan_ocp_spline_nlp_count(const void *ctx, double *out) {
+    const hs_spline_nlp *e = ctx;
+    out[0] = e->calls;
+    out[1] = e->seconds;
 }

@@ -14,8 +14,9 @@
 
 #include "headscan_ocp_band.h"
 
-/* f, its gradient g (n) and the lower band H (n x (kd + 1)) at x; nonzero to stop the solve. */
-typedef int (*hs_ipm_evaluate)(const double *x, double *f, double *g, double *H);
+/* f, its gradient g (n) and the lower band H (n x (kd + 1)) at x, given the caller's context
+ * ctx; nonzero to stop the solve. */
+typedef int (*hs_ipm_evaluate)(void *ctx, const double *x, double *f, double *g, double *H);
 
 /* opt[]: the method's constants and the solve's settings (interior.py sends them; it is their
  * one home). */
@@ -133,11 +134,13 @@ static int all_finite(int n, const double *v) {
 /* interior._solve from x (n), its A x (rows), the sides' slacks s and multipliers z, and
  * evaluate's f, g (n), H (n x (kd + 1)) at x; all of them overwritten with the last iterate.
  * Rows: start (rows), vals (rows x (kd + 1)); sides: row, sign, bound (sides); opt: IPM_NOPT
- * values. stats (2): iterations and the seconds spent on the band systems. Returns IPM_CONVERGED
+ * values; evaluate is called with ctx. stats (2): iterations and the seconds spent on the band
+ * systems. Returns IPM_CONVERGED
  * or the status that stopped it, IPM_BAD_ARGUMENT for a row outside the band, IPM_NO_MEMORY. */
 int headscan_ocp_ipm_solve(int n, int kd, int rows, const int *start, const double *vals,
                            int sides, const int *row, const double *sign, const double *bound,
-                           const double *opt, hs_ipm_evaluate evaluate, double *x, double *Ax,
+                           const double *opt, hs_ipm_evaluate evaluate, void *ctx, double *x,
+                           double *Ax,
                            double *s, double *z, double *f, double *g, double *H,
                            double *stats) {
     const int w = kd + 1;
@@ -282,7 +285,7 @@ int headscan_ocp_ipm_solve(int n, int kd, int rows, const int *start, const doub
             slope = slope - target * dsum - nu * r1;
             for (t = 0; t < tries; ++t) {
                 for (i = 0; i < N; ++i) xt[i] = x[i] + ap * dx[i];
-                if (evaluate(xt, &ft, gt, Ht)) {
+                if (evaluate(ctx, xt, &ft, gt, Ht)) {
                     stats[0] = it;
                     stats[1] = t_fact;
                     free(mem);

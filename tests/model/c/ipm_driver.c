@@ -1,18 +1,23 @@
 /* Random-input driver for the sanitizer build of the interior point's loop
  * (ocp/model/c/headscan_ocp_ipm.c, tests/model/test_clib.py): random banded QPs, convex or not,
  * with one- and two-sided rows, solved in full or cut short, every array on the heap at its
- * exact size so that an access beyond one is reported. Usage: ipm_driver TRIALS SEED; prints the
- * statuses' counts. */
+ * exact size so that an access beyond one is reported; f evaluated here, or on every other trial
+ * by the model phase's band quadratic (headscan_ocp_band_model_eval, the same f). Usage:
+ * ipm_driver TRIALS SEED; prints the statuses' counts. */
 #include <stdio.h>
 #include <stdlib.h>
 
-typedef int (*evaluate_fn)(const double *, double *, double *, double *);
+typedef int (*evaluate_fn)(void *, const double *, double *, double *, double *);
 int headscan_ocp_ipm_solve(int n, int kd, int rows, const int *start, const double *vals,
                            int sides, const int *row, const double *sign, const double *bound,
-                           const double *opt, evaluate_fn evaluate, double *x, double *Ax,
-                           double *s, double *z, double *f, double *g, double *H,
+                           const double *opt, evaluate_fn evaluate, void *ctx, double *x,
+                           double *Ax, double *s, double *z, double *f, double *g, double *H,
                            double *stats);
 int headscan_ocp_ipm_nopt(void);
+int headscan_ocp_band_model_size(void);
+int headscan_ocp_band_model_init(void *ctx, int n, int kd, const double *x0, const double *g0,
+                                 const double *ab, double *d, double *Md);
+int headscan_ocp_band_model_eval(void *ctx, const double *x, double *f, double *g, double *H);
 
 static int n_var;
 static double *Q, *c;
@@ -27,9 +32,10 @@ static void *exact(void *p, int count, size_t size) {
 }
 
 /* f = sum Q_i x_i^2 / 2 + c_i x_i, a diagonal band */
-static int evaluate(const double *x, double *f, double *g, double *H) {
+static int evaluate(void *ctx, const double *x, double *f, double *g, double *H) {
     double v = 0.0;
     int i, k;
+    (void)ctx;
     for (i = 0; i < n_var; ++i) {
         v += 0.5 * Q[i] * x[i] * x[i] + c[i] * x[i];
         g[i] = Q[i] * x[i] + c[i];
@@ -96,9 +102,23 @@ int main(int argc, char **argv) {
             s[i] = v > 0.01 ? v : 0.01;
             z[i] = 1.0;
         }
-        evaluate(x, &f, g, H);
-        rc = headscan_ocp_ipm_solve(n, 3, rows, start, vals, sides, row, sign, bound, opt,
-                                    evaluate, x, Ax, s, z, &f, g, H, stats);
+        if (t % 5 < 2) { /* the band model: x0 = 0, g0 = c, the band diag(Q) */
+            void *model = malloc((size_t)headscan_ocp_band_model_size());
+            double *x0 = calloc((size_t)n, sizeof(double)), *ab = calloc(4 * (size_t)n,
+                                                                         sizeof(double));
+            double *d = malloc(sizeof(double) * n), *Md = malloc(sizeof(double) * n);
+            for (i = 0; i < n; ++i) ab[4 * i + 3] = Q[i];
+            if (headscan_ocp_band_model_init(model, n, 3, x0, c, ab, d, Md)) exit(4);
+            headscan_ocp_band_model_eval(model, x, &f, g, H);
+            rc = headscan_ocp_ipm_solve(n, 3, rows, start, vals, sides, row, sign, bound, opt,
+                                        headscan_ocp_band_model_eval, model, x, Ax, s, z, &f, g,
+                                        H, stats);
+            free(model), free(x0), free(ab), free(d), free(Md);
+        } else {
+            evaluate(NULL, x, &f, g, H);
+            rc = headscan_ocp_ipm_solve(n, 3, rows, start, vals, sides, row, sign, bound, opt,
+                                        evaluate, NULL, x, Ax, s, z, &f, g, H, stats);
+        }
         counts[rc >= 0 && rc < 7 ? rc : 7]++;
         free(start), free(row), free(vals), free(sign), free(bound), free(s), free(z);
         free(x), free(Ax), free(g), free(H), free(opt), free(Q), free(c);
