@@ -8,8 +8,9 @@ multipliers z_l, z_u, one Newton step of the barrier KKT conditions reduces to t
 (clib.ipm_factor, ipm_direction) in O(n kd^2). IPOPT solves the same NLP with a
 general sparse LDL^T (MUMPS): on the default scenario 4 ms of its own per iteration against under
 1 ms here (README, "Where the time goes"). The whole loop runs in C (clib.ipm_solve,
-headscan_ocp_ipm.c), f evaluated by a call back into Python; _solve_numpy states the same loop
-in NumPy, and the tests hold the two to each other.
+headscan_ocp_ipm.c), f in C too where nlp.evaluate is a clib.Native (the spline NLP's objective,
+the model phase's quadratic), else by a call back into Python; _solve_numpy states the same
+loop in NumPy, and the tests hold the two to each other.
 
 The method is IPOPT's in the parts that decide the answer, so the two are interchangeable
 (``ocp.solver``; tests/methods/test_interior.py holds them to the same optimum):
@@ -375,8 +376,9 @@ def _solve(nlp: BandedNLP, x0: np.ndarray, tol: float, constr_tol: float, mu0: f
            unscaled: tuple[float, float] = (np.inf, np.inf)) -> Result:
     """solve's interior point from x0, and from the slacks and multipliers sz0 if given
     (at_x0: nlp.evaluate(x0) if the caller has it; mu_floor: the least barrier target, by
-    default mu_min(tol)): _solve_numpy's loop in C (clib.ipm_solve), f evaluated by a call
-    back into nlp.evaluate. `headscan bench` times the OCP with both loops
+    default mu_min(tol)): _solve_numpy's loop in C (clib.ipm_solve), f evaluated by
+    nlp.evaluate in C where it is a clib.Native, else by a call back into Python.
+    `headscan bench` times the OCP with both loops
     (pointwise_vs_ocp*.ocp.numpy_loop); the spline NLP's solve alone took 0.75 of the
     statement's time at 3 kg (branch [1, 2], 34.0 against 45.2 ms), 0.84 on the default
     scenario and 0.77 with the clearance and ratings (medians of 7, alternated in one process),
