@@ -610,7 +610,10 @@ class SplineNLP(Native):
         key = np.ascontiguousarray(x, float).tobytes()
         if key != self._key:
             f, g, H = super().__call__(x)
-            self._key, self._last = key, (f, g, H, self._ddc.copy())
+            ddc = self._ddc.copy()
+            for a in (g, H, ddc):
+                a.flags.writeable = False
+            self._key, self._last = key, (f, g, H, ddc)
         return self._last
 
     def scaled(self, sigma: float) -> SplineNLP:
