@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -407,3 +408,58 @@ def test_the_native_band_model_is_the_quadratic(n, kd, seed):
     np.testing.assert_array_equal(H, ab)
     np.testing.assert_allclose(f, g0 @ d + 0.5 * d @ (interior.dense(ab) @ d), rtol=1e-12,
                                atol=1e-12 * (np.abs(g0 @ d) + np.abs(d) @ np.abs(Md)))
+
+
+def test_the_native_evaluations_refuse_what_does_not_fit(short_scenario):
+    """SplineNLP and BandModel: arrays of the wrong sizes, and a point of the wrong length, are
+    a ValueError naming them; so is a native evaluation of another size in ipm_solve."""
+    from ocp.methods.optimal import interior
+    from ocp.model import clib
+
+    traj = plan(short_scenario)
+    ev = SplineEvaluator(statement(traj, short_scenario, (1, 1)), 10)
+    with pytest.raises(ValueError, match="tdiag"):
+        clib.SplineNLP(ev.terms, ev.m, ev.h**2, ev.h / 6, ev.rho, ev.tdiag[:-1], ev.hmap.g_band)
+    with pytest.raises(ValueError, match="g_band"):
+        clib.SplineNLP(ev.terms, ev.m, ev.h**2, ev.h / 6, ev.rho, ev.tdiag, ev.hmap.g_band[1:])
+    with pytest.raises(ValueError, match=r"x \(3,\)"):
+        ev.native(np.zeros(3))
+    with pytest.raises(ValueError, match="do not fit the band"):
+        clib.BandModel(np.zeros(4), np.zeros(5), np.eye(5, 4))
+    with pytest.raises(ValueError, match="x"):
+        clib.BandModel(np.zeros(5), np.zeros(5), np.ones((5, 4)))(np.zeros(4))
+    nlp = spline_nlp(statement(traj, short_scenario, (1, 1)), ev)
+    small = clib.BandModel(np.zeros(5), np.zeros(5), np.ones((5, 4)))
+    x0 = np.full(ev.m, 0.5)
+    with pytest.raises(ValueError, match="native evaluation is for"):
+        interior._solve(replace(nlp, evaluate=small), x0, 1e-8, 1e-9, 1e-3, 5, "mehrotra",
+                        at_x0=ev.native(x0))
+
+
+def test_the_values_kept_for_python_survive_the_loops_calls(short_scenario):
+    """SplineNLP.at keeps the last point evaluated from Python, read only: the interior point's
+    calls in C at other points between two calls from Python change neither what is kept nor
+    the next fresh values (held to a new SplineNLP's)."""
+    from ocp.methods.optimal import interior
+    from ocp.model import clib
+
+    traj = plan(short_scenario)
+    prob = statement(traj, short_scenario, (1, 2))
+    ev = SplineEvaluator(prob, 10)
+    rng = np.random.default_rng(3)
+    p1, p2 = (rng.uniform(0.4, 0.9, ev.m) for _ in range(2))
+    f1, g1, H1, d1 = ev.native.at(p1)
+    kept = (f1, g1.copy(), H1.copy(), d1.copy())
+    with pytest.raises(ValueError, match="read-only"):
+        g1[0] = 1.0
+    before = ev.native.counts()[0]
+    interior._solve(spline_nlp(prob, ev), p2, 1e-8, 1e-9, 1e-3, 3, "mehrotra")
+    assert ev.native.counts()[0] > before + 1      # the loop's own calls, in C
+    again = ev.native.at(p1)
+    assert again[0] == kept[0]
+    for a, b in zip(again[1:], kept[1:], strict=True):
+        np.testing.assert_array_equal(a, b)
+    fresh = clib.SplineNLP(ev.terms, ev.m, ev.h**2, ev.h / 6, ev.rho, ev.tdiag,
+                           ev.hmap.g_band).at(p2)
+    for a, b in zip(ev.native.at(p2)[1:], fresh[1:], strict=True):
+        np.testing.assert_array_equal(a, b)
