@@ -341,17 +341,20 @@ def ipm_solve(start: np.ndarray, vals: np.ndarray, row: np.ndarray, sign: np.nda
             return 1
 
     stats = np.zeros(2)
+    callback = None   # held until the solve returns: C calls it
     if isinstance(evaluate, Native):
         if evaluate.shape != (n, w):
             raise ValueError(f"the native evaluation is for ({n}, {w}), not {evaluate.shape}")
         evaluate.prepare()
         fn, ctx = evaluate.function, evaluate.ctx
     else:
-        fn, ctx = ctypes.cast(_IPM_EVALUATE(call), _P), None
+        callback = _IPM_EVALUATE(call)
+        fn, ctx = ctypes.cast(callback, _P), None
     rc = lib.headscan_ocp_ipm_solve(
         n, w - 1, R, start.ctypes.data_as(_I), ptr(vals), S, row.ctypes.data_as(_I), ptr(sign),
         ptr(bound), ptr(opt), fn, ctx, ptr(x), ptr(Ax), ptr(s), ptr(z),
         ctypes.byref(fv), ptr(g), ptr(H), ptr(stats))
+    del callback
     if failure:
         raise failure[0]
     if rc < 0:

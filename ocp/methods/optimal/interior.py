@@ -326,7 +326,7 @@ class _Timed:
     def __init__(self, evaluate: Evaluate):
         self.evaluate, self._calls, self._seconds = evaluate, 0, 0.0
         self.native = isinstance(evaluate, clib.Native)
-        self._base = evaluate.counts() if isinstance(evaluate, clib.Native) else (0, 0.0)
+        self._base = evaluate.counts() if self.native else (0, 0.0)
 
     @property
     def calls(self) -> int:
@@ -337,7 +337,7 @@ class _Timed:
         return self._counts()[1]
 
     def _counts(self) -> tuple[int, float]:
-        if isinstance(self.evaluate, clib.Native):
+        if self.native:
             calls, seconds = self.evaluate.counts()
             return calls - self._base[0], seconds - self._base[1]
         return self._calls, self._seconds
