@@ -22,7 +22,7 @@ from ocp.base import parallel
 from ocp.base.scenario import BRANCHES, Branch, Scenario
 from ocp.methods.optimal import solvers
 from ocp.methods.optimal.guess import Guess, initial_guess
-from ocp.methods.problem import GuessError, InfeasibleError, statement
+from ocp.methods.problem import GuessError, InfeasibleError, Problem, statement
 from ocp.methods.solution import Solution
 from ocp.task.planner import Trajectory
 
@@ -39,10 +39,11 @@ def _failed(branch: Branch, traj: Trajectory, status: str, start: float) -> Solu
 
 
 def solve_branch(traj: Trajectory, scenario: Scenario, branch: Branch,
-                 guess: Guess | None = None) -> Solution:
-    """The OCP on one branch; a failure (infeasible, IPOPT, check) is a Solution with ok False."""
+                 guess: Guess | None = None, prob: Problem | None = None) -> Solution:
+    """The OCP on one branch (prob: its statement, if the caller has it); a failure
+    (infeasible, IPOPT, check) is a Solution with ok False."""
     start = time.perf_counter()
-    prob = statement(traj, scenario, branch)
+    prob = prob or statement(traj, scenario, branch)
 
     def solved(g: Guess) -> Solution:
         # the DP path, made valid between the stages where the interval search finds it is not
@@ -74,16 +75,18 @@ def solve_branch(traj: Trajectory, scenario: Scenario, branch: Branch,
                     time.perf_counter() - start, info)
 
 
-def branch_guesses(traj: Trajectory, scenario: Scenario, branches: tuple[Branch, ...]
+def branch_guesses(traj: Trajectory, scenario: Scenario, branches: tuple[Branch, ...],
+                   probs: dict[Branch, Problem] | None = None
                    ) -> list[tuple[Branch, Guess | InfeasibleError | GuessError, float]]:
     """Each branch's DP guess (or why it has none) and its wall time [s], on parallel.threads()
     threads (measured 15 -> 8 ms on the default scenario's two feasible branches): the DP's work
-    is C calls and NumPy, which release the GIL."""
+    is C calls and NumPy, which release the GIL. probs: the branches' statements, if the caller
+    has them."""
     def one(b: Branch) -> tuple[Branch, Guess | InfeasibleError | GuessError, float]:
         t0 = time.perf_counter()
         try:
             guess: Guess | InfeasibleError | GuessError = initial_guess(
-                statement(traj, scenario, b))
+                probs[b] if probs else statement(traj, scenario, b))
         except (InfeasibleError, GuessError) as exc:
             guess = exc
         return b, guess, time.perf_counter() - t0
@@ -102,10 +105,12 @@ def solve_branches(traj: Trajectory, scenario: Scenario, quiet: bool, prune_marg
     the best objective so far by more than prune_margin is reported as pruned, not solved."""
     start = time.perf_counter()
     branches = (scenario.ocp.branch,) if scenario.ocp.branch else BRANCHES
+    # one statement per branch for its guess, its solve and its objective
+    probs = {b: statement(traj, scenario, b) for b in branches}
     tried: dict[str, dict[str, Any]] = {}
     guesses: dict[Branch, Guess] = {}
     guess_s: dict[Branch, float] = {}
-    for b, guess, wall in branch_guesses(traj, scenario, branches):
+    for b, guess, wall in branch_guesses(traj, scenario, branches, probs):
         if isinstance(guess, InfeasibleError | GuessError):
             what = "infeasible" if isinstance(guess, InfeasibleError) else "not solved"
             tried[f"{b[0]}{b[1]}"] = {"status": f"{what}: {guess}", "ok": False,
@@ -122,12 +127,12 @@ def solve_branches(traj: Trajectory, scenario: Scenario, quiet: bool, prune_marg
                           "ok": False, "wall_s": guess_s[b], "guess_s": guess_s[b],
                           "dp_estimate": g.estimate}
             continue
-        sol = solve_branch(traj, scenario, b, g)
+        sol = solve_branch(traj, scenario, b, g, probs[b])
         entry: dict[str, Any] = {"status": sol.status, "ok": sol.ok,
                                  "wall_s": guess_s[b] + sol.wall_s, "guess_s": guess_s[b],
                                  "dp_estimate": g.estimate}
         if sol.ok:
-            J = statement(traj, scenario, b).value(sol.d2, sol.Q)
+            J = probs[b].value(sol.d2, sol.Q)
             entry["objective"] = J
             if J < best_J:
                 best, best_J = sol, J

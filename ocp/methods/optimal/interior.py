@@ -52,6 +52,8 @@ from ocp.model import clib
 #: Evaluates f, its gradient (n,) and the lower band of its Hessian (n, kd + 1; row j holds
 #: H[j, j - kd .. j]) at x.
 Evaluate = Callable[[np.ndarray], tuple[float, np.ndarray, np.ndarray]]
+#: (row, sign, sign bound, least initial slack) per finite side of a row (_sides).
+Sides = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 
 S_MAX = 100.0          # IPOPT's s_max for the scaled dual infeasibility and complementarity
 TAU_MIN = 0.99         # fraction to the boundary, at least
@@ -200,16 +202,17 @@ def solve(nlp: BandedNLP, x0: np.ndarray, tol: float = 1e-8, constr_tol: float =
     unscaled = {"unscaled": (DUAL_INF_TOL * sigma, COMPL_INF_TOL * sigma),
                 "mu_floor": mu_min(tol, sigma)}
     first = None
+    sides = _sides(nlp)   # the model phase's rows are the NLP's
     if model_start:
         H_model = nlp.convex_model(x0) if nlp.convex_model is not None else at_x0[2]
-        first = model_phase(nlp, x0, at_x0[1], H_model, constr_tol, mu0)
+        first = model_phase(nlp, x0, at_x0[1], H_model, constr_tol, mu0, sides)
     if first is None or not first.success:
         out = _loop()(nlp, x0, tol, constr_tol, mu0, max_iter, strategy, at_x0=at_x0,
-                      **unscaled)
+                      sides=sides, **unscaled)
         return replace(out, objective=out.objective / sigma, evaluations=out.evaluations + 1,
                        evaluate_s=out.evaluate_s + t_model)
     out = _loop()(nlp, first.x, tol, constr_tol, mu0, max_iter, strategy, first.sz,
-                  **unscaled)
+                  sides=sides, **unscaled)
     return replace(out, objective=out.objective / sigma,
                    iterations=out.iterations + first.iterations,
                    evaluations=out.evaluations + 1, evaluate_s=out.evaluate_s + t_model,
@@ -239,10 +242,11 @@ def scaled(nlp: BandedNLP, sigma: float) -> BandedNLP:
 
 
 def model_phase(nlp: BandedNLP, x0: np.ndarray, g0: np.ndarray, H0: np.ndarray,
-                constr_tol: float, mu0: float) -> Result | None:
+                constr_tol: float, mu0: float, sides: Sides | None = None) -> Result | None:
     """The interior point on min g0 (x - x0) + (x - x0) H0 (x - x0) / 2 over nlp's rows,
     stopped once the KKT error is within KAPPA_EPS mu0: the point on that model's central path
-    of mu0. None where H0 is not positive definite. Mehrotra's rule with its targets floored
+    of mu0 (sides: nlp's _sides, if the caller has them). None where H0 is not positive
+    definite. Mehrotra's rule with its targets floored
     at mu0: on the 3 kg payload 16 iterations against IPOPT's monotone rule's 41 (which
     targets mu0 from the first step, so that the fraction to the boundary cut the steps to a
     few per cent while the complementarity was 0.1-0.2), on the default scenario 6 against 7
@@ -259,7 +263,7 @@ def model_phase(nlp: BandedNLP, x0: np.ndarray, g0: np.ndarray, H0: np.ndarray,
     # in C (band_times' terms, the sums in order), so that the loop calls no Python
     quad = replace(nlp, evaluate=clib.BandModel(x0, g0, Hc))
     return _loop()(quad, x0, KAPPA_EPS * mu0, constr_tol, mu0, MODEL_ITER, "mehrotra",
-                  mu_floor=mu0)
+                  mu_floor=mu0, sides=sides)
 
 
 def band_times(ab: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -289,7 +293,7 @@ def mu_min(tol: float, sigma: float = 1.0) -> float:
     return min(tol, sigma * COMPL_INF_TOL) / (KAPPA_EPS + 1.0)
 
 
-def _sides(nlp: BandedNLP) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def _sides(nlp: BandedNLP) -> Sides:
     """Each finite side of a row as one inequality sign (A x)_row - sign bound = s >= 0:
     (row, sign, sign bound, the least initial slack) per side, lower sides first."""
     L, U = np.flatnonzero(np.isfinite(nlp.lo)), np.flatnonzero(np.isfinite(nlp.hi))
@@ -353,10 +357,11 @@ class _Timed:
 
 
 def _start(nlp: BandedNLP, x0: np.ndarray, sz0: tuple[np.ndarray, np.ndarray] | None,
-           at_x0: tuple[float, np.ndarray, np.ndarray] | None, evaluate: _Timed) -> tuple:
+           at_x0: tuple[float, np.ndarray, np.ndarray] | None, evaluate: _Timed,
+           sides: Sides | None = None) -> tuple:
     """The sides (_sides), x0 and A x0, the slacks and multipliers (copies of sz0, or the cold
     start's), and f, g, H at x0 (at_x0, or evaluated)."""
-    row, sign, bound, push = _sides(nlp)
+    row, sign, bound, push = sides if sides is not None else _sides(nlp)
     x = np.array(x0, float)
     Ax = nlp.rows(x)
     s, z = ((np.array(sz0[0], float), np.array(sz0[1], float)) if sz0 is not None
@@ -373,7 +378,8 @@ def _solve(nlp: BandedNLP, x0: np.ndarray, tol: float, constr_tol: float, mu0: f
            max_iter: int, strategy: str, sz0: tuple[np.ndarray, np.ndarray] | None = None,
            at_x0: tuple[float, np.ndarray, np.ndarray] | None = None,
            mu_floor: float | None = None,
-           unscaled: tuple[float, float] = (np.inf, np.inf)) -> Result:
+           unscaled: tuple[float, float] = (np.inf, np.inf), sides: Sides | None = None
+           ) -> Result:
     """solve's interior point from x0, and from the slacks and multipliers sz0 if given
     (at_x0: nlp.evaluate(x0) if the caller has it; mu_floor: the least barrier target, by
     default mu_min(tol)): _solve_numpy's loop in C (clib.ipm_solve), f evaluated by
@@ -384,7 +390,7 @@ def _solve(nlp: BandedNLP, x0: np.ndarray, tol: float, constr_tol: float, mu0: f
     scenario and 0.77 with the clearance and ratings (medians of 7, alternated in one process),
     the same iterations."""
     evaluate = _Timed(nlp.evaluate)
-    row, sign, bound, x, Ax, s, z, (f, g, H) = _start(nlp, x0, sz0, at_x0, evaluate)
+    row, sign, bound, x, Ax, s, z, (f, g, H) = _start(nlp, x0, sz0, at_x0, evaluate, sides)
     opt = np.array([S_MAX, TAU_MIN, ARMIJO, BACKTRACKS, DELTA_FIRST, DELTA_MIN, DELTA_MAX,
                     ROUNDOFF, KAPPA_EPS, KAPPA_MU, THETA_MU, KKT_REDUCTION, KKT_REFS,
                     KAPPA_SIGMA, tol, constr_tol, mu0,
@@ -401,13 +407,14 @@ def _solve_numpy(nlp: BandedNLP, x0: np.ndarray, tol: float, constr_tol: float, 
                  max_iter: int, strategy: str, sz0: tuple[np.ndarray, np.ndarray] | None = None,
                  at_x0: tuple[float, np.ndarray, np.ndarray] | None = None,
                  mu_floor: float | None = None,
-                 unscaled: tuple[float, float] = (np.inf, np.inf)) -> Result:
+                 unscaled: tuple[float, float] = (np.inf, np.inf), sides: Sides | None = None
+                 ) -> Result:
     """_solve's loop stated in NumPy, for the tests to hold the C one to: the same iterates
     but for the order of the sums."""
     floor = mu_min(tol) if mu_floor is None else mu_floor
     t_fact = 0.0
     evaluate = _Timed(nlp.evaluate)
-    row, sign, bound, x, Ax, s, z, (f, g, H) = _start(nlp, x0, sz0, at_x0, evaluate)
+    row, sign, bound, x, Ax, s, z, (f, g, H) = _start(nlp, x0, sz0, at_x0, evaluate, sides)
     delta_last, nu, mu_bar = 0.0, 1.0, mu0
     free = strategy == "mehrotra"
     refs: list[float] = []
