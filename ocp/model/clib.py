@@ -91,6 +91,8 @@ _D = ctypes.POINTER(ctypes.c_double)
 _I = ctypes.POINTER(ctypes.c_int)
 _INT, _DBL = ctypes.c_int, ctypes.c_double
 _P = ctypes.c_void_p
+#: headscan_ocp_ipm_solve's status where evaluate returned nonzero.
+IPM_STOPPED = 6
 #: headscan_ocp_ipm_solve's evaluate: (ctx, x, f, g, H) -> 0, or nonzero to stop the solve.
 _IPM_EVALUATE = ctypes.CFUNCTYPE(_INT, _P, _D, _D, _D, _D)
 #: Every public function of headscan.h returns an int status (0: success, see the header).
@@ -357,6 +359,9 @@ def ipm_solve(start: np.ndarray, vals: np.ndarray, row: np.ndarray, sign: np.nda
     del callback
     if failure:
         raise failure[0]
+    if rc == IPM_STOPPED:   # only an evaluation stops the loop: here a native one's error
+        raise RuntimeError(f"{type(evaluate).__name__}: the evaluation in C failed during the "
+                           f"solve")
     if rc < 0:
         raise ValueError(f"headscan_ocp_ipm_solve refused its arguments ({rc}): a row's first "
                          f"column outside [0, {n - w}], max_iter outside [0, {INT_MAX}), or "

@@ -463,3 +463,20 @@ def test_the_values_kept_for_python_survive_the_loops_calls(short_scenario):
                            ev.hmap.g_band).at(p2)
     for a, b in zip(ev.native.at(p2)[1:], fresh[1:], strict=True):
         np.testing.assert_array_equal(a, b)
+
+
+def test_a_native_evaluation_that_fails_in_the_loop_is_an_error(short_scenario, monkeypatch):
+    """Chunks that headscan_ocp_spline_chunks refuses, met inside the interior point's loop
+    in C: a RuntimeError, not a status or an answer."""
+    from ocp.base import parallel
+    from ocp.methods.optimal import interior
+
+    traj = plan(short_scenario)
+    prob = statement(traj, short_scenario, (1, 1))
+    ev = SplineEvaluator(prob, 10)
+    x0 = np.full(ev.m, 0.5)
+    at_x0 = ev.native(x0)
+    monkeypatch.setattr(parallel, "edges", lambda n: [1, n])
+    with pytest.raises(RuntimeError, match="SplineNLP: the evaluation in C failed"):
+        interior._solve(spline_nlp(prob, ev), x0, 1e-8, 1e-9, 1e-3, 5, "mehrotra",
+                        at_x0=at_x0)
