@@ -202,6 +202,7 @@ _OCP_SIGNATURES = {
     "headscan_ocp_band_model_init": (_INT, [_P, _INT, _INT, _D, _D, _D, _D, _D]),
     "headscan_ocp_band_model_eval": (_INT, [_P, _D, _D, _D, _D]),
     "headscan_ocp_band_model_count": (None, [_P, _D]),
+    "headscan_ocp_band_scatter": (_INT, [_INT, _I, _D, _D, _INT, _D]),
     "headscan_ocp_ipm_dual_residual": (None, [_INT, _INT, _INT, _I, _D, _INT, _I, _D, _D, _D, _D,
                                               _D]),
 }
@@ -653,6 +654,21 @@ class BandModel(Native):
                                                             ptr(g0), ptr(ab), ptr(d), ptr(Md))
         if rc:
             raise ValueError(f"headscan_ocp_band_model_init refused its arguments ({rc})")
+
+
+def band_scatter(pos: np.ndarray, vals: np.ndarray, v: np.ndarray, nbins: int) -> np.ndarray:
+    """np.bincount(pos.ravel(), weights=(vals * v).ravel(), minlength=nbins) in C, the same
+    bits (headscan_ocp_band_scatter): pos (10, n) int, vals (10, n), v (n,)."""
+    pos = np.ascontiguousarray(pos, dtype=np.intc)
+    vals, v = np.ascontiguousarray(vals, float), np.ascontiguousarray(v, float)
+    n = v.size
+    if pos.shape != (10, n) or vals.shape != (10, n):
+        raise ValueError(f"pos {pos.shape} and vals {vals.shape} are not (10, {n})")
+    out = np.empty(_c_int("bins", nbins, 0))
+    if ocp_stage_batch().headscan_ocp_band_scatter(n, pos.ctypes.data_as(_I), ptr(vals),
+                                                   ptr(v), nbins, ptr(out)):
+        raise ValueError(f"a position outside [0, {nbins})")
+    return out
 
 
 def check_pre(pre: np.ndarray, n: int) -> None:

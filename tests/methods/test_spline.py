@@ -480,3 +480,23 @@ def test_a_native_evaluation_that_fails_in_the_loop_is_an_error(short_scenario, 
     with pytest.raises(RuntimeError, match="SplineNLP: the evaluation in C failed"):
         interior._solve(spline_nlp(prob, ev), x0, 1e-8, 1e-9, 1e-3, 5, "mehrotra",
                         at_x0=at_x0)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(1, 60), st.integers(4, 30), st.integers(0, 2**31))
+def test_the_band_scatter_is_bincount_bit_for_bit(n, nbins, seed):
+    """clib.band_scatter (HessianMap.band's sums in C, runs of one bin in a register) against
+    np.bincount of the same (10, n) terms: the same bits, runs and repeats included; a position
+    outside the bins is a ValueError."""
+    from ocp.model import clib
+
+    rng = np.random.default_rng(seed)
+    # runs of equal positions, as a span's samples make, and jumps back and forth
+    pos = np.repeat(rng.integers(0, nbins, (10, n)), rng.integers(1, 4, n), axis=1)[:, :n]
+    vals, v = rng.standard_normal((10, n)), rng.standard_normal(n)
+    want = np.bincount(pos.ravel(), weights=(vals * v[None, :]).ravel(), minlength=nbins)
+    np.testing.assert_array_equal(clib.band_scatter(pos, vals, v, nbins), want)
+    bad = pos.copy()
+    bad[rng.integers(0, 10), rng.integers(0, n)] = nbins
+    with pytest.raises(ValueError, match="outside"):
+        clib.band_scatter(bad, vals, v, nbins)

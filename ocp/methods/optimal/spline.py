@@ -70,10 +70,10 @@ class HessianMap:
     g_band: np.ndarray  # (m, 4) the band of 2 G
 
     def band(self, v: np.ndarray) -> np.ndarray:
-        """The band (m, 4) of B^T diag(v) B + 2 G."""
+        """The band (m, 4) of B^T diag(v) B + 2 G: np.bincount of the terms by pair, then by
+        sample, in C (clib.band_scatter, the same bits)."""
         m = self.g_band.shape[0]
-        return np.bincount(self.pos.ravel(), weights=(self.vals * v[None, :]).ravel(),
-                           minlength=4 * m).reshape(m, 4) + self.g_band
+        return clib.band_scatter(self.pos, self.vals, v, 4 * m).reshape(m, 4) + self.g_band
 
     @cached_property
     def _in_band(self) -> np.ndarray:
@@ -110,11 +110,9 @@ def hessian_map(spans: np.ndarray, weights: np.ndarray, m: int, g_band: np.ndarr
     the pair (r, c), r <= c, is the band's row c, column 3 - (c - r)."""
     a, b = np.triu_indices(4)                 # the 10 basis pairs of one sample, a <= b
     # Row c = span + b, column r = span + a: flat position 4 c + 3 - (c - r) = 4 span + 3 b +
-    # a + 3. Made sample by sample (N, 10), the C evaluation's layout, and kept as its (10, N)
-    # view: the same values as made (10, N) and copied for C (0.45 -> 0.1 ms at 9372 samples).
-    pos = 4 * spans.astype(np.intc)[:, None] + (3 * b + a + 3).astype(np.intc)[None, :]
-    bw = weights.T
-    return HessianMap(pos.T, (bw[:, a] * bw[:, b]).T, g_band)
+    # a + 3; both (10, N) C-contiguous, clib.band_scatter's layout.
+    pos = (3 * b + a + 3).astype(np.intc)[:, None] + 4 * spans.astype(np.intc)[None, :]
+    return HessianMap(pos, weights[a] * weights[b], g_band)
 
 
 def spline_acceleration_gram(m: int, h: float) -> np.ndarray:

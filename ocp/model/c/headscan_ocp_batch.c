@@ -318,3 +318,29 @@ void headscan_ocp_spline_nlp_count(const void *ctx, double *out) {
     out[0] = e->calls;
     out[1] = e->seconds;
 }
+
+/* out (nbins, zeroed here) += vals[i n + k] v[k] at pos[i n + k] for i = 0 .. 9 and, within each
+ * i, k = 0 .. n - 1 in turn: np.bincount's sum of the (10, n) terms flattened by rows, bit for
+ * bit (ocp/methods/optimal/spline.py, HessianMap.band; pos and vals its (10, n) arrays).
+ * Returns 0, or -1 for a position outside [0, nbins). */
+int headscan_ocp_band_scatter(int n, const int *pos, const double *vals, const double *v,
+                              int nbins, double *out) {
+    int i, k;
+    for (k = 0; k < nbins; ++k) out[k] = 0.0;
+    for (i = 0; i < 10; ++i) {
+        const int *p = pos + (size_t)i * (size_t)n;
+        const double *w = vals + (size_t)i * (size_t)n;
+        k = 0;
+        while (k < n) {
+            /* a run of terms into one bin (the samples of one span) added in a register, in
+             * the same order: through memory each waited on the store of the one before */
+            const int at = p[k];
+            double sum;
+            if (at < 0 || at >= nbins) return -1;
+            sum = out[at];
+            for (; k < n && p[k] == at; ++k) sum += w[k] * v[k];
+            out[at] = sum;
+        }
+    }
+    return 0;
+}
