@@ -197,11 +197,10 @@ _OCP_SIGNATURES = {
                _DBL, _DBL, _DBL, _D, _D, _D, _D]),
     "headscan_ocp_spline_nlp_set": (None, [_P, _INT, _I, _INT, _D, _DBL]),
     "headscan_ocp_spline_nlp_eval": (_INT, [_P, _D, _D, _D, _D]),
-    "headscan_ocp_spline_nlp_count": (None, [_P, _D]),
     "headscan_ocp_band_model_size": (_INT, []),
     "headscan_ocp_band_model_init": (_INT, [_P, _INT, _INT, _D, _D, _D, _D, _D]),
     "headscan_ocp_band_model_eval": (_INT, [_P, _D, _D, _D, _D]),
-    "headscan_ocp_band_model_count": (None, [_P, _D]),
+    "headscan_ocp_native_count": (None, [_P, _D]),
     "headscan_ocp_band_scatter": (_INT, [_INT, _I, _D, _D, _INT, _D]),
     "headscan_ocp_ipm_dual_residual": (None, [_INT, _INT, _INT, _I, _D, _INT, _I, _D, _D, _D, _D,
                                               _D]),
@@ -544,7 +543,8 @@ class Native:
     into Python cost about 0.15 ms an evaluation of the spline NLP); callable from Python too,
     with the same bits. The context and every array it points to are kept here."""
 
-    #: The C functions' names: NAME_size, NAME_init, NAME_eval, NAME_count.
+    #: The C functions' names: NAME_size, NAME_init, NAME_eval (the counts:
+    #: headscan_ocp_native_count, for every context).
     NAME = ""
 
     def __init__(self, n: int, w: int, keep: tuple[object, ...]):
@@ -556,7 +556,7 @@ class Native:
         self.ctx = ctypes.c_void_p(self._ctx.ctypes.data)
         self._eval = getattr(lib, f"{self.NAME}_eval")
         self.function = ctypes.cast(self._eval, _P)
-        self._count = getattr(lib, f"{self.NAME}_count")
+        self._count = lib.headscan_ocp_native_count
 
     def prepare(self) -> None:
         """Set what may change between solves (the spline's threads); before each solve."""

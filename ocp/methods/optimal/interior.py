@@ -267,7 +267,8 @@ def model_phase(nlp: BandedNLP, x0: np.ndarray, g0: np.ndarray, H0: np.ndarray,
 
 
 def band_times(ab: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """M x for the symmetric band matrix M whose lower band by rows is ab (n, kd + 1)."""
+    """M x for the symmetric band matrix M whose lower band by rows is ab (n, kd + 1): the
+    NumPy statement of clib.BandModel's M (x - x0), which the tests hold it to bit for bit."""
     n, w = ab.shape
     kd = w - 1
     y = ab[:, kd] * x

@@ -224,10 +224,6 @@ class SplineEvaluator:
         """lam_f times the Hessian's nonzeros in S's order (IPOPT's)."""
         return lam_f * self.native.at(c)[2].ravel()[self.hmap.s_index]
 
-    def banded(self, c: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
-        """f, its gradient and the lower band (m, 4) of its Hessian (interior.Evaluate)."""
-        return self.native(c)
-
     def curvature(self, c: np.ndarray) -> np.ndarray:
         """The criterion's second d2 derivative per sample at c."""
         return self.native.at(c)[3]

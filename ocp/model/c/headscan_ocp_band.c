@@ -9,7 +9,6 @@
 #include <math.h>
 #include <stddef.h>
 #include <string.h>
-#include <time.h>
 
 #include "headscan_ocp_band.h"
 
@@ -513,18 +512,19 @@ void headscan_ocp_ipm_direction(int n, int kd, int rows, const int *start, const
  * Python. In memory of headscan_ocp_band_model_size bytes that the caller owns, like every
  * array it points to. */
 typedef struct {
+    hs_counts counts; /* first: headscan_ocp_native_count */
     int n, kd;
     const double *x0, *g0, *ab;
     double *d, *Md; /* n each: scratch */
-    double calls, seconds;
 } hs_band_model;
 
 int headscan_ocp_band_model_size(void) { return (int)sizeof(hs_band_model); }
 
-static double wall_seconds(void) {
-    struct timespec t;
-    clock_gettime(CLOCK_MONOTONIC, &t);
-    return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
+/* The calls and their seconds (out: 2) of a native evaluate's context (hs_counts first). */
+void headscan_ocp_native_count(const void *ctx, double *out) {
+    const hs_counts *c = ctx;
+    out[0] = c->calls;
+    out[1] = c->seconds;
 }
 
 /* Fill ctx (headscan_ocp_band_model_size bytes); d and Md: n doubles of scratch each. Returns
@@ -534,7 +534,7 @@ int headscan_ocp_band_model_init(void *ctx, int n, int kd, const double *x0, con
     hs_band_model *q = ctx;
     if (n < 1 || kd < 0) return -1;
     q->n = n, q->kd = kd, q->x0 = x0, q->g0 = g0, q->ab = ab, q->d = d, q->Md = Md;
-    q->calls = 0.0, q->seconds = 0.0;
+    q->counts.calls = 0.0, q->counts.seconds = 0.0;
     return 0;
 }
 
@@ -545,7 +545,7 @@ int headscan_ocp_band_model_eval(void *ctx, const double *x, double *f, double *
     hs_band_model *q = ctx;
     const int n = q->n, kd = q->kd, w = kd + 1;
     const double *ab = q->ab;
-    double *d = q->d, *Md = q->Md, lin = 0.0, quad = 0.0, t0 = wall_seconds();
+    double *d = q->d, *Md = q->Md, lin = 0.0, quad = 0.0, t0 = hs_seconds();
     int i, k;
     for (i = 0; i < n; ++i) d[i] = x[i] - q->x0[i];
     for (i = 0; i < n; ++i) {
@@ -563,14 +563,6 @@ int headscan_ocp_band_model_eval(void *ctx, const double *x, double *f, double *
     for (i = 0; i < n; ++i) g[i] = q->g0[i] + Md[i];
     memcpy(H, ab, sizeof(double) * (size_t)n * (size_t)w);
     *f = lin + quad;
-    q->calls += 1.0;
-    q->seconds += wall_seconds() - t0;
+    hs_counted(&q->counts, t0);
     return 0;
-}
-
-/* The calls of headscan_ocp_band_model_eval on ctx so far and their seconds (out: 2). */
-void headscan_ocp_band_model_count(const void *ctx, double *out) {
-    const hs_band_model *q = ctx;
-    out[0] = q->calls;
-    out[1] = q->seconds;
 }

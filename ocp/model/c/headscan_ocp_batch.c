@@ -3,7 +3,8 @@
  * embeddable library (libheadscan); compiled together with headscan_ocp.c for the optimiser. */
 #include <pthread.h>
 #include <stddef.h>
-#include <time.h>
+
+#include "headscan_ocp_band.h"
 
 typedef long long int hs_casadi_int; /* CasADi's default casadi_int in headscan_ocp.c */
 
@@ -226,14 +227,14 @@ int headscan_ocp_spline_chunks(int n, int nchunks, const int *edges, int threads
  * order here. Made by headscan_ocp_spline_nlp_init in memory of headscan_ocp_spline_nlp_size
  * bytes that the caller owns, like every array it points to. */
 typedef struct {
+    hs_counts counts; /* first: headscan_ocp_native_count */
     int n, m, nnz, nchunks, threads;
     const int *edges, *span;
     const double *bw, *w, *X, *F, *p, *pre, *tdiag, *g_band;
     double si, sj, h2, h6, rho, sigma;
     double *work; /* 4 n + (nchunks - 1) (m + nnz): headscan_ocp_spline_chunks' */
-    double *acc;  /* 2 (m - 2): acc and T acc */
+    double *acc;  /* 2 (m - 2): acc (then the gradient's 2 rho T acc / h^2) and T acc */
     double *ddc;  /* n: the samples' c'' at the last point */
-    double calls, seconds;
 } hs_spline_nlp;
 
 int headscan_ocp_spline_nlp_size(void) { return (int)sizeof(hs_spline_nlp); }
@@ -257,7 +258,7 @@ int headscan_ocp_spline_nlp_init(void *ctx, int n, int m, int nchunks, const int
     e->tdiag = tdiag, e->g_band = g_band;
     e->si = si, e->sj = sj, e->h2 = h2, e->h6 = h6, e->rho = rho, e->sigma = 1.0;
     e->work = work, e->acc = acc, e->ddc = ddc;
-    e->calls = 0.0, e->seconds = 0.0;
+    e->counts.calls = 0.0, e->counts.seconds = 0.0;
     return 0;
 }
 
@@ -269,12 +270,6 @@ void headscan_ocp_spline_nlp_set(void *ctx, int nchunks, const int *edges, int t
     e->sigma = sigma;
 }
 
-static double wall_seconds(void) {
-    struct timespec t;
-    clock_gettime(CLOCK_MONOTONIC, &t);
-    return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
-}
-
 /* f, its gradient g (m) and the lower band H (m x 4) at the coefficients c (m); the samples'
  * c'' into the context's ddc, one more call and its seconds counted. Returns 0, or
  * headscan_ocp_spline_chunks' error. */
@@ -283,7 +278,7 @@ int headscan_ocp_spline_nlp_eval(void *ctx, const double *c, double *f, double *
     hs_spline_nlp *e = ctx;
     const int m = e->m, k = m - 2;
     double *acc = e->acc, *Ta = e->acc + k;
-    double crit, sv = 0.0, t0 = wall_seconds();
+    double crit, sv = 0.0, t0 = hs_seconds();
     int i, rc;
     rc = headscan_ocp_spline_chunks(e->n, e->nchunks, e->edges, e->threads, m, c, e->span,
                                     e->bw, e->w, e->nnz, e->X, e->F, e->p, e->si,
@@ -297,26 +292,20 @@ int headscan_ocp_spline_nlp_eval(void *ctx, const double *c, double *f, double *
         Ta[i] = t;
     }
     for (i = 0; i < k; ++i) sv += e->rho * acc[i] * Ta[i];
-    /* gk = 2 rho Ta / h^2 adds to the gradient at i, -2 gk at i + 1 and gk at i + 2 */
+    /* gk = 2 rho Ta / h^2 (over acc, read no more) adds to the gradient at i, -2 gk at i + 1
+     * and gk at i + 2 */
+    for (i = 0; i < k; ++i) acc[i] = 2 * e->rho * Ta[i] / e->h2;
     for (i = 0; i < m; ++i) {
         double sg = 0.0;
-        if (i < k) sg += 2 * e->rho * Ta[i] / e->h2;
-        if (i >= 1 && i <= k) sg -= 2 * (2 * e->rho * Ta[i - 1] / e->h2);
-        if (i >= 2) sg += 2 * e->rho * Ta[i - 2] / e->h2;
+        if (i < k) sg += acc[i];
+        if (i >= 1 && i <= k) sg -= 2 * acc[i - 1];
+        if (i >= 2) sg += acc[i - 2];
         g[i] = e->sigma * (g[i] + sg);
     }
     for (i = 0; i < e->nnz; ++i) H[i] = e->sigma * (H[i] + e->g_band[i]);
     *f = e->sigma * (crit + sv);
-    e->calls += 1.0;
-    e->seconds += wall_seconds() - t0;
+    hs_counted(&e->counts, t0);
     return 0;
-}
-
-/* The calls of headscan_ocp_spline_nlp_eval on ctx so far and their seconds (out: 2). */
-void headscan_ocp_spline_nlp_count(const void *ctx, double *out) {
-    const hs_spline_nlp *e = ctx;
-    out[0] = e->calls;
-    out[1] = e->seconds;
 }
 
 /* out (nbins, zeroed here) += vals[i n + k] v[k] at pos[i n + k] for i = 0 .. 9 and, within each

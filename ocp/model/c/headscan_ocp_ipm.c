@@ -10,7 +10,6 @@
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
-#include <time.h>
 
 #include "headscan_ocp_band.h"
 
@@ -36,12 +35,6 @@ enum {
 #define IPM_MAX_REFS 16
 
 int headscan_ocp_ipm_nopt(void) { return IPM_NOPT; }
-
-static double seconds(void) {
-    struct timespec t;
-    clock_gettime(CLOCK_MONOTONIC, &t);
-    return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
-}
 
 /* Python's max(a, b) and min(a, b), NaN included: the first argument unless the second
  * compares larger (smaller), as the NumPy statement's builtin max and min take them. */
@@ -208,7 +201,7 @@ int headscan_ocp_ipm_solve(int n, int kd, int rows, const int *start, const doub
                 refs[n_refs++] = kkt0;
             }
         }
-        t0 = seconds();
+        t0 = hs_seconds();
         for (i = 0; i < S; ++i) {
             zs[i] = z[i] / s[i];
             if (!isfinite(zs[i])) status = IPM_UNDERFLOW;
@@ -226,7 +219,7 @@ int headscan_ocp_ipm_solve(int n, int kd, int rows, const int *start, const doub
             if (delta > opt[IPM_DELTA_MAX]) break;
         }
         if (rc) {
-            t_fact += seconds() - t0;
+            t_fact += hs_seconds() - t0;
             status = rc < 0 ? IPM_BAD_ARGUMENT : IPM_INDEFINITE;
             break;
         }
@@ -260,7 +253,7 @@ int headscan_ocp_ipm_solve(int n, int kd, int rows, const int *start, const doub
         }
         targets[kinds] = mu_bar;
         corrs[kinds++] = NULL;
-        t_fact += seconds() - t0;
+        t_fact += hs_seconds() - t0;
         for (i = 0; i < S; ++i) r1 += fabs(rp[i]);
         for (kind = 0; kind < kinds && !accepted; ++kind) {
             const int corrected = corrs[kind] != NULL;
@@ -269,11 +262,11 @@ int headscan_ocp_ipm_solve(int n, int kd, int rows, const int *start, const doub
             double phi0, slope = 0.0, zmax = 0.0, dsum = 0.0;
             int t;
             target = targets[kind];
-            t0 = seconds();
+            t0 = hs_seconds();
             headscan_ocp_ipm_direction(n, kd, rows, start, vals, sides, row, sign, s, z, zs, rp,
                                        rd, L, target, corrs[kind], tau, work, ts, dx, Adx, ds,
                                        dz, alpha, corrected ? correctors : 0, spare);
-            t_fact += seconds() - t0;
+            t_fact += hs_seconds() - t0;
             ap = alpha[0], ad = alpha[1];
             for (i = 0; i < S; ++i) {
                 zmax = np_max(zmax, fabs(z[i] + dz[i]));
