@@ -156,6 +156,7 @@ def model_functions() -> list[Generated]:
     clearance_steps, joint_clearances = clearance.clearances()
     centres, centre_steps, (cd2, csi, csj) = constraints.pose_centres()
     posed, posed_steps, (pd2, psi, psj) = constraints.pose_criterion()
+    joint_args, (jd2, jsi, jsj) = geometry.igm_angle_arguments()
     origins = sp.Matrix.hstack(*(T[:3, 3] for T in geometry.frames()))
     axes = sp.Matrix.hstack(*(T[:3, 2] for T in geometry.frames()))
     return [
@@ -225,6 +226,16 @@ def model_functions() -> list[Generated]:
             (("X", X), ("d2", sp.Matrix([cd2])), ("si", sp.Matrix([csi])),
              ("sj", sp.Matrix([csj])), ("p", p)),
             centres, tuple(centre_steps),
+        ),
+        Generated(
+            "joint_arguments",
+            "[u3, v3, u4, v4, alpha_arm] at the IGM pose of d2, positive multiples of (s3, c3) "
+            "and (s4, c4) without a division: theta3 = atan2(u3, v3), theta4 = atan2(u4, v4), "
+            "theta5 = alpha_arm - theta3 - theta4 (eq. 9-10; the joint certificate's inputs, "
+            "headscan_joints.h).",
+            (("X", X), ("d2", sp.Matrix([jd2])), ("si", sp.Matrix([jsi])),
+             ("sj", sp.Matrix([jsj])), ("p", p)),
+            joint_args,
         ),
         Generated(
             "pose_criterion",
@@ -476,6 +487,7 @@ SAMPLE_FIXED: dict[str, dict[str, tuple[int, ...] | None]] = {
     "static_torques": {"q": (0,), "F": None, "p": None},
     "path_residuals": {"X": None, "F": None, "si": None, "sj": None, "p": None, "b": None},
     "pose_centres": {"X": None, "si": None, "sj": None, "p": None},
+    "joint_arguments": {"X": None, "si": None, "sj": None, "p": None},
     "pose_criterion": {"X": None, "F": None, "si": None, "sj": None, "p": None},
 }
 

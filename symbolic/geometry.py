@@ -71,6 +71,41 @@ def probe_axis() -> sp.Matrix:
     return frames()[-1][:3, 0]
 
 
+def _branch_symbols() -> tuple[sp.Symbol, sp.Symbol, sp.Symbol]:
+    """d2 and the branch signs si, sj of the IGM (eq. 7-8)."""
+    return sp.Symbol("d2", real=True), *sp.symbols("si sj", real=True)
+
+
+def _wrist_in_arm_plane(d2: sp.Symbol, si: sp.Symbol) -> tuple[sp.Expr, sp.Expr, sp.Expr]:
+    """(alpha_arm, u, w): the arm's angle and joint 5's centre relative to joint 3's in the
+    arm's plane, u along the linear axis, w up (eq. 9's inputs)."""
+    x, y, z, alpha = task_coordinates()
+    P = named(PARAM_NAMES, parameters())
+    L1, L4 = P["L1"], P["L4"]
+    alpha_arm = si * alpha
+    # s1 x - c1 y = si * r for theta1 of eq. 7; written so to avoid sin(atan2(..)) in the code.
+    u = si * sp.sqrt(x**2 + y**2) - L4 * sp.sin(alpha_arm) - d2
+    w = z - L4 * sp.cos(alpha_arm) - L1
+    return alpha_arm, u, w
+
+
+def igm_angle_arguments() -> tuple[sp.Matrix, tuple[sp.Symbol, sp.Symbol, sp.Symbol]]:
+    """[u3, v3, u4, v4, alpha_arm] at the IGM pose of d2 without a division: positive multiples
+    of igm's (s3, c3) and (s4, c4) (eq. 9), so that theta3 = atan2(u3, v3), theta4 =
+    atan2(u4, v4) and theta5 = alpha_arm - theta3 - theta4 (eq. 10): with k = 2 L2 L3, u4 = k s4
+    and v4 = k c4, and (u3, v3) = 2 L2 (u^2 + w^2) (s3, c3). The joint certificate's inputs
+    (ocp/model/c/headscan_joints.h): (rows, (d2, si, sj))."""
+    d2, si, sj = _branch_symbols()
+    P = named(PARAM_NAMES, parameters())
+    L2, L3 = P["L2"], P["L3"]
+    alpha_arm, u, w = _wrist_in_arm_plane(d2, si)
+    v4 = u**2 + w**2 - L2**2 - L3**2
+    u4 = sj * sp.sqrt(sp.Max(0, (2 * L2 * L3) ** 2 - v4**2))
+    u3 = u * v4 - w * u4 + 2 * L2**2 * u
+    v3 = w * v4 + u * u4 + 2 * L2**2 * w
+    return sp.Matrix([u3, v3, u4, v4, alpha_arm]), (d2, si, sj)
+
+
 def igm() -> tuple[sp.Matrix, sp.Expr, tuple[sp.Symbol, sp.Symbol, sp.Symbol]]:
     """Closed-form IGM (eq. 7-10) parametrised by d2, realising the physical task.
 
@@ -80,15 +115,11 @@ def igm() -> tuple[sp.Matrix, sp.Expr, tuple[sp.Symbol, sp.Symbol, sp.Symbol]]:
     |c4| <= 1; s4 is clamped so the expression stays finite, and callers test c4.
     """
     x, y, z, alpha = task_coordinates()
-    d2 = sp.Symbol("d2", real=True)
-    si, sj = sp.symbols("si sj", real=True)
+    d2, si, sj = _branch_symbols()
     P = named(PARAM_NAMES, parameters())
-    L1, L2, L3, L4 = P["L1"], P["L2"], P["L3"], P["L4"]
+    L2, L3 = P["L2"], P["L3"]
     th1 = sp.atan2(x, -y) + (1 - si) * sp.pi / 2
-    alpha_arm = si * alpha
-    # s1 x - c1 y = si * r for theta1 of eq. 7; written so to avoid sin(atan2(..)) in the code.
-    u = si * sp.sqrt(x**2 + y**2) - L4 * sp.sin(alpha_arm) - d2
-    w = z - L4 * sp.cos(alpha_arm) - L1
+    alpha_arm, u, w = _wrist_in_arm_plane(d2, si)
     c4 = (w**2 + u**2 - L2**2 - L3**2) / (2 * L2 * L3)
     s4 = sj * sp.sqrt(sp.Max(0, 1 - c4**2))
     # u = A s3 + B c3, w = A c3 - B s3 with A = L2 + L3 c4, B = L3 s4 (eq. 9 as the report

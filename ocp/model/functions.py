@@ -40,6 +40,7 @@ ARGS = {
     "frame_origins": ("q", "p"),
     "joint_centres": ("q", "p"),
     "pose_centres": ("X", "d2", "si", "sj", "p"),
+    "joint_arguments": ("X", "d2", "si", "sj", "p"),
     "pose_criterion": ("X", "F", "d2", "si", "sj", "p"),
     "frame_axes": ("q", "p"),
     "clearances": ("q", "p", "h"),

@@ -909,6 +909,31 @@ void headscan_pose_centres_eval(const double *X, double d2, double si, double sj
     out[5] = L3*pose_c34 + t1;
 }
 
+/* [u3, v3, u4, v4, alpha_arm] at the IGM pose of d2, positive multiples of (s3, c3) and (s4, c4) without a division: theta3 = atan2(u3, v3), theta4 = atan2(u4, v4), theta5 = alpha_arm - theta3 - theta4 (eq. 9-10; the joint certificate's inputs, headscan_joints.h). */
+void headscan_joint_arguments_eval(const double *X, double d2, double si, double sj, const double *p, double *out) {
+    const double x = X[0];
+    const double y = X[1];
+    const double z = X[2];
+    const double alpha = X[3];
+    const double L1 = p[0];
+    const double L2 = p[1];
+    const double L3 = p[2];
+    const double L4 = p[3];
+    const double t0 = alpha*si;
+    const double t1 = -L4*sin(t0) - d2 + si*sqrt(x*x + y*y);
+    const double t2 = L2*L2;
+    const double t3 = 2*t2;
+    const double t4 = L3*L3;
+    const double t5 = -L1 - L4*cos(t0) + z;
+    const double t6 = t1*t1 - t2 - t4 + t5*t5;
+    const double t7 = sj*sqrt(fmax(0, 4*t2*t4 - t6*t6));
+    out[0] = t1*t3 + t1*t6 - t5*t7;
+    out[1] = t1*t7 + t3*t5 + t5*t6;
+    out[2] = t7;
+    out[3] = t6;
+    out[4] = t0;
+}
+
 /* [tau3^2 + tau4^2 + tau5^2 (eq. 24) [N^2 m^2], c4] at the IGM pose of d2: criterion of igm's pose, without its atan2 and sincos (the grid searches' cost). */
 void headscan_pose_criterion_eval(const double *X, const double *F, double d2, double si, double sj, const double *p, double *out) {
     const double x = X[0];
@@ -1848,6 +1873,46 @@ void headscan_pose_centres_at(const double *pre, const double *X, double d2, dou
     out[3] = t1;
     out[4] = fabs(L3*pose_s34 + t0);
     out[5] = L3*pose_c34 + t1;
+}
+
+/* headscan_joint_arguments_eval's part that needs the sample alone. */
+void headscan_joint_arguments_fixed(const double *X, double d2, double si, double sj, const double *p, double *pre) {
+    const double x = X[0];
+    const double y = X[1];
+    const double z = X[2];
+    const double alpha = X[3];
+    (void)d2;
+    (void)sj;
+    const double L1 = p[0];
+    const double L2 = p[1];
+    const double L3 = p[2];
+    const double L4 = p[3];
+    const double t0 = alpha*si;
+    const double t2 = L2*L2;
+    const double t3 = 2*t2;
+    const double t4 = L3*L3;
+    const double t5 = -L1 - L4*cos(t0) + z;
+    pre[0] = t0;
+    pre[1] = t2;
+    pre[2] = t3;
+    pre[3] = t4;
+    pre[4] = t5;
+    pre[5] = sqrt(x*x + y*y);
+    pre[6] = sin(t0);
+}
+
+/* headscan_joint_arguments_eval from the sample's pre (headscan_joint_arguments_fixed). */
+void headscan_joint_arguments_at(const double *pre, const double *X, double d2, double si, double sj, const double *p, double *out) {
+    (void)X;
+    const double L4 = p[3];
+    const double t1 = -L4*pre[6] - d2 + si*pre[5];
+    const double t6 = t1*t1 - pre[1] - pre[3] + pre[4]*pre[4];
+    const double t7 = sj*sqrt(fmax(0, 4*pre[1]*pre[3] - t6*t6));
+    out[0] = t1*pre[2] + t1*t6 - pre[4]*t7;
+    out[1] = t1*t7 + pre[2]*pre[4] + pre[4]*t6;
+    out[2] = t7;
+    out[3] = t6;
+    out[4] = pre[0];
 }
 
 /* headscan_pose_criterion_eval's part that needs the sample alone. */

@@ -58,6 +58,8 @@ void headscan_frame_axes_eval(const double *q, const double *p, double *out);
 void headscan_joint_centres_eval(const double *q, const double *p, double *out);
 /* (r, z) [m] in F0 of O2, O3, O4 at the IGM pose of d2, 3x2 row-major: joint_centres of igm's pose, without its atan2 and sincos (the head clearance rows' own). out: 3x2. */
 void headscan_pose_centres_eval(const double *X, double d2, double si, double sj, const double *p, double *out);
+/* [u3, v3, u4, v4, alpha_arm] at the IGM pose of d2, positive multiples of (s3, c3) and (s4, c4) without a division: theta3 = atan2(u3, v3), theta4 = atan2(u4, v4), theta5 = alpha_arm - theta3 - theta4 (eq. 9-10; the joint certificate's inputs, headscan_joints.h). out: 5x1. */
+void headscan_joint_arguments_eval(const double *X, double d2, double si, double sj, const double *p, double *out);
 /* [tau3^2 + tau4^2 + tau5^2 (eq. 24) [N^2 m^2], c4] at the IGM pose of d2: criterion of igm's pose, without its atan2 and sincos (the grid searches' cost). out: 2x1. */
 void headscan_pose_criterion_eval(const double *X, const double *F, double d2, double si, double sj, const double *p, double *out);
 /* Signed distances [m] of O2, O3, O4 (joints 3-5) from the head's surface, positive inside; h = [a, b, d] (symbolic/clearance.py). out: 3x1. */
@@ -91,6 +93,11 @@ void headscan_criterion_at(const double *pre, const double *q, const double *F, 
 void headscan_pose_centres_fixed(const double *X, double d2, double si, double sj, const double *p, double *pre);
 /* headscan_pose_centres_eval from the sample's pre. */
 void headscan_pose_centres_at(const double *pre, const double *X, double d2, double si, double sj, const double *p, double *out);
+#define HEADSCAN_JOINT_ARGUMENTS_NFIXED 7
+/* headscan_joint_arguments_eval's part that needs the sample alone, into pre (7); the other inputs are not read. */
+void headscan_joint_arguments_fixed(const double *X, double d2, double si, double sj, const double *p, double *pre);
+/* headscan_joint_arguments_eval from the sample's pre. */
+void headscan_joint_arguments_at(const double *pre, const double *X, double d2, double si, double sj, const double *p, double *out);
 #define HEADSCAN_POSE_CRITERION_NFIXED 11
 /* headscan_pose_criterion_eval's part that needs the sample alone, into pre (11); the other inputs are not read. */
 void headscan_pose_criterion_fixed(const double *X, const double *F, double d2, double si, double sj, const double *p, double *pre);

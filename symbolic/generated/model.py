@@ -929,6 +929,35 @@ def pose_centres(X, d2, si, sj, p, m):
         L3*pose_c34 + t1,
     ]
 
+def joint_arguments(X, d2, si, sj, p, m):
+    """[u3, v3, u4, v4, alpha_arm] at the IGM pose of d2, positive multiples of (s3, c3) and (s4, c4) without a division: theta3 = atan2(u3, v3), theta4 = atan2(u4, v4), theta5 = alpha_arm - theta3 - theta4 (eq. 9-10; the joint certificate's inputs, headscan_joints.h). Shape 5x1."""
+    x = X[0]
+    y = X[1]
+    z = X[2]
+    alpha = X[3]
+    d2 = d2[0]
+    si = si[0]
+    sj = sj[0]
+    L1 = p[0]
+    L2 = p[1]
+    L3 = p[2]
+    L4 = p[3]
+    t0 = alpha*si
+    t1 = -L4*m.sin(t0) - d2 + si*m.sqrt(x**2 + y**2)
+    t2 = L2**2
+    t3 = 2*t2
+    t4 = L3**2
+    t5 = -L1 - L4*m.cos(t0) + z
+    t6 = t1**2 - t2 - t4 + t5**2
+    t7 = sj*m.sqrt(m.fmax(0, 4*t2*t4 - t6**2))
+    return [
+        t1*t3 + t1*t6 - t5*t7,
+        t1*t7 + t3*t5 + t5*t6,
+        t7,
+        t6,
+        t0,
+    ]
+
 def pose_criterion(X, F, d2, si, sj, p, m):
     """[tau3^2 + tau4^2 + tau5^2 (eq. 24) [N^2 m^2], c4] at the IGM pose of d2: criterion of igm's pose, without its atan2 and sincos (the grid searches' cost). Shape 2x1."""
     x = X[0]
@@ -1682,4 +1711,4 @@ def probe_axis(q, p, m):
     ]
 
 
-SHAPES = {"dgm": (4, 1), "jacobian": (4, 5), "jacobian_derivative": (4, 5), "igm": (6, 1), "static_torques": (3, 1), "static_torques_recursion": (3, 1), "k_coefficients": (6, 1), "criterion": (1, 1), "criterion_gradient": (5, 1), "pointwise_terms": (29, 1), "inverse_dynamics": (5, 1), "frame_origins": (3, 6), "frame_axes": (3, 6), "joint_centres": (3, 2), "pose_centres": (3, 2), "pose_criterion": (2, 1), "clearances": (3, 1), "path_residuals": (15, 1), "pose_residuals": (9, 1), "dh_table": (5, 4), "probe_axis": (3, 1)}
+SHAPES = {"dgm": (4, 1), "jacobian": (4, 5), "jacobian_derivative": (4, 5), "igm": (6, 1), "static_torques": (3, 1), "static_torques_recursion": (3, 1), "k_coefficients": (6, 1), "criterion": (1, 1), "criterion_gradient": (5, 1), "pointwise_terms": (29, 1), "inverse_dynamics": (5, 1), "frame_origins": (3, 6), "frame_axes": (3, 6), "joint_centres": (3, 2), "pose_centres": (3, 2), "joint_arguments": (5, 1), "pose_criterion": (2, 1), "clearances": (3, 1), "path_residuals": (15, 1), "pose_residuals": (9, 1), "dh_table": (5, 4), "probe_axis": (3, 1)}

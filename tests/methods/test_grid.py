@@ -208,6 +208,48 @@ def test_dp_path_is_the_cheapest_path(S, G, reach, bottleneck, seed, holes):
         assert (along.max() if bottleneck else along.sum()) == pytest.approx(best, abs=1e-12)
 
 
+def ties_first_step(cost: np.ndarray, reach: int, bottleneck: bool) -> np.ndarray | int:
+    """headscan_ocp_dp_path's rule stated in Python: each point's predecessor the cheapest
+    within reach, a tie to the step tried first (d = -reach, ..., reach; src = g - d), the last
+    stage's cheapest point the first; the path, or the first stage no path reaches."""
+    S, G = cost.shape
+    V = cost[0].copy()
+    if not np.isfinite(V).any():
+        return 0
+    back = np.zeros((S, G), dtype=int)
+    for s in range(1, S):
+        best = np.full(G, np.inf)
+        for g in range(G):
+            for d in range(-reach, reach + 1):
+                if 0 <= g - d < G and V[g - d] < best[g]:
+                    best[g], back[s, g] = V[g - d], g - d
+        V = np.maximum(cost[s], best) if bottleneck else cost[s] + best
+        if not np.isfinite(V).any():
+            return s
+    path = [int(np.argmin(V))]
+    for s in range(S - 1, 0, -1):
+        path.append(int(back[s, path[-1]]))
+    return np.array(path[::-1])
+
+
+@settings(max_examples=100, deadline=None)
+@given(S=st.integers(1, 12), G=st.integers(1, 12), reach=st.integers(0, 14),
+       bottleneck=st.booleans(), seed=st.integers(0, 2**32 - 1),
+       holes=st.floats(0.0, 0.6))
+def test_dp_path_breaks_ties_by_the_first_step(S, G, reach, bottleneck, seed, holes):
+    # costs of a few values, so that most choices tie: the path itself is the rule's
+    rng = np.random.default_rng(seed)
+    cost = rng.integers(0, 3, (S, G)).astype(float)
+    cost[rng.uniform(size=(S, G)) < holes] = np.inf
+    path, stuck = clib.dp_path(cost, reach, bottleneck)
+    ref = ties_first_step(cost, reach, bottleneck)
+    if isinstance(ref, int):
+        assert stuck == ref
+    else:
+        assert stuck == -1
+        np.testing.assert_array_equal(path, ref)
+
+
 @pytest.fixture(scope="module")
 def guess_and_full(problem):
     """A valid guess near edges (two grid steps above the lowest valid grid d2 with its two
@@ -541,44 +583,72 @@ def test_the_checks_rows_are_the_exact_ones_where_they_can_fail(problem, guess_a
 
 
 @pytest.fixture(scope="module")
-def exact_clearance_libraries():
-    """The library and the grid search built with HEADSCAN_EXACT_CLEARANCE: the clearance's
-    certificate (ocp/model/c/headscan_clearance.h) gives no verdict, the exact rows decide."""
-    flag = "-DHEADSCAN_EXACT_CLEARANCE"
-    grid = clib.compile_cached(cgrid.SOURCES, cgrid.HEADERS, (*cgrid.CFLAGS, flag),
+def exact_libraries():
+    """The library and the grid search built with HEADSCAN_EXACT_CLEARANCE and
+    HEADSCAN_EXACT_JOINTS: the certificates (ocp/model/c/headscan_clearance.h,
+    headscan_joints.h) give no verdict, the exact rows decide."""
+    flags = ("-DHEADSCAN_EXACT_CLEARANCE", "-DHEADSCAN_EXACT_JOINTS")
+    grid = clib.compile_cached(cgrid.SOURCES, cgrid.HEADERS, (*cgrid.CFLAGS, *flags),
                                "libheadscan_grid.so", "the grid search")
-    return clib.load_library(clib.build((flag,))), cgrid.load_library(grid)
+    return clib.load_library(clib.build(flags)), cgrid.load_library(grid)
 
 
-def test_the_certificate_changes_no_bit(problem, guess_and_full, exact_clearance_libraries,
-                                        monkeypatch):
-    """The interval march (whole intervals, short and long steps), the DP stage costs and the
-    grid minimum with the certificate, bit for bit as where the exact rows decide everywhere:
-    its verdicts are theirs, and the march's regula falsi reads the same largest rows."""
+def test_the_certificates_change_no_bit(problem, guess_and_full, exact_libraries, monkeypatch):
+    """The interval march (whole intervals, short and long steps), the DP stage costs (the
+    criterion and the peak term's), the grid minimum and the first valid grid point with the
+    certificates, bit for bit as where the exact rows decide everywhere: their verdicts are the
+    rows', and the march's regula falsi reads the same largest rows. The default case is the
+    joints' certificate's (pose rows alone), the others the clearance's."""
     prob, traj = problem, problem.traj
     per = prob.per_sample
     guess = guess_and_full[0]
-    lib, exact_grid = exact_clearance_libraries
+    lib, exact_grid = exact_libraries
     k = np.arange(0, traj.samples, 3)
     grid = _grid(prob, 0.1)
+    X, F, signs = traj.X[:, k].T, traj.F[:, k].T, branch_signs(per.branch)
+    rng = np.random.default_rng(3)
+    draws = np.sort(rng.uniform(per.stroke[0] - 0.1, per.stroke[1] + 0.1, (k.size, 40)))
 
     def results():
         out = [clib.valid_intervals(traj.X.T, traj.F.T, guess, per.branch, per.params,
                                     per.bounds, per.stroke, step) for step in (INTERVAL_STEP, 0.3)]
         out.append(stage_costs(prob, k, grid))
-        out.append(cgrid.grid_minimum(traj.X[:, k].T, traj.F[:, k].T, branch_signs(per.branch),
-                                      per.params, per.bounds, per.row_flags(),
+        out.append(cgrid.grid_costs(X, F, signs, per.params, per.bounds, per.row_flags(),
+                                    not per.pose_only(), per.stroke, grid, prob.ratings()))
+        out.append(cgrid.grid_minimum(X, F, signs, per.params, per.bounds, per.row_flags(),
                                       not per.pose_only(), per.stroke,
                                       np.linspace(*per.stroke, 61), 20, optimum.BRENT_XTOL))
+        out.append((cgrid.first_valid(X, F, signs, per.params, per.bounds, per.row_flags(),
+                                      not per.pose_only(), per.stroke, draws),))
         return out
 
-    with_certificate = results()
+    def tightened():
+        # the pose rows' case with a theta1 range and narrow joint ranges, which bind inside
+        # the march's windows and on the grid: where the joints' certificate decides near edges
+        b, rows = per.bounds.copy(), per.row_flags().copy()
+        Q, _ = poses(traj.X, guess, prob.branch, prob.params)
+        names = [*(f"theta{j}_{e}" for j in (1, 3, 4, 5) for e in ("min", "max"))]
+        for j, (name_lo, name_hi) in zip((0, 2, 3, 4), zip(names[::2], names[1::2],
+                                                             strict=True), strict=True):
+            lo, hi = np.quantile(Q[j], [0.25, 0.75] if j == 0 else [0.1, 0.9])
+            b[BOUND_NAMES.index(name_lo)], b[BOUND_NAMES.index(name_hi)] = lo, hi
+        rows[slice(*RESIDUAL_GROUPS["theta1 range"])] = True
+        out = [clib.valid_intervals(traj.X.T, traj.F.T, guess, per.branch, per.params, b,
+                                    per.stroke, INTERVAL_STEP)]
+        out.append(cgrid.grid_costs(X, F, signs, per.params, b, rows, False, per.stroke, grid))
+        out.append((cgrid.first_valid(X, F, signs, per.params, b, rows, False, per.stroke,
+                                      draws),))
+        return out
+
+    with_certificate = results() + (tightened() if per.pose_only() else [])
     monkeypatch.setattr(clib, "library", lambda: lib)
     monkeypatch.setattr(cgrid, "library", lambda: exact_grid)
-    exact = results()
+    exact = results() + (tightened() if per.pose_only() else [])
     for got, ref in zip(with_certificate, exact, strict=True):
         for a, b in zip(got, ref, strict=True):
             np.testing.assert_array_equal(a, b)
+    if per.pose_only():   # not vacuous: the tightened ranges leave some samples invalid
+        assert not with_certificate[-3][2].all() and with_certificate[-3][2].any()
 
 
 @settings(max_examples=20, deadline=None)

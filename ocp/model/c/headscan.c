@@ -12,6 +12,7 @@
 #include <string.h>
 
 #include "headscan_clearance.h"
+#include "headscan_joints.h"
 #include "headscan_samples.h"
 #include "headscan_model.h"
 
@@ -194,13 +195,34 @@ typedef struct {
     int clear;
     double pre[HEADSCAN_PATH_RESIDUALS_NFIXED], pre_free[HEADSCAN_PATH_RESIDUALS_NFIXED];
     double centres[HEADSCAN_POSE_CENTRES_NFIXED], b_free[HEADSCAN_NBOUND];
+    /* joints: a joint range is given and no torque rating nor clearance limit, so that the
+     * rows are reach (headscan_path_residuals_reach_at), the theta1 range's, which need the
+     * sample alone (theta1_ok), and the joint ranges', decided first by their certificate
+     * (headscan_joints.h) from the pose's atan2 arguments (jargs: their fixed part). With a
+     * rating or a clearance limit the other rows need the pose's s3, c3, s4, c4 from
+     * path_residuals anyway: the certificate beside it measured 5-8 % slower there. */
+    int joints, theta1_ok;
+    double jargs[HEADSCAN_JOINT_ARGUMENTS_NFIXED];
 } Sample;
 
 static void sample_setup(Sample *m, const double *X, const double *F, double d2, double si,
                          double sj, const double *p, const double *b) {
+    int k;
     m->X = X, m->F = F, m->p = p, m->b = b, m->si = si, m->sj = sj;
     headscan_path_residuals_fixed(X, F, d2, si, sj, p, b, m->pre);
     m->clear = isfinite(b[HEADSCAN_BOUND_CLEARANCE_MIN]);
+    m->joints = 0;
+    for (k = HEADSCAN_BOUND_THETA3_MIN; k < HEADSCAN_BOUND_TAU3_MAX; ++k)
+        m->joints |= isfinite(b[k]);
+    for (k = HEADSCAN_BOUND_TAU3_MAX; k < HEADSCAN_BOUND_CLEARANCE_MIN; ++k)
+        m->joints &= b[k] == HUGE_VAL;
+    m->joints &= !m->clear;
+    if (m->joints) {
+        double r[HEADSCAN_NRESIDUAL];
+        headscan_joint_arguments_fixed(X, d2, si, sj, p, m->jargs);
+        headscan_path_residuals_at(m->pre, X, F, d2, si, sj, p, b, r);
+        m->theta1_ok = r[1] <= 0.0 && r[2] <= 0.0; /* the sample's own rows: any d2 will do */
+    }
     if (!m->clear) return;
     bounds_without_clearance(b, m->b_free);
     headscan_path_residuals_fixed(X, F, d2, si, sj, p, m->b_free, m->pre_free);
@@ -238,12 +260,33 @@ static int pose_valid(const Sample *m, double d2, double *worst, int cert) {
     return rows_valid(r, HEADSCAN_NRESIDUAL, worst);
 }
 
+/* With joints: 0 or 1 where reach, the theta1 rows and the joints' certificate
+ * (headscan_joints.h) decide validity, -1 where the exact rows must. Not inlined: a copy in
+ * valid_at made the march 7 % slower where it does not apply (the clearance and ratings). */
+#ifdef __GNUC__
+__attribute__((noinline))
+#endif
+static int joints_certified(const Sample *m, double d2) {
+    double r[HEADSCAN_NRESIDUAL], j[5];
+    int k;
+    headscan_path_residuals_reach_at(m->pre, m->X, m->F, d2, m->si, m->sj, m->p, m->b, r);
+    if (!(m->theta1_ok && r[0] <= 0.0)) return 0;
+    headscan_joint_arguments_at(m->jargs, m->X, d2, m->si, m->sj, m->p, j);
+    k = joints_decided(j, m->b);
+    return k ? k > 0 : -1;
+}
+
 /* pose_valid's answer; *worst and *known = 1 where the exact rows were evaluated (*known = 0
- * where, with a clearance limit, the other rows and the clearance's certificate decided). */
+ * where, with a clearance limit, the other rows and the clearance's certificate decided; or
+ * the joints' certificate, *worst NaN). */
 static int valid_at(const Sample *m, double d2, double *worst, int *known) {
     double r[HEADSCAN_NRESIDUAL], rz[6];
     int k;
     *known = 0;
+    if (m->joints && (k = joints_certified(m, d2)) >= 0) {
+        *worst = NAN;
+        return k;
+    }
     if (m->clear) {
         headscan_path_residuals_at(m->pre_free, m->X, m->F, d2, m->si, m->sj, m->p, m->b_free, r);
         if (!rows_valid(r, HEADSCAN_NRESIDUAL, worst)) return 0;
@@ -256,14 +299,13 @@ static int valid_at(const Sample *m, double d2, double *worst, int *known) {
 }
 
 /* From a valid d2 (f_d2 its largest row, valid_at's: exact where known_d2, else the largest of
- * the rows but the clearance's) towards `limit`: the last valid point before the first invalid
- * step. At most
- * HEADSCAN_MAX_MARCH + 1 steps (the points d2 + k step, k = 1, 2, ...), then the edge inside
- * the first invalid step, to tol or to adjacent doubles: regula falsi (Illinois) on the largest
- * row, which the rows' smoothness in d2 makes converge in a few evaluations where bisection
- * took 24 from a 0.02 m step to 1e-9 m; a trial point is kept at least tol / 2 inside the
- * bracket, and bisection takes a step wherever the largest row is not finite or the bracket
- * did not halve over the last two steps. */
+ * the rows but the clearance's, or NaN) towards `limit`: the last valid point before the first
+ * invalid step. At most HEADSCAN_MAX_MARCH + 1 steps (the points d2 + k step, k = 1, 2, ...),
+ * then the edge inside the first invalid step, to tol or to adjacent doubles: regula falsi
+ * (Illinois) on the largest row, which the rows' smoothness in d2 makes converge in a few
+ * evaluations where bisection took 24 from a 0.02 m step to 1e-9 m; a trial point is kept at
+ * least tol / 2 inside the bracket, and bisection takes a step wherever the largest row is not
+ * finite or the bracket did not halve over the last two steps. */
 static double march(const Sample *m, double d2, double f_d2, int known_d2, double limit,
                     double step, double tol) {
     double dir = limit > d2 ? 1.0 : -1.0, good = d2, bad = limit, fg = f_d2, fb = NAN;
@@ -299,7 +341,7 @@ static double march(const Sample *m, double d2, double f_d2, int known_d2, doubl
         headscan_path_residuals_at(m->pre, m->X, m->F, bad, m->si, m->sj, m->p, m->b, r);
         rows_valid(r, HEADSCAN_NRESIDUAL, &fb);
         rows_valid(r, HEADSCAN_ROWS_HEAD_CLEARANCE, &other);
-        cert = other == fb;
+        cert = m->clear && other == fb; /* pose_valid's certificate needs the clearance limit */
     }
     /* At least every third step halves |bad - good| (a bisection where the two before did
      * not), until the two are adjacent; 6600 bounds the steps from DBL_MAX to the smallest

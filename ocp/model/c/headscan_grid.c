@@ -17,6 +17,7 @@
 
 #include "headscan_model.c"
 #include "headscan_clearance.h"
+#include "headscan_joints.h"
 #include "headscan_samples.h"
 
 /* One sample on one branch, with what decides its validity (SampleConstraints.valid), and the
@@ -42,6 +43,13 @@ typedef struct {
      * path_residuals computes no clearance, and its own fixed part. */
     int clear;
     double b_free[HEADSCAN_NBOUND], residuals_free[HEADSCAN_PATH_RESIDUALS_NFIXED];
+    /* joints: the joint-range rows count among the pose rows (no path), decided first by
+     * their certificate (headscan_joints.h) from the pose's atan2 arguments (jargs: their
+     * fixed part), after reach and the theta1 range's rows, the sample's own (theta1_ok): no
+     * pose is made where it decides. With path the other rows need the pose's s3, c3, s4, c4
+     * from path_residuals anyway (headscan.c's march measured 5-8 % slower with it there). */
+    int joints, theta1_ok;
+    double jargs[HEADSCAN_JOINT_ARGUMENTS_NFIXED];
 } Sample;
 
 /* Row 0 (reach) of the residuals the sample's validity reads, and nothing else of them. */
@@ -102,14 +110,10 @@ static int certified(const Sample *s, double d2) {
     return k ? k > 0 : -1;
 }
 
-/* Whether every row of the groups is <= 0 at d2, q its IGM pose (read by the pose rows alone,
- * without path: NULL will do with it). With the clearance rows, the
- * other rows first and then the certificate; the exact clearance only where it cannot decide:
- * the same answer, at half the cost where it decides. */
-static int valid(const Sample *s, double d2, const double *q) {
+/* Whether every row of the groups is <= 0 at d2 by the exact rows (q: as for valid). */
+static int rows_hold(const Sample *s, double d2, const double *q) {
     double r[HEADSCAN_NRESIDUAL] = {0};
     int k;
-    if (s->clear && (k = certified(s, d2)) >= 0) return k;
     if (s->path)
         headscan_path_residuals_at(s->residuals, s->X, s->F, d2, s->si, s->sj, s->p, s->b, r);
     else
@@ -119,11 +123,39 @@ static int valid(const Sample *s, double d2, const double *q) {
     return 1;
 }
 
-/* valid at d2 and its IGM pose. */
+/* With joints, at a reachable d2 (reach held): 0 or 1 where the theta1 rows and the joint
+ * certificate (headscan_joints.h) decide validity, -1 where the exact rows must. Not inlined,
+ * as certified. */
+#ifdef __GNUC__
+__attribute__((noinline))
+#endif
+static int joints_certified(const Sample *s, double d2) {
+    double j[5];
+    int k;
+    if (!s->theta1_ok) return 0;
+    headscan_joint_arguments_at(s->jargs, s->X, d2, s->si, s->sj, s->p, j);
+    k = joints_decided(j, s->b);
+    return k ? k > 0 : -1;
+}
+
+/* Whether every row of the groups is <= 0 at d2 (reachable), q its IGM pose (read by the pose
+ * rows alone, without path: NULL will do with it). With joints, their certificate first; with
+ * the clearance rows, the other rows and then the certificate; the exact rows only where
+ * neither can decide: the same answer, at half the cost where one decides. */
+static int valid(const Sample *s, double d2, const double *q) {
+    int k;
+    if (s->joints && (k = joints_certified(s, d2)) >= 0) return k;
+    if (s->clear && (k = certified(s, d2)) >= 0) return k;
+    return rows_hold(s, d2, q);
+}
+
+/* valid at d2 and its IGM pose (not made where the joints' certificate decides). */
 static int valid_at(const Sample *s, double d2) {
     double q[6];
+    int k;
+    if (s->joints && (k = joints_certified(s, d2)) >= 0) return k;
     headscan_igm_at(s->igm, s->X, d2, s->si, s->sj, s->p, q);
-    return valid(s, d2, q);
+    return s->joints ? rows_hold(s, d2, q) : valid(s, d2, q);
 }
 
 /* optimum.cost at a reachable d2: pose_cost where d2 is valid, +inf elsewhere. Neither the rows
@@ -131,9 +163,13 @@ static int valid_at(const Sample *s, double d2) {
  * the pose rows count alone; with reach alone counting, reachable() has decided. */
 static double reachable_cost(const Sample *s, double d2) {
     double q[6];
+    int k;
     if (s->reach_only) return pose_cost(s, d2, NULL);
     if (s->path) return valid(s, d2, NULL) ? pose_cost(s, d2, NULL) : INFINITY;
+    if (s->joints && !s->ratings && (k = joints_certified(s, d2)) >= 0)
+        return k ? pose_cost(s, d2, NULL) : INFINITY; /* no pose made: the criterion needs none */
     headscan_igm_at(s->igm, s->X, d2, s->si, s->sj, s->p, q);
+    if (s->joints && !s->ratings) return rows_hold(s, d2, q) ? pose_cost(s, d2, q) : INFINITY;
     return valid(s, d2, q) ? pose_cost(s, d2, q) : INFINITY;
 }
 
@@ -281,6 +317,10 @@ static int sample_setup(Sample *smp, double si, double sj, const double *p, cons
         smp->clear |= smp->path && smp->rows[k];
     smp->clear &= isfinite(b[HEADSCAN_BOUND_CLEARANCE_MIN]);
     bounds_without_clearance(b, smp->b_free);
+    smp->joints = 0;
+    for (k = HEADSCAN_ROWS_JOINT_RANGES; k < HEADSCAN_ROWS_TORQUE_RATINGS; ++k)
+        smp->joints |= smp->rows[k];
+    smp->joints &= !smp->path;
     return 0;
 }
 
@@ -306,6 +346,14 @@ static int sample_at(Sample *smp, const double *X, const double *F, int s) {
         headscan_path_residuals_fixed(smp->X, smp->F, smp->lo, smp->si, smp->sj, smp->p,
                                       smp->b_free, smp->residuals_free);
         headscan_pose_centres_fixed(smp->X, smp->lo, smp->si, smp->sj, smp->p, smp->centres);
+    }
+    if (smp->joints) {
+        double r[HEADSCAN_NRESIDUAL];
+        headscan_joint_arguments_fixed(smp->X, smp->lo, smp->si, smp->sj, smp->p, smp->jargs);
+        /* the theta1 rows, at any d2 (the IGM's theta1 needs none) */
+        headscan_igm_at(smp->igm, smp->X, smp->lo, smp->si, smp->sj, smp->p, q);
+        headscan_pose_residuals_eval(q, q + 5, smp->b, r);
+        smp->theta1_ok = (!smp->rows[1] || r[1] <= 0.0) && (!smp->rows[2] || r[2] <= 0.0);
     }
     return 0;
 }

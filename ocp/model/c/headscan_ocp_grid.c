@@ -17,8 +17,9 @@
 int headscan_ocp_dp_path(int S, int G, const double *cost, int reach, int bottleneck,
                          double *work, int *back, int *path) {
     double *V = work, *best = work + G;
-    int s, g, d, any = 0, end = -1;
+    int s, g, src, any = 0, end = -1;
     if (S < 1 || G < 1) return -2;
+    if (reach < 0) reach = -1; /* no step: the ranges below stay empty, without overflow */
     for (g = 0; g < G; ++g) {
         V[g] = cost[g];
         any |= V[g] < INFINITY;
@@ -29,15 +30,17 @@ int headscan_ocp_dp_path(int S, int G, const double *cost, int reach, int bottle
         int *arg = back + (size_t)s * (size_t)G;
         any = 0;
         for (g = 0; g < G; ++g) {
-            best[g] = INFINITY;
-            arg[g] = 0;
-            for (d = -reach; d <= reach; ++d) {
-                const int src = g - d;
-                if (src >= 0 && src < G && V[src] < best[g]) {
-                    best[g] = V[src];
-                    arg[g] = src;
+            /* the steps d = -reach, ..., reach in turn: src = g - d downwards, in the grid */
+            const int top = g < G - reach ? g + reach : G - 1, bottom = g > reach ? g - reach : 0;
+            double b = INFINITY;
+            int a = 0;
+            for (src = top; src >= bottom; --src)
+                if (V[src] < b) {
+                    b = V[src];
+                    a = src;
                 }
-            }
+            best[g] = b; /* held in registers: stores through best and arg could alias V */
+            arg[g] = a;
         }
         for (g = 0; g < G; ++g) {
             V[g] = bottleneck ? fmax(row[g], best[g]) : row[g] + best[g];
