@@ -114,7 +114,7 @@ def igm() -> tuple[sp.Matrix, sp.Expr, tuple[sp.Symbol, sp.Symbol, sp.Symbol]]:
     branch i = 2 the arm's plane is reversed, so alpha_arm = si * alpha. The pose exists only if
     |c4| <= 1; s4 is clamped so the expression stays finite, and callers test c4.
     """
-    x, y, z, alpha = task_coordinates()
+    x, y = task_coordinates()[:2]
     d2, si, sj = _branch_symbols()
     P = named(PARAM_NAMES, parameters())
     L2, L3 = P["L2"], P["L3"]
