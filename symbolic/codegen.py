@@ -638,8 +638,10 @@ def _c_fixed_function(g: Generated, part: FixedPart, exprs: list[sp.Expr], sig: 
     head = len(stored) - sum(len(t) for t in part.inside_temps)
     conds = [cond for cond, _, _ in g.skips]
     inner = [e for mine in part.inside_fixed for _, e in mine]
+    # a skip without fixed temporaries of its own has no block here, nor its condition's loads
+    tested = [c for c, temps in zip(conds, part.inside_temps, strict=True) if temps]
     out = [f"/* headscan_{g.name}_eval's part that needs the sample alone. */", sig + " {",
-           *_c_loads(g, _used_symbols(part.temporaries, [*stored[:head], *conds, *inner])),
+           *_c_loads(g, _used_symbols(part.temporaries, [*stored[:head], *tested, *inner])),
            *(f"    const double {s} = {pr.doprint(e)};" for s, e in part.temporaries),
            *(f"    pre[{i}] = {pr.doprint(e)};" for i, e in enumerate(stored[:head]))]
     at = head

@@ -52,12 +52,17 @@ def wrapped(theta: sp.Expr, lo: sp.Expr) -> sp.Expr:
 def skipped_rows() -> tuple[tuple[sp.Basic, tuple[int, ...], sp.Expr], ...]:
     """(condition, rows, value) per group the generated code skips: without torque ratings
     (every tau_max infinite) the torque rows are -inf, and so are the head clearance rows without
-    a clearance limit; the code then computes neither the torques nor the clearances."""
+    a clearance limit, and the joint-range rows with every range open (the joint certificate's
+    call, ocp/model/c/headscan_joints.h); the code then computes neither the torques, nor the
+    clearances, nor the joint angles' two atan2."""
     b = dict(zip(BOUND_NAMES, bounds(), strict=True))
     unrated = sp.Eq(sp.Min(*(b[f"tau{j}_max"] for j in (3, 4, 5))), sp.oo, evaluate=False)
     unlimited = sp.Eq(b["clearance_min"], -sp.oo, evaluate=False)
+    open_ranges = sp.Eq(sp.Min(*(b[f"theta{j}_max"] for j in (3, 4, 5)),
+                               *(-b[f"theta{j}_min"] for j in (3, 4, 5))), sp.oo, evaluate=False)
     return tuple((cond, tuple(range(*GROUPS[name])), -sp.oo)
-                 for cond, name in ((unrated, "torque ratings"), (unlimited, "head clearance")))
+                 for cond, name in ((open_ranges, "joint ranges"), (unrated, "torque ratings"),
+                                    (unlimited, "head clearance")))
 
 
 def pose_rows(Q: sp.Matrix, c4: sp.Expr) -> list[sp.Expr]:

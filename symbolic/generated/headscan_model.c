@@ -1305,20 +1305,29 @@ void headscan_path_residuals_eval(const double *X, const double *F, double d2, d
     const double t13 = (1.0/2.0)*3.14159265358979323846;
     const double t14 = -t12*t13;
     const double t15 = t11 - t14 + 2*3.14159265358979323846*floor((1.0/2.0)*(t10 + t14 - theta1_min)/3.14159265358979323846);
-    const double t28 = atan2(t26, t27);
-    const double t29 = -t28;
-    const double t31 = atan2(t24, t30);
-    const double t32 = -t31;
-    const double t33 = -t0 + t28 + t31;
     out[0] = -c4_max + (1.0/2.0)*fabs(t9*(t2*t2 + t4*t4 - t7));
     out[1] = t15 + theta1_min;
     out[2] = -t15 - theta1_max;
-    out[3] = t29 + theta3_min;
-    out[4] = -t29 - theta3_max;
-    out[5] = t32 + theta4_min;
-    out[6] = -t32 - theta4_max;
-    out[7] = t33 + theta5_min;
-    out[8] = -t33 - theta5_max;
+    if (fmin(theta3_max, fmin(theta4_max, fmin(theta5_max, fmin(-theta3_min, fmin(-theta4_min, -theta5_min))))) == INFINITY) {
+        out[3] = -INFINITY;
+        out[4] = -INFINITY;
+        out[5] = -INFINITY;
+        out[6] = -INFINITY;
+        out[7] = -INFINITY;
+        out[8] = -INFINITY;
+    } else {
+        const double t28 = atan2(t26, t27);
+        const double t29 = -t28;
+        const double t31 = atan2(t24, t30);
+        const double t32 = -t31;
+        const double t33 = -t0 + t28 + t31;
+        out[3] = t29 + theta3_min;
+        out[4] = -t29 - theta3_max;
+        out[5] = t32 + theta4_min;
+        out[6] = -t32 - theta4_max;
+        out[7] = t33 + theta5_min;
+        out[8] = -t33 - theta5_max;
+    }
     if (fmin(tau3_max, fmin(tau4_max, tau5_max)) == INFINITY) {
         out[9] = -INFINITY;
         out[10] = -INFINITY;
@@ -2176,20 +2185,29 @@ void headscan_path_residuals_at(const double *pre, const double *X, const double
     const double t26 = t20*(L2*t18 - pre[4]*t25 + t18*t23);
     const double t27 = t20*(L2*pre[4] + pre[4]*t23 + t18*t25);
     const double t30 = t22*pre[11];
-    const double t28 = atan2(t26, t27);
-    const double t29 = -t28;
-    const double t31 = atan2(t24, t30);
-    const double t32 = -t31;
-    const double t33 = -pre[2] + t28 + t31;
     out[0] = -c4_max + (1.0/2.0)*fabs(pre[11]*(pre[3]*pre[3] + t4*t4 - pre[10]));
     out[1] = pre[0];
     out[2] = pre[1];
-    out[3] = t29 + theta3_min;
-    out[4] = -t29 - theta3_max;
-    out[5] = t32 + theta4_min;
-    out[6] = -t32 - theta4_max;
-    out[7] = t33 + theta5_min;
-    out[8] = -t33 - theta5_max;
+    if (fmin(theta3_max, fmin(theta4_max, fmin(theta5_max, fmin(-theta3_min, fmin(-theta4_min, -theta5_min))))) == INFINITY) {
+        out[3] = -INFINITY;
+        out[4] = -INFINITY;
+        out[5] = -INFINITY;
+        out[6] = -INFINITY;
+        out[7] = -INFINITY;
+        out[8] = -INFINITY;
+    } else {
+        const double t28 = atan2(t26, t27);
+        const double t29 = -t28;
+        const double t31 = atan2(t24, t30);
+        const double t32 = -t31;
+        const double t33 = -pre[2] + t28 + t31;
+        out[3] = t29 + theta3_min;
+        out[4] = -t29 - theta3_max;
+        out[5] = t32 + theta4_min;
+        out[6] = -t32 - theta4_max;
+        out[7] = t33 + theta5_min;
+        out[8] = -t33 - theta5_max;
+    }
     if (fmin(tau3_max, fmin(tau4_max, tau5_max)) == INFINITY) {
         out[9] = -INFINITY;
         out[10] = -INFINITY;

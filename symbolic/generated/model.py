@@ -1337,11 +1337,25 @@ def path_residuals(X, F, d2, si, sj, p, b, m):
     t13 = (1/2)*m.pi
     t14 = -t12*t13
     t15 = t11 - t14 + 2*m.pi*m.floor((1/2)*(t10 + t14 - theta1_min)/m.pi)
-    t28 = m.atan2(t26, t27)
-    t29 = -t28
-    t31 = m.atan2(t24, t30)
-    t32 = -t31
-    t33 = -t0 + t28 + t31
+    if m.skip((m.fmin(m.fmin(theta3_max, m.fmin(theta4_max, theta5_max)), m.fmin(-theta3_min, m.fmin(-theta4_min, -theta5_min))) == float('inf'))):
+        row3 = float('-inf')
+        row4 = float('-inf')
+        row5 = float('-inf')
+        row6 = float('-inf')
+        row7 = float('-inf')
+        row8 = float('-inf')
+    else:
+        t28 = m.atan2(t26, t27)
+        t29 = -t28
+        t31 = m.atan2(t24, t30)
+        t32 = -t31
+        t33 = -t0 + t28 + t31
+        row3 = t29 + theta3_min
+        row4 = -t29 - theta3_max
+        row5 = t32 + theta4_min
+        row6 = -t32 - theta4_max
+        row7 = t33 + theta5_min
+        row8 = -t33 - theta5_max
     if m.skip((m.fmin(tau3_max, m.fmin(tau4_max, tau5_max)) == float('inf'))):
         row9 = float('-inf')
         row10 = float('-inf')
@@ -1618,12 +1632,12 @@ def path_residuals(X, F, d2, si, sj, p, b, m):
         -c4_max + (1/2)*m.abs(t9*(t2**2 + t4**2 - t7)),
         t15 + theta1_min,
         -t15 - theta1_max,
-        t29 + theta3_min,
-        -t29 - theta3_max,
-        t32 + theta4_min,
-        -t32 - theta4_max,
-        t33 + theta5_min,
-        -t33 - theta5_max,
+        row3,
+        row4,
+        row5,
+        row6,
+        row7,
+        row8,
         row9,
         row10,
         row11,

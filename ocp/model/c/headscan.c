@@ -199,8 +199,9 @@ typedef struct {
      * rows are reach (headscan_path_residuals_reach_at), the theta1 range's, which need the
      * sample alone (theta1_ok), and the joint ranges', decided first by their certificate
      * (headscan_joints.h) from the pose's atan2 arguments (jargs: their fixed part). With a
-     * rating or a clearance limit the other rows need the pose's s3, c3, s4, c4 from
-     * path_residuals anyway: the certificate beside it measured 5-8 % slower there. */
+     * rating or a clearance limit, the certificate after path_residuals' other rows (with the
+     * ranges open, as headscan_grid.c has it) made the march 12 % slower on the bench's
+     * constrained case, where it made the DP grid 10 % faster (in-process A/B, one thread). */
     int joints, theta1_ok;
     double jargs[HEADSCAN_JOINT_ARGUMENTS_NFIXED];
 } Sample;

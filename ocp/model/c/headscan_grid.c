@@ -43,13 +43,13 @@ typedef struct {
      * path_residuals computes no clearance, and its own fixed part. */
     int clear;
     double b_free[HEADSCAN_NBOUND], residuals_free[HEADSCAN_PATH_RESIDUALS_NFIXED];
-    /* joints: the joint-range rows count among the pose rows (no path), decided first by
-     * their certificate (headscan_joints.h) from the pose's atan2 arguments (jargs: their
-     * fixed part), after reach and the theta1 range's rows, the sample's own (theta1_ok): no
-     * pose is made where it decides. With path the other rows need the pose's s3, c3, s4, c4
-     * from path_residuals anyway (headscan.c's march measured 5-8 % slower with it there). */
+    /* joints: the joint-range rows count, decided first by their certificate
+     * (headscan_joints.h) from the pose's atan2 arguments (jargs: their fixed part), after the
+     * other rows: with path from b_cheap, b_free with the ranges open (the fixed part of b or
+     * b_free: no joint bound enters it); without, reach and the theta1 range's rows, the
+     * sample's own (theta1_ok): no pose is made where the certificate decides. */
     int joints, theta1_ok;
-    double jargs[HEADSCAN_JOINT_ARGUMENTS_NFIXED];
+    double jargs[HEADSCAN_JOINT_ARGUMENTS_NFIXED], b_cheap[HEADSCAN_NBOUND];
 } Sample;
 
 /* Row 0 (reach) of the residuals the sample's validity reads, and nothing else of them. */
@@ -123,19 +123,31 @@ static int rows_hold(const Sample *s, double d2, const double *q) {
     return 1;
 }
 
-/* With joints, at a reachable d2 (reach held): 0 or 1 where the theta1 rows and the joint
- * certificate (headscan_joints.h) decide validity, -1 where the exact rows must. Not inlined,
- * as certified. */
+/* With joints, at a reachable d2 (reach held): 0 or 1 where the other rows, the joint
+ * certificate (headscan_joints.h) and, with the clearance rows, the clearance's decide
+ * validity; 2 where all but the clearance rows hold and their certificate cannot decide; -1
+ * where the exact rows must. Not inlined, as certified. */
 #ifdef __GNUC__
 __attribute__((noinline))
 #endif
 static int joints_certified(const Sample *s, double d2) {
-    double j[5];
+    double r[HEADSCAN_NRESIDUAL], j[5], rz[6];
     int k;
-    if (!s->theta1_ok) return 0;
+    if (s->path) {
+        headscan_path_residuals_at(s->clear ? s->residuals_free : s->residuals, s->X, s->F, d2,
+                                   s->si, s->sj, s->p, s->b_cheap, r);
+        for (k = 0; k < HEADSCAN_NRESIDUAL; ++k)
+            if (s->rows[k] && !(r[k] <= 0.0)) return 0;
+    } else if (!s->theta1_ok) {
+        return 0;
+    }
     headscan_joint_arguments_at(s->jargs, s->X, d2, s->si, s->sj, s->p, j);
     k = joints_decided(j, s->b);
-    return k ? k > 0 : -1;
+    if (k <= 0) return k < 0 ? 0 : -1;
+    if (!s->clear) return 1;
+    headscan_pose_centres_at(s->centres, s->X, d2, s->si, s->sj, s->p, rz);
+    k = clearance_decided(rz, s->b, s->b[HEADSCAN_BOUND_CLEARANCE_MIN]);
+    return k ? k > 0 : 2;
 }
 
 /* Whether every row of the groups is <= 0 at d2 (reachable), q its IGM pose (read by the pose
@@ -143,9 +155,9 @@ static int joints_certified(const Sample *s, double d2) {
  * the clearance rows, the other rows and then the certificate; the exact rows only where
  * neither can decide: the same answer, at half the cost where one decides. */
 static int valid(const Sample *s, double d2, const double *q) {
-    int k;
-    if (s->joints && (k = joints_certified(s, d2)) >= 0) return k;
-    if (s->clear && (k = certified(s, d2)) >= 0) return k;
+    int k = s->joints ? joints_certified(s, d2) : -1;
+    if (k == 0 || k == 1) return k;
+    if (k < 0 && s->clear && (k = certified(s, d2)) >= 0) return k;
     return rows_hold(s, d2, q);
 }
 
@@ -153,9 +165,9 @@ static int valid(const Sample *s, double d2, const double *q) {
 static int valid_at(const Sample *s, double d2) {
     double q[6];
     int k;
-    if (s->joints && (k = joints_certified(s, d2)) >= 0) return k;
+    if (s->joints && !s->path && (k = joints_certified(s, d2)) >= 0) return k;
     headscan_igm_at(s->igm, s->X, d2, s->si, s->sj, s->p, q);
-    return s->joints ? rows_hold(s, d2, q) : valid(s, d2, q);
+    return s->joints && !s->path ? rows_hold(s, d2, q) : valid(s, d2, q);
 }
 
 /* optimum.cost at a reachable d2: pose_cost where d2 is valid, +inf elsewhere. Neither the rows
@@ -320,7 +332,8 @@ static int sample_setup(Sample *smp, double si, double sj, const double *p, cons
     smp->joints = 0;
     for (k = HEADSCAN_ROWS_JOINT_RANGES; k < HEADSCAN_ROWS_TORQUE_RATINGS; ++k)
         smp->joints |= smp->rows[k];
-    smp->joints &= !smp->path;
+    memcpy(smp->b_cheap, smp->b_free, sizeof smp->b_cheap);
+    open_joint_ranges(smp->b_cheap);
     return 0;
 }
 
@@ -350,10 +363,11 @@ static int sample_at(Sample *smp, const double *X, const double *F, int s) {
     if (smp->joints) {
         double r[HEADSCAN_NRESIDUAL];
         headscan_joint_arguments_fixed(smp->X, smp->lo, smp->si, smp->sj, smp->p, smp->jargs);
-        /* the theta1 rows, at any d2 (the IGM's theta1 needs none) */
-        headscan_igm_at(smp->igm, smp->X, smp->lo, smp->si, smp->sj, smp->p, q);
-        headscan_pose_residuals_eval(q, q + 5, smp->b, r);
-        smp->theta1_ok = (!smp->rows[1] || r[1] <= 0.0) && (!smp->rows[2] || r[2] <= 0.0);
+        if (!smp->path) { /* the theta1 rows, at any d2 (the IGM's theta1 needs none) */
+            headscan_igm_at(smp->igm, smp->X, smp->lo, smp->si, smp->sj, smp->p, q);
+            headscan_pose_residuals_eval(q, q + 5, smp->b, r);
+            smp->theta1_ok = (!smp->rows[1] || r[1] <= 0.0) && (!smp->rows[2] || r[2] <= 0.0);
+        }
     }
     return 0;
 }

@@ -30,6 +30,17 @@
  * theta4 by up to e / |s4|, and c4's rounding differs between the two computations. */
 #define JOINT_MIN_S4 1e-3
 
+/* Every joint range of the bound vector b opened (theta_min -inf, theta_max +inf): with it
+ * path_residuals computes the other rows alone (the joint-range rows are -inf,
+ * symbolic/constraints.py skipped_rows), without the joint angles' two atan2. */
+static inline void open_joint_ranges(double *b) {
+    int k;
+    for (k = HEADSCAN_BOUND_THETA3_MIN; k < HEADSCAN_BOUND_TAU3_MAX; k += 2) {
+        b[k] = -HUGE_VAL;
+        b[k + 1] = HUGE_VAL;
+    }
+}
+
 /* atan2(y, x) to within JOINT_ATAN_ERROR: the odd polynomial of degree 11 for atan on [0, 1]
  * (Abramowitz and Stegun 4.4.49's form), reflected into the octant and quadrant of (x, y); the
  * branch cut as atan2's, by the sign bit of y (atan2(-0.0, -1) = -pi). NaN where x and y are
