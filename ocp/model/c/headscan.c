@@ -195,15 +195,14 @@ typedef struct {
     int clear;
     double pre[HEADSCAN_PATH_RESIDUALS_NFIXED], pre_free[HEADSCAN_PATH_RESIDUALS_NFIXED];
     double centres[HEADSCAN_POSE_CENTRES_NFIXED], b_free[HEADSCAN_NBOUND];
-    /* joints: a joint range is given and no torque rating nor clearance limit, so that the
-     * rows are reach (headscan_path_residuals_reach_at), the theta1 range's, which need the
-     * sample alone (theta1_ok), and the joint ranges', decided first by their certificate
-     * (headscan_joints.h) from the pose's atan2 arguments (jargs: their fixed part). With a
-     * rating or a clearance limit, the certificate after path_residuals' other rows (with the
-     * ranges open, as headscan_grid.c has it) made the march 12 % slower on the bench's
-     * constrained case, where it made the DP grid 10 % faster (in-process A/B, one thread). */
-    int joints, theta1_ok;
-    double jargs[HEADSCAN_JOINT_ARGUMENTS_NFIXED];
+    /* joints: a joint range is given, its rows decided first by their certificate
+     * (headscan_joints.h) from the pose's atan2 arguments (jargs: their fixed part), after the
+     * other rows: from b_cheap, b without the clearance limit and with the ranges open (pre's
+     * or pre_free's fixed part: no joint bound enters it), or (pose_rows: no rating nor
+     * clearance limit) reach alone (headscan_path_residuals_reach_at) and the theta1 range's,
+     * which need the sample alone (theta1_ok) */
+    int joints, pose_rows, theta1_ok;
+    double jargs[HEADSCAN_JOINT_ARGUMENTS_NFIXED], b_cheap[HEADSCAN_NBOUND];
 } Sample;
 
 static void sample_setup(Sample *m, const double *X, const double *F, double d2, double si,
@@ -215,14 +214,18 @@ static void sample_setup(Sample *m, const double *X, const double *F, double d2,
     m->joints = 0;
     for (k = HEADSCAN_BOUND_THETA3_MIN; k < HEADSCAN_BOUND_TAU3_MAX; ++k)
         m->joints |= isfinite(b[k]);
+    m->pose_rows = !m->clear;
     for (k = HEADSCAN_BOUND_TAU3_MAX; k < HEADSCAN_BOUND_CLEARANCE_MIN; ++k)
-        m->joints &= b[k] == HUGE_VAL;
-    m->joints &= !m->clear;
+        m->pose_rows &= b[k] == HUGE_VAL;
     if (m->joints) {
         double r[HEADSCAN_NRESIDUAL];
+        bounds_without_clearance(b, m->b_cheap);
+        open_joint_ranges(m->b_cheap);
         headscan_joint_arguments_fixed(X, d2, si, sj, p, m->jargs);
-        headscan_path_residuals_at(m->pre, X, F, d2, si, sj, p, b, r);
-        m->theta1_ok = r[1] <= 0.0 && r[2] <= 0.0; /* the sample's own rows: any d2 will do */
+        if (m->pose_rows) { /* the sample's own rows: any d2 will do */
+            headscan_path_residuals_at(m->pre, X, F, d2, si, sj, p, m->b_cheap, r);
+            m->theta1_ok = r[1] <= 0.0 && r[2] <= 0.0;
+        }
     }
     if (!m->clear) return;
     bounds_without_clearance(b, m->b_free);
@@ -261,20 +264,31 @@ static int pose_valid(const Sample *m, double d2, double *worst, int cert) {
     return rows_valid(r, HEADSCAN_NRESIDUAL, worst);
 }
 
-/* With joints: 0 or 1 where reach, the theta1 rows and the joints' certificate
- * (headscan_joints.h) decide validity, -1 where the exact rows must. Not inlined: a copy in
- * valid_at made the march 7 % slower where it does not apply (the clearance and ratings). */
+/* With joints: 0 or 1 where the other rows, the joints' certificate (headscan_joints.h) and,
+ * with a clearance limit, the clearance's decide validity; 2 where all but the clearance rows
+ * hold and their certificate cannot decide; -1 where the exact rows must. Not inlined: a
+ * copy in valid_at made the march 7 % slower where it does not apply. */
 #ifdef __GNUC__
 __attribute__((noinline))
 #endif
 static int joints_certified(const Sample *m, double d2) {
-    double r[HEADSCAN_NRESIDUAL], j[5];
+    double r[HEADSCAN_NRESIDUAL], j[5], rz[6], worst;
     int k;
-    headscan_path_residuals_reach_at(m->pre, m->X, m->F, d2, m->si, m->sj, m->p, m->b, r);
-    if (!(m->theta1_ok && r[0] <= 0.0)) return 0;
+    if (m->pose_rows) {
+        headscan_path_residuals_reach_at(m->pre, m->X, m->F, d2, m->si, m->sj, m->p, m->b, r);
+        if (!(m->theta1_ok && r[0] <= 0.0)) return 0;
+    } else {
+        headscan_path_residuals_at(m->clear ? m->pre_free : m->pre, m->X, m->F, d2, m->si,
+                                   m->sj, m->p, m->b_cheap, r);
+        if (!rows_valid(r, HEADSCAN_NRESIDUAL, &worst)) return 0;
+    }
     headscan_joint_arguments_at(m->jargs, m->X, d2, m->si, m->sj, m->p, j);
     k = joints_decided(j, m->b);
-    return k ? k > 0 : -1;
+    if (k <= 0) return k < 0 ? 0 : -1;
+    if (!m->clear) return 1;
+    headscan_pose_centres_at(m->centres, m->X, d2, m->si, m->sj, m->p, rz);
+    k = clearance_decided(rz, m->b, m->b[HEADSCAN_BOUND_CLEARANCE_MIN]);
+    return k ? k > 0 : 2;
 }
 
 /* pose_valid's answer; *worst and *known = 1 where the exact rows were evaluated (*known = 0
@@ -286,7 +300,9 @@ static int valid_at(const Sample *m, double d2, double *worst, int *known) {
     *known = 0;
     if (m->joints && (k = joints_certified(m, d2)) >= 0) {
         *worst = NAN;
-        return k;
+        if (k < 2) return k;
+        *known = 1; /* the other rows hold: the exact ones, for the clearance's */
+        return pose_valid(m, d2, worst, 0);
     }
     if (m->clear) {
         headscan_path_residuals_at(m->pre_free, m->X, m->F, d2, m->si, m->sj, m->p, m->b_free, r);
