@@ -267,7 +267,7 @@ static int pose_valid(const Sample *m, double d2, double *worst, int cert) {
 /* With joints: 0 or 1 where the other rows, the joints' certificate (headscan_joints.h) and,
  * with a clearance limit, the clearance's decide validity; 2 where all but the clearance rows
  * hold and their certificate cannot decide; -1 where the exact rows must. Not inlined: a
- * copy in valid_at made the march 7 % slower where it does not apply. */
+ * copy in valid_at made the march 7 % slower on the constrained case (in-process A/B). */
 #ifdef __GNUC__
 __attribute__((noinline))
 #endif

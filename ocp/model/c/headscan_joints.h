@@ -4,15 +4,15 @@
  * atan2's arguments (the generated headscan_joint_arguments_at, without a division) by an
  * arctangent of a division and six products whose error is bounded, where the rows' two atan2
  * from libm were half of a validity test of the interval march and of the DP's grid. Where
- * neither is certain the caller evaluates the exact rows. Internal to the C sources (headscan.c, headscan_grid.c); no part of
- * the public API.
+ * neither is certain the caller evaluates the exact rows. Internal to the C sources
+ * (headscan.c, headscan_grid.c); no part of the public API.
  *
  * Both verdicts are taken only with JOINT_MARGIN to spare beyond the arctangent's error bound,
  * far above the rounding of the exact rows, so a verdict is the one the exact rows give (and
  * none where s4 is below JOINT_MIN_S4, near the straight and the folded arm, where the rows'
- * own s4 = sqrt(1 - c4^2) magnifies c4's rounding beyond any margin): the
- * searches' results are the same bit for bit (tests/methods/test_grid.py holds them to a
- * build with HEADSCAN_EXACT_JOINTS defined, where the exact rows decide everywhere; tests/model/
+ * own s4 = sqrt(1 - c4^2) magnifies c4's rounding beyond any margin): the searches' results
+ * are the same bit for bit (tests/methods/test_grid.py holds them to a build with
+ * HEADSCAN_EXACT_JOINTS defined, where the exact rows decide everywhere; tests/model/
  * test_joints.py holds the arctangent to atan2 and the verdicts to the exact rows). */
 #ifndef HEADSCAN_JOINTS_H
 #define HEADSCAN_JOINTS_H
