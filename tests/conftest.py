@@ -10,6 +10,8 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).parent))
 
+import numpy as np  # noqa: E402
+
 from ocp.base.scenario import Scenario, load  # noqa: E402
 
 
@@ -41,3 +43,20 @@ OUTER = ["penetrations.cx=[1.1800, 1.4160, 1.2980]", "penetrations.cy=[0.0, 0.0,
 def short_scenario() -> Scenario:
     """Three penetrations of the report: a trajectory of about 15 s."""
     return load(ROOT / "environment.toml", SHORT)
+
+
+def igm_inputs(scenario: Scenario, seed: int, branch: tuple[int, int]) -> tuple:
+    """Random IGM inputs (X, d2, si, sj, p), reachable or not, the link lengths scaled by
+    0.5-1.5, and the IGM's pose there (CasADi's generated igm: theta1..theta5, c4)."""
+    from ocp.model.functions import function
+    from ocp.model.poses import branch_signs
+
+    rng = np.random.default_rng(seed)
+    p = scenario.robot.params().copy()
+    p[:4] *= rng.uniform(0.5, 1.5, 4)
+    X = np.array([rng.uniform(-1.5, 1.5), rng.uniform(-1.5, 1.5), rng.uniform(0.5, 2.5),
+                  rng.uniform(-4, 4)])
+    d2 = rng.uniform(-0.5, 2.0)
+    si, sj = branch_signs(branch)
+    q = np.array(function("igm")(X, d2, si, sj, p)).ravel()
+    return (X, d2, si, sj, p), q

@@ -9,13 +9,13 @@ import math
 
 import numpy as np
 import pytest
+from conftest import igm_inputs
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from ocp.base.scenario import BRANCHES
 from ocp.model import clib
 from ocp.model.functions import function
-from ocp.model.poses import branch_signs
 from symbolic.generated import BOUND_NAMES
 
 ATAN_ERROR = 1e-5    # [rad] JOINT_ATAN_ERROR there
@@ -151,14 +151,7 @@ def test_joint_arguments_are_the_igm_angles_before_atan2(scenario, seed, branch)
     """atan2 of the generated joint_arguments is the IGM's theta3 and theta4, and alpha_arm
     less both its theta5, reachable or not (clamped: s4 = 0): multiples of the IGM's (s3, c3)
     and (s4, c4) by positive factors, 2 L2 (u^2 + w^2) and 2 L2 L3."""
-    rng = np.random.default_rng(seed)
-    p = scenario.robot.params().copy()
-    p[:4] *= rng.uniform(0.5, 1.5, 4)
-    X = np.array([rng.uniform(-1.5, 1.5), rng.uniform(-1.5, 1.5), rng.uniform(0.5, 2.5),
-                  rng.uniform(-4, 4)])
-    d2 = rng.uniform(-0.5, 2.0)
-    si, sj = branch_signs(branch)
-    q = np.array(function("igm")(X, d2, si, sj, p)).ravel()
-    j = np.array(function("joint_arguments")(X, d2, si, sj, p)).ravel()
+    args, q = igm_inputs(scenario, seed, branch)
+    j = np.array(function("joint_arguments")(*args)).ravel()
     t3, t4 = math.atan2(j[0], j[1]), math.atan2(j[2], j[3])
     np.testing.assert_allclose([t3, t4, j[4] - t3 - t4], q[2:5], rtol=0, atol=1e-12)

@@ -15,6 +15,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from conftest import igm_inputs
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from reference import brute_force
@@ -184,16 +185,9 @@ def test_joint_centres_are_the_frame_origins_in_the_meridian_plane(scenario, q, 
 def test_pose_centres_are_the_frame_origins_at_the_igm_pose(scenario, seed, branch):
     """pose_centres (the certificate's inputs in the searches: the IGM's s3, c3, s4, c4
     normalised) against frame_origins at the IGM's pose, reachable or not (clamped: s4 = 0)."""
-    rng = np.random.default_rng(seed)
-    p = scenario.robot.params().copy()
-    p[:4] *= rng.uniform(0.5, 1.5, 4)
-    X = np.array([rng.uniform(-1.5, 1.5), rng.uniform(-1.5, 1.5), rng.uniform(0.5, 2.5),
-                  rng.uniform(-4, 4)])
-    d2 = rng.uniform(-0.5, 2.0)
-    si, sj = branch_signs(branch)
-    q = np.array(function("igm")(X, d2, si, sj, p)).ravel()
-    got = np.array(function("pose_centres")(X, d2, si, sj, p)).ravel().reshape(3, 2)
-    np.testing.assert_allclose(got, joint_centres(q[:5], p), rtol=0, atol=1e-12)
+    args, q = igm_inputs(scenario, seed, branch)
+    got = np.array(function("pose_centres")(*args)).ravel().reshape(3, 2)
+    np.testing.assert_allclose(got, joint_centres(q[:5], args[-1]), rtol=0, atol=1e-12)
 
 
 

@@ -211,6 +211,7 @@ static void sample_setup(Sample *m, const double *X, const double *F, double d2,
     m->X = X, m->F = F, m->p = p, m->b = b, m->si = si, m->sj = sj;
     headscan_path_residuals_fixed(X, F, d2, si, sj, p, b, m->pre);
     m->clear = isfinite(b[HEADSCAN_BOUND_CLEARANCE_MIN]);
+    bounds_without_clearance(b, m->b_free);
     m->joints = 0;
     for (k = HEADSCAN_BOUND_THETA3_MIN; k < HEADSCAN_BOUND_TAU3_MAX; ++k)
         m->joints |= isfinite(b[k]);
@@ -219,7 +220,7 @@ static void sample_setup(Sample *m, const double *X, const double *F, double d2,
         m->pose_rows &= b[k] == HUGE_VAL;
     if (m->joints) {
         double r[HEADSCAN_NRESIDUAL];
-        bounds_without_clearance(b, m->b_cheap);
+        memcpy(m->b_cheap, m->b_free, sizeof m->b_cheap);
         open_joint_ranges(m->b_cheap);
         headscan_joint_arguments_fixed(X, d2, si, sj, p, m->jargs);
         if (m->pose_rows) { /* the sample's own rows: any d2 will do */
@@ -228,7 +229,6 @@ static void sample_setup(Sample *m, const double *X, const double *F, double d2,
         }
     }
     if (!m->clear) return;
-    bounds_without_clearance(b, m->b_free);
     headscan_path_residuals_fixed(X, F, d2, si, sj, p, m->b_free, m->pre_free);
     headscan_pose_centres_fixed(X, d2, si, sj, p, m->centres);
 }

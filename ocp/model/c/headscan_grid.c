@@ -163,26 +163,28 @@ static int valid(const Sample *s, double d2, const double *q) {
 
 /* valid at d2 and its IGM pose (not made where the joints' certificate decides). */
 static int valid_at(const Sample *s, double d2) {
+    const int before_pose = s->joints && !s->path; /* the certificate needs no pose there */
     double q[6];
     int k;
-    if (s->joints && !s->path && (k = joints_certified(s, d2)) >= 0) return k;
+    if (before_pose && (k = joints_certified(s, d2)) >= 0) return k;
     headscan_igm_at(s->igm, s->X, d2, s->si, s->sj, s->p, q);
-    return s->joints && !s->path ? rows_hold(s, d2, q) : valid(s, d2, q);
+    return before_pose ? rows_hold(s, d2, q) : valid(s, d2, q);
 }
 
 /* optimum.cost at a reachable d2: pose_cost where d2 is valid, +inf elsewhere. Neither the rows
  * of path_residuals nor the criterion need the pose (each makes its own), so it is made where
  * the pose rows count alone; with reach alone counting, reachable() has decided. */
 static double reachable_cost(const Sample *s, double d2) {
+    const int before_pose = s->joints && !s->ratings; /* the criterion needs no pose either */
     double q[6];
     int k;
     if (s->reach_only) return pose_cost(s, d2, NULL);
     if (s->path) return valid(s, d2, NULL) ? pose_cost(s, d2, NULL) : INFINITY;
-    if (s->joints && !s->ratings && (k = joints_certified(s, d2)) >= 0)
-        return k ? pose_cost(s, d2, NULL) : INFINITY; /* no pose made: the criterion needs none */
+    if (before_pose && (k = joints_certified(s, d2)) >= 0)
+        return k ? pose_cost(s, d2, NULL) : INFINITY;
     headscan_igm_at(s->igm, s->X, d2, s->si, s->sj, s->p, q);
-    if (s->joints && !s->ratings) return rows_hold(s, d2, q) ? pose_cost(s, d2, q) : INFINITY;
-    return valid(s, d2, q) ? pose_cost(s, d2, q) : INFINITY;
+    return (before_pose ? rows_hold(s, d2, q) : valid(s, d2, q)) ? pose_cost(s, d2, q)
+                                                                 : INFINITY;
 }
 
 /* optimum.cost at one d2: +inf where d2 is not valid. */
