@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-import multiprocessing
 import sys
 import time
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -20,13 +20,12 @@ from ocp.base.scenario import BRANCHES, Scenario
 from ocp.methods import intuitive, optimal, pointwise
 from ocp.methods.solution import Along, Solution, along, measures
 from ocp.model.poses import criterion
-from ocp.outputs import figures
+from ocp.outputs import drawing, figures
+from ocp.outputs.drawing import Drawers, Job
 from ocp.outputs.tables import shared_columns, write_trajectory_csv
 from ocp.task.planner import Trajectory, plan
 
 Method = Callable[[Trajectory, Scenario, bool], Solution]
-#: A figure to draw: its file name and the function that draws it into a path.
-Job = tuple[str, Callable[[Path], Any]]
 #: The methods, one signature: solve(traj, scenario, quiet) -> Solution.
 METHODS: dict[str, Method] = {"intuitive": intuitive.solve, "pointwise": pointwise.solve,
                               "ocp": optimal.solve}
@@ -90,29 +89,33 @@ def run(scenario: Scenario, out: Path, methods: list[str], quiet: bool = False,
 def solve_into(stage: Staging, scenario: Scenario, methods: list[str], quiet: bool,
                make_figures: bool) -> tuple[dict[str, Any], list[str]]:
     """Plan, solve with each method, validate, and write the outputs into the staged folder."""
-    traj = plan(scenario)
-    # The pools' threads end before report_into forks the figure process. The searches run at
-    # a lower priority (parallel.background), so that the methods keep the cores they ask for,
-    # and matplotlib is imported (once: the forked process inherits it) after the methods, not
-    # beside them: beside them the import held the GIL while each of their many short C calls
-    # waited for it, and the OCP took 0.3-0.6 s instead of its 0.07 s alone.
-    with (ThreadPoolExecutor(max_workers=3) as pool,
-          ThreadPoolExecutor(max_workers=parallel.threads(),
-                             initializer=parallel.background) as searches):
-        early = early_analyses(pool, searches, traj, scenario, methods)
-        sols = solve_methods(traj, scenario, methods, quiet)
-        plotting = pool.submit(figures.pyplot) if make_figures else None
-        analyses = {name: job.result() for name, job in early.items()}
-        if plotting is not None:
-            plotting.result()
-    return report_into(stage, traj, sols, scenario, quiet, make_figures, analyses)
+    # The drawers are forked before any thread of this run starts; they import matplotlib
+    # meanwhile, in processes of their own: in this one the import held the GIL while each of
+    # the methods' many short C calls waited for it (the OCP took 0.3-0.6 s, not 0.07 s). The
+    # searches run at a lower priority (parallel.background), as the drawers do, so that the
+    # methods keep the cores they ask for.
+    drawers = drawing.start() if make_figures else None
+    try:
+        traj = plan(scenario)
+        with (ThreadPoolExecutor(max_workers=2) as pool,
+              ThreadPoolExecutor(max_workers=parallel.threads(),
+                                 initializer=parallel.background) as searches):
+            early = early_analyses(pool, searches, traj, scenario, methods)
+            sols = solve_methods(traj, scenario, methods, quiet)
+            analyses = {name: job.result() for name, job in early.items()}
+        return report_into(stage, traj, sols, scenario, quiet, drawers, analyses)
+    except BaseException:
+        if drawers is not None:
+            drawers.stop()  # the first error is the one to report
+        raise
 
 
 def report_into(stage: Staging, traj: Trajectory, sols: dict[str, Solution],
-                scenario: Scenario, quiet: bool, make_figures: bool, early: dict[str, Any]
+                scenario: Scenario, quiet: bool, drawers: Drawers | None, early: dict[str, Any]
                 ) -> tuple[dict[str, Any], list[str]]:
-    """Measure and validate the solutions and write the outputs into the staged folder; early:
-    the results of early_analyses."""
+    """Measure and validate the solutions and write the outputs into the staged folder, the
+    figures by ``drawers`` (None: no figures); early: the results of early_analyses."""
+    make_figures = drawers is not None
     summary: dict[str, Any] = {
         "scenario": scenario.source,
         "case": figures.case_label(scenario),
@@ -129,25 +132,19 @@ def report_into(stage: Staging, traj: Trajectory, sols: dict[str, Solution],
     ons = {name: along(sol, traj, scenario) for name, sol in sols.items()
            if sol.ok or np.isfinite(sol.Q).all()}
     case = figures.case_label(scenario)
-    # The figures of the solutions alone are drawn by another process meanwhile, started first.
-    wait = start_drawing(stage, solution_figures(traj, sols, ons, scenario, case)
-                         if make_figures else [])
-    try:
-        for name, sol in sols.items():
-            summary["methods"][name] = measures(sol, traj, scenario, ons.get(name))
-            if not sol.ok:
-                failures.append(f"{name}: {sol.status}")
-        late: list[Job] = []
-        _analyse_into(stage, traj, sols, ons, scenario, quiet, make_figures, early, summary,
-                      case, late)
-        if make_figures:
-            late += criterion_figure(traj, sols, ons, case, summary.get("lower_bound"))
-        for name, draw in late:
-            stage.write(name, draw)
-    except BaseException:
-        wait(check=False)  # the first error is the one to report
-        raise
-    wait()
+    if drawers is not None:  # the figures of the solutions alone are drawn meanwhile
+        drawers.draw(stage, solution_figures(traj, sols, ons, scenario, case))
+    for name, sol in sols.items():
+        summary["methods"][name] = measures(sol, traj, scenario, ons.get(name))
+        if not sol.ok:
+            failures.append(f"{name}: {sol.status}")
+    late: list[Job] = []
+    _analyse_into(stage, traj, sols, ons, scenario, quiet, make_figures, early, summary,
+                  case, late)
+    if drawers is not None:
+        late += criterion_figure(traj, sols, ons, case, summary.get("lower_bound"))
+        drawers.draw(stage, late)
+        drawers.finish()
     return summary, failures
 
 
@@ -199,10 +196,10 @@ def validate_pointwise(traj: Trajectory, sols: dict[str, Solution], on: Along,
            "contact_switches": validation.switch_jumps(traj, sol)}
     if make_figures:
         crit = criterion(sol.Q, traj.F, p)
-        jobs.append(("fig09_perturbation.png", lambda path: figures.fig09_perturbation(
-            traj, crit, pert["_cost"], case, pert["samples_beaten"], path)))
-        jobs.append(("fig12_static_vs_dynamic.png", lambda path: figures.fig12_static_vs_dynamic(
-            traj, on.tau, dyn["_dynamic"], case, dyn, path)))
+        jobs.append(("fig09_perturbation.png", partial(
+            figures.fig09_perturbation, traj, crit, pert["_cost"], case, pert["samples_beaten"])))
+        jobs.append(("fig12_static_vs_dynamic.png", partial(
+            figures.fig12_static_vs_dynamic, traj, on.tau, dyn["_dynamic"], case, dyn)))
     return out
 
 
@@ -235,63 +232,6 @@ def lower_bound(traj: Trajectory, scenario: Scenario, sols: dict[str, Solution],
             "_cost": cost}
 
 
-def start_drawing(stage: Staging, jobs: list[Job]) -> Callable[..., None]:
-    """Draw each job (name, draw(path)) into the staged folder in a forked process, in parallel
-    with the caller, and return wait(check=True): checking, the caller draws the jobs the
-    process has not started yet (from the last), then waits for it and raises if it failed;
-    not checking, it stops the process. Where the system cannot fork, they are drawn now."""
-    paths = [(stage.path(name), draw) for name, draw in jobs]
-    # Linux only: fork is unsafe on macOS (Python's default there is spawn for that reason).
-    if not paths or not sys.platform.startswith("linux"):
-        for path, draw in paths:
-            draw(path)
-        return lambda check=True: None
-    sys.stdout.flush()  # else the child writes the parent's pending output a second time
-    sys.stderr.flush()
-    ctx = multiprocessing.get_context("fork")
-    # The jobs not yet taken are [ends[0], ends[1]): the process takes from the front, the
-    # caller from the back once its own work is done, so both end together.
-    ends = ctx.Array("i", [0, len(paths)])
-    proc = ctx.Process(target=_draw_taken, args=(paths, ends, True))
-    proc.start()
-
-    def wait(check: bool = True) -> None:
-        if not check:  # the caller failed: its error is the one to report, the output is void
-            proc.terminate()
-        else:
-            try:
-                _draw_taken(paths, ends, False, lambda: proc.exitcode in (None, 0))
-            except BaseException:
-                proc.terminate()
-                proc.join()
-                raise
-        proc.join()
-        if check and proc.exitcode != 0:
-            raise RuntimeError(f"drawing the figures failed (exit status {proc.exitcode})")
-
-    return wait
-
-
-def _take(ends: Any, front: bool) -> int | None:
-    """The index of the next job not yet taken, from the front or the back; None if none."""
-    with ends.get_lock():
-        if ends[0] >= ends[1]:
-            return None
-        if front:
-            ends[0] += 1
-            return ends[0] - 1
-        ends[1] -= 1
-        return ends[1]
-
-
-def _draw_taken(paths: list[tuple[Path, Callable[[Path], Any]]], ends: Any, front: bool,
-                going: Callable[[], bool] = lambda: True) -> None:
-    """Draw the jobs not yet taken, one at a time from the front or the back, while going()."""
-    while going() and (k := _take(ends, front)) is not None:
-        path, draw = paths[k]
-        draw(path)
-
-
 def solution_figures(traj: Trajectory, sols: dict[str, Solution], ons: dict[str, Along],
                      scenario: Scenario, case: str) -> list[Job]:
     """Figs. 10-11 (pointwise against intuitive), the three-way comparison of d2 and torques,
@@ -302,30 +242,30 @@ def solution_figures(traj: Trajectory, sols: dict[str, Solution], ons: dict[str,
     jobs: list[Job] = []
     pair = [n for n in ("pointwise", "intuitive") if n in ok]
     if pair:
-        jobs.append(("fig10_torques_intuitive.png", lambda path: figures.fig_torques(
-            traj, {n: tau[n] for n in pair},
-            f"Fig. 10 — torques and criterion, pointwise optimum vs intuitive d2 ({case})", path)))
-        jobs.append(("fig11_d2.png", lambda path: figures.fig_d2(
-            traj, {n: ok[n].d2 for n in pair}, scenario,
-            f"Fig. 11 — linear-axis position d2, pointwise optimum vs intuitive ({case})", path)))
+        jobs.append(("fig10_torques_intuitive.png", partial(
+            figures.fig_torques, traj, {n: tau[n] for n in pair},
+            f"Fig. 10 — torques and criterion, pointwise optimum vs intuitive d2 ({case})")))
+        jobs.append(("fig11_d2.png", partial(
+            figures.fig_d2, traj, {n: ok[n].d2 for n in pair}, scenario,
+            f"Fig. 11 — linear-axis position d2, pointwise optimum vs intuitive ({case})")))
     if "ocp" in ok:
         names = [n for n in ("intuitive", "pointwise", "ocp") if n in ok]
-        jobs.append(("ocp_d2.png", lambda path: figures.fig_d2(
-            traj, {n: ok[n].d2 for n in names}, scenario,
-            f"d2(t) of the three methods with the limits ({case})", path)))
-        jobs.append(("ocp_torques.png", lambda path: figures.fig_torques(
-            traj, {n: tau[n] for n in names},
-            f"Torques and criterion of the three methods ({case})", path)))
+        jobs.append(("ocp_d2.png", partial(
+            figures.fig_d2, traj, {n: ok[n].d2 for n in names}, scenario,
+            f"d2(t) of the three methods with the limits ({case})")))
+        jobs.append(("ocp_torques.png", partial(
+            figures.fig_torques, traj, {n: tau[n] for n in names},
+            f"Torques and criterion of the three methods ({case})")))
     if ok:
         least = {n: ons[n].least_clearance for n in ok}
-        jobs.append(("clearance.png", lambda path: figures.fig_clearance(
-            traj, least, scenario.limits.head_clearance,
-            f"Least clearance of joints 3-5 from the head ({case})", path)))
+        jobs.append(("clearance.png", partial(
+            figures.fig_clearance, traj, least, scenario.limits.head_clearance,
+            f"Least clearance of joints 3-5 from the head ({case})")))
         lim = scenario.limits
         ratings = np.array([getattr(lim, f"tau{j}_max") or np.inf for j in (3, 4, 5)])
-        jobs.append(("peak_torques.png", lambda path: figures.fig_peak_torques(
-            {n: np.abs(t).max(axis=1) for n, t in tau.items()}, ratings,
-            f"Peak IGUS joint torques ({case}, objective {scenario.ocp.objective})", path)))
+        jobs.append(("peak_torques.png", partial(
+            figures.fig_peak_torques, {n: np.abs(t).max(axis=1) for n, t in tau.items()},
+            ratings, f"Peak IGUS joint torques ({case}, objective {scenario.ocp.objective})")))
     return jobs
 
 
@@ -339,6 +279,6 @@ def criterion_figure(traj: Trajectory, sols: dict[str, Solution], ons: dict[str,
     crit = {n: np.sum(ons[n].tau ** 2, axis=0) for n in names}
     if bound is not None and bound["objective"] is not None:
         crit["lower bound"] = bound["_cost"]
-    return [("ocp_criterion.png", lambda path: figures.fig_criterion(
-        traj, crit, f"Criterion over time ({case}); lower bound: per-sample global minimum "
-                    f"without rate limits", path))]
+    return [("ocp_criterion.png", partial(
+        figures.fig_criterion, traj, crit, f"Criterion over time ({case}); lower bound: "
+                                           f"per-sample global minimum without rate limits"))]

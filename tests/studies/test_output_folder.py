@@ -45,9 +45,8 @@ def test_a_failed_run_leaves_no_answer_of_the_earlier_run(root, tmp_path, capsys
 
 def test_a_failing_figure_fails_the_run_and_leaves_the_earlier_one(root, tmp_path,
                                                                   monkeypatch):
-    """A figure of the solutions raises, in the forked process or in the caller (which draws
-    what the forked process has not started): the run fails, and the folder keeps the earlier
-    run whole."""
+    """A figure of the solutions raises in a drawer (ocp.outputs.drawing): the run fails, and
+    the folder keeps the earlier run whole."""
     from ocp.outputs import figures
 
     out = tmp_path / "out"
@@ -57,63 +56,12 @@ def test_a_failing_figure_fails_the_run_and_leaves_the_earlier_one(root, tmp_pat
     def broken(*args, **kwargs):
         raise RuntimeError("a broken figure")
 
+    # pickled by name, as the function it replaces, and found so in the forked drawers
+    broken.__module__, broken.__qualname__ = figures.__name__, "fig_d2"
     monkeypatch.setattr(figures, "fig_d2", broken)  # Fig. 11 and ocp_d2
-    with pytest.raises(RuntimeError, match=r"exit status|a broken figure"):
+    with pytest.raises(RuntimeError, match=r"exit status"):
         solve(root, out)
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before
-
-
-def drawing_jobs(n, action):
-    """n jobs that each call action(k, path): the figure jobs of start_drawing."""
-    return [(f"job{k}.txt", lambda path, k=k: action(k, path)) for k in range(n)]
-
-
-def test_the_drawing_is_shared_and_draws_each_job_once(tmp_path):
-    """The forked process takes the jobs from the front, the caller from the back: every job is
-    drawn, once, by one of the two."""
-    from ocp.base.files import Staging
-    from ocp.studies.solve import start_drawing
-
-    def mark(k, path):
-        time.sleep(0.05)
-        with open(path, "a") as f:
-            f.write(f"{os.getpid()}\n")
-
-    with Staging(tmp_path / "out") as stage:
-        start_drawing(stage, drawing_jobs(8, mark))()
-        stage.commit()
-    lines = {k: (tmp_path / "out" / f"job{k}.txt").read_text().split() for k in range(8)}
-    assert all(len(pids) == 1 for pids in lines.values())
-    drawers = [int(pids[0]) for pids in lines.values()]
-    # each side's jobs are contiguous: the child's a prefix, the caller's the rest
-    mine = [pid == os.getpid() for pid in drawers]
-    assert mine == sorted(mine)
-
-
-def test_a_job_failing_in_either_process_is_reported(tmp_path):
-    """A job that fails in the forked process fails wait() with its exit status; one that fails
-    in the caller raises its own error, after the forked process is stopped."""
-    from ocp.base.files import Staging
-    from ocp.studies.solve import start_drawing
-
-    parent = os.getpid()
-
-    def fail_in(child):
-        def act(k, path):
-            if (os.getpid() != parent) == child:
-                raise RuntimeError(f"job {k} failed")
-            time.sleep(0.2)
-            path.write_text("drawn")
-        return act
-
-    with Staging(tmp_path / "a") as stage:
-        wait = start_drawing(stage, drawing_jobs(6, fail_in(child=True)))
-        with pytest.raises(RuntimeError, match="exit status"):
-            wait()
-    with Staging(tmp_path / "b") as stage:
-        wait = start_drawing(stage, drawing_jobs(6, fail_in(child=False)))
-        with pytest.raises(RuntimeError, match="job 5 failed"):
-            wait()
 
 
 def test_one_method_run_leaves_only_its_files(root, tmp_path, capsys):
