@@ -39,17 +39,27 @@ def cmd_derive(args: argparse.Namespace) -> int:
 
 
 def cmd_solve(args: argparse.Namespace) -> int:
-    from ocp.studies.solve import METHODS, comparison_table, run
+    from ocp.outputs import drawing
 
-    methods = []
-    for item in args.method or list(METHODS):
-        for name in item.split(","):
-            if name not in METHODS:
-                raise UserError(f"--method {name}: unknown, choose from {', '.join(METHODS)}")
-            methods.append(name)
-    scenario = _scenario(args)
-    summary, failures = run(scenario, Path(args.out), methods, quiet=args.quiet,
-                            make_figures=not args.no_figures)
+    # Forked before the imports below, so that the drawers' import of matplotlib overlaps them.
+    drawers = None if args.no_figures else drawing.start()
+    try:
+        from ocp.studies.solve import METHODS, comparison_table, run
+
+        methods = []
+        for item in args.method or list(METHODS):
+            for name in item.split(","):
+                if name not in METHODS:
+                    raise UserError(f"--method {name}: unknown, choose from "
+                                    f"{', '.join(METHODS)}")
+                methods.append(name)
+        scenario = _scenario(args)
+        summary, failures = run(scenario, Path(args.out), methods, quiet=args.quiet,
+                                make_figures=drawers is not None, drawers=drawers)
+    except BaseException:
+        if drawers is not None:
+            drawers.stop()
+        raise
     print(comparison_table(summary, scenario))
     if not args.quiet:
         print(f"wrote {args.out}/summary.json", file=sys.stderr)

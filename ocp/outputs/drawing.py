@@ -1,11 +1,12 @@
 """Figures drawn by processes forked before the work whose figures they draw: the drawers.
 
 `headscan solve` spent 0.4 s importing matplotlib after its methods and before its first figure:
-a forked process imports it while the methods run (at a lower priority, so that they keep the
-cores), then forks the second drawer, which inherits it. Jobs (name, draw(path)) are sent as
-they are known, pickled by the caller (a job that cannot be sent fails there, not silently in a
-queue's thread); each is drawn once, by whichever drawer is free. Where the system cannot fork,
-a job is drawn when sent.
+a process forked at the command's start imports it (and the figures) while the command imports
+the rest and runs the methods (at a lower priority, so that they keep the cores), then forks the
+second drawer, which inherits it; this module imports neither, so that the fork comes first.
+Jobs (name, draw(path)) are sent as they are known, pickled by the caller (a job that cannot be
+sent fails there, not silently in a queue's thread); each is drawn once, by whichever drawer is
+free. Where the system cannot fork, a job is drawn when sent.
 """
 
 from __future__ import annotations
@@ -23,7 +24,6 @@ from pathlib import Path
 from typing import Any
 
 from ocp.base.parallel import BACKGROUND_NICE
-from ocp.outputs import figures
 
 #: A figure to draw: its file name and the function that draws it into a path (picklable:
 #: a module-level function or a functools.partial of one).
@@ -104,6 +104,8 @@ def _first(jobs: Any, caller: int, workers: int) -> None:
         os.setpgid(0, 0)
     with contextlib.suppress(OSError):
         os.nice(BACKGROUND_NICE)
+    from ocp.outputs import figures
+
     figures.pyplot()
     me, others = os.getpid(), []
     for _ in range(workers - 1):

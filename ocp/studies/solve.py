@@ -74,12 +74,16 @@ def comparison_table(summary: dict[str, Any], scenario: Scenario) -> str:
 
 
 def run(scenario: Scenario, out: Path, methods: list[str], quiet: bool = False,
-        make_figures: bool = True) -> tuple[dict[str, Any], list[str]]:
+        make_figures: bool = True, drawers: Drawers | None = None
+        ) -> tuple[dict[str, Any], list[str]]:
     """Solve, validate and write everything into ``out``, which then holds this run alone (it is
-    swapped in whole); returns (summary, failures)."""
+    swapped in whole); returns (summary, failures). The figures are drawn by ``drawers``
+    (drawing.start, which the caller may have forked before its imports) or, with make_figures,
+    by drawers started here."""
     started = time.perf_counter()
     with Staging(out) as stage:  # a bad --out is refused before any work
-        summary, failures = solve_into(stage, scenario, methods, quiet, make_figures)
+        summary, failures = solve_into(stage, scenario, methods, quiet,
+                                       drawers or (drawing.start() if make_figures else None))
         summary["total_wall_s"] = time.perf_counter() - started
         stage.json("summary.json", summary)
         stage.commit()
@@ -87,14 +91,13 @@ def run(scenario: Scenario, out: Path, methods: list[str], quiet: bool = False,
 
 
 def solve_into(stage: Staging, scenario: Scenario, methods: list[str], quiet: bool,
-               make_figures: bool) -> tuple[dict[str, Any], list[str]]:
-    """Plan, solve with each method, validate, and write the outputs into the staged folder."""
-    # The drawers are forked before any thread of this run starts; they import matplotlib
-    # meanwhile, in processes of their own: in this one the import held the GIL while each of
-    # the methods' many short C calls waited for it (the OCP took 0.3-0.6 s, not 0.07 s). The
-    # searches run at a lower priority (parallel.background), as the drawers do, so that the
-    # methods keep the cores they ask for.
-    drawers = drawing.start() if make_figures else None
+               drawers: Drawers | None) -> tuple[dict[str, Any], list[str]]:
+    """Plan, solve with each method, validate, and write the outputs into the staged folder, the
+    figures by ``drawers`` (None: none). The drawers, forked before any thread of this run,
+    import matplotlib in processes of their own: in this one the import held the GIL while each
+    of the methods' many short C calls waited for it (the OCP took 0.3-0.6 s, not 0.07 s). The
+    searches run at a lower priority (parallel.background), as the drawers do, so that the
+    methods keep the cores they ask for."""
     try:
         traj = plan(scenario)
         with (ThreadPoolExecutor(max_workers=2) as pool,

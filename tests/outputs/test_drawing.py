@@ -152,3 +152,24 @@ def test_without_fork_the_caller_draws(tmp_path, monkeypatch):
         drawers.draw(stage, [("a.txt", partial(mark, 0.0))])
         assert (stage.dir / "a.txt").read_text().split() == [str(os.getpid())]
         drawers.finish()
+
+
+def test_a_refused_solve_stops_the_drawers_it_started(tmp_path, monkeypatch, capsys):
+    """`headscan solve` forks its drawers before it reads the scenario: refusing the scenario,
+    it stops them (exit status 2, one line)."""
+    from ocp import cli
+
+    started = []
+
+    def start(*args, **kwargs):
+        started.append(real(*args, **kwargs))
+        return started[-1]
+
+    real = drawing.start
+    monkeypatch.setattr(drawing, "start", start)
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[robot]\nL1 = 'long'\n")
+    assert cli.main(["solve", str(bad), "--out", str(tmp_path / "out")]) == 2
+    assert len(capsys.readouterr().err.strip().splitlines()) == 1
+    assert len(started) == 1 and started[0].proc.exitcode is not None
+    assert not (tmp_path / "out").exists()
