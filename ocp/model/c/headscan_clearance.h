@@ -43,15 +43,24 @@ static inline void bounds_without_clearance(const double *b, double *b_free) {
 /* 1 if the point (u, v) of the meridian plane is surely at least h from the surface, -1 if
  * surely less, 0 if neither is certain (NaN: 0). */
 static inline int clearance_side(double u, double v, double a, double b, double h) {
-    const double G = (u / a) * (u / a) + (v / b) * (v / b);
-    const double H = h + CLEARANCE_MARGIN, L = h - CLEARANCE_MARGIN;
-    const double wall = v <= 0.0 ? a - u : sqrt((a - u) * (a - u) + v * v);
+    /* The reciprocals are the same for the three centres of clearance_decided, where they are
+     * computed once; a verdict's margin is far above what multiplying by them rounds. */
+    const double ia = 1.0 / a, ib = 1.0 / b, ia2 = ia * ia, ib2 = ib * ib;
+    const double G = (u * ia) * (u * ia) + (v * ib) * (v * ib);
+    const double H = h + CLEARANCE_MARGIN, L = h - CLEARANCE_MARGIN, au = a - u;
     const int inside = u <= a && (v <= 0.0 || G <= 1.0);
-    if (inside && wall >= H) {
-        const double du = (u + H) / (a * a), dv = (fabs(v) + H) / (b * b);
-        if (-v >= H || 1.0 - G >= 2.0 * sqrt(du * du + dv * dv) * H) return 1;
+    double wall;
+    if (inside && (H <= 0.0 || (v <= 0.0 ? au >= H : au * au + v * v >= H * H))) {
+        /* the wall at least H away, and the arc: for H > 0 compared squared, without the
+         * square roots (the "surely at least" verdict of most points of the searches) */
+        const double du = (u + H) * ia2, dv = (fabs(v) + H) * ib2, e = 1.0 - G;
+        if (-v >= H) return 1;
+        if (H > 0.0 ? e >= 0.0 && e * e >= 4.0 * (du * du + dv * dv) * (H * H)
+                    : e >= 2.0 * sqrt(du * du + dv * dv) * H)
+            return 1;
     }
     if (!inside) return (u > a || G > 1.0) && L > 0.0 ? -1 : 0; /* outside: negative; NaN: 0 */
+    wall = v <= 0.0 ? au : sqrt(au * au + v * v);
     if (wall < L) return -1;
     if (G <= 1.0) {
         /* G(p + t n) = A t^2 + B t + C along n = grad G / |grad G|; B > 0 >= C: the root t >= 0
