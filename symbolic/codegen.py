@@ -156,6 +156,7 @@ def model_functions() -> list[Generated]:
     clearance_steps, joint_clearances = clearance.clearances()
     centres, centre_steps, (cd2, csi, csj) = constraints.pose_centres()
     posed, posed_steps, (pd2, psi, psj) = constraints.pose_criterion()
+    screen, screen_steps, (sd2, ssi, ssj) = constraints.pose_screen()
     joint_args, (jd2, jsi, jsj) = geometry.igm_angle_arguments()
     origins = sp.Matrix.hstack(*(T[:3, 3] for T in geometry.frames()))
     axes = sp.Matrix.hstack(*(T[:3, 2] for T in geometry.frames()))
@@ -244,6 +245,17 @@ def model_functions() -> list[Generated]:
             (("X", X), ("F", F), ("d2", sp.Matrix([pd2])), ("si", sp.Matrix([psi])),
              ("sj", sp.Matrix([psj])), ("p", p)),
             posed, tuple(posed_steps),
+        ),
+        Generated(
+            "pose_screen",
+            "[tau3, tau4, tau5 [N m], s3, c3, s4, c4, alpha_arm, r2, z2, r3, z3, r4, z4 [m]] at "
+            "the IGM pose of d2, from one pose: the torque ratings', joint ranges' and head "
+            "clearance's certificates' inputs (headscan_ratings.h, headscan_joints.h, "
+            "headscan_clearance.h), where path_residuals, joint_arguments and pose_centres each "
+            "make the pose.",
+            (("X", X), ("F", F), ("d2", sp.Matrix([sd2])), ("si", sp.Matrix([ssi])),
+             ("sj", sp.Matrix([ssj])), ("p", p)),
+            screen, tuple(screen_steps),
         ),
         Generated(
             "clearances",
@@ -489,6 +501,7 @@ SAMPLE_FIXED: dict[str, dict[str, tuple[int, ...] | None]] = {
     "pose_centres": {"X": None, "si": None, "sj": None, "p": None},
     "joint_arguments": {"X": None, "si": None, "sj": None, "p": None},
     "pose_criterion": {"X": None, "F": None, "si": None, "sj": None, "p": None},
+    "pose_screen": {"X": None, "F": None, "si": None, "sj": None, "p": None},
 }
 
 Assign = tuple[sp.Symbol, sp.Expr]

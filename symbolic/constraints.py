@@ -138,6 +138,19 @@ def pose_centres() -> tuple[sp.Matrix, Steps, tuple[sp.Symbol, sp.Symbol, sp.Sym
     return sp.Matrix([[rewrite(r), rewrite(z)] for r, z in joint_centres()]), steps, syms
 
 
+def pose_screen() -> tuple[sp.Matrix, Steps, tuple[sp.Symbol, sp.Symbol, sp.Symbol]]:
+    """[tau3, tau4, tau5 [N m], s3, c3, s4, c4, alpha_arm, then (r, z) [m] of O2, O3, O4] at
+    the IGM pose of d2, from one pose (at_pose): the inputs of the ratings', joints' and
+    clearance's certificates in one evaluation, where path_residuals, joint_arguments and
+    pose_centres each make the pose: (rows, steps, (d2, si, sj))."""
+    Q, _, syms = igm()
+    rewrite, steps = at_pose(Q, "scr")
+    s3, c3, s4, c4 = (steps[k][0] for k in (3, 4, 8, 9))
+    centres = [rewrite(e) for rz in joint_centres() for e in rz]
+    return (sp.Matrix([*rewrite(holding_torques()), s3, c3, s4, c4, Q[2] + Q[3] + Q[4],
+                       *centres]), steps, syms)
+
+
 def pose_criterion() -> tuple[sp.Matrix, Steps, tuple[sp.Symbol, sp.Symbol, sp.Symbol]]:
     """[criterion (eq. 24) [N^2 m^2], c4] at the IGM pose of d2 (at_pose: no atan2, no sincos):
     (rows, steps, (d2, si, sj)). The grid searches read it at every reachable grid point, where

@@ -20,7 +20,7 @@ SOURCES = ((clib.HANDWRITTEN, "headscan_grid.c"),)
 #: headscan_grid.c includes the generated model whole; these are hashed into the build's key.
 HEADERS = ((clib.GENERATED, "headscan_model.c"), (clib.GENERATED, "headscan_model.h"),
            (clib.HANDWRITTEN, "headscan_clearance.h"), (clib.HANDWRITTEN, "headscan_joints.h"),
-           (clib.HANDWRITTEN, "headscan_samples.h"))
+           (clib.HANDWRITTEN, "headscan_ratings.h"), (clib.HANDWRITTEN, "headscan_samples.h"))
 #: -fno-math-errno lets the compiler drop the parts of an inlined model function whose results
 #: are not read (libm's values are unchanged); no contraction into FMAs, so no value changes;
 #: -fno-semantic-interposition and the inline limit let it inline the generated functions.

@@ -28,8 +28,8 @@ HANDWRITTEN = Path(__file__).parent / "c"
 #: The library's files: (home, name). headscan_ocp*.c are the optimiser's, not the library's.
 SOURCES = ((HANDWRITTEN, "headscan.c"), (GENERATED, "headscan_model.c"))
 HEADERS = ((HANDWRITTEN, "headscan.h"), (HANDWRITTEN, "headscan_clearance.h"),
-           (HANDWRITTEN, "headscan_joints.h"), (HANDWRITTEN, "headscan_samples.h"),
-           (GENERATED, "headscan_model.h"))
+           (HANDWRITTEN, "headscan_joints.h"), (HANDWRITTEN, "headscan_ratings.h"),
+           (HANDWRITTEN, "headscan_samples.h"), (GENERATED, "headscan_model.h"))
 OCP_SOURCES = ((GENERATED, f"{OCP_STAGE}.c"), (HANDWRITTEN, f"{OCP_STAGE}_batch.c"),
                (HANDWRITTEN, f"{OCP_STAGE}_grid.c"), (HANDWRITTEN, f"{OCP_STAGE}_band.c"),
                (HANDWRITTEN, f"{OCP_STAGE}_ipm.c"), *SOURCES)

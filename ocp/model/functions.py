@@ -42,6 +42,7 @@ ARGS = {
     "pose_centres": ("X", "d2", "si", "sj", "p"),
     "joint_arguments": ("X", "d2", "si", "sj", "p"),
     "pose_criterion": ("X", "F", "d2", "si", "sj", "p"),
+    "pose_screen": ("X", "F", "d2", "si", "sj", "p"),
     "frame_axes": ("q", "p"),
     "clearances": ("q", "p", "h"),
     "probe_axis": ("q", "p"),

@@ -997,6 +997,82 @@ void headscan_pose_criterion_eval(const double *X, const double *F, double d2, d
     out[1] = t20;
 }
 
+/* [tau3, tau4, tau5 [N m], s3, c3, s4, c4, alpha_arm, r2, z2, r3, z3, r4, z4 [m]] at the IGM pose of d2, from one pose: the torque ratings', joint ranges' and head clearance's certificates' inputs (headscan_ratings.h, headscan_joints.h, headscan_clearance.h), where path_residuals, joint_arguments and pose_centres each make the pose. */
+void headscan_pose_screen_eval(const double *X, const double *F, double d2, double si, double sj, const double *p, double *out) {
+    const double x = X[0];
+    const double y = X[1];
+    const double z = X[2];
+    const double alpha = X[3];
+    const double Fx = F[0];
+    const double Fy = F[1];
+    const double Fz = F[2];
+    const double L1 = p[0];
+    const double L2 = p[1];
+    const double L3 = p[2];
+    const double L4 = p[3];
+    const double m3 = p[4];
+    const double c3x = p[5];
+    const double c3y = p[6];
+    const double m4 = p[8];
+    const double c4x = p[9];
+    const double c4y = p[10];
+    const double m5 = p[12];
+    const double c5x = p[13];
+    const double c5y = p[14];
+    const double M = p[16];
+    const double t7 = alpha*si;
+    const double t9 = cos(t7);
+    const double t14 = -L1 - L4*t9 + z;
+    const double t8 = sin(t7);
+    const double t16 = -L4*t8 - d2 + si*sqrt(x*x + y*y);
+    const double t15 = t14*t14;
+    const double t17 = t16*t16;
+    const double t18 = 1.0/(t15 + t17);
+    const double t19 = L2*L2;
+    const double t20 = L3*L3;
+    const double t21 = t15 + t17 - t19 - t20;
+    const double t22 = (1.0/2.0)*t21/L2;
+    const double t23 = sj*sqrt(fmax(0, 1 - 1.0/4.0*t21*t21/(t19*t20)));
+    const double t24 = L3*t23;
+    const double scr_u3 = t18*(L2*t16 - t14*t24 + t16*t22);
+    const double scr_v3 = t18*(L2*t14 + t14*t22 + t16*t24);
+    const double scr_r3 = 1.0/sqrt(scr_u3*scr_u3 + scr_v3*scr_v3);
+    const double scr_s3 = scr_r3*scr_u3;
+    const double scr_c3 = scr_r3*scr_v3;
+    const double scr_u4 = t23;
+    const double scr_v4 = t22/L3;
+    const double scr_r4 = 1.0/sqrt(scr_u4*scr_u4 + scr_v4*scr_v4);
+    const double scr_s4 = scr_r4*scr_u4;
+    const double scr_c4 = scr_r4*scr_v4;
+    const double scr_s34 = scr_c3*scr_s4 + scr_c4*scr_s3;
+    const double scr_c34 = scr_c3*scr_c4 - scr_s3*scr_s4;
+    const double t0 = 9.8100000000000005*m3;
+    const double t1 = (1.0/2.0)*3.14159265358979323846*(1 - si) + atan2(x, -y);
+    const double t2 = Fx*sin(t1) - Fy*cos(t1);
+    const double t3 = 9.8100000000000005*m4;
+    const double t4 = 9.8100000000000005*m5;
+    const double t5 = 9.8100000000000005*M + t4;
+    const double t6 = t3 + t5;
+    const double t10 = t8*(Fz*L4 - L4*t5 - c5x*t4) + t9*(-L4*t2 - c5y*t4);
+    const double t11 = scr_c34*(-L3*t2 - c4y*t3) + scr_s34*(Fz*L3 - L3*t6 - c4x*t3) + t10;
+    const double t12 = L2*scr_s3 + d2;
+    const double t13 = L1 + L2*scr_c3;
+    out[0] = scr_c3*(-L2*t2 - c3y*t0) + scr_s3*(Fz*L2 + L2*(-t0 - t6) - c3x*t0) + t11;
+    out[1] = t11;
+    out[2] = t10;
+    out[3] = scr_s3;
+    out[4] = scr_c3;
+    out[5] = scr_s4;
+    out[6] = scr_c4;
+    out[7] = t7;
+    out[8] = fabs(d2);
+    out[9] = L1;
+    out[10] = fabs(t12);
+    out[11] = t13;
+    out[12] = fabs(L3*scr_s34 + t12);
+    out[13] = L3*scr_c34 + t13;
+}
+
 /* Signed distances [m] of O2, O3, O4 (joints 3-5) from the head's surface, positive inside; h = [a, b, d] (symbolic/clearance.py). */
 void headscan_clearances_eval(const double *q, const double *p, const double *h, double *out) {
     const double d2 = q[1];
@@ -2007,6 +2083,108 @@ void headscan_pose_criterion_at(const double *pre, const double *X, const double
     const double t10 = crit_c34*(-L3*pre[5] - c4y*pre[7]) + crit_s34*(Fz*L3 - L3*pre[8] - c4x*pre[7]) + pre[6];
     out[0] = t10*t10 + pre[6]*pre[6] + (crit_c3*(-L2*pre[5] - c3y*pre[9]) + crit_s3*(Fz*L2 + L2*(-pre[9] - pre[8]) - c3x*pre[9]) + t10)*(crit_c3*(-L2*pre[5] - c3y*pre[9]) + crit_s3*(Fz*L2 + L2*(-pre[9] - pre[8]) - c3x*pre[9]) + t10);
     out[1] = t20;
+}
+
+/* headscan_pose_screen_eval's part that needs the sample alone. */
+void headscan_pose_screen_fixed(const double *X, const double *F, double d2, double si, double sj, const double *p, double *pre) {
+    const double x = X[0];
+    const double y = X[1];
+    const double z = X[2];
+    const double alpha = X[3];
+    const double Fx = F[0];
+    const double Fy = F[1];
+    const double Fz = F[2];
+    (void)d2;
+    (void)sj;
+    const double L1 = p[0];
+    const double L2 = p[1];
+    const double L3 = p[2];
+    const double L4 = p[3];
+    const double m3 = p[4];
+    const double m4 = p[8];
+    const double m5 = p[12];
+    const double c5x = p[13];
+    const double c5y = p[14];
+    const double M = p[16];
+    const double t7 = alpha*si;
+    const double t9 = cos(t7);
+    const double t14 = -L1 - L4*t9 + z;
+    const double t8 = sin(t7);
+    const double t15 = t14*t14;
+    const double t19 = L2*L2;
+    const double t20 = L3*L3;
+    const double t0 = 9.8100000000000005*m3;
+    const double t1 = (1.0/2.0)*3.14159265358979323846*(1 - si) + atan2(x, -y);
+    const double t2 = Fx*sin(t1) - Fy*cos(t1);
+    const double t3 = 9.8100000000000005*m4;
+    const double t4 = 9.8100000000000005*m5;
+    const double t5 = 9.8100000000000005*M + t4;
+    const double t6 = t3 + t5;
+    const double t10 = t8*(Fz*L4 - L4*t5 - c5x*t4) + t9*(-L4*t2 - c5y*t4);
+    pre[0] = t10;
+    pre[1] = t7;
+    pre[2] = L1;
+    pre[3] = t14;
+    pre[4] = t8;
+    pre[5] = t15;
+    pre[6] = t19;
+    pre[7] = t20;
+    pre[8] = t0;
+    pre[9] = t2;
+    pre[10] = t3;
+    pre[11] = t6;
+    pre[12] = t10;
+    pre[13] = sqrt(x*x + y*y);
+}
+
+/* headscan_pose_screen_eval from the sample's pre (headscan_pose_screen_fixed). */
+void headscan_pose_screen_at(const double *pre, const double *X, const double *F, double d2, double si, double sj, const double *p, double *out) {
+    (void)X;
+    const double Fz = F[2];
+    const double L1 = p[0];
+    const double L2 = p[1];
+    const double L3 = p[2];
+    const double L4 = p[3];
+    const double c3x = p[5];
+    const double c3y = p[6];
+    const double c4x = p[9];
+    const double c4y = p[10];
+    const double t16 = -L4*pre[4] - d2 + si*pre[13];
+    const double t17 = t16*t16;
+    const double t18 = 1.0/(pre[5] + t17);
+    const double t21 = pre[5] + t17 - pre[6] - pre[7];
+    const double t22 = (1.0/2.0)*t21/L2;
+    const double t23 = sj*sqrt(fmax(0, 1 - 1.0/4.0*t21*t21/(pre[6]*pre[7])));
+    const double t24 = L3*t23;
+    const double scr_u3 = t18*(L2*t16 - pre[3]*t24 + t16*t22);
+    const double scr_v3 = t18*(L2*pre[3] + pre[3]*t22 + t16*t24);
+    const double scr_r3 = 1.0/sqrt(scr_u3*scr_u3 + scr_v3*scr_v3);
+    const double scr_s3 = scr_r3*scr_u3;
+    const double scr_c3 = scr_r3*scr_v3;
+    const double scr_u4 = t23;
+    const double scr_v4 = t22/L3;
+    const double scr_r4 = 1.0/sqrt(scr_u4*scr_u4 + scr_v4*scr_v4);
+    const double scr_s4 = scr_r4*scr_u4;
+    const double scr_c4 = scr_r4*scr_v4;
+    const double scr_s34 = scr_c3*scr_s4 + scr_c4*scr_s3;
+    const double scr_c34 = scr_c3*scr_c4 - scr_s3*scr_s4;
+    const double t11 = scr_c34*(-L3*pre[9] - c4y*pre[10]) + scr_s34*(Fz*L3 - L3*pre[11] - c4x*pre[10]) + pre[12];
+    const double t12 = L2*scr_s3 + d2;
+    const double t13 = L1 + L2*scr_c3;
+    out[0] = scr_c3*(-L2*pre[9] - c3y*pre[8]) + scr_s3*(Fz*L2 + L2*(-pre[8] - pre[11]) - c3x*pre[8]) + t11;
+    out[1] = t11;
+    out[2] = pre[0];
+    out[3] = scr_s3;
+    out[4] = scr_c3;
+    out[5] = scr_s4;
+    out[6] = scr_c4;
+    out[7] = pre[1];
+    out[8] = fabs(d2);
+    out[9] = pre[2];
+    out[10] = fabs(t12);
+    out[11] = t13;
+    out[12] = fabs(L3*scr_s34 + t12);
+    out[13] = L3*scr_c34 + t13;
 }
 
 /* headscan_path_residuals_eval's part that needs the sample alone. */

@@ -62,6 +62,8 @@ void headscan_pose_centres_eval(const double *X, double d2, double si, double sj
 void headscan_joint_arguments_eval(const double *X, double d2, double si, double sj, const double *p, double *out);
 /* [tau3^2 + tau4^2 + tau5^2 (eq. 24) [N^2 m^2], c4] at the IGM pose of d2: criterion of igm's pose, without its atan2 and sincos (the grid searches' cost). out: 2x1. */
 void headscan_pose_criterion_eval(const double *X, const double *F, double d2, double si, double sj, const double *p, double *out);
+/* [tau3, tau4, tau5 [N m], s3, c3, s4, c4, alpha_arm, r2, z2, r3, z3, r4, z4 [m]] at the IGM pose of d2, from one pose: the torque ratings', joint ranges' and head clearance's certificates' inputs (headscan_ratings.h, headscan_joints.h, headscan_clearance.h), where path_residuals, joint_arguments and pose_centres each make the pose. out: 14x1. */
+void headscan_pose_screen_eval(const double *X, const double *F, double d2, double si, double sj, const double *p, double *out);
 /* Signed distances [m] of O2, O3, O4 (joints 3-5) from the head's surface, positive inside; h = [a, b, d] (symbolic/clearance.py). out: 3x1. */
 void headscan_clearances_eval(const double *q, const double *p, const double *h, double *out);
 /* Per-sample constraint rows at the IGM pose of d2, feasible where <= 0 (symbolic/constraints.py). out: 15x1. */
@@ -103,6 +105,11 @@ void headscan_joint_arguments_at(const double *pre, const double *X, double d2, 
 void headscan_pose_criterion_fixed(const double *X, const double *F, double d2, double si, double sj, const double *p, double *pre);
 /* headscan_pose_criterion_eval from the sample's pre. */
 void headscan_pose_criterion_at(const double *pre, const double *X, const double *F, double d2, double si, double sj, const double *p, double *out);
+#define HEADSCAN_POSE_SCREEN_NFIXED 14
+/* headscan_pose_screen_eval's part that needs the sample alone, into pre (14); the other inputs are not read. */
+void headscan_pose_screen_fixed(const double *X, const double *F, double d2, double si, double sj, const double *p, double *pre);
+/* headscan_pose_screen_eval from the sample's pre. */
+void headscan_pose_screen_at(const double *pre, const double *X, const double *F, double d2, double si, double sj, const double *p, double *out);
 #define HEADSCAN_PATH_RESIDUALS_NFIXED 35
 /* headscan_path_residuals_eval's part that needs the sample alone, into pre (35); the other inputs are not read. */
 void headscan_path_residuals_fixed(const double *X, const double *F, double d2, double si, double sj, const double *p, const double *b, double *pre);

@@ -1025,6 +1025,86 @@ def pose_criterion(X, F, d2, si, sj, p, m):
         t20,
     ]
 
+def pose_screen(X, F, d2, si, sj, p, m):
+    """[tau3, tau4, tau5 [N m], s3, c3, s4, c4, alpha_arm, r2, z2, r3, z3, r4, z4 [m]] at the IGM pose of d2, from one pose: the torque ratings', joint ranges' and head clearance's certificates' inputs (headscan_ratings.h, headscan_joints.h, headscan_clearance.h), where path_residuals, joint_arguments and pose_centres each make the pose. Shape 14x1."""
+    x = X[0]
+    y = X[1]
+    z = X[2]
+    alpha = X[3]
+    Fx = F[0]
+    Fy = F[1]
+    Fz = F[2]
+    d2 = d2[0]
+    si = si[0]
+    sj = sj[0]
+    L1 = p[0]
+    L2 = p[1]
+    L3 = p[2]
+    L4 = p[3]
+    m3 = p[4]
+    c3x = p[5]
+    c3y = p[6]
+    m4 = p[8]
+    c4x = p[9]
+    c4y = p[10]
+    m5 = p[12]
+    c5x = p[13]
+    c5y = p[14]
+    M = p[16]
+    t7 = alpha*si
+    t9 = m.cos(t7)
+    t14 = -L1 - L4*t9 + z
+    t8 = m.sin(t7)
+    t16 = -L4*t8 - d2 + si*m.sqrt(x**2 + y**2)
+    t15 = t14**2
+    t17 = t16**2
+    t18 = 1/(t15 + t17)
+    t19 = L2**2
+    t20 = L3**2
+    t21 = t15 + t17 - t19 - t20
+    t22 = (1/2)*t21/L2
+    t23 = sj*m.sqrt(m.fmax(0, 1 - 1/4*t21**2/(t19*t20)))
+    t24 = L3*t23
+    scr_u3 = t18*(L2*t16 - t14*t24 + t16*t22)
+    scr_v3 = t18*(L2*t14 + t14*t22 + t16*t24)
+    scr_r3 = 1/m.sqrt(scr_u3**2 + scr_v3**2)
+    scr_s3 = scr_r3*scr_u3
+    scr_c3 = scr_r3*scr_v3
+    scr_u4 = t23
+    scr_v4 = t22/L3
+    scr_r4 = 1/m.sqrt(scr_u4**2 + scr_v4**2)
+    scr_s4 = scr_r4*scr_u4
+    scr_c4 = scr_r4*scr_v4
+    scr_s34 = scr_c3*scr_s4 + scr_c4*scr_s3
+    scr_c34 = scr_c3*scr_c4 - scr_s3*scr_s4
+    t0 = 9.81*m3
+    t1 = (1/2)*m.pi*(1 - si) + m.atan2(x, -y)
+    t2 = Fx*m.sin(t1) - Fy*m.cos(t1)
+    t3 = 9.81*m4
+    t4 = 9.81*m5
+    t5 = 9.81*M + t4
+    t6 = t3 + t5
+    t10 = t8*(Fz*L4 - L4*t5 - c5x*t4) + t9*(-L4*t2 - c5y*t4)
+    t11 = scr_c34*(-L3*t2 - c4y*t3) + scr_s34*(Fz*L3 - L3*t6 - c4x*t3) + t10
+    t12 = L2*scr_s3 + d2
+    t13 = L1 + L2*scr_c3
+    return [
+        scr_c3*(-L2*t2 - c3y*t0) + scr_s3*(Fz*L2 + L2*(-t0 - t6) - c3x*t0) + t11,
+        t11,
+        t10,
+        scr_s3,
+        scr_c3,
+        scr_s4,
+        scr_c4,
+        t7,
+        m.abs(d2),
+        L1,
+        m.abs(t12),
+        t13,
+        m.abs(L3*scr_s34 + t12),
+        L3*scr_c34 + t13,
+    ]
+
 def clearances(q, p, h, m):
     """Signed distances [m] of O2, O3, O4 (joints 3-5) from the head's surface, positive inside; h = [a, b, d] (symbolic/clearance.py). Shape 3x1."""
     d2 = q[1]
@@ -1725,4 +1805,4 @@ def probe_axis(q, p, m):
     ]
 
 
-SHAPES = {"dgm": (4, 1), "jacobian": (4, 5), "jacobian_derivative": (4, 5), "igm": (6, 1), "static_torques": (3, 1), "static_torques_recursion": (3, 1), "k_coefficients": (6, 1), "criterion": (1, 1), "criterion_gradient": (5, 1), "pointwise_terms": (29, 1), "inverse_dynamics": (5, 1), "frame_origins": (3, 6), "frame_axes": (3, 6), "joint_centres": (3, 2), "pose_centres": (3, 2), "joint_arguments": (5, 1), "pose_criterion": (2, 1), "clearances": (3, 1), "path_residuals": (15, 1), "pose_residuals": (9, 1), "dh_table": (5, 4), "probe_axis": (3, 1)}
+SHAPES = {"dgm": (4, 1), "jacobian": (4, 5), "jacobian_derivative": (4, 5), "igm": (6, 1), "static_torques": (3, 1), "static_torques_recursion": (3, 1), "k_coefficients": (6, 1), "criterion": (1, 1), "criterion_gradient": (5, 1), "pointwise_terms": (29, 1), "inverse_dynamics": (5, 1), "frame_origins": (3, 6), "frame_axes": (3, 6), "joint_centres": (3, 2), "pose_centres": (3, 2), "joint_arguments": (5, 1), "pose_criterion": (2, 1), "pose_screen": (14, 1), "clearances": (3, 1), "path_residuals": (15, 1), "pose_residuals": (9, 1), "dh_table": (5, 4), "probe_axis": (3, 1)}

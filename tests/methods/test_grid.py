@@ -584,10 +584,11 @@ def test_the_checks_rows_are_the_exact_ones_where_they_can_fail(problem, guess_a
 
 @pytest.fixture(scope="module")
 def exact_libraries():
-    """The library and the grid search built with HEADSCAN_EXACT_CLEARANCE and
-    HEADSCAN_EXACT_JOINTS: the certificates (ocp/model/c/headscan_clearance.h,
-    headscan_joints.h) give no verdict, the exact rows decide."""
-    flags = ("-DHEADSCAN_EXACT_CLEARANCE", "-DHEADSCAN_EXACT_JOINTS")
+    """The library and the grid search built with HEADSCAN_EXACT_CLEARANCE,
+    HEADSCAN_EXACT_JOINTS and HEADSCAN_EXACT_RATINGS: the certificates
+    (ocp/model/c/headscan_clearance.h, headscan_joints.h, headscan_ratings.h) give no verdict,
+    the exact rows decide."""
+    flags = ("-DHEADSCAN_EXACT_CLEARANCE", "-DHEADSCAN_EXACT_JOINTS", "-DHEADSCAN_EXACT_RATINGS")
     grid = clib.compile_cached(cgrid.SOURCES, cgrid.HEADERS, (*cgrid.CFLAGS, *flags),
                                "libheadscan_grid.so", "the grid search")
     return clib.load_library(clib.build(flags)), cgrid.load_library(grid)
@@ -598,7 +599,7 @@ def test_the_certificates_change_no_bit(problem, guess_and_full, exact_libraries
     criterion and the peak term's), the grid minimum and the first valid grid point with the
     certificates, bit for bit as where the exact rows decide everywhere: their verdicts are the
     rows', and the march's regula falsi reads the same largest rows. The default case is the
-    joints' certificate's (pose rows alone), the others the clearance's."""
+    joints' certificate's (pose rows alone), the others the ratings' and the clearance's."""
     prob, traj = problem, problem.traj
     per = prob.per_sample
     guess = guess_and_full[0]
@@ -622,6 +623,15 @@ def test_the_certificates_change_no_bit(problem, guess_and_full, exact_libraries
                                       not per.pose_only(), per.stroke, draws),))
         return out
 
+    def searches(b, rows, path):
+        # the window march, the stage costs and the first valid point with bounds b and rows
+        out = [clib.valid_intervals(traj.X.T, traj.F.T, guess, per.branch, per.params, b,
+                                    per.stroke, INTERVAL_STEP)]
+        out.append(cgrid.grid_costs(X, F, signs, per.params, b, rows, path, per.stroke, grid))
+        out.append((cgrid.first_valid(X, F, signs, per.params, b, rows, path, per.stroke,
+                                      draws),))
+        return out
+
     def tightened():
         # the pose rows' case with a theta1 range and narrow joint ranges, which bind inside
         # the march's windows and on the grid: where the joints' certificate decides near edges
@@ -633,22 +643,32 @@ def test_the_certificates_change_no_bit(problem, guess_and_full, exact_libraries
             lo, hi = np.quantile(Q[j], [0.25, 0.75] if j == 0 else [0.1, 0.9])
             b[BOUND_NAMES.index(name_lo)], b[BOUND_NAMES.index(name_hi)] = lo, hi
         rows[slice(*RESIDUAL_GROUPS["theta1 range"])] = True
-        out = [clib.valid_intervals(traj.X.T, traj.F.T, guess, per.branch, per.params, b,
-                                    per.stroke, INTERVAL_STEP)]
-        out.append(cgrid.grid_costs(X, F, signs, per.params, b, rows, False, per.stroke, grid))
-        out.append((cgrid.first_valid(X, F, signs, per.params, b, rows, False, per.stroke,
-                                      draws),))
-        return out
+        return searches(b, rows, False)
 
-    with_certificate = results() + (tightened() if per.pose_only() else [])
+    def rated():
+        # the path rows' case with ratings at the torques' medians along the guess, which bind
+        # inside the march's windows and on the grid: where the ratings' certificate decides
+        # near edges (headscan_ratings.h)
+        b, rows = per.bounds.copy(), per.row_flags().copy()
+        Q, _ = poses(traj.X, guess, prob.branch, prob.params)
+        tau = np.abs(torques(Q, traj.F, prob.params))
+        for j in range(3):
+            b[BOUND_NAMES.index(f"tau{j + 3}_max")] = np.median(tau[j])
+        rows[slice(*RESIDUAL_GROUPS["torque ratings"])] = True
+        return searches(b, rows, True)
+
+    def extra():
+        return tightened() if per.pose_only() else rated()
+
+    with_certificate = results() + extra()
     monkeypatch.setattr(clib, "library", lambda: lib)
     monkeypatch.setattr(cgrid, "library", lambda: exact_grid)
-    exact = results() + (tightened() if per.pose_only() else [])
+    exact = results() + extra()
     for got, ref in zip(with_certificate, exact, strict=True):
         for a, b in zip(got, ref, strict=True):
             np.testing.assert_array_equal(a, b)
-    if per.pose_only():   # not vacuous: the tightened ranges leave some samples invalid
-        assert not with_certificate[-3][2].all() and with_certificate[-3][2].any()
+    # not vacuous: the tightened ranges or ratings leave some samples invalid
+    assert not with_certificate[-3][2].all() and with_certificate[-3][2].any()
 
 
 @settings(max_examples=20, deadline=None)

@@ -112,7 +112,7 @@ def test_c_pointwise_step_is_eq26(lib, scenario):
 #: The split functions' signatures after pre: for each input, "v" a vector, "s" a scalar.
 SPLIT_INPUTS = {"igm": "vsssv", "criterion": "vvv", "static_torques": "vvv",
                 "path_residuals": "vvsssvv", "pose_centres": "vsssv",
-                "joint_arguments": "vsssv", "pose_criterion": "vvsssv"}
+                "joint_arguments": "vsssv", "pose_criterion": "vvsssv", "pose_screen": "vvsssv"}
 
 
 def _nfixed(name: str) -> int:
@@ -136,7 +136,7 @@ def _split_inputs(name: str, scenario, rng) -> tuple[list, list]:
     d2, si, sj = rng.uniform(-0.5, 1.8), rng.choice([-1.0, 1.0]), rng.choice([-1.0, 1.0])
     if name in ("igm", "pose_centres", "joint_arguments"):
         return [X, d2, si, sj, p], [X, np.nan, si, sj, p]
-    if name == "pose_criterion":
+    if name in ("pose_criterion", "pose_screen"):
         return [X, F, d2, si, sj, p], [X, F, np.nan, si, sj, p]
     if name in ("criterion", "static_torques"):
         q = rng.uniform(-3, 3, 5)

@@ -16,7 +16,8 @@ LDLIBS = -lm
 LIB_SRC = headscan.c headscan_model.c
 LIB_OBJ = $(LIB_SRC:.c=.o)
 PIC_OBJ = $(LIB_SRC:.c=.pic.o)
-HEADERS = headscan.h headscan_clearance.h headscan_joints.h headscan_samples.h headscan_model.h
+HEADERS = headscan.h headscan_clearance.h headscan_joints.h headscan_ratings.h headscan_samples.h \
+          headscan_model.h
 
 .PHONY: all clean
 

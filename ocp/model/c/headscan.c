@@ -13,6 +13,7 @@
 
 #include "headscan_clearance.h"
 #include "headscan_joints.h"
+#include "headscan_ratings.h"
 #include "headscan_samples.h"
 #include "headscan_model.h"
 
@@ -203,6 +204,11 @@ typedef struct {
      * which need the sample alone (theta1_ok) */
     int joints, pose_rows, theta1_ok;
     double jargs[HEADSCAN_JOINT_ARGUMENTS_NFIXED], b_cheap[HEADSCAN_NBOUND];
+    /* with joints and a rating or clearance limit (not pose_rows), the ratings' and the
+     * clearance's rows are decided too from one pose (headscan_pose_screen, its fixed part
+     * screen; headscan_ratings.h), where path_residuals, joint_arguments and pose_centres each
+     * made it: then reach (path_residuals_reach_at) and theta1_ok, from b_cheap, first */
+    double screen[HEADSCAN_POSE_SCREEN_NFIXED];
 } Sample;
 
 static void sample_setup(Sample *m, const double *X, const double *F, double d2, double si,
@@ -223,10 +229,10 @@ static void sample_setup(Sample *m, const double *X, const double *F, double d2,
         memcpy(m->b_cheap, m->b_free, sizeof m->b_cheap);
         open_joint_ranges(m->b_cheap);
         headscan_joint_arguments_fixed(X, d2, si, sj, p, m->jargs);
-        if (m->pose_rows) { /* the sample's own rows: any d2 will do */
-            headscan_path_residuals_at(m->pre, X, F, d2, si, sj, p, m->b_cheap, r);
-            m->theta1_ok = r[1] <= 0.0 && r[2] <= 0.0;
-        }
+        /* the sample's own rows: any d2 will do */
+        headscan_path_residuals_at(m->pre, X, F, d2, si, sj, p, m->b_cheap, r);
+        m->theta1_ok = r[1] <= 0.0 && r[2] <= 0.0;
+        if (!m->pose_rows) headscan_pose_screen_fixed(X, F, d2, si, sj, p, m->screen);
     }
     if (!m->clear) return;
     headscan_path_residuals_fixed(X, F, d2, si, sj, p, m->b_free, m->pre_free);
@@ -272,15 +278,14 @@ static int pose_valid(const Sample *m, double d2, double *worst, int cert) {
 __attribute__((noinline))
 #endif
 static int joints_certified(const Sample *m, double d2) {
-    double r[HEADSCAN_NRESIDUAL], j[5], rz[6], worst;
+    static const int rated[3] = {1, 1, 1}; /* an unrated joint's bound is +inf */
+    double r[HEADSCAN_NRESIDUAL], j[5], rz[6], sc[14]; /* sc: pose_screen's 14 rows */
     int k;
-    if (m->pose_rows) {
-        headscan_path_residuals_reach_at(m->pre, m->X, m->F, d2, m->si, m->sj, m->p, m->b, r);
-        if (!(m->theta1_ok && r[0] <= 0.0)) return 0;
-    } else {
-        headscan_path_residuals_at(m->clear ? m->pre_free : m->pre, m->X, m->F, d2, m->si,
-                                   m->sj, m->p, m->b_cheap, r);
-        if (!rows_valid(r, HEADSCAN_NRESIDUAL, &worst)) return 0;
+    headscan_path_residuals_reach_at(m->pre, m->X, m->F, d2, m->si, m->sj, m->p, m->b, r);
+    if (!(m->theta1_ok && r[0] <= 0.0)) return 0;
+    if (!m->pose_rows) {
+        headscan_pose_screen_at(m->screen, m->X, m->F, d2, m->si, m->sj, m->p, sc);
+        return screen_decided(sc, m->b, rated, m->clear);
     }
     headscan_joint_arguments_at(m->jargs, m->X, d2, m->si, m->sj, m->p, j);
     k = joints_decided(j, m->b);

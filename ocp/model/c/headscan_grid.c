@@ -18,6 +18,7 @@
 #include "headscan_model.c"
 #include "headscan_clearance.h"
 #include "headscan_joints.h"
+#include "headscan_ratings.h"
 #include "headscan_samples.h"
 
 /* One sample on one branch, with what decides its validity (SampleConstraints.valid), and the
@@ -50,6 +51,11 @@ typedef struct {
      * sample's own (theta1_ok): no pose is made where the certificate decides. */
     int joints, theta1_ok;
     double jargs[HEADSCAN_JOINT_ARGUMENTS_NFIXED], b_cheap[HEADSCAN_NBOUND];
+    /* screened: with path and joints, the ratings' and clearance's rows are decided too from
+     * one pose (headscan_pose_screen, its fixed part screen; headscan_ratings.h), where
+     * path_residuals, joint_arguments and pose_centres each made it; theta1_ok from b_cheap. */
+    int screened;
+    double screen[HEADSCAN_POSE_SCREEN_NFIXED];
 } Sample;
 
 /* Row 0 (reach) of the residuals the sample's validity reads, and nothing else of them. */
@@ -131,8 +137,13 @@ static int rows_hold(const Sample *s, double d2, const double *q) {
 __attribute__((noinline))
 #endif
 static int joints_certified(const Sample *s, double d2) {
-    double r[HEADSCAN_NRESIDUAL], j[5], rz[6];
+    double r[HEADSCAN_NRESIDUAL], j[5], rz[6], sc[14]; /* sc: pose_screen's 14 rows */
     int k;
+    if (s->screened) {
+        if (!s->theta1_ok) return 0;
+        headscan_pose_screen_at(s->screen, s->X, s->F, d2, s->si, s->sj, s->p, sc);
+        return screen_decided(sc, s->b, s->rows + HEADSCAN_ROWS_TORQUE_RATINGS, s->clear);
+    }
     if (s->path) {
         headscan_path_residuals_at(s->clear ? s->residuals_free : s->residuals, s->X, s->F, d2,
                                    s->si, s->sj, s->p, s->b_cheap, r);
@@ -336,6 +347,7 @@ static int sample_setup(Sample *smp, double si, double sj, const double *p, cons
         smp->joints |= smp->rows[k];
     memcpy(smp->b_cheap, smp->b_free, sizeof smp->b_cheap);
     open_joint_ranges(smp->b_cheap);
+    smp->screened = smp->path && smp->joints;
     return 0;
 }
 
@@ -368,8 +380,14 @@ static int sample_at(Sample *smp, const double *X, const double *F, int s) {
         if (!smp->path) { /* the theta1 rows, at any d2 (the IGM's theta1 needs none) */
             headscan_igm_at(smp->igm, smp->X, smp->lo, smp->si, smp->sj, smp->p, q);
             headscan_pose_residuals_eval(q, q + 5, smp->b, r);
-            smp->theta1_ok = (!smp->rows[1] || r[1] <= 0.0) && (!smp->rows[2] || r[2] <= 0.0);
+        } else { /* the same rows of path_residuals (its fixed part's) */
+            headscan_path_residuals_at(smp->clear ? smp->residuals_free : smp->residuals,
+                                       smp->X, smp->F, smp->lo, smp->si, smp->sj, smp->p,
+                                       smp->b_cheap, r);
+            headscan_pose_screen_fixed(smp->X, smp->F, smp->lo, smp->si, smp->sj, smp->p,
+                                       smp->screen);
         }
+        smp->theta1_ok = (!smp->rows[1] || r[1] <= 0.0) && (!smp->rows[2] || r[2] <= 0.0);
     }
     return 0;
 }
