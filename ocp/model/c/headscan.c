@@ -197,17 +197,15 @@ typedef struct {
     double pre[HEADSCAN_PATH_RESIDUALS_NFIXED], pre_free[HEADSCAN_PATH_RESIDUALS_NFIXED];
     double centres[HEADSCAN_POSE_CENTRES_NFIXED], b_free[HEADSCAN_NBOUND];
     /* joints: a joint range is given, its rows decided first by their certificate
-     * (headscan_joints.h) from the pose's atan2 arguments (jargs: their fixed part), after the
-     * other rows: from b_cheap, b without the clearance limit and with the ranges open (pre's
-     * or pre_free's fixed part: no joint bound enters it), or (pose_rows: no rating nor
-     * clearance limit) reach alone (headscan_path_residuals_reach_at) and the theta1 range's,
-     * which need the sample alone (theta1_ok) */
+     * (headscan_joints.h), after reach (headscan_path_residuals_reach_at) and the theta1
+     * range's rows, which need the sample alone (theta1_ok, from b_cheap: b without the
+     * clearance limit and with the ranges open; pre's fixed part, no joint bound enters it):
+     * with pose_rows (no rating nor clearance limit) from the pose's atan2 arguments (jargs:
+     * their fixed part); without, the ratings' and the clearance's rows too, from one pose
+     * (headscan_pose_screen, its fixed part screen; headscan_ratings.h), where path_residuals,
+     * joint_arguments and pose_centres each made it */
     int joints, pose_rows, theta1_ok;
     double jargs[HEADSCAN_JOINT_ARGUMENTS_NFIXED], b_cheap[HEADSCAN_NBOUND];
-    /* with joints and a rating or clearance limit (not pose_rows), the ratings' and the
-     * clearance's rows are decided too from one pose (headscan_pose_screen, its fixed part
-     * screen; headscan_ratings.h), where path_residuals, joint_arguments and pose_centres each
-     * made it: then reach (path_residuals_reach_at) and theta1_ok, from b_cheap, first */
     double screen[HEADSCAN_POSE_SCREEN_NFIXED];
 } Sample;
 
@@ -279,7 +277,7 @@ __attribute__((noinline))
 #endif
 static int joints_certified(const Sample *m, double d2) {
     static const int rated[3] = {1, 1, 1}; /* an unrated joint's bound is +inf */
-    double r[HEADSCAN_NRESIDUAL], j[5], rz[6], sc[14]; /* sc: pose_screen's 14 rows */
+    double r[HEADSCAN_NRESIDUAL], j[5], sc[14]; /* sc: pose_screen's 14 rows */
     int k;
     headscan_path_residuals_reach_at(m->pre, m->X, m->F, d2, m->si, m->sj, m->p, m->b, r);
     if (!(m->theta1_ok && r[0] <= 0.0)) return 0;
@@ -288,12 +286,8 @@ static int joints_certified(const Sample *m, double d2) {
         return screen_decided(sc, m->b, rated, m->clear);
     }
     headscan_joint_arguments_at(m->jargs, m->X, d2, m->si, m->sj, m->p, j);
-    k = joints_decided(j, m->b);
-    if (k <= 0) return k < 0 ? 0 : -1;
-    if (!m->clear) return 1;
-    headscan_pose_centres_at(m->centres, m->X, d2, m->si, m->sj, m->p, rz);
-    k = clearance_decided(rz, m->b, m->b[HEADSCAN_BOUND_CLEARANCE_MIN]);
-    return k ? k > 0 : 2;
+    k = joints_decided(j, m->b); /* pose_rows: no clearance limit */
+    return k ? k > 0 : -1;
 }
 
 /* pose_valid's answer; *worst and *known = 1 where the exact rows were evaluated (*known = 0

@@ -45,16 +45,15 @@ typedef struct {
     int clear;
     double b_free[HEADSCAN_NBOUND], residuals_free[HEADSCAN_PATH_RESIDUALS_NFIXED];
     /* joints: the joint-range rows count, decided first by their certificate
-     * (headscan_joints.h) from the pose's atan2 arguments (jargs: their fixed part), after the
-     * other rows: with path from b_cheap, b_free with the ranges open (the fixed part of b or
-     * b_free: no joint bound enters it); without, reach and the theta1 range's rows, the
-     * sample's own (theta1_ok): no pose is made where the certificate decides. */
+     * (headscan_joints.h), after reach and the theta1 range's rows, the sample's own
+     * (theta1_ok; with path from b_cheap, b_free with the ranges open: the fixed part of b or
+     * b_free, no joint bound enters it): without path from the pose's atan2 arguments (jargs:
+     * their fixed part), and no pose is made where the certificate decides; with path, the
+     * ratings' and the clearance's rows too, from one pose (headscan_pose_screen, its fixed
+     * part screen; headscan_ratings.h), where path_residuals, joint_arguments and pose_centres
+     * each made it. */
     int joints, theta1_ok;
     double jargs[HEADSCAN_JOINT_ARGUMENTS_NFIXED], b_cheap[HEADSCAN_NBOUND];
-    /* screened: with path and joints, the ratings' and clearance's rows are decided too from
-     * one pose (headscan_pose_screen, its fixed part screen; headscan_ratings.h), where
-     * path_residuals, joint_arguments and pose_centres each made it; theta1_ok from b_cheap. */
-    int screened;
     double screen[HEADSCAN_POSE_SCREEN_NFIXED];
 } Sample;
 
@@ -137,28 +136,16 @@ static int rows_hold(const Sample *s, double d2, const double *q) {
 __attribute__((noinline))
 #endif
 static int joints_certified(const Sample *s, double d2) {
-    double r[HEADSCAN_NRESIDUAL], j[5], rz[6], sc[14]; /* sc: pose_screen's 14 rows */
+    double j[5], sc[14]; /* sc: pose_screen's 14 rows */
     int k;
-    if (s->screened) {
-        if (!s->theta1_ok) return 0;
+    if (!s->theta1_ok) return 0;
+    if (s->path) { /* the ratings' and the clearance's rows too, from the same pose */
         headscan_pose_screen_at(s->screen, s->X, s->F, d2, s->si, s->sj, s->p, sc);
         return screen_decided(sc, s->b, s->rows + HEADSCAN_ROWS_TORQUE_RATINGS, s->clear);
     }
-    if (s->path) {
-        headscan_path_residuals_at(s->clear ? s->residuals_free : s->residuals, s->X, s->F, d2,
-                                   s->si, s->sj, s->p, s->b_cheap, r);
-        for (k = 0; k < HEADSCAN_NRESIDUAL; ++k)
-            if (s->rows[k] && !(r[k] <= 0.0)) return 0;
-    } else if (!s->theta1_ok) {
-        return 0;
-    }
     headscan_joint_arguments_at(s->jargs, s->X, d2, s->si, s->sj, s->p, j);
-    k = joints_decided(j, s->b);
-    if (k <= 0) return k < 0 ? 0 : -1;
-    if (!s->clear) return 1;
-    headscan_pose_centres_at(s->centres, s->X, d2, s->si, s->sj, s->p, rz);
-    k = clearance_decided(rz, s->b, s->b[HEADSCAN_BOUND_CLEARANCE_MIN]);
-    return k ? k > 0 : 2;
+    k = joints_decided(j, s->b); /* the pose rows alone: no clearance row counts */
+    return k ? k > 0 : -1;
 }
 
 /* Whether every row of the groups is <= 0 at d2 (reachable), q its IGM pose (read by the pose
@@ -347,7 +334,6 @@ static int sample_setup(Sample *smp, double si, double sj, const double *p, cons
         smp->joints |= smp->rows[k];
     memcpy(smp->b_cheap, smp->b_free, sizeof smp->b_cheap);
     open_joint_ranges(smp->b_cheap);
-    smp->screened = smp->path && smp->joints;
     return 0;
 }
 
