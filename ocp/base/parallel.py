@@ -79,7 +79,7 @@ def _executor() -> ThreadPoolExecutor:
 
 
 def _shutdown_before_fork() -> None:
-    # A process forks with no thread of the pool alive (the figure process of `headscan solve`,
+    # A process forks with no thread of the pool alive (the drawers of `headscan solve`,
     # a sweep's forked workers): the child inherits no lock a pool thread might hold, and
     # Python 3.12 no longer warns about forking a threaded process.
     global _pool
