@@ -21,9 +21,12 @@ import sys
 import traceback
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ocp.base.parallel import BACKGROUND_NICE
+
+if TYPE_CHECKING:
+    from ocp.base.files import Staging
 
 #: A figure to draw: its file name and the function that draws it into a path (picklable:
 #: a module-level function or a functools.partial of one).
@@ -42,8 +45,8 @@ class Drawers:
         self.jobs = jobs
         self.paths: list[Path] = []
 
-    def draw(self, stage: Any, jobs: list[Job]) -> None:
-        """Send each job, to be drawn into ``stage.path(name)`` (files.Staging)."""
+    def draw(self, stage: Staging, jobs: list[Job]) -> None:
+        """Send each job, to be drawn into ``stage.path(name)``."""
         for name, draw in jobs:
             path = stage.path(name)
             self.paths.append(path)

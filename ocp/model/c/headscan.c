@@ -226,11 +226,13 @@ static void sample_setup(Sample *m, const double *X, const double *F, double d2,
         double r[HEADSCAN_NRESIDUAL];
         memcpy(m->b_cheap, m->b_free, sizeof m->b_cheap);
         open_joint_ranges(m->b_cheap);
-        headscan_joint_arguments_fixed(X, d2, si, sj, p, m->jargs);
         /* the sample's own rows: any d2 will do */
         headscan_path_residuals_at(m->pre, X, F, d2, si, sj, p, m->b_cheap, r);
         m->theta1_ok = r[1] <= 0.0 && r[2] <= 0.0;
-        if (!m->pose_rows) headscan_pose_screen_fixed(X, F, d2, si, sj, p, m->screen);
+        if (m->pose_rows) /* the one the certificate's pose reads */
+            headscan_joint_arguments_fixed(X, d2, si, sj, p, m->jargs);
+        else
+            headscan_pose_screen_fixed(X, F, d2, si, sj, p, m->screen);
     }
     if (!m->clear) return;
     headscan_path_residuals_fixed(X, F, d2, si, sj, p, m->b_free, m->pre_free);

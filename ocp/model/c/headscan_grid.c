@@ -362,8 +362,9 @@ static int sample_at(Sample *smp, const double *X, const double *F, int s) {
     }
     if (smp->joints) {
         double r[HEADSCAN_NRESIDUAL];
-        headscan_joint_arguments_fixed(smp->X, smp->lo, smp->si, smp->sj, smp->p, smp->jargs);
         if (!smp->path) { /* the theta1 rows, at any d2 (the IGM's theta1 needs none) */
+            headscan_joint_arguments_fixed(smp->X, smp->lo, smp->si, smp->sj, smp->p,
+                                           smp->jargs);
             headscan_igm_at(smp->igm, smp->X, smp->lo, smp->si, smp->sj, smp->p, q);
             headscan_pose_residuals_eval(q, q + 5, smp->b, r);
         } else { /* the same rows of path_residuals (its fixed part's) */
