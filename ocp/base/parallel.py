@@ -33,6 +33,8 @@ CHUNKS = 2
 ENV = "HEADSCAN_THREADS"
 #: Below this many samples a batch is not split: a thread's hand-off costs more.
 MIN_SAMPLES = 2000
+#: The ranges map_pieces splits a batch into, for the runners to take in turn.
+PIECES = 8
 
 _pool: tuple[int, ThreadPoolExecutor] | None = None
 _local = threading.local()
@@ -158,6 +160,18 @@ def map_items(fn: Callable[[T], U], items: Sequence[T]) -> list[U]:
         for f in helpers:
             f.result()
     return [out[i] for i in range(len(items))]
+
+
+def map_pieces(fn: Callable[[slice], T], n: int, pieces: int = PIECES) -> list[T]:
+    """fn on ``pieces`` contiguous ranges of range(n) in order, each taken by the next free
+    runner (map_items); one call where chunks(n) is one or threads_here() is 1. For batches
+    whose samples cost unequal time and whose results are the samples' own (no sum over a
+    range): the interval search's halves took 3.6 and 4.9 ms with the clearance and ratings,
+    so one thread waited a quarter of the time."""
+    if len(chunks(n)) == 1 or threads_here() == 1:
+        return [fn(slice(0, n))]
+    edges = [n * k // pieces for k in range(pieces + 1)]
+    return map_items(fn, [slice(a, b) for a, b in itertools.pairwise(edges)])
 
 
 #: How much nicer than the foreground background threads run: Linux's scheduler then gives

@@ -20,7 +20,8 @@ SOURCES = ((clib.HANDWRITTEN, "headscan_grid.c"),)
 #: headscan_grid.c includes the generated model whole; these are hashed into the build's key.
 HEADERS = ((clib.GENERATED, "headscan_model.c"), (clib.GENERATED, "headscan_model.h"),
            (clib.HANDWRITTEN, "headscan_clearance.h"), (clib.HANDWRITTEN, "headscan_joints.h"),
-           (clib.HANDWRITTEN, "headscan_ratings.h"), (clib.HANDWRITTEN, "headscan_samples.h"))
+           (clib.HANDWRITTEN, "headscan_ocp_dp.h"), (clib.HANDWRITTEN, "headscan_ratings.h"),
+           (clib.HANDWRITTEN, "headscan_samples.h"))
 #: -fno-math-errno lets the compiler drop the parts of an inlined model function whose results
 #: are not read (libm's values are unchanged); no contraction into FMAs, so no value changes;
 #: -fno-semantic-interposition and the inline limit let it inline the generated functions.
@@ -55,6 +56,8 @@ def load_library(path: Path) -> ctypes.CDLL:
     lib.headscan_grid_minimum.argtypes = [*_COMMON, _INT, _DBL, _D, _D, _D]
     lib.headscan_grid_costs.restype = _INT
     lib.headscan_grid_costs.argtypes = [*_COMMON, _D, _D]
+    lib.headscan_grid_path.restype = _INT
+    lib.headscan_grid_path.argtypes = [*_COMMON, _D, _INT, _INT, _D, _I, _I, _I]
     lib.headscan_grid_first_valid.restype = _INT
     lib.headscan_grid_first_valid.argtypes = [*_COMMON[:11], _INT, _D, _I]
     lib.headscan_grid_path_residuals.restype = _INT
@@ -146,6 +149,35 @@ def grid_costs(X: np.ndarray, F: np.ndarray, signs: tuple[float, float], p: np.n
     if dead >= 0:
         cost[dead + 1:] = np.inf
     return cost, dead
+
+
+def grid_path(X: np.ndarray, F: np.ndarray, signs: tuple[float, float], p: np.ndarray,
+              b: np.ndarray, rows: np.ndarray, path: bool, stroke: tuple[float, float],
+              grid: np.ndarray, reach: int, bottleneck: bool,
+              ratings: np.ndarray | None = None) -> tuple[np.ndarray | None, np.ndarray, int, bool]:
+    """headscan_grid_path: the DP's path through grid_costs' stage costs (arguments as there),
+    moving at most ``reach`` grid points a stage, each stage's costs evaluated only where a path
+    of the stages before reaches (about 40-57 % of the default scenario's grid): the path
+    clib.dp_path finds on the whole matrix. (grid index per stage, cost, -1, True), cost inf
+    where not evaluated; or (None, cost, the first stage no path reaches, whether that stage
+    has a valid grid point), its row evaluated whole and the rows after it inf."""
+    args, (r, _keep) = _common(X, F, signs, p, b, rows, path, stroke, grid, ratings)
+    n, size = args[0], args[11]
+    if n < 1:
+        raise ValueError("grid_path needs a stage")
+    cost = np.full((n, size), np.inf)
+    back = np.empty((n, size), dtype=np.intc)
+    steps = np.zeros(n, dtype=np.intc)
+    valid = ctypes.c_int(1)
+    stuck = library().headscan_grid_path(
+        *args, r, int(reach), int(bottleneck), clib.ptr(cost), back.ctypes.data_as(_I),
+        steps.ctypes.data_as(_I), ctypes.byref(valid))
+    if stuck < -1:
+        raise ValueError(f"headscan_grid_path refused its arguments or found no memory for "
+                         f"its scratch (signs {signs}, {size} grid points)")
+    if stuck >= 0:
+        return None, cost, stuck, bool(valid.value)
+    return steps.astype(np.int64), cost, -1, True
 
 
 def first_valid(X: np.ndarray, F: np.ndarray, signs: tuple[float, float], p: np.ndarray,

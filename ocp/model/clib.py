@@ -33,7 +33,8 @@ HEADERS = ((HANDWRITTEN, "headscan.h"), (HANDWRITTEN, "headscan_clearance.h"),
 OCP_SOURCES = ((GENERATED, f"{OCP_STAGE}.c"), (HANDWRITTEN, f"{OCP_STAGE}_batch.c"),
                (HANDWRITTEN, f"{OCP_STAGE}_grid.c"), (HANDWRITTEN, f"{OCP_STAGE}_band.c"),
                (HANDWRITTEN, f"{OCP_STAGE}_ipm.c"), *SOURCES)
-OCP_HEADERS = (*HEADERS, (HANDWRITTEN, f"{OCP_STAGE}_band.h"))
+OCP_HEADERS = (*HEADERS, (HANDWRITTEN, f"{OCP_STAGE}_band.h"),
+               (HANDWRITTEN, f"{OCP_STAGE}_dp.h"))
 INCLUDES = tuple(f"-I{d}" for d in (HANDWRITTEN, GENERATED))
 CFLAGS = ("-O2", "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-fPIC")
 
@@ -434,7 +435,7 @@ def windowed_intervals(X: np.ndarray, F: np.ndarray, d2: np.ndarray, branch: tup
             ptr(p), ptr(b), ptr(wlo[s]), ptr(whi[s]), step, tol, ptr(lo[s]), ptr(hi[s]),
             ok[s].ctypes.data_as(_I))
 
-    if BAD_ARGUMENT in parallel.map_chunks(chunk, n):
+    if BAD_ARGUMENT in parallel.map_pieces(chunk, n):
         raise ValueError(f"headscan_valid_interval refused its arguments (branch "
                          f"{list(branch)}, step {step}, tol {tol}, b {b.tolist()})")
     return lo, hi, ok.astype(bool)

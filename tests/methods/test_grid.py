@@ -250,6 +250,108 @@ def test_dp_path_breaks_ties_by_the_first_step(S, G, reach, bottleneck, seed, ho
         np.testing.assert_array_equal(path, ref)
 
 
+def whole_grid_path(prob, k: np.ndarray, grid: np.ndarray, reach: int
+                    ) -> tuple[np.ndarray, np.ndarray | None, int, int]:
+    """The DP on the whole grid's stage costs (grid_costs, then dp_path): (cost, path or
+    None, the first stage no path reaches, the first stage without a valid point)."""
+    cost, dead = stage_costs(prob, k, grid)
+    path, stuck = clib.dp_path(cost, reach, bool(prob.weight("peak")))
+    return cost, None if stuck >= 0 else path, stuck, dead
+
+
+def lazy_path(prob, k: np.ndarray, grid: np.ndarray, reach: int):
+    """cgrid.grid_path with the statement's arguments and ``reach``."""
+    traj, per = prob.traj, prob.per_sample
+    return cgrid.grid_path(traj.X[:, k].T, traj.F[:, k].T, branch_signs(prob.branch),
+                           per.params, per.bounds, per.row_flags(), not per.pose_only(),
+                           per.stroke, grid, reach, bool(prob.weight("peak")),
+                           prob.ratings() if prob.weight("peak") else None)
+
+
+def assert_same_path(prob, k: np.ndarray, grid: np.ndarray, reach: int) -> tuple[int, bool]:
+    """grid_path against the DP on the whole grid: the same path (or the same stage where
+    none goes on), each evaluated cost the whole grid's bits, the points left unevaluated
+    ones no path reaches; where it is stuck, that stage's whole row and whether it has a valid
+    point. Returns (stuck, the fraction of the grid evaluated before it)."""
+    cost, path, stuck, dead = whole_grid_path(prob, k, grid, reach)
+    lazy, lcost, lstuck, valid = lazy_path(prob, k, grid, reach)
+    assert lstuck == stuck
+    rows = k.size if stuck < 0 else stuck + 1
+    if stuck < 0:
+        np.testing.assert_array_equal(lazy, path)
+        assert valid
+    else:
+        assert lazy is None
+        np.testing.assert_array_equal(lcost[stuck], cost[stuck])
+        assert valid == bool(np.isfinite(cost[stuck]).any())
+        assert valid or dead == stuck
+        assert np.isinf(lcost[stuck + 1:]).all()
+    seen = np.isfinite(lcost[:rows])
+    np.testing.assert_array_equal(lcost[:rows][seen], cost[:rows][seen])
+    # an unevaluated point is one no path of the stages before reaches (finite on a path:
+    # its cost finite and a finite point of the stage before within reach), every other point
+    # is evaluated
+    on_path = np.isfinite(cost[0])
+    for t in range(1, rows):
+        near = np.array([on_path[max(0, g - reach):g + reach + 1].any()
+                         for g in range(grid.size)])
+        if t != stuck:
+            assert np.isinf(lcost[t][~near]).all()
+        np.testing.assert_array_equal(lcost[t][near], cost[t][near])
+        on_path = near & np.isfinite(cost[t])
+    return stuck, float(seen.mean())
+
+
+@pytest.mark.parametrize("objective", ["criterion", "peak"])
+def test_grid_path_is_the_whole_grids_path(problem, objective):
+    """The DP that evaluates only where a path reaches against the DP on the whole grid, on
+    the statement's stage costs: the same path, fewer costs."""
+    prob = problem
+    if objective == "peak":
+        sc = load("environment.toml", [*SHORT, 'ocp.objective="peak"', "limits.tau3_max=30",
+                                       "limits.tau4_max=12", "limits.tau5_max=5"])
+        prob = statement(plan(sc), sc, (1, 1))
+    k = np.arange(0, prob.traj.samples, 7)
+    grid = _grid(prob, 0.1)
+    stuck, seen = assert_same_path(prob, k, grid, 2)
+    assert stuck == -1 and seen < 0.9   # not the whole grid
+
+
+def test_grid_path_stops_where_the_whole_grids_dp_does(problem):
+    """Stuck at a stage without a valid point (the grid of the d2 invalid at the tightest
+    stage), and with reach 0 at one whose valid points no path reaches."""
+    prob = problem
+    k = np.arange(0, prob.traj.samples, 5)
+    grid = np.linspace(*prob.stroke, 61)
+    ref = numpy_costs(prob, k, grid)
+    tightest = int(np.argmin(np.isfinite(ref).sum(axis=1)))
+    assert assert_same_path(prob, k, grid[~np.isfinite(ref[tightest])], 2)[0] >= 0
+    # a point a valid from the first stage up to a stage s, and one b valid at s but not at a
+    # stage before: standing still (reach 0), no path gets past s, where b is valid
+    ok = np.isfinite(ref)
+    first_out = [int(np.argmin(ok[:, a])) for a in range(grid.size)]
+    a, b, s = next((a, b, first_out[a]) for a in np.flatnonzero(ok[0]) if first_out[a] > 0
+                   for b in range(grid.size) if ok[first_out[a], b]
+                   and not ok[:first_out[a], b].all())
+    stuck, _ = assert_same_path(prob, k, grid[np.sort([a, b])], 0)
+    assert stuck == s
+    assert lazy_path(prob, k, grid[np.sort([a, b])], 0)[3]   # b valid there, on no path
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), reach=st.integers(0, 4), size=st.integers(1, 40),
+       dwell=st.booleans())
+def test_grid_path_matches_on_random_stages(problem, seed, reach, size, dwell):
+    """Random stages (in time order, a run of one sample repeated: a dwell, whose costs are
+    reused), reaches and grids, both outcomes."""
+    prob, traj = problem, problem.traj
+    rng, k = random_samples(traj, seed, 30, dwell)
+    k = np.sort(k) if not dwell else np.r_[np.sort(k[:10]), k[10:20], np.sort(k[20:])]
+    lo, hi = prob.stroke
+    grid = np.sort(rng.uniform(lo, hi, size))
+    assert_same_path(prob, k, grid, reach)
+
+
 @pytest.fixture(scope="module")
 def guess_and_full(problem):
     """A valid guess near edges (two grid steps above the lowest valid grid d2 with its two
@@ -444,6 +546,10 @@ def test_bad_shapes_are_refused_before_c_reads_them(problem):
         prob.per_sample.first_valid(traj.X[:, :50], traj.F[:, :50], np.zeros(50))
     with pytest.raises(ValueError, match="needs a stage"):
         clib.dp_path(np.zeros((0, 3)), 1, False)
+    with pytest.raises(ValueError, match="needs a stage"):
+        cgrid.grid_path(X[:0], F[:0], (1.0, 1.0), *spec, 1, False)
+    with pytest.raises(ValueError, match="refused its arguments"):
+        cgrid.grid_path(X, F, (1.0, 0.5), *spec, 1, False)
 
 
 def test_nan_costs_are_no_path():

@@ -7,7 +7,9 @@ one connected valid region over time, which the pointwise optimum does not (it c
 disjoint valid d2 intervals). A grid can miss a valid interval narrower than its step: where
 no valid or no rate-limited path is found, the search is made again on a FINE_STEP grid, and
 only then is the branch called infeasible, at that resolution (the message names it). The
-acceleration limit is left to the NLP.
+acceleration limit is left to the NLP. On one thread (the branches' guesses side by side) a
+stage's costs are evaluated only where a path of the stages before reaches (reached_path):
+the same path, and the whole grid's costs only where the first grid finds none.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from functools import cached_property
 
 import numpy as np
 
+from ocp.base import parallel
 from ocp.methods.problem import GuessError, InfeasibleError, Problem
 from ocp.model import cgrid, clib
 from ocp.model.poses import branch_signs
@@ -54,17 +57,35 @@ def _grid(prob: Problem, dt_stage: float, fine: bool = False, cells: int | None 
     return np.linspace(lo, hi, size if cells is None else max(2, min(size, cells)))
 
 
+def _grid_arguments(prob: Problem, k: np.ndarray) -> tuple:
+    """The C grid functions' arguments up to the grid (ocp.model.cgrid) at samples k."""
+    traj, per = prob.traj, prob.per_sample
+    return (traj.X[:, k].T, traj.F[:, k].T, branch_signs(prob.branch), per.params, per.bounds,
+            per.row_flags(), not per.pose_only(), per.stroke)
+
+
+def _ratings(prob: Problem) -> np.ndarray | None:
+    """The ratings of a peak term's cost max_i |tau_i| / r_i; None for the criterion."""
+    return prob.ratings() if prob.weight("peak") else None
+
+
 def stage_costs(prob: Problem, k: np.ndarray, grid: np.ndarray) -> tuple[np.ndarray, int]:
     """The leading term's stage cost (S, G) at samples k and grid d2, in C (the lower bound's
     grid search, ocp.model.cgrid): the criterion, or with a peak term max_i |tau_i| / r_i; inf
     where d2 is not valid. Also the first stage without a valid grid point (-1 if none), where
     the evaluation stops."""
-    traj = prob.traj
-    ratings = prob.ratings() if prob.weight("peak") else None
-    per = prob.per_sample
-    return cgrid.grid_costs(traj.X[:, k].T, traj.F[:, k].T, branch_signs(prob.branch),
-                            per.params, per.bounds, per.row_flags(), not per.pose_only(),
-                            per.stroke, grid, ratings)
+    return cgrid.grid_costs(*_grid_arguments(prob, k), grid, _ratings(prob))
+
+
+def reached_path(prob: Problem, k: np.ndarray, grid: np.ndarray, dt_stage: float
+                 ) -> tuple[np.ndarray | None, np.ndarray, int, bool]:
+    """_path's path through stage_costs' costs, those evaluated only where a path of the
+    stages before reaches (cgrid.grid_path: on the default scenario's branch [1, 1] 57 % of the
+    grid, 39 % with the clearance and ratings): (path, cost, -1, True), cost inf where not
+    evaluated; or (None, cost, the first stage no path reaches, whether it has a valid grid
+    point)."""
+    return cgrid.grid_path(*_grid_arguments(prob, k), grid, _reach(prob, grid, dt_stage, 0),
+                           bool(prob.weight("peak")), _ratings(prob))
 
 
 @dataclass(frozen=True)
@@ -114,10 +135,22 @@ def initial_guess(prob: Problem, every_sample: bool = False) -> Guess:
     k = np.unique(np.r_[np.arange(0, n, stride), n - 1])
     dt_stage = stride * traj.dt
     grid = _grid(prob, dt_stage, cells=FINE_CELLS // k.size if every_sample else None)
-    cost, dead = stage_costs(prob, k, grid)
-    path = None if dead >= 0 else _path(prob, grid, cost, dt_stage)[0]
+    path = None
+    if parallel.threads_here() == 1:
+        # One thread (the branches' guesses side by side, a sweep's worker): only where a path
+        # reaches. A branch alone has two, and the whole grid on both took less wall time:
+        # 4.4 against 7 ms with the clearance and ratings.
+        path, cost, stuck, valid = reached_path(prob, k, grid, dt_stage)
+        if path is None and not valid:
+            # stuck is stage_costs' first stage without a valid grid point: the fine grid's
+            # claim there first, which needs no other stage's costs
+            _fine_row(prob, k[stuck], _grid(prob, dt_stage, fine=True))
     if path is None:
-        path = _finer(prob, k, dt_stage, grid, cost, dead)
+        # the second search reads the whole grid's costs
+        cost, dead = stage_costs(prob, k, grid)
+        path = None if dead >= 0 else _path(prob, grid, cost, dt_stage)[0]
+        if path is None:
+            path = _finer(prob, k, dt_stage, grid, cost, dead)
     along = cost[np.arange(k.size), path]
     peak = bool(prob.weight("peak"))
     estimate = float(along.max() if peak else np.trapezoid(along, traj.t[k]))
@@ -138,15 +171,13 @@ def _finer(prob: Problem, k: np.ndarray, dt_stage: float, coarse: np.ndarray,
     finest = _grid(prob, dt_stage, fine=True)
     h = _step(coarse)
     while dead >= 0:
-        fine, none = stage_costs(prob, k[[dead]], finest)
-        if none == 0:
-            raise _dead(prob, k[dead], finest)   # the claim, on the fine grid
-        ok = np.isfinite(fine[0])
+        fine = _fine_row(prob, k[dead], finest)
+        ok = np.isfinite(fine)
         near = np.clip(np.rint((finest[ok] - coarse[0]) / h).astype(np.int64), 0,
                        coarse.size - 1)
         keep = np.abs(coarse[near] - finest[ok]) <= h / 2
         row = np.full(coarse.size, np.inf)
-        np.minimum.at(row, near[keep], fine[0][ok][keep])
+        np.minimum.at(row, near[keep], fine[ok][keep])
         cost[dead] = row
         if dead + 1 == k.size:
             break
@@ -159,6 +190,15 @@ def _finer(prob: Problem, k: np.ndarray, dt_stage: float, coarse: np.ndarray,
                               f"beyond the limit) within d2_speed = {speed_limit(prob)} m/s "
                               f"reaches {prob.traj.describe(int(k[stuck]))}")
     return path
+
+
+def _fine_row(prob: Problem, sample: int, finest: np.ndarray) -> np.ndarray:
+    """The stage cost of one sample on the fine grid; InfeasibleError (the claim, on the fine
+    grid) where it has no valid point."""
+    fine, none = stage_costs(prob, np.array([sample]), finest)
+    if none == 0:
+        raise _dead(prob, sample, finest)
+    return fine[0]
 
 
 def _step(grid: np.ndarray) -> float:

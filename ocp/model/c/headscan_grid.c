@@ -18,6 +18,7 @@
 #include "headscan_model.c"
 #include "headscan_clearance.h"
 #include "headscan_joints.h"
+#include "headscan_ocp_dp.h"
 #include "headscan_ratings.h"
 #include "headscan_samples.h"
 
@@ -439,6 +440,75 @@ int headscan_grid_costs(int n, const double *X, const double *F, double si, doub
         if (!any) return s;
     }
     return -1;
+}
+
+/* The DP guess's path (ocp/methods/optimal/guess.py) through the stage costs of
+ * headscan_grid_costs (arguments as there), |step| <= reach grid points a stage, by the sum of
+ * the costs or (bottleneck) their maximum: each stage's costs evaluated only at the points a
+ * path of the stages before reaches, the rest of the grid left +inf in cost_out (n x grid).
+ * The same path as headscan_ocp_dp_path on the whole matrix (the same stage step,
+ * headscan_ocp_dp.h): a point no path reaches has no path through it whatever its cost.
+ * back: n x grid ints. Returns -1 with path written; or the first stage s no path reaches,
+ * its row then evaluated whole, with *valid whether it has a valid point (every stage before
+ * has one, so where it has none s is headscan_grid_costs' first stage without one); -2 for a
+ * bad argument or no memory (nothing written). A dwell's repeated sample reuses the costs
+ * already evaluated for it. */
+int headscan_grid_path(int n, const double *X, const double *F, double si, double sj,
+                       const double *p, const double *b, const int *rows, int path, double lo,
+                       double hi, int grid, const double *g, const double *ratings, int reach,
+                       int bottleneck, double *cost_out, int *back, int *path_out, int *valid) {
+    Sample smp;
+    double *V, *best, *known;
+    char *have; /* have[k]: known[k] is the cost of this sample at g[k] */
+    int s, k, any = 1;
+    if (n < 1 || grid < 1 || !X || !F || !cost_out || !back || !path_out || !valid || !g ||
+        sample_setup(&smp, si, sj, p, b, rows, path, lo, hi, ratings))
+        return -2;
+    V = malloc(3 * (size_t)grid * sizeof *V);
+    have = malloc((size_t)grid);
+    if (!V || !have) {
+        free(V);
+        free(have);
+        return -2;
+    }
+    best = V + grid;
+    known = best + grid;
+    for (s = 0; s < n && any; ++s) {
+        double *row = cost_out + (size_t)s * (size_t)grid;
+        if (!sample_at(&smp, X, F, s)) memset(have, 0, (size_t)grid);
+        if (s > 0) headscan_dp_best(grid, reach, V, best, back + (size_t)s * (size_t)grid);
+        any = 0;
+        for (k = 0; k < grid; ++k) {
+            if (s > 0 && !(best[k] < INFINITY)) {
+                row[k] = V[k] = INFINITY; /* no path reaches g[k] */
+                continue;
+            }
+            if (!have[k]) {
+                known[k] = cost(&smp, g[k]);
+                have[k] = 1;
+            }
+            row[k] = known[k];
+            V[k] = s > 0 ? headscan_dp_value(row[k], best[k], bottleneck) : row[k];
+            any |= V[k] < INFINITY;
+        }
+    }
+    if (any) {
+        headscan_dp_back(n, grid, V, back, path_out);
+    } else {
+        double *row = cost_out + (size_t)(--s) * (size_t)grid;
+        *valid = 0;
+        for (k = 0; k < grid; ++k) {
+            if (!have[k]) {
+                known[k] = cost(&smp, g[k]);
+                have[k] = 1;
+            }
+            row[k] = known[k];
+            *valid |= row[k] < INFINITY;
+        }
+    }
+    free(V);
+    free(have);
+    return any ? -1 : s;
 }
 
 /* For each sample s (d2: n x m, row-major, m values per sample), first[s] = the first k with

@@ -7,19 +7,19 @@
 
 #include "headscan.h"
 #include "headscan_model.h"
+#include "headscan_ocp_dp.h"
 #include "headscan_samples.h"
 
 /* The cheapest path through cost (S x G) with |step| <= reach grid points per stage: by the
  * sum of its stage costs, or (bottleneck) by their maximum. Writes path (S) and returns -1, or
  * returns the first stage no path reaches; -2 if S or G is below 1. V and best: 2 G doubles of
  * work; back: S x G ints. Ties go to the step tried first (from -reach up); a NaN cost is no
- * path. */
+ * path (the stage step: headscan_ocp_dp.h). */
 int headscan_ocp_dp_path(int S, int G, const double *cost, int reach, int bottleneck,
                          double *work, int *back, int *path) {
     double *V = work, *best = work + G;
-    int s, g, src, any = 0, end = -1;
+    int s, g, any = 0;
     if (S < 1 || G < 1) return -2;
-    if (reach < 0) reach = -1; /* no step: the ranges below stay empty, without overflow */
     for (g = 0; g < G; ++g) {
         V[g] = cost[g];
         any |= V[g] < INFINITY;
@@ -27,31 +27,15 @@ int headscan_ocp_dp_path(int S, int G, const double *cost, int reach, int bottle
     if (!any) return 0;
     for (s = 1; s < S; ++s) {
         const double *row = cost + (size_t)s * (size_t)G;
-        int *arg = back + (size_t)s * (size_t)G;
+        headscan_dp_best(G, reach, V, best, back + (size_t)s * (size_t)G);
         any = 0;
         for (g = 0; g < G; ++g) {
-            /* the steps d = -reach, ..., reach in turn: src = g - d downwards, in the grid */
-            const int top = g < G - reach ? g + reach : G - 1, bottom = g > reach ? g - reach : 0;
-            double b = INFINITY;
-            int a = 0;
-            for (src = top; src >= bottom; --src)
-                if (V[src] < b) {
-                    b = V[src];
-                    a = src;
-                }
-            best[g] = b; /* held in registers: stores through best and arg could alias V */
-            arg[g] = a;
-        }
-        for (g = 0; g < G; ++g) {
-            V[g] = bottleneck ? fmax(row[g], best[g]) : row[g] + best[g];
+            V[g] = headscan_dp_value(row[g], best[g], bottleneck);
             any |= V[g] < INFINITY;
         }
         if (!any) return s;
     }
-    for (g = 0; g < G; ++g)
-        if (V[g] < INFINITY && (end < 0 || V[g] < V[end])) end = g;
-    path[S - 1] = end;
-    for (s = S - 1; s > 0; --s) path[s - 1] = back[(size_t)s * (size_t)G + (size_t)path[s]];
+    headscan_dp_back(S, G, V, back, path);
     return -1;
 }
 
