@@ -157,7 +157,7 @@ def grid_path(X: np.ndarray, F: np.ndarray, signs: tuple[float, float], p: np.nd
               ratings: np.ndarray | None = None) -> tuple[np.ndarray | None, np.ndarray, int, bool]:
     """headscan_grid_path: the DP's path through grid_costs' stage costs (arguments as there),
     moving at most ``reach`` grid points a stage, each stage's costs evaluated only where a path
-    of the stages before reaches (about 40-57 % of the default scenario's grid): the path
+    of the stages before reaches (guess.reached_path): the path
     clib.dp_path finds on the whole matrix. (grid index per stage, cost, -1, True), cost inf
     where not evaluated; or (None, cost, the first stage no path reaches, whether that stage
     has a valid grid point), its row evaluated whole and the rows after it inf."""

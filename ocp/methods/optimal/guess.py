@@ -138,8 +138,8 @@ def initial_guess(prob: Problem, every_sample: bool = False) -> Guess:
     path = None
     if parallel.threads_here() == 1:
         # One thread (the branches' guesses side by side, a sweep's worker): only where a path
-        # reaches. A branch alone has two, and the whole grid on both took less wall time:
-        # 4.4 against 7 ms with the clearance and ratings.
+        # reaches. A branch alone has two, and the whole grid on both took 3.3 against 4.5 ms
+        # on the default scenario (5.4 against 5.2 with the clearance and ratings).
         path, cost, stuck, valid = reached_path(prob, k, grid, dt_stage)
         if path is None and not valid:
             # stuck is stage_costs' first stage without a valid grid point: the fine grid's

@@ -460,7 +460,7 @@ int headscan_grid_path(int n, const double *X, const double *F, double si, doubl
     Sample smp;
     double *V, *best, *known;
     char *have; /* have[k]: known[k] is the cost of this sample at g[k] */
-    int s, k, any = 1;
+    int s, k, any;
     if (n < 1 || grid < 1 || !X || !F || !cost_out || !back || !path_out || !valid || !g ||
         sample_setup(&smp, si, sj, p, b, rows, path, lo, hi, ratings))
         return -2;
@@ -473,7 +473,7 @@ int headscan_grid_path(int n, const double *X, const double *F, double si, doubl
     }
     best = V + grid;
     known = best + grid;
-    for (s = 0; s < n && any; ++s) {
+    for (s = 0; s < n; ++s) {
         double *row = cost_out + (size_t)s * (size_t)grid;
         if (!sample_at(&smp, X, F, s)) memset(have, 0, (size_t)grid);
         if (s > 0) headscan_dp_best(grid, reach, V, best, back + (size_t)s * (size_t)grid);
@@ -491,11 +491,12 @@ int headscan_grid_path(int n, const double *X, const double *F, double si, doubl
             V[k] = s > 0 ? headscan_dp_value(row[k], best[k], bottleneck) : row[k];
             any |= V[k] < INFINITY;
         }
+        if (!any) break;
     }
-    if (any) {
+    if (s == n) {
         headscan_dp_back(n, grid, V, back, path_out);
-    } else {
-        double *row = cost_out + (size_t)(--s) * (size_t)grid;
+    } else { /* stuck at s: its row whole, for whether it has a valid point */
+        double *row = cost_out + (size_t)s * (size_t)grid;
         *valid = 0;
         for (k = 0; k < grid; ++k) {
             if (!have[k]) {
@@ -508,7 +509,7 @@ int headscan_grid_path(int n, const double *X, const double *F, double si, doubl
     }
     free(V);
     free(have);
-    return any ? -1 : s;
+    return s == n ? -1 : s;
 }
 
 /* For each sample s (d2: n x m, row-major, m values per sample), first[s] = the first k with
