@@ -189,11 +189,12 @@ int headscan_pointwise_trajectory(int n, const double *X, int i, const double *F
  * (headscan_path_residuals_fixed), computed once for all its d2; with a clearance limit
  * (clear) also the joint centres' (headscan_pose_centres_fixed) and the residuals' without
  * that limit (b_free: there path_residuals computes no clearance), for the certificate of
- * headscan_clearance.h. */
+ * headscan_clearance.h, made where first needed (clearance_parts; d2: the setup's, which
+ * those fixed parts take). */
 typedef struct {
     const double *X, *F, *p, *b;
-    double si, sj;
-    int clear;
+    double si, sj, d2;
+    int clear, clear_parts;
     double pre[HEADSCAN_PATH_RESIDUALS_NFIXED], pre_free[HEADSCAN_PATH_RESIDUALS_NFIXED];
     double centres[HEADSCAN_POSE_CENTRES_NFIXED], b_free[HEADSCAN_NBOUND];
     /* joints: a joint range is given, its rows decided first by their certificate
@@ -212,7 +213,8 @@ typedef struct {
 static void sample_setup(Sample *m, const double *X, const double *F, double d2, double si,
                          double sj, const double *p, const double *b) {
     int k;
-    m->X = X, m->F = F, m->p = p, m->b = b, m->si = si, m->sj = sj;
+    m->X = X, m->F = F, m->p = p, m->b = b, m->si = si, m->sj = sj, m->d2 = d2;
+    m->clear_parts = 0;
     headscan_path_residuals_fixed(X, F, d2, si, sj, p, b, m->pre);
     m->clear = isfinite(b[HEADSCAN_BOUND_CLEARANCE_MIN]);
     bounds_without_clearance(b, m->b_free);
@@ -234,9 +236,16 @@ static void sample_setup(Sample *m, const double *X, const double *F, double d2,
         else
             headscan_pose_screen_fixed(X, F, d2, si, sj, p, m->screen);
     }
-    if (!m->clear) return;
-    headscan_path_residuals_fixed(X, F, d2, si, sj, p, m->b_free, m->pre_free);
-    headscan_pose_centres_fixed(X, d2, si, sj, p, m->centres);
+}
+
+/* The clearance certificate's fixed parts (pre_free, centres), made at the first test that
+ * reads them: where the screen decides a sample's every test (most samples with the clearance
+ * and ratings), none does. */
+static void clearance_parts(Sample *m) {
+    if (m->clear_parts) return;
+    headscan_path_residuals_fixed(m->X, m->F, m->d2, m->si, m->sj, m->p, m->b_free, m->pre_free);
+    headscan_pose_centres_fixed(m->X, m->d2, m->si, m->sj, m->p, m->centres);
+    m->clear_parts = 1;
 }
 
 /* 1 where rows r[0 .. end) are all <= 0; *worst: the largest finite one (NaN if none is). */
@@ -256,11 +265,12 @@ static int rows_valid(const double *r, int end, double *worst) {
  * clearance limit), the other rows first (the clearance rows are -inf there): where the
  * certificate shows every clearance row below their largest, the answer and *worst are
  * theirs. */
-static int pose_valid(const Sample *m, double d2, double *worst, int cert) {
+static int pose_valid(Sample *m, double d2, double *worst, int cert) {
     double r[HEADSCAN_NRESIDUAL], rz[6];
     if (cert) {
         const double h = m->b[HEADSCAN_BOUND_CLEARANCE_MIN];
         int valid;
+        clearance_parts(m);
         headscan_path_residuals_at(m->pre_free, m->X, m->F, d2, m->si, m->sj, m->p, m->b_free, r);
         valid = rows_valid(r, HEADSCAN_NRESIDUAL, worst);
         headscan_pose_centres_at(m->centres, m->X, d2, m->si, m->sj, m->p, rz);
@@ -295,7 +305,7 @@ static int joints_certified(const Sample *m, double d2) {
 /* pose_valid's answer; *worst and *known = 1 where the exact rows were evaluated (*known = 0
  * where, with a clearance limit, the other rows and the clearance's certificate decided; or
  * the joints' certificate, *worst NaN). */
-static int valid_at(const Sample *m, double d2, double *worst, int *known) {
+static int valid_at(Sample *m, double d2, double *worst, int *known) {
     double r[HEADSCAN_NRESIDUAL], rz[6];
     int k;
     *known = 0;
@@ -306,6 +316,7 @@ static int valid_at(const Sample *m, double d2, double *worst, int *known) {
         return pose_valid(m, d2, worst, 0);
     }
     if (m->clear) {
+        clearance_parts(m);
         headscan_path_residuals_at(m->pre_free, m->X, m->F, d2, m->si, m->sj, m->p, m->b_free, r);
         if (!rows_valid(r, HEADSCAN_NRESIDUAL, worst)) return 0;
         headscan_pose_centres_at(m->centres, m->X, d2, m->si, m->sj, m->p, rz);
@@ -324,7 +335,7 @@ static int valid_at(const Sample *m, double d2, double *worst, int *known) {
  * evaluations where bisection took 24 from a 0.02 m step to 1e-9 m; a trial point is kept at
  * least tol / 2 inside the bracket, and bisection takes a step wherever the largest row is not
  * finite or the bracket did not halve over the last two steps. */
-static double march(const Sample *m, double d2, double f_d2, int known_d2, double limit,
+static double march(Sample *m, double d2, double f_d2, int known_d2, double limit,
                     double step, double tol) {
     double dir = limit > d2 ? 1.0 : -1.0, good = d2, bad = limit, fg = f_d2, fb = NAN;
     double shortest = fabs(limit - d2) / HEADSCAN_MAX_MARCH; /* inf for a huge stroke: fine */
