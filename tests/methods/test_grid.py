@@ -18,7 +18,14 @@ from hypothesis import strategies as st
 from ocp.analysis import optimum
 from ocp.base import parallel
 from ocp.base.scenario import BRANCHES, load
-from ocp.methods.optimal.guess import _grid, moved, repair, stage_costs
+from ocp.methods.optimal.guess import (
+    _grid,
+    _grid_arguments,
+    _ratings,
+    moved,
+    repair,
+    stage_costs,
+)
 from ocp.methods.problem import (
     BOUND_INSET,
     CHECK_TOL,
@@ -67,13 +74,19 @@ def problem(request):
     return statement(plan(sc), sc, (1, 1))
 
 
+def with_objective(problem, objective: str):
+    """problem, or for "peak" the short scenario's statement with a peak objective and
+    ratings."""
+    if objective != "peak":
+        return problem
+    sc = load("environment.toml", [*SHORT, 'ocp.objective="peak"', "limits.tau3_max=30",
+                                   "limits.tau4_max=12", "limits.tau5_max=5"])
+    return statement(plan(sc), sc, (1, 1))
+
+
 @pytest.mark.parametrize("objective", ["criterion", "peak"])
 def test_stage_costs_match_the_numpy_model(problem, objective):
-    prob = problem
-    if objective == "peak":
-        sc = load("environment.toml", [*SHORT, 'ocp.objective="peak"', "limits.tau3_max=30",
-                                       "limits.tau4_max=12", "limits.tau5_max=5"])
-        prob = statement(plan(sc), sc, (1, 1))
+    prob = with_objective(problem, objective)
     k = np.arange(0, prob.traj.samples, 7)
     grid = _grid(prob, 0.1)
     cost, dead = stage_costs(prob, k, grid)
@@ -261,11 +274,8 @@ def whole_grid_path(prob, k: np.ndarray, grid: np.ndarray, reach: int
 
 def lazy_path(prob, k: np.ndarray, grid: np.ndarray, reach: int):
     """cgrid.grid_path with the statement's arguments and ``reach``."""
-    traj, per = prob.traj, prob.per_sample
-    return cgrid.grid_path(traj.X[:, k].T, traj.F[:, k].T, branch_signs(prob.branch),
-                           per.params, per.bounds, per.row_flags(), not per.pose_only(),
-                           per.stroke, grid, reach, bool(prob.weight("peak")),
-                           prob.ratings() if prob.weight("peak") else None)
+    return cgrid.grid_path(*_grid_arguments(prob, k), grid, reach, bool(prob.weight("peak")),
+                           _ratings(prob))
 
 
 def assert_same_path(prob, k: np.ndarray, grid: np.ndarray, reach: int) -> tuple[int, bool]:
@@ -306,11 +316,7 @@ def assert_same_path(prob, k: np.ndarray, grid: np.ndarray, reach: int) -> tuple
 def test_grid_path_is_the_whole_grids_path(problem, objective):
     """The DP that evaluates only where a path reaches against the DP on the whole grid, on
     the statement's stage costs: the same path, fewer costs."""
-    prob = problem
-    if objective == "peak":
-        sc = load("environment.toml", [*SHORT, 'ocp.objective="peak"', "limits.tau3_max=30",
-                                       "limits.tau4_max=12", "limits.tau5_max=5"])
-        prob = statement(plan(sc), sc, (1, 1))
+    prob = with_objective(problem, objective)
     k = np.arange(0, prob.traj.samples, 7)
     grid = _grid(prob, 0.1)
     stuck, seen = assert_same_path(prob, k, grid, 2)

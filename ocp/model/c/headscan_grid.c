@@ -442,6 +442,15 @@ int headscan_grid_costs(int n, const double *X, const double *F, double si, doub
     return -1;
 }
 
+/* The cost at grid point k of the sample in smp, evaluated once: have[k] says known[k] is it. */
+static double known_cost(const Sample *smp, const double *g, int k, char *have, double *known) {
+    if (!have[k]) {
+        known[k] = cost(smp, g[k]);
+        have[k] = 1;
+    }
+    return known[k];
+}
+
 /* The DP guess's path (ocp/methods/optimal/guess.py) through the stage costs of
  * headscan_grid_costs (arguments as there), |step| <= reach grid points a stage, by the sum of
  * the costs or (bottleneck) their maximum: each stage's costs evaluated only at the points a
@@ -483,11 +492,7 @@ int headscan_grid_path(int n, const double *X, const double *F, double si, doubl
                 row[k] = V[k] = INFINITY; /* no path reaches g[k] */
                 continue;
             }
-            if (!have[k]) {
-                known[k] = cost(&smp, g[k]);
-                have[k] = 1;
-            }
-            row[k] = known[k];
+            row[k] = known_cost(&smp, g, k, have, known);
             V[k] = s > 0 ? headscan_dp_value(row[k], best[k], bottleneck) : row[k];
             any |= V[k] < INFINITY;
         }
@@ -499,11 +504,7 @@ int headscan_grid_path(int n, const double *X, const double *F, double si, doubl
         double *row = cost_out + (size_t)s * (size_t)grid;
         *valid = 0;
         for (k = 0; k < grid; ++k) {
-            if (!have[k]) {
-                known[k] = cost(&smp, g[k]);
-                have[k] = 1;
-            }
-            row[k] = known[k];
+            row[k] = known_cost(&smp, g, k, have, known);
             *valid |= row[k] < INFINITY;
         }
     }
