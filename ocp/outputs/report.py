@@ -357,6 +357,13 @@ def _bench_section(root: Path) -> list[str]:
                       f"{walls['local_cluster'] / walls['serial_one_thread']:.2f}x as long on",
                       "the cluster as one after another on one thread each: at that pace the",
                       f"ceiling for this work is {sw['same_work_ceiling']:.2f}.")
+        if "ceiling_over_serial" in sw:
+            parts += (f"The serial run's cases took {walls['serial']:.1f} s (on one thread",
+                      f"each {walls['serial_one_thread']:.1f} s), its own work besides them",
+                      f"(checks, journal, CSV and figure) {sw['parent_s']:.2f} s, which the",
+                      "cluster's parent does too: a cluster that cost nothing more, its cases",
+                      "split evenly at the pace they kept on it, would be",
+                      f"{sw['ceiling_over_serial']:.2f}x faster than the serial run.")
         dd = sw.get("dask_defaults")
         if dd:
             parts += ("With Dask's default worker settings instead of the sweep's (sweep.QUIET),",

@@ -503,6 +503,7 @@ def sweep_speedup(env: str, overrides: list[str], quick: bool) -> dict[str, Any]
     work = {k: median(v) for k, v in sums.items()}
     workers = os.cpu_count() or 1
     speedup = wall["serial"] / wall["local_cluster"]
+    parent = wall["serial"] - work["serial"]
     return {"cases": len(grid), "params": list(SWEEP_PARAMS) if not quick else "quick",
             "workers": workers, "rounds": len(walls["serial"]), "serial_s": wall["serial"],
             "local_cluster_s": wall["local_cluster"], "serial_s_rounds": walls["serial"],
@@ -518,6 +519,12 @@ def sweep_speedup(env: str, overrides: list[str], quick: bool) -> dict[str, Any]
             # cases on one thread one after another: the ceiling for this work, where
             # machine_ceiling is the one for pure Python.
             "same_work_ceiling": workers * work["serial_one_thread"] / work["local_cluster"],
+            # The serial run's own work besides its cases (checks, journal, CSV and figure),
+            # which the cluster's parent does too; and the speed-up over the serial run if the
+            # cluster cost nothing more: that work, then the cases at the pace they kept on it
+            # split evenly (no start-up, hand-offs or tail).
+            "parent_s": parent,
+            "ceiling_over_serial": wall["serial"] / (parent + work["local_cluster"] / workers),
             "dask_defaults": {
                 "meaning": "the same cluster sweep with Dask's default worker settings, not "
                            "sweep.QUIET, alternated with it",

@@ -94,3 +94,49 @@ def test_ratio_targets_keep_the_range_of_their_rounds(monkeypatch):
     assert bench.targets(m)["constrained_over_free"]["rounds"]["largest"] == 1.3
     row = next(line for line in report._targets_table(t) if "3 kg" in line)
     assert "1.2 [1-1.5]" in row
+
+
+def test_the_results_page_gives_the_sweeps_ceiling_over_the_serial_run(tmp_path):
+    """The page quotes the serial run's case walls (two threads, one), its own work besides
+    them and the ceiling that benchmark.json records (the committed run's other sections)."""
+    from conftest import ROOT
+
+    b = json.loads((ROOT / "results" / "benchmark.json").read_text())
+    b["sweep"]["case_wall_s_sum"].update(serial=3.63, serial_one_thread=4.45)
+    b["sweep"].update(parent_s=0.27, ceiling_over_serial=1.69)
+    (tmp_path / "benchmark.json").write_text(json.dumps(b))
+    page = " ".join(report._bench_section(tmp_path))
+    assert "cases took 3.6 s (on one thread each 4.5 s)" in page
+    assert "figure) 0.27 s" in page and "would be 1.69x faster than the serial run" in page
+    del b["sweep"]["ceiling_over_serial"]   # a benchmark.json from before: no such sentence
+    (tmp_path / "benchmark.json").write_text(json.dumps(b))
+    assert "faster than the serial run" not in " ".join(report._bench_section(tmp_path))
+
+
+def test_the_sweeps_ceiling_is_the_parents_work_and_the_cases_split_evenly(monkeypatch):
+    """On a fake clock, the serial sweep's cases take 0.1 s each and its parent 0.3 s more,
+    the cluster's 0.12 s each: the ceiling over the serial run is its wall over 0.3 s and
+    the cluster's case time shared by the workers (no cluster cost beyond)."""
+    from ocp.studies import sweep
+
+    clock = [0.0]
+    monkeypatch.setattr(bench.time, "perf_counter", lambda: clock[0])
+    monkeypatch.setattr(bench, "parallel_ceiling", lambda workers, repeats: {
+        "workers": workers, "alone_s": 1.0, "together_s": 1.0, "speedup_ceiling": 2.0})
+    monkeypatch.setattr(bench.os, "cpu_count", lambda: 2)
+
+    def run_sweep(env, base, params, out, quiet=False, serial=False, dask_defaults=False):
+        grid = sweep.cases(params)
+        case = 0.1 if serial else 0.12
+        clock[0] += 0.3 + (len(grid) * case if serial else len(grid) * case / 2 + 0.2)
+        return [{"case": sweep.case_id(c), "ok": True, "status": "converged", "objective": 1.0,
+                 "wall_s": case} for c in grid]
+
+    monkeypatch.setattr(sweep, "run_sweep", run_sweep)
+    out = bench.sweep_speedup("environment.toml", [], quick=True)
+    n = out["cases"]
+    serial, cluster = 0.3 + 0.1 * n, 0.3 + 0.12 * n / 2 + 0.2
+    assert out["serial_s"] == pytest.approx(serial)
+    assert out["speedup"] == pytest.approx(serial / cluster)
+    assert out["parent_s"] == pytest.approx(0.3)
+    assert out["ceiling_over_serial"] == pytest.approx(serial / (0.3 + 0.12 * n / 2))
