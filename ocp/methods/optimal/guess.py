@@ -136,7 +136,8 @@ def initial_guess(prob: Problem, every_sample: bool = False) -> Guess:
     dt_stage = stride * traj.dt
     grid = _grid(prob, dt_stage, cells=FINE_CELLS // k.size if every_sample else None)
     path = None
-    if parallel.threads_here() == 1:
+    lazy = parallel.threads_here() == 1
+    if lazy:
         # One thread (the branches' guesses side by side, a sweep's worker): only where a path
         # reaches. A branch alone has two, and the whole grid on both took 3.3 against 4.5 ms
         # on the default scenario (5.4 against 5.2 with the clearance and ratings).
@@ -146,9 +147,11 @@ def initial_guess(prob: Problem, every_sample: bool = False) -> Guess:
             # claim there first, which needs no other stage's costs
             _fine_row(prob, k[stuck], _grid(prob, dt_stage, fine=True))
     if path is None:
-        # the second search reads the whole grid's costs
+        # the second search reads the whole grid's costs; the DP on them finds no path where
+        # the lazy one found none (the same path: cgrid.grid_path)
         cost, dead = stage_costs(prob, k, grid)
-        path = None if dead >= 0 else _path(prob, grid, cost, dt_stage)[0]
+        if dead < 0 and not lazy:
+            path = _path(prob, grid, cost, dt_stage)[0]
         if path is None:
             path = _finer(prob, k, dt_stage, grid, cost, dead)
     along = cost[np.arange(k.size), path]
