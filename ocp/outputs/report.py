@@ -287,17 +287,20 @@ def _bench_section(root: Path) -> list[str]:
     if "wall_s_median" in fh:
         out += ["", f"Full head ({fh['penetrations']} penetrations, {fh['samples']} samples): OCP "
                     f"{fh['wall_s_median']:.2f} s, peak memory {fh['peak_rss_mb_max']:.0f} MB "
-                    f"(targets 10 s, 2 GB: {fh['targets']['wall_at_most_10_s']}, "
-                    f"{fh['targets']['peak_memory_at_most_2_gb']})."]
+                    f"(issue 4's targets 10 s, 2 GB: {fh['targets']['wall_at_most_10_s']}, "
+                    f"{fh['targets']['peak_memory_at_most_2_gb']}; issue 13's, 1 s, is in the "
+                    f"targets table above)."]
     if sc.get("rows"):
         rows = " · ".join(f"{x['samples']} samples: {_f(x['wall_s_median'], '.2f')} s"
                           for x in sc["rows"])
         pair = ", ".join(f"{e:.2f}" for e in sc.get("pairwise_exponents", []))
         out += ["", f"Scaling (dt varied): {rows}. Exponent from a fit over all sizes "
                     f"{_f(sc['fitted_exponent'], '.2f')}, between successive sizes {pair}; the "
-                    f"last step, {_f(sc.get('largest_step_exponent'), '.2f')}, is judged (target "
-                    f"at most 1.2: {sc['target_exponent_at_most_1_2']}), since fixed costs "
-                    f"dominate the smallest size."]
+                    f"last step, {_f(sc.get('largest_step_exponent'), '.2f')}, is judged "
+                    f"(issue 4's target, at most 1.2: {sc['target_exponent_at_most_1_2']}; "
+                    f"issue 13's, at "
+                    f"most 1.05, is in the targets table above), since fixed costs dominate the "
+                    f"smallest size."]
     bd = b.get("bounds", {})
     if "default" in bd:
         def pair(x: dict) -> str:
