@@ -90,6 +90,23 @@ def test_reachable_intervals_are_tight(report, scenario):
                                           1.0)[1]
 
 
+def test_reachable_intervals_cover_every_valid_d2(report, scenario):
+    """A dense scan of the stroke (2999 points, off any grid of the search): every valid d2 of
+    every branch lies in one of that branch's reported intervals."""
+    p = scenario.robot.params()
+    grid = np.linspace(*scenario.limits.d2, 2999)
+    for r in report:
+        X = np.array([*r["C"], r["alpha"]])
+        for b in BRANCHES:
+            valid = valid_pose(X[:, None], grid, b, p, scenario.limits, 1.0)[1]
+            spans = [e["d2"] for e in r["reachable"] if tuple(e["branch"]) == b]
+            covered = np.zeros(grid.size, bool)
+            for lo, hi in spans:
+                covered |= (grid >= lo - 1e-9) & (grid <= hi + 1e-9)
+            assert not (valid & ~covered).any(), (r["index"] if "index" in r else r["C"], b,
+                                                  grid[valid & ~covered][:3])
+
+
 def test_tangent_axis_makes_the_first_penetrations_unreachable(root, capsys):
     """Eq. 14 as printed (tangent) puts the wrist above the surface: with L1 = 1.2 the inner
     penetrations cannot be reached; they are reported, not dropped."""

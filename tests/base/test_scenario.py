@@ -105,16 +105,18 @@ BAD = [
 
 @pytest.mark.parametrize("override, message", BAD)
 def test_bad_value_is_one_line_exit_2(root, tmp_path, capsys, override, message):
+    """points prints nothing on stdout, solve writes no output folder."""
     out = tmp_path / "out"
-    code = cli.main(["points", str(root / "environment.toml"), "--set", override, "--json"])
-    err = capsys.readouterr()
-    assert code == 2
-    assert err.out == ""
-    lines = err.err.strip().splitlines()
-    assert len(lines) == 1, lines
-    assert re.search(message, lines[0]), lines[0]
-    assert "Traceback" not in err.err
-    assert not out.exists()
+    for args in (["points", "--json"], ["solve", "--out", str(out), "--quiet"]):
+        code = cli.main([args[0], str(root / "environment.toml"), "--set", override, *args[1:]])
+        err = capsys.readouterr()
+        assert code == 2
+        assert err.out == ""
+        lines = err.err.strip().splitlines()
+        assert len(lines) == 1, lines
+        assert re.search(message, lines[0]), lines[0]
+        assert "Traceback" not in err.err
+        assert not out.exists() and not any(tmp_path.iterdir())
 
 
 def _edited(root, tmp_path, old: str, new: str):

@@ -56,7 +56,7 @@ def test_ocp_keeps_the_clearance_and_the_ratings_on_every_sample(solved):
     ks = np.unique(np.r_[np.argsort(c["clearance"])[:20], np.argsort(-np.abs(tau[1]))[:5],
                          rng.choice(Q.shape[1], 20, replace=False)])
     F = np.vstack([c["fx"], c["fy"], c["fz"]])
-    for k in ks[:10]:
+    for k in ks:
         ref = rnea(sc.robot, Q[:, k], np.zeros(5), np.zeros(5), F[:, k])[2:]
         np.testing.assert_allclose(ref, tau[:, k], atol=1e-9)
     head = (sc.head.a, sc.head.b, sc.head.d)

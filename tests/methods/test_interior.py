@@ -610,7 +610,10 @@ def test_model_phase_ends_feasible_and_centred(spline_problem):
     Ax = nlp.rows(first.x)
     assert np.all(Ax >= nlp.lo - 1e-9) and np.all(Ax <= nlp.hi + 1e-9)
     s, z = first.sz
-    assert np.all(s > 0) and np.all(z > 0) and np.mean(s * z) < 1e-2
+    assert np.all(s > 0) and np.all(z > 0)
+    # on the central path of mu0 every s z is mu0; stopped within KAPPA_EPS mu0 of it
+    assert np.mean(s * z) == pytest.approx(1e-3, rel=0.2)
+    assert np.all((s * z >= 0.05e-3) & (s * z <= 20e-3))
     indefinite = H0.copy()
     indefinite[0, -1] = -1.0
     assert interior.model_phase(nlp, x0, g0, indefinite, 1e-9, 1e-3) is None

@@ -45,7 +45,9 @@ def test_feasible_on_every_sample(short, short_scenario):
     np.testing.assert_allclose(Q, sol.Q, atol=0)
 
 
-def test_between_lower_bound_and_intuitive(short, short_scenario):
+def test_between_lower_bound_and_pointwise(short, short_scenario):
+    """Above the per-sample lower bound, and within 1e-4 of the report's pointwise optimum,
+    which keeps no rate limit (2.1e-5 above it here: the rates and the smoothness)."""
     traj, sol = short
     p = short_scenario.robot.params()
     J = objective(traj.t, torques(sol.Q, traj.F, p))
@@ -53,7 +55,7 @@ def test_between_lower_bound_and_intuitive(short, short_scenario):
     bound = np.trapezoid(opt.cost, traj.t)
     pw = pointwise.solve(traj, short_scenario)
     J_pw = objective(traj.t, torques(pw.Q, traj.F, p))
-    assert bound <= J <= 1.05 * J_pw
+    assert bound <= J <= (1 + 1e-4) * J_pw
 
 
 LOOSE = [*SHORT, "limits.d2_speed=100.0", "limits.d2_accel=1e6", "ocp.smoothness=0.0",
@@ -87,11 +89,11 @@ def test_loose_limits_spline_is_close_to_the_pointwise_optimum(root):
     assert J <= 1.001 * J_pw
 
 
-@pytest.mark.parametrize("transcription", ["samples", "spline"])
-def test_transcriptions_agree(root, transcription):
-    """Both transcriptions of the same problem reach objectives within 0.05 %."""
+def test_transcriptions_agree(root):
+    """The spline (0.1 s knots) and the samples transcription (one d2 per sample, IPOPT) of
+    the same problem reach objectives within 1e-6 (8.8e-9 apart here)."""
     sc = load(root / "environment.toml", [*SHORT, "ocp.branch=[1, 1]",
-                                          f"ocp.transcription='{transcription}'"])
+                                          "ocp.transcription='spline'"])
     traj = plan(sc)
     sol = optimal.solve(traj, sc)
     assert sol.ok, sol.status
@@ -99,7 +101,7 @@ def test_transcriptions_agree(root, transcription):
                                            "ocp.transcription='samples'"])
     J_ref = objective(traj.t, torques(optimal.solve(traj, ref).Q, traj.F, ref.robot.params()))
     J = objective(traj.t, torques(sol.Q, traj.F, sc.robot.params()))
-    assert J == pytest.approx(J_ref, rel=5e-4)
+    assert J == pytest.approx(J_ref, rel=1e-6)
 
 
 def test_auto_reports_every_branch(short):

@@ -25,20 +25,31 @@ def peak_of(sol, traj, sc) -> float:
     return float(np.abs(torques(sol.Q, traj.F, sc.robot.params()) / r).max())
 
 
-def lower_peak_above_the_bound(root, overrides):
+def lower_peak_above_the_bound(root, overrides, reaches_bound=False):
+    """The peak solution's peak (torques from its poses, every sample) is below the integral
+    solution's, not below the per-sample bound, and is its epigraph's s: the NLP's objective
+    less the smoothness term (by second differences of d2). Where the bound is reached (the
+    rates do not bind at the worst sample), within 1e-4 of it."""
     base = load(root / "environment.toml", overrides)
     peak_sc = load(root / "environment.toml", [*overrides, PEAK])
     traj = plan(base)
     integral, peak = optimal.solve(traj, base), optimal.solve(traj, peak_sc)
     assert integral.ok and peak.ok, (integral.status, peak.status)
-    assert peak_of(peak, traj, peak_sc) < peak_of(integral, traj, base)
+    measured = peak_of(peak, traj, peak_sc)
+    assert measured < peak_of(integral, traj, base)
     bound = peak_lower_bound(traj, peak_sc)
-    assert peak_of(peak, traj, peak_sc) >= bound * (1 - 1e-9)
+    assert measured >= bound * (1 - 1e-9)
+    acc = np.diff(peak.Q[1], 2) / traj.dt**2
+    smoothness = peak_sc.ocp.smoothness * float(np.sum(acc**2) * traj.dt)
+    assert peak.info["nlp_objective"] - smoothness == pytest.approx(measured, rel=1e-6)
+    if reaches_bound:
+        assert measured <= bound * (1 + 1e-4)
 
 
-@pytest.mark.parametrize("overrides", [[], ["robot.payload_mass=3"]])
-def test_peak_objective_lowers_the_peak_on_three_penetrations(root, overrides):
-    lower_peak_above_the_bound(root, [*SHORT, *overrides])
+@pytest.mark.parametrize("overrides, reaches_bound", [([], True),
+                                                      (["robot.payload_mass=3"], False)])
+def test_peak_objective_lowers_the_peak_on_three_penetrations(root, overrides, reaches_bound):
+    lower_peak_above_the_bound(root, [*SHORT, *overrides], reaches_bound)
 
 
 @pytest.mark.slow
