@@ -181,7 +181,9 @@ def main(argv: list[str] | None = None) -> int:
     except OSError as exc:
         if exc.errno not in REFUSED_WRITES:  # not the user's system refusing: a defect, traced
             raise
-        where = f"{exc.filename}: " if exc.filename else ""
+        # a failed write() names no file: the output it was for, then
+        out = getattr(args, "out", None)
+        where = f"{exc.filename}: " if exc.filename else (f"--out {out}: " if out else "")
         print(f"headscan: error: {where}{exc.strerror or exc}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:

@@ -15,7 +15,7 @@ import math
 import os
 import shutil
 import tempfile
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -57,6 +57,8 @@ def atomic_path(path: Path, mode: int = 0o644) -> Iterator[Path]:
     path = Path(path)
     if path.is_symlink():  # written through to the link's target, the link kept
         path = path.resolve()
+    if path.exists() and not path.is_file():  # a rename would replace a device, FIFO, folder
+        raise UserError(f"{path}: exists and is not a regular file; not replaced")
     fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}-", suffix=path.suffix, dir=path.parent)
     os.close(fd)
     try:
@@ -135,11 +137,27 @@ def check_out_file(path: Path, flag: str = "--out") -> Path:
         path = _resolved(path, flag)
     if path.is_dir():
         raise UserError(f"{flag} {path}: is a directory, expected a file name")
+    if path.exists() and not path.is_file():
+        raise UserError(f"{flag} {path}: exists and is not a regular file (a device, FIFO or "
+                        f"socket), which a write would replace")
     parent = _nearest_existing(path.parent)
     if not parent.is_dir():
         raise UserError(f"{flag} {path}: {parent} is not a directory")
     _probe_writable(parent, flag, path)
     return path
+
+
+def check_destinations(folder: Path, names: Iterable[str], flag: str = "--out") -> None:
+    """Before any work: every name in ``folder`` is absent or a regular file (or a link to one).
+    A folder, device, FIFO or socket there would be replaced, or stop the run midway."""
+    for name in names:
+        path = folder / name
+        if path.is_symlink():
+            path = _resolved(path, flag)
+        if path.exists() and not path.is_file():
+            kind = "a directory" if path.is_dir() else "not a regular file"
+            raise UserError(f"{flag} {folder}: {path} is {kind}; remove it or choose another "
+                            f"folder")
 
 
 def _alive(pid: int) -> bool:
@@ -172,8 +190,10 @@ class Staging:
     moves the files in one by one instead, for folders that hold other things too (results/).
     """
 
-    def __init__(self, out: Path, merge: bool = False):
+    def __init__(self, out: Path, merge: bool = False, names: Iterable[str] = ()):
         self.out, self.merge = check_out_dir(Path(out), whole=not merge), merge
+        if merge:
+            check_destinations(self.out, names)
         if not merge and self.out.is_dir() and not is_output_folder(self.out):
             raise UserError(f"--out {self.out}: exists and is not a headscan output folder "
                             f"(no {MARKER} or summary.json); choose a new or empty folder")
@@ -200,6 +220,7 @@ class Staging:
     def commit(self) -> list[Path]:
         """Put the staged files in place; returns their final paths."""
         if self.merge:
+            check_destinations(self.out, self.names)  # all of them before any is moved in
             self.out.mkdir(parents=True, exist_ok=True)
             for name in self.names:
                 os.replace(self.dir / name, self.out / name)

@@ -14,6 +14,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from ocp.base.errors import UserError
 from ocp.base.files import Staging
 from ocp.model.clib import HANDWRITTEN, HEADERS, SOURCES
 from symbolic.generated import PARAM_NAMES
@@ -30,6 +31,8 @@ LIBRARY_FILES = (*SOURCES, *HEADERS, *((HANDWRITTEN, n) for n in ("Makefile", "e
                                                                   "README.md")),
                  (None, EXAMPLE_DATA))
 LIBRARY_NAMES = tuple(name for _, name in LIBRARY_FILES)
+#: Marks a folder that codegen wrote: its library files may be replaced by the next run.
+MARKER = ".headscan-codegen"
 
 _UNITS = {"L": "m", "m": "kg", "c": "m", "M": "kg"}
 
@@ -93,30 +96,40 @@ def example_header(scenario: Scenario, overrides: Sequence[str] = ()) -> str:
     return "\n".join(out)
 
 
+def foreign_files(out: Path) -> list[str]:
+    """The library's names that out holds although no codegen wrote there (no MARKER): a
+    user's own Makefile or README.md, which a copy would replace."""
+    if not out.is_dir() or (out / MARKER).exists():
+        return []
+    return [n for n in LIBRARY_NAMES if (out / n).exists() or (out / n).is_symlink()]
+
+
 def export(out: Path, scenario: Scenario, overrides: Sequence[str] = ()) -> list[Path]:
     """Copy the library into out and write example_data.h there; returns the paths written.
 
     Everything is staged next to out first and moved in at the end, so a failure leaves out as
-    it was; files of out that are not the library's are kept.
+    it was; files of out that are not the library's are kept, and the library's are replaced
+    only in a folder that codegen wrote before (MARKER).
     """
-    if out.exists() and not out.is_dir():
-        raise FileExistsError(f"{out}: exists and is not a directory")
-    blocked = [n for _, n in LIBRARY_FILES if (out / n).is_dir()]
-    if blocked:
-        raise FileExistsError(f"{out / blocked[0]}: is a directory")
+    foreign = foreign_files(out)
+    if foreign:
+        raise UserError(f"--out {out}: holds {', '.join(foreign)}, not written by headscan "
+                        f"codegen (no {MARKER}), which the library's files would replace; "
+                        f"choose another folder or remove them")
     header = example_header(scenario, overrides)
-    with Staging(out, merge=True) as stage:
+    with Staging(out, merge=True, names=[*LIBRARY_NAMES, MARKER]) as stage:
         for home, name in LIBRARY_FILES:
             if name == EXAMPLE_DATA:
                 stage.path(name).write_text(header)
             else:
                 shutil.copyfile(home / name, stage.path(name))
+        stage.path(MARKER).write_text("written by headscan codegen, which replaces the "
+                                      "library's files here when run again\n")
         return stage.commit()
 
 
 def main(args: argparse.Namespace) -> int:
     """``headscan codegen [ENV] --out DIR``: print the paths written."""
-    from ocp.base.errors import UserError
     from ocp.base.scenario import load
 
     out = Path(args.out)
@@ -126,9 +139,10 @@ def main(args: argparse.Namespace) -> int:
     scenario = load(args.env, overrides)
     try:
         written = export(out, scenario, overrides)
-    except (OSError, ValueError) as exc:
-        msg = f"{exc.filename}: {exc.strerror}" if getattr(exc, "strerror", None) else str(exc)
-        raise UserError(f"codegen: {msg}") from None
+    except OSError as exc:  # the system refusing a write: out is as it was
+        raise UserError(f"--out {out}: cannot write: {exc.strerror or exc}", 1) from None
+    except ValueError as exc:
+        raise UserError(f"codegen: {exc}") from None
     for path in written:
         print(path)
     return 0

@@ -33,7 +33,7 @@ from mpl_toolkits.mplot3d import Axes3D
 from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
 
 from ocp.base.errors import UserError
-from ocp.base.files import Staging, check_out_dir
+from ocp.base.files import Staging, check_destinations, check_out_dir
 from ocp.base.progress import Progress
 from ocp.base.scenario import Head, Scenario, load
 from ocp.model.functions import evaluate
@@ -427,13 +427,6 @@ def animate(scenario: Scenario, traj: Trajectory, Q: np.ndarray, path: Path,
 # --- command ---------------------------------------------------------------------------------
 
 
-def _make_out(out: Path) -> None:
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise UserError(f"--out {out}: cannot create: {exc.strerror}") from None
-
-
 def main(args: argparse.Namespace) -> int:
     from ocp.methods import optimal
 
@@ -444,20 +437,20 @@ def main(args: argparse.Namespace) -> int:
     except PlanningError as exc:
         raise UserError(f"cannot plan the inspection: {exc}") from None
     ks = sample_indices(traj, times if times is not None else default_times(traj))
-    out = Path(args.out)
-    out = check_out_dir(out, whole=False)
+    out = check_out_dir(Path(args.out), whole=False)
+    names = ["view.png", *(["inspection.gif"] if args.animate else [])]
+    check_destinations(out, names)
     if not args.quiet:
         print(f"view: solving the OCP ({traj.samples} samples)", file=sys.stderr, flush=True)
     sol = optimal.solve(traj, sc, quiet=True)
     if not sol.ok:
         raise UserError(f"ocp failed, nothing drawn: {sol.status}", 1)
-    _make_out(out)
-    with Staging(out, merge=True) as stage:
+    with Staging(out, merge=True, names=names) as stage:
         fig, _ = draw_instants(sc, traj, sol.Q, ks, sol.branch)
-        write_png(fig, stage.path("view.png"), PNG_DPI)
+        write_png(fig, stage.path(names[0]), PNG_DPI)
         plt.close(fig)
         if args.animate:
-            animate(sc, traj, sol.Q, stage.path("inspection.gif"), sol.branch, args.quiet)
+            animate(sc, traj, sol.Q, stage.path(names[1]), sol.branch, args.quiet)
         written = stage.commit()
     if not args.quiet:
         for path in written:

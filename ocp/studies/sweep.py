@@ -19,6 +19,7 @@ import hashlib
 import io
 import itertools
 import json
+import math
 import os
 import sys
 import time
@@ -31,7 +32,7 @@ import numpy as np
 
 from ocp.base import parallel
 from ocp.base.errors import UserError
-from ocp.base.files import atomic_path, check_out_dir, write_text
+from ocp.base.files import atomic_path, check_destinations, check_out_dir
 from ocp.base.progress import Progress
 from ocp.base.scenario import (
     KEYS,
@@ -50,6 +51,8 @@ FIELDS = ("case", "status", "ok", "objective", "peak_tau3", "peak_tau4", "peak_t
           "pointwise_objective", "wall_s")
 #: Journal field: the SHA-256 of what defines the row's case (case_digest).
 DIGEST = "case_sha256"
+#: What a sweep writes in its --out: the journal (appended row by row), the table, the figure.
+OUTPUTS = ("sweep.jsonl", "sweep.csv", "sweep.png")
 #: [s] an existing scheduler must answer (and show a worker) within this time.
 SCHEDULER_TIMEOUT = 4.0
 #: Dask settings for the LocalCluster a sweep starts: its workers' statistical profiler (for a
@@ -89,6 +92,8 @@ def parse_param(text: str) -> Param:
         except ValueError:
             raise UserError(f"--param {text}: start and stop must be numbers, count an "
                             f"integer") from None
+        if not (math.isfinite(start) and math.isfinite(stop)):
+            raise UserError(f"--param {text}: start and stop must be finite numbers")
         if count < 1:
             raise UserError(f"--param {text}: empty range (count {count})")
         if count > MAX_CASES:
@@ -120,6 +125,20 @@ def _toml(value: Any) -> str:
     if isinstance(value, str):
         return json.dumps(value)
     return repr(value)
+
+
+def check_keys(base: tuple[str, ...], params: list[Param]) -> None:
+    """UserError where a key is swept twice, or is also given by --set: one of the two would
+    be dropped without a word."""
+    seen: set[str] = set()
+    fixed = {a.split("=", 1)[0].strip(): a for a in base}
+    for p in params:
+        if p.key in seen:
+            raise UserError(f"--param {p.key}: given twice; give all its values in one --param")
+        if p.key in fixed:
+            raise UserError(f"--param {p.key}: also given by --set {fixed[p.key]}; a swept key "
+                            f"takes its values from --param alone")
+        seen.add(p.key)
 
 
 def cases(params: list[Param]) -> list[tuple[str, ...]]:
@@ -255,13 +274,14 @@ def check_resume(journal: Path, done: dict[str, dict[str, Any]], digests: dict[s
 
 
 def write_csv(path: Path, rows: list[dict[str, Any]], keys: list[str]) -> None:
+    """The table of rows at path (the caller makes the write atomic: run_sweep)."""
     cols = [*keys, *FIELDS]
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=cols, extrasaction="ignore")
     w.writeheader()
     for r in rows:
         w.writerow({c: r.get(c, "") for c in cols})
-    write_text(path, buf.getvalue())
+    path.write_text(buf.getvalue())
 
 
 def label(key: str, value: Any = None) -> str:
@@ -275,7 +295,8 @@ def label(key: str, value: Any = None) -> str:
 
 def plot(path: Path, rows: list[dict[str, Any]], params: list[Param]) -> None:
     """OCP objective and peak torque against the first parameter, one line per value of the
-    others; parameter values without a feasible solution are marked along the bottom."""
+    others; parameter values without a feasible solution are marked along the bottom (written
+    at path as it is: the caller makes the write atomic)."""
     plt = pyplot()
     first, rest = params[0], params[1:]
     fig, (ax, ax2) = plt.subplots(1, 2, figsize=(12, 4.8))
@@ -309,8 +330,7 @@ def plot(path: Path, rows: list[dict[str, Any]], params: list[Param]) -> None:
     ax.legend(fontsize=8)
     ax2.legend(fontsize=8)
     fixed_layout(fig, columns=2)
-    with atomic_path(path) as tmp:
-        write_png(fig, tmp, DPI)
+    write_png(fig, path, DPI)
     plt.close(fig)
 
 
@@ -402,12 +422,18 @@ def run_sweep(env: str, base: tuple[str, ...], params: list[Param], out: Path,
     outputs); dask_defaults: a LocalCluster without QUIET (the bench's comparison)."""
     check_workers(workers)
     out = check_out_dir(out, whole=False)
+    check_destinations(out, OUTPUTS)
+    check_keys(base, params)
     grid = cases(params)
     digests = check_cases(env, base, grid, with_pointwise)
-    journal = out / "sweep.jsonl"
+    journal, table, figure = (out / name for name in OUTPUTS)
     if journal.exists() and not resume:
         raise UserError(f"{journal} exists: pass --resume to continue it, or choose another "
                         f"--out")
+    if not journal.exists() and (table.exists() or figure.exists()):
+        raise UserError(f"--out {out}: holds {table.name} or {figure.name} but no "
+                        f"{journal.name}, so not this sweep's; remove them or choose another "
+                        f"folder")
     done = {c: r for c, r in read_journal(journal).items() if c in digests}
     check_resume(journal, done, digests)
     todo = [c for c in grid if case_id(c) not in done]
@@ -430,8 +456,11 @@ def run_sweep(env: str, base: tuple[str, ...], params: list[Param], out: Path,
                 prog.update(len(done), f", {failures} failed")
     rows = [done[case_id(c)] for c in grid]
     keys = [p.key for p in params]
-    write_csv(out / "sweep.csv", rows, keys)
-    plot(out / "sweep.png", rows, params)
+    out.mkdir(parents=True, exist_ok=True)
+    # the table and its figure replace the old ones together, or neither does
+    with atomic_path(table) as csv_tmp, atomic_path(figure) as png_tmp:
+        write_csv(csv_tmp, rows, keys)
+        plot(png_tmp, rows, params)
     return rows
 
 

@@ -31,7 +31,7 @@ STRICT = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic"]
 SANITIZE = "-O1 -g -fsanitize=address,undefined -fno-omit-frame-pointer"
 SANITIZER_ENV = {"ASAN_OPTIONS": "detect_leaks=1:abort_on_error=1",
                  "UBSAN_OPTIONS": "halt_on_error=1:print_stacktrace=1"}
-LIBRARY = set(export.LIBRARY_NAMES)
+LIBRARY = {*export.LIBRARY_NAMES, export.MARKER}
 PRODUCTS = {"libheadscan.a", "libheadscan.so", "example"}
 TAU_LINE = re.compile(r"^tau3 tau4 tau5 \[N m\]: (\S+) (\S+) (\S+)$", re.MULTILINE)
 
@@ -536,23 +536,43 @@ def test_codegen_failure_leaves_nothing_half_written(tmp_path, root, capsys, mon
 
     monkeypatch.setattr(export.shutil, "copyfile", failing_copy)
     fresh = tmp_path / "fresh"
-    assert codegen(str(root / "environment.toml"), "--out", str(fresh)) == 2
-    assert "No space left" in capsys.readouterr().err
+    assert codegen(str(root / "environment.toml"), "--out", str(fresh)) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"--out {fresh}" in err[0] and "No space left" in err[0], err
     assert list(tmp_path.iterdir()) == []  # neither the directory nor a temporary one
 
-    existing = tmp_path / "existing"
-    existing.mkdir()
+    existing = tmp_path / "existing"   # a folder codegen wrote before, one file changed since
+    monkeypatch.setattr(export.shutil, "copyfile", real_copy)
+    assert codegen(str(root / "environment.toml"), "--out", str(existing)) == 0
     (existing / "headscan.c").write_text("old")
+    monkeypatch.setattr(export.shutil, "copyfile", failing_copy)
     calls.clear()
-    assert codegen(str(root / "environment.toml"), "--out", str(existing)) == 2
+    assert codegen(str(root / "environment.toml"), "--out", str(existing)) == 1
     assert [p.name for p in tmp_path.iterdir()] == ["existing"]
-    assert [p.name for p in existing.iterdir()] == ["headscan.c"]
+    assert {p.name for p in existing.iterdir()} == LIBRARY
     assert (existing / "headscan.c").read_text() == "old"
 
     monkeypatch.setattr(export.shutil, "copyfile", real_copy)
     assert codegen(str(root / "environment.toml"), "--out", str(existing)) == 0
     assert {p.name for p in existing.iterdir()} == LIBRARY
+    assert (existing / "headscan.c").read_text() != "old"
     assert [p.name for p in tmp_path.iterdir()] == ["existing"]
+
+
+@pytest.mark.parametrize("name", ["Makefile", "README.md", "headscan.c"])
+def test_codegen_keeps_a_users_files_of_the_librarys_names(tmp_path, root, capsys, name):
+    """A folder codegen did not write, holding a file of one of the library's names (a
+    project's own Makefile): refused in one line, the folder as it was."""
+    project = tmp_path / "project"
+    project.mkdir()
+    (project / name).write_text("mine")
+    (project / "main.c").write_text("int main(void) { return 0; }")
+    assert codegen(str(root / "environment.toml"), "--out", str(project)) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and name in err[0] and "not written by headscan codegen" in err[0]
+    assert sorted(p.name for p in project.iterdir()) == sorted([name, "main.c"])
+    assert (project / name).read_text() == "mine"
+    assert [p.name for p in tmp_path.iterdir()] == ["project"]
 
 
 def test_codegen_with_a_bad_scenario_exits_2(tmp_path, capsys):

@@ -7,6 +7,7 @@ from __future__ import annotations
 import errno
 import json
 import os
+import socket
 import time
 from pathlib import Path
 
@@ -110,9 +111,52 @@ def test_the_system_refusing_a_write_is_one_line(root, tmp_path, capsys, monkeyp
     assert cli.main([*command("solve", root, str(tmp_path / "o")), "--method",
                      "intuitive"]) == 1
     err = capsys.readouterr().err.strip().splitlines()
-    assert err == ["headscan: error: No space left on device"]
+    assert err == [f"headscan: error: --out {tmp_path / 'o'}: No space left on device"]
     assert not (tmp_path / "o").exists()
     assert not list(tmp_path.glob(".o.*"))
+
+
+@pytest.mark.parametrize("kind", ["fifo", "socket"])
+def test_a_special_file_as_out_is_refused_and_kept(root, tmp_path, capsys, kind):
+    """A FIFO or a socket (as a device, which a test must not risk) named as an output file
+    (urdf, bench) is refused in one line and left as it is: a rename over it would replace it
+    with a regular file."""
+    target = tmp_path / kind
+    if kind == "fifo":
+        os.mkfifo(target)
+    else:
+        sock = socket.socket(socket.AF_UNIX)
+        sock.bind(str(target))
+        sock.close()
+    for args in (["urdf", str(root / "environment.toml")], command("bench", root, "")[:-2]):
+        assert cli.main([*args, "--out", str(target)]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "not a regular file" in err[0], err
+        assert target.exists() and not target.is_file()
+    with pytest.raises(UserError, match="not a regular file"):
+        files.write_text(target, "x")
+    assert target.exists() and not target.is_file()
+
+
+@pytest.mark.parametrize("name", ["view", "sweep", "codegen"])
+def test_an_output_name_taken_by_a_folder_is_refused_before_any_work(root, tmp_path, capsys,
+                                                                     name):
+    """In a folder that a command writes into (view, sweep, codegen), one of its file names
+    being a folder is refused in one line before any work, and the folder is left as it was."""
+    out = tmp_path / "o"
+    taken = {"view": "view.png", "sweep": "sweep.csv", "codegen": "Makefile"}[name]
+    (out / taken).mkdir(parents=True)
+    if name == "codegen":
+        (out / ".headscan-codegen").write_text("")
+    t = time.perf_counter()
+    assert cli.main(command(name, root, str(out))) == 2
+    assert time.perf_counter() - t < BEFORE_WORK_S
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"headscan: error: --out {out}: "), err
+    assert str(out / taken) in err[0] and "is a directory" in err[0]
+    assert sorted(p.name for p in out.iterdir()) == sorted([taken, *(
+        [".headscan-codegen"] if name == "codegen" else [])])
+    assert [p.name for p in tmp_path.iterdir()] == ["o"]
 
 
 def test_symlinked_files_and_loops(tmp_path, capsys):

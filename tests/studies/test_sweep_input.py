@@ -201,3 +201,61 @@ def test_a_range_of_whole_numbers_sweeps_an_integer_key():
         int, float, float, int]
     assert parse_param("robot.L1=1.0:3.0:3").values == (1.0, 2.0, 3.0)
     assert all(isinstance(v, float) for v in parse_param("robot.L1=1.0:3.0:3").values)
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--param", "robot.L1=1.4,1.5"], "--param robot.L1: given twice"),
+    (["--set", "robot.L1=1.25"], "--param robot.L1: also given by --set robot.L1=1.25"),
+])
+def test_a_key_swept_twice_or_also_set_is_one_line(root, tmp_path, capsys, extra, message):
+    """Otherwise one of the two values would be dropped without a word (and the table would
+    show the other under both columns)."""
+    out = tmp_path / "o"
+    assert cli.main(sweep(root, out, *extra)) == 2
+    assert message in one_line(capsys)
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("spec", ["0:inf:2", "-inf:1:3", "nan:1:2"])
+def test_a_range_with_a_non_finite_end_is_one_line(root, tmp_path, capsys, spec):
+    out = tmp_path / "o"
+    args = [a if a != PARAM else f"robot.payload_mass={spec}" for a in sweep(root, out)]
+    assert cli.main(args) == 2
+    assert f"--param robot.payload_mass={spec}: start and stop must be finite" in \
+        one_line(capsys)
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("name", ["sweep.csv", "sweep.png"])
+def test_a_table_or_figure_without_a_journal_is_kept(root, tmp_path, capsys, name):
+    """Without sweep.jsonl a sweep.csv or sweep.png there is not this sweep's: refused, kept."""
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / name).write_text("mine")
+    assert cli.main(sweep(root, out)) == 2
+    assert "but no sweep.jsonl" in one_line(capsys)
+    assert [p.name for p in out.iterdir()] == [name] and (out / name).read_text() == "mine"
+
+
+def test_the_table_and_figure_are_replaced_together(root, tmp_path, capsys, journal_rows,
+                                                    monkeypatch):
+    """A figure that cannot be written (a full disk) leaves the table as it was too."""
+    import errno
+
+    from ocp.studies import sweep as sweep_mod
+
+    out = tmp_path / "o"
+    _journal(out, journal_rows)
+    assert cli.main(sweep(root, out, "--resume")) == 0
+    before = {n: (out / n).read_bytes() for n in ("sweep.csv", "sweep.png")}
+    (out / "sweep.csv").write_text("the old table")
+
+    def full(*_a, **_k):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(sweep_mod, "plot", full)
+    assert cli.main(sweep(root, out, "--resume")) == 1
+    assert "No space left on device" in one_line(capsys)
+    assert (out / "sweep.csv").read_text() == "the old table"
+    assert (out / "sweep.png").read_bytes() == before["sweep.png"]
+    assert sorted(p.name for p in out.iterdir()) == ["sweep.csv", "sweep.jsonl", "sweep.png"]
