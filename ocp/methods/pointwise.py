@@ -180,9 +180,10 @@ def iterate(traj: Trajectory, scenario: Scenario, branch: Branch | None = None,
                                         progress)
     progress.update(n)
     wall = time.perf_counter() - start
+    done = np.minimum(its, st.max_iter)  # a sample that did not converge is marked max_iter + 1
     info = {
-        "iterations": {"total": int(its.sum()), "median": float(np.median(its)),
-                       "max": int(its.max()), "not_converged_samples": int(failed)},
+        "iterations": {"total": int(done.sum()), "median": float(np.median(done)),
+                       "max": int(done.max()), "not_converged_samples": int(failed)},
         "gains": gains,
         "engine": engine,
     }

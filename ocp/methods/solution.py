@@ -96,6 +96,17 @@ def clearance_report(sol: Solution, traj: Trajectory, scenario: Scenario,
             "min_clearance_at": traj.describe(k), "outside_head": bool(c.min() < 0)}
 
 
+#: The unit of each measure of a method's summary.json entry (measures), where its name has none.
+UNITS = {
+    "objective": "N^2 m^2 s (the integral of tau3^2 + tau4^2 + tau5^2 over the inspection)",
+    "max_task_error": "m and rad in one Euclidean norm (tip position and alpha)",
+    "d2_min": "m", "d2_max": "m", "d2_max_speed": "m/s", "d2_max_accel": "m/s^2",
+    "peak_over_rating": "1 (max_i |tau_i| / tau_i_max; for a joint without a rating, |tau_i| "
+                        "/ (1 N m))",
+    "nlp_objective": "the OCP's objective with the smoothness term (N^2 m^2 s)",
+}
+
+
 def measures(sol: Solution, traj: Trajectory, scenario: Scenario, on: Along | None = None
              ) -> dict[str, Any]:
     """The summary.json entry of one method; on: along(sol, ...) if already computed. A

@@ -304,10 +304,10 @@ def fig_peak_torques(peaks: dict[str, np.ndarray], ratings: np.ndarray | None, t
                       label=name)
         ax.bar_label(bars, fmt="%.2f", fontsize=7)
     if ratings is not None:
-        for i, r in enumerate(ratings):
-            if np.isfinite(r):
-                ax.hlines(r, i - 0.45, i + 0.45, color="k", ls="-.", lw=1.0,
-                          label="rating" if i == 0 else None)
+        rated = [i for i, r in enumerate(ratings) if np.isfinite(r)]
+        for i in rated:  # one legend entry, on the first joint that has a rating
+            ax.hlines(ratings[i], i - 0.45, i + 0.45, color="k", ls="-.", lw=1.0,
+                      label="rating" if i == rated[0] else None)
     ax.set_xticks(x, ["joint 3", "joint 4", "joint 5"])
     ax.set_ylabel("peak |tau_i| [N m]")
     ax.set_title(title)

@@ -9,6 +9,10 @@ import numpy as np
 
 CSV_COLUMNS = ("t", "x", "y", "z", "alpha", "theta1", "d2", "theta3", "theta4", "theta5",
                "tau3", "tau4", "tau5", "fx", "fy", "fz", "clearance")
+#: Each column's unit (the names are the report's; summary.json's "units" repeats these).
+CSV_UNITS = {"t": "s", "x": "m", "y": "m", "z": "m", "alpha": "rad", "theta1": "rad",
+             "d2": "m", "theta3": "rad", "theta4": "rad", "theta5": "rad", "tau3": "N m",
+             "tau4": "N m", "tau5": "N m", "fx": "N", "fy": "N", "fz": "N", "clearance": "m"}
 
 
 def trajectory_table(t: np.ndarray, X: np.ndarray, Q: np.ndarray, tau: np.ndarray,

@@ -16,13 +16,13 @@ from ocp.analysis import validation
 from ocp.analysis.optimum import Optimum, bound_constraints, peak_lower_bound
 from ocp.base import parallel
 from ocp.base.files import Staging
-from ocp.base.scenario import BRANCHES, Scenario
+from ocp.base.scenario import BRANCHES, Scenario, to_raw
 from ocp.methods import intuitive, optimal, pointwise
-from ocp.methods.solution import Along, Solution, along, measures
+from ocp.methods.solution import UNITS, Along, Solution, along, measures
 from ocp.model.poses import criterion
 from ocp.outputs import drawing, figures
 from ocp.outputs.drawing import Drawers, Job
-from ocp.outputs.tables import shared_columns, write_trajectory_csv
+from ocp.outputs.tables import CSV_UNITS, shared_columns, write_trajectory_csv
 from ocp.task.planner import Trajectory, plan
 
 Method = Callable[[Trajectory, Scenario, bool], Solution]
@@ -122,6 +122,9 @@ def report_into(stage: Staging, traj: Trajectory, sols: dict[str, Solution],
     summary: dict[str, Any] = {
         "scenario": scenario.source,
         "case": figures.case_label(scenario),
+        # what the run was given, in full: a summary reads the same for no other inputs
+        "inputs": {"overrides": [o for _, o in scenario.origins],
+                   "scenario_sha256": scenario.digest(), "scenario": to_raw(scenario)},
         "samples": traj.samples,
         "dt": traj.dt,
         "duration_s": traj.duration,
@@ -129,6 +132,8 @@ def report_into(stage: Staging, traj: Trajectory, sols: dict[str, Solution],
         "contact_fraction": float(traj.contact.mean()),
         "limits": {"d2": list(scenario.limits.d2), "d2_speed": scenario.limits.d2_speed,
                    "d2_accel": scenario.limits.d2_accel},
+        "units": {"dt": "s", "limits": "m, m/s, m/s^2", **UNITS,
+                  "trajectory_csv": CSV_UNITS},
         "methods": {},
     }
     failures = []
@@ -166,6 +171,9 @@ def _analyse_into(stage: Staging, traj: Trajectory, sols: dict[str, Solution],
         summary["validation"] = validate_pointwise(traj, sols, ons["pointwise"], scenario,
                                                    late, case, make_figures, quiet,
                                                    early.get("iteration_minimum"))
+    elif "pointwise" in sols:  # said, not left out: the checks need the pointwise optimum
+        summary["validation"] = {"status": "not run: the pointwise method failed "
+                                           f"({sols['pointwise'].status})"}
     if "ocp" in sols:
         summary["lower_bound"] = lower_bound(traj, scenario, sols, summary,
                                              early.get("lower_bound"))
@@ -235,6 +243,13 @@ def lower_bound(traj: Trajectory, scenario: Scenario, sols: dict[str, Solution],
             "_cost": cost}
 
 
+def absent(sols: dict[str, Solution], every: tuple[str, ...]) -> str:
+    """' (pointwise: failed; ocp: not run)': the methods of ``every`` a figure cannot show."""
+    gone = [f"{n}: {'failed' if n in sols else 'not run'}" for n in every
+            if n not in sols or not sols[n].ok]
+    return f" ({'; '.join(gone)})" if gone else ""
+
+
 def solution_figures(traj: Trajectory, sols: dict[str, Solution], ons: dict[str, Along],
                      scenario: Scenario, case: str) -> list[Job]:
     """Figs. 10-11 (pointwise against intuitive), the three-way comparison of d2 and torques,
@@ -245,20 +260,25 @@ def solution_figures(traj: Trajectory, sols: dict[str, Solution], ons: dict[str,
     jobs: list[Job] = []
     pair = [n for n in ("pointwise", "intuitive") if n in ok]
     if pair:
+        what = ("pointwise optimum vs intuitive" if len(pair) == 2 else
+                f"{pair[0]} alone{absent(sols, ('pointwise', 'intuitive'))}")
         jobs.append(("fig10_torques_intuitive.png", partial(
             figures.fig_torques, traj, {n: tau[n] for n in pair},
-            f"Fig. 10 — torques and criterion, pointwise optimum vs intuitive d2 ({case})")))
+            f"Fig. 10 — torques and criterion, {what} ({case})")))
         jobs.append(("fig11_d2.png", partial(
             figures.fig_d2, traj, {n: ok[n].d2 for n in pair}, scenario,
-            f"Fig. 11 — linear-axis position d2, pointwise optimum vs intuitive ({case})")))
+            f"Fig. 11 — linear-axis position d2, {what} ({case})")))
     if "ocp" in ok:
-        names = [n for n in ("intuitive", "pointwise", "ocp") if n in ok]
+        every = ("intuitive", "pointwise", "ocp")
+        names = [n for n in every if n in ok]
+        what = ("the three methods" if len(names) == 3 else
+                f"{' and '.join(names)}{absent(sols, every)}")
         jobs.append(("ocp_d2.png", partial(
             figures.fig_d2, traj, {n: ok[n].d2 for n in names}, scenario,
-            f"d2(t) of the three methods with the limits ({case})")))
+            f"d2(t) of {what} with the limits ({case})")))
         jobs.append(("ocp_torques.png", partial(
             figures.fig_torques, traj, {n: tau[n] for n in names},
-            f"Torques and criterion of the three methods ({case})")))
+            f"Torques and criterion of {what} ({case})")))
     if ok:
         least = {n: ons[n].least_clearance for n in ok}
         jobs.append(("clearance.png", partial(

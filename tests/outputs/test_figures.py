@@ -106,3 +106,20 @@ def test_a_kept_figure_comes_back_empty():
     assert ax.get_legend() is None and ax.get_autoscaley_on() and ax.get_autoscalex_on()
     assert (ax.get_title(), ax.get_xlabel(), ax.get_ylabel(), fig.get_suptitle()) == ("",) * 4
     figures.drop_kept()
+
+
+def test_the_rating_line_is_in_the_legend_whichever_joint_is_rated(tmp_path, monkeypatch):
+    """One legend entry for the ratings, whichever joints have one; none without ratings."""
+    legends, real = [], figures._save
+
+    def save(fig, path):
+        legends.append(sorted(t.get_text() for t in fig.axes[0].get_legend().get_texts()))
+        return real(fig, path)
+
+    monkeypatch.setattr(figures, "_save", save)
+    inf = np.inf
+    for ratings in ([inf, 8.3, 1.0], [12.5, inf, inf], [inf, inf, 1.0], [inf, inf, inf]):
+        figures.fig_peak_torques({"ocp": np.ones(3)}, np.array(ratings), "t",
+                                 tmp_path / "p.png")
+    assert legends == [["ocp", "rating"]] * 3 + [["ocp"]]
+    figures.drop_kept()

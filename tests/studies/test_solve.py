@@ -3,15 +3,17 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
 from conftest import SHORT
 
 from ocp import cli
-from ocp.base.scenario import load
+from ocp.base.scenario import from_dict, load
 from ocp.outputs.tables import CSV_COLUMNS, read_csv
 from ocp.studies.solve import comparison_table
+from ocp.task.planner import plan
 
 
 @pytest.fixture(scope="module")
@@ -37,6 +39,52 @@ def test_summary_keys(solved):
     assert s["validation"]["perturbation"]["samples_beaten"] == 0
     assert s["methods"]["ocp"]["within_limits"] is True
     assert s["lower_bound"]["objective"] <= s["methods"]["ocp"]["objective"]
+
+
+def test_summary_records_its_inputs_and_units(root, solved):
+    """The effective scenario in summary.json makes the same problem again (its digest), and
+    every measure whose name carries no unit has one in "units"."""
+    s = json.loads((solved / "summary.json").read_text())
+    sc = load(root / "environment.toml", SHORT)
+    assert s["inputs"]["overrides"] == [f"--set {o}" for o in SHORT]
+    assert s["inputs"]["scenario_sha256"] == sc.digest()
+    assert from_dict(s["inputs"]["scenario"]).digest() == sc.digest()
+    for name, m in s["methods"].items():
+        for key in ("objective", "max_task_error", "d2_min", "d2_max", "d2_max_speed",
+                    "d2_max_accel", "peak_over_rating"):
+            assert key in m and key in s["units"], (name, key)
+    assert list(s["units"]["trajectory_csv"]) == list(CSV_COLUMNS)
+
+
+def test_figure_titles_name_only_the_methods_drawn():
+    """A method that failed or was not run is named as such in the titles of the figures
+    that would have shown it, not announced as drawn."""
+    from types import SimpleNamespace
+
+    from ocp.studies.solve import solution_figures
+
+    sc = load(Path(__file__).parents[2] / "environment.toml", SHORT)
+    traj = plan(sc)
+    good = SimpleNamespace(ok=True, d2=np.zeros(traj.samples))
+    on = SimpleNamespace(tau=np.zeros((3, traj.samples)),
+                         least_clearance=np.zeros(traj.samples))
+    cases = {
+        ("intuitive", "pointwise", "ocp"): ("pointwise optimum vs intuitive", "the three"),
+        ("intuitive", "ocp"): ("intuitive alone (pointwise: failed)",
+                               "intuitive and ocp (pointwise: failed)"),
+        ("pointwise", "ocp"): ("pointwise alone (intuitive: not run)",
+                               "pointwise and ocp (intuitive: not run)"),
+    }
+    for shown, (pair, three) in cases.items():
+        sols = {n: good for n in shown}
+        if "pointwise" not in shown:
+            sols["pointwise"] = SimpleNamespace(ok=False)
+        titles = {name: job.args[-1] for name, job in
+                  solution_figures(traj, sols, {n: on for n in shown}, sc, "case")}
+        for name in ("fig10_torques_intuitive.png", "fig11_d2.png"):
+            assert pair in titles[name], titles[name]
+        for name in ("ocp_d2.png", "ocp_torques.png"):
+            assert three in titles[name], titles[name]
 
 
 def test_csv_columns_and_objective(solved):
@@ -99,6 +147,11 @@ def test_not_converged_is_reported_not_answered(root, tmp_path, capsys):
     table = comparison_table(s, load(root / "environment.toml", SHORT))
     row = next(r for r in table.splitlines() if r.startswith("pointwise"))
     assert f"{entry['last_iterate']['objective']:.2f}" not in row and " - " in row
+    # the iterations done, not the marker of a sample that did not converge (max_iter + 1)
+    its = entry["iterations"]
+    assert its["max"] <= 2 and its["not_converged_samples"] > 0
+    assert its["total"] <= 2 * s["samples"]
+    assert s["validation"]["status"].startswith("not run: the pointwise method failed")
 
 
 def test_move_through_the_head_axis_is_exit_2(root, tmp_path, capsys):
