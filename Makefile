@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 SWEEP := --param robot.L1=1.0:1.4:9 --param robot.payload_mass=0,1.5,3
 
-.PHONY: setup run test test-fast lint derive results bench sweep notebook clean
+.PHONY: setup run test test-fast lint derive results bench notebook clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -39,7 +39,7 @@ lint: setup
 derive: setup
 	$(BIN)/headscan derive
 
-# Everything committed under results/ (several minutes; bench alone about ten).
+# Everything committed under results/ (a few minutes, most of it the bench).
 # bench first: its objective target compares against the results/noload committed before.
 results: setup
 	$(BIN)/headscan bench environment.toml --out results/benchmark.json --quiet

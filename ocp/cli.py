@@ -101,7 +101,8 @@ COMMANDS: dict[str, tuple[str, list, Callable[[argparse.Namespace], int]]] = {
         QUIET, ("--no-figures", {"action": "store_true", "help": "skip the PNG figures"}),
     ], cmd_solve),
     "bench": ("benchmarks; writes results/benchmark.json", [
-        ENV, _out("results/benchmark.json", "output JSON file"),
+        ENV, ("--out", {"help": "output JSON file (default: results/benchmark.json; with "
+                                "--quick, benchmark-quick.json)"}),
         ("--quick", {"action": "store_true", "help": "fewer repetitions and sizes"}), QUIET,
     ], _delegate("ocp.studies.bench")),
     "codegen": ("copy the generated C library for your own build", [

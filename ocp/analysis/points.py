@@ -73,24 +73,28 @@ def unreachable_reason(scenario: Scenario, limits: dict[Branch, SampleConstraint
 
 
 def format_table(report: list[dict[str, Any]]) -> str:
-    """The report as a fixed-width table for the terminal."""
-    head_ = (f"{'#':>3} {'x':>7} {'y':>7} {'z':>7} {'alpha':>7}  {'reachable d2 [m] by branch':<40}"
-             f" {'intuitive d2':>12} {'cost':>8}  {'optimum d2':>10} {'br':>4} {'cost':>8}")
-    units = (f"{'':>3} {'[m]':>7} {'[m]':>7} {'[m]':>7} {'[deg]':>7}  {'':<40} {'[m]':>12}"
+    """The report as a fixed-width table for the terminal: every interval shown (the column as
+    wide as its longest row), and a note under it for each kind of '-'."""
+    reaches = [" ".join(f"{e['branch'][0]}{e['branch'][1]}:[{e['d2'][0]:.3f},{e['d2'][1]:.3f}]"
+                        for e in r["reachable"]) or "UNREACHABLE" for r in report]
+    w = max([26, *map(len, reaches)])
+    head_ = (f"{'#':>3} {'x':>7} {'y':>7} {'z':>7} {'alpha':>7}  "
+             f"{'reachable d2 [m] by branch':<{w}} {'intuitive d2':>12} {'cost':>8}  "
+             f"{'optimum d2':>10} {'br':>4} {'cost':>8}")
+    units = (f"{'':>3} {'[m]':>7} {'[m]':>7} {'[m]':>7} {'[deg]':>7}  {'':<{w}} {'[m]':>12}"
              f" {'[N2m2]':>8}  {'[m]':>10} {'':>4} {'[N2m2]':>8}")
     lines = [head_, units]
-    for r in report:
+    for r, reach in zip(report, reaches, strict=True):
         x, y, z = r["C"]
-        reach = " ".join(
-            f"{e['branch'][0]}{e['branch'][1]}:[{e['d2'][0]:.3f},{e['d2'][1]:.3f}]"
-            for e in r["reachable"]
-        ) or "UNREACHABLE"
-        if len(reach) > 40:
-            reach = reach[:37] + "..."
         it, op = r["intuitive"], r["optimum"]
         it_s = f"{it['d2']:>12.4f} {it['cost']:>8.2f}" if it else f"{'-':>12} {'-':>8}"
         op_s = (f"{op['d2']:>10.4f} {op['branch'][0]}{op['branch'][1]:>3} {op['cost']:>8.2f}"
                 if op else f"{'-':>10} {'-':>4} {'-':>8}")
         lines.append(f"{r['index']:>3} {x:>7.4f} {y:>7.4f} {z:>7.4f} {np.degrees(r['alpha']):>7.2f}"
-                     f"  {reach:<40} {it_s}  {op_s}")
+                     f"  {reach:<{w}} {it_s}  {op_s}")
+    if any(r["intuitive"] is None and r["optimum"] is not None for r in report):
+        lines.append("intuitive '-': the intuitive choice (eq. 29) is outside every reachable "
+                     "interval there")
+    if any(r["optimum"] is None for r in report):
+        lines.append("'-' on both: no d2 reaches the penetration (see its reason in --json)")
     return "\n".join(lines)

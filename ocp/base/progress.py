@@ -14,11 +14,13 @@ class Progress:
         self.label, self.total, self.unit, self.quiet, self.every = label, total, unit, quiet, every
         self.start = self.last = time.perf_counter()
         self.tty = sys.stderr.isatty()
+        self.ended = False   # the last line (done = total) is printed once, by the first call
 
     def update(self, done: int, extra: str = "") -> None:
         now = time.perf_counter()
-        if self.quiet or (now - self.last < self.every and done < self.total):
+        if self.quiet or (now - self.last < self.every and done < self.total) or self.ended:
             return
+        self.ended = done >= self.total
         self.last = now
         rate = done / max(now - self.start, 1e-9)
         shown = f"{rate:,.0f}" if rate >= 10 else f"{rate:.2g}"

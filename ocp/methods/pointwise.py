@@ -9,6 +9,8 @@ benchmark's Python-driven figure.
 
 from __future__ import annotations
 
+import math
+import sys
 import time
 from functools import cache
 
@@ -70,6 +72,27 @@ def casadi_step() -> ca.Function:
     return ca.Function("pointwise_step", [q, Xd, F, p, K, k0], [q + dq])
 
 
+#: The least normal and the largest finite double (C's DBL_MIN, DBL_MAX).
+DBL_MIN, DBL_MAX = sys.float_info.min, sys.float_info.max
+
+
+def step_below(d: list[float], tol: float) -> bool:
+    """|d| < tol for a step d of finite values, as headscan.c's step_below: d d < tol^2 (summed
+    in order) where neither side under- or overflows, else the norm scaled by max |d_k|."""
+    dq2, t2 = 0.0, tol * tol
+    for v in d:
+        dq2 += v * v
+    if DBL_MIN <= dq2 <= DBL_MAX and DBL_MIN <= t2 <= DBL_MAX:
+        return dq2 < t2
+    m = max(map(abs, d))
+    if tol == math.inf or m == 0.0:
+        return True
+    s = 0.0
+    for v in d:
+        s += (v / m) * (v / m)
+    return m * math.sqrt(s) < tol
+
+
 def _run_casadi(X, F, p, q0, K, k0, tol, max_iter, progress):
     """The C driver's loop in Python: (failed, Q, its, k) with k the sample where a step was not
     finite (None if none); rows from k on are NaN, as from _run_c."""
@@ -78,15 +101,14 @@ def _run_casadi(X, F, p, q0, K, k0, tol, max_iter, progress):
     Q, its, failed = np.full((n, 5), np.nan), np.zeros(n, int), 0
     q = np.array(q0, float)
     for s in range(n):
-        it, dq = 0, np.inf
-        while dq >= tol and it < max_iter:
+        it, converged = 0, False
+        while not converged and it < max_iter:
             qn = np.array(step(q, X[s], F[s], p, K, k0)).ravel()
             if not np.isfinite(qn).all():
                 Q[s], its[s] = q, it + 1
                 return failed, Q, its, s
-            with np.errstate(over="ignore"):  # a diverging step: |dq| may overflow to inf
-                dq, q, it = np.linalg.norm(qn - q), qn, it + 1
-        if dq >= tol:
+            converged, q, it = step_below((qn - q).tolist(), tol), qn, it + 1
+        if not converged:
             it, failed = max_iter + 1, failed + 1
         Q[s], its[s] = q, it
         if s % CHUNK == 0:

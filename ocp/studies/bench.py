@@ -437,11 +437,16 @@ def notebook_time() -> dict[str, Any]:
         return {"error": "nbclient not installed"}
     nb = nbformat.read(path, as_version=4)
     t0 = time.perf_counter()
+    # the kernel's warning that its local TCP socket is unencrypted is not the bench's news
     NotebookClient(nb, timeout=600, kernel_name="python3",
+                   extra_arguments=["--IPKernelApp.log_level=ERROR"],
                    resources={"metadata": {"path": str(path.parent)}}).execute()
     wall = time.perf_counter() - t0
     return {"wall_s": wall, "target_at_most_120_s": wall <= 120}
 
+
+#: Where `headscan bench` writes without --out: the committed file, or beside it for --quick.
+FULL_OUT, QUICK_OUT = "results/benchmark.json", "benchmark-quick.json"
 
 SWEEP_PARAMS = ("robot.L1=1.15:1.5:8", "robot.payload_mass=0,1,2,3")  # 32 cases
 
@@ -631,7 +636,8 @@ def run_all(env: str, overrides: list[str], quick: bool = False, quiet: bool = F
 def main(args) -> int:
     """Run the benchmarks and write the JSON atomically."""
     load(args.env, tuple(args.set or ()))  # a bad file is exit 2 before any timing
-    out = check_out_file(Path(args.out))   # and a bad --out
+    # a quick run's numbers are not the committed ones: they go elsewhere unless told
+    out = check_out_file(Path(args.out or (QUICK_OUT if args.quick else FULL_OUT)))
     result = run_all(args.env, list(args.set or ()), quick=args.quick, quiet=args.quiet)
     out.parent.mkdir(parents=True, exist_ok=True)
     write_json(out, result)
@@ -640,6 +646,9 @@ def main(args) -> int:
           f"{r['pointwise']['objective']:.2f} (limits: {r['pointwise']['within_limits']}); "
           f"ocp {r['ocp']['wall_s_median']:.3f} s, objective {r['ocp']['objective']:.2f} "
           f"(limits: {r['ocp']['within_limits']}); wrote {out}")
+    if args.quick:
+        print("  (a --quick run: fewer repeats, rounds and sizes, so the targets below are "
+              "judged on rougher numbers than a full run's)")
     for name, t in result["targets"].items():
         print(f"  {'met' if t['met'] else 'NOT met':>7}  {name}: {t['value']} "
               f"({'<=' if t['at_most'] else '>='} {t['limit']} {t['unit']})")

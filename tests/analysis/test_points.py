@@ -139,5 +139,10 @@ def test_an_unreachable_penetration_names_the_limit_that_excludes_it(root, capsy
 def test_table_output(root, capsys):
     assert cli.main(["points", str(root / "environment.toml")]) == 0
     out = capsys.readouterr().out.splitlines()
-    assert len(out) == 2 + 15
+    # a header of two lines, the 15 penetrations, and the note on penetration 9's '-': its
+    # intuitive d2 is in no reachable interval; every interval shown (9 has four)
+    assert len(out) == 2 + 15 + 1
     assert "optimum" in out[0]
+    assert out[-1].startswith("intuitive '-': ")
+    nine = next(line for line in out[2:] if line.split()[0] == "9")
+    assert nine.count(":[") == 4 and "..." not in nine

@@ -7,6 +7,7 @@ trajectory and valid-interval drivers against independent Python references.
 
 from __future__ import annotations
 
+import math
 import os
 import re
 import shutil
@@ -224,7 +225,7 @@ def python_trajectory(X, i, F, p, q0, K, k0, tol, max_iter):
         it, converged = 0, False
         while not converged and it < max_iter:
             qn = np.array(step(q, Xd, F[s], p, K, k0)).ravel()
-            converged, q, it = bool(np.linalg.norm(qn - q) < tol), qn, it + 1
+            converged, q, it = math.hypot(*(qn - q)) < tol, qn, it + 1  # |dq| < tol
         if not converged:
             it, failed = max_iter + 1, failed + 1
         Q[s], its[s] = q, it
@@ -470,6 +471,41 @@ def test_valid_intervals_take_c4_max_above_1_as_1(scenario):
         c4 = np.array([np.array(function("igm")(x, e, 1, 1, p)).ravel()[5]
                        for x, e in zip(X[ok], edge, strict=True)])
         assert (np.abs(c4) <= 1 + 1e-12).all()
+
+
+def test_valid_intervals_leave_an_invalid_dwell_samples_interval_untouched(scenario):
+    """A sample that repeats an invalid one (a dwell) is invalid too, and its lo and hi keep
+    the caller's values, as for any invalid sample: the copy of the sample before is made only
+    where that one held."""
+    X, F, d2, b = interval_case(scenario, n=3)
+    X, F = np.repeat(X[:1], 3, axis=0), np.repeat(F[:1], 3, axis=0)
+    d2 = np.array([5.0, 5.0, d2[0]])   # outside the stroke twice, then the valid d2
+    lo, hi = np.array([101.0, 102.0, 103.0]), np.array([201.0, 202.0, 203.0])
+    ok = np.full(3, -7, dtype=np.intc)
+    rc = clib.library().headscan_valid_intervals(
+        3, clib.ptr(np.ascontiguousarray(X)), clib.ptr(np.ascontiguousarray(F)), clib.ptr(d2),
+        1, 1, clib.ptr(scenario.robot.params()), clib.ptr(np.ascontiguousarray(b, float)), 0.0,
+        1.5, 0.01, 1e-9, clib.ptr(lo), clib.ptr(hi), ok.ctypes.data_as(clib._I))
+    assert rc == 2 and ok.tolist() == [0, 0, 1]
+    assert lo[:2].tolist() == [101.0, 102.0] and hi[:2].tolist() == [201.0, 202.0]
+    assert lo[2] <= d2[2] <= hi[2]
+
+
+@pytest.mark.parametrize("K, tol", [(0.0, 1e-170), (0.0, 5e-324), (1e160, np.inf)])
+def test_pointwise_trajectory_compares_the_step_with_tol_at_the_extremes(scenario, K, tol):
+    """|dq| < tol where tol^2 underflows (a zero step: converged) or |dq|^2 overflows (tol =
+    +inf: one step per sample), in C and in the CasADi loop alike."""
+    from ocp.base.progress import Progress
+    from ocp.methods.pointwise import _run_casadi
+
+    rng = np.random.default_rng(3)
+    p = scenario.robot.params()
+    n = 4 if K == 0.0 else 1   # from K = 1e160's first iterate (about 1e158) no step is finite
+    X, F, q0 = synthetic_trajectory(rng, p, 1, n)
+    rc, _, its = clib.pointwise_trajectory(X, 1, F, p, q0, K, 0.0, tol, 50)
+    assert rc == 0 and its.tolist() == [1] * n
+    failed, _, its_py, k = _run_casadi(X, F, p, q0, K, 0.0, tol, 50, Progress("x", n, quiet=True))
+    assert (failed, k) == (0, None) and its_py.tolist() == [1] * n
 
 
 def test_valid_intervals_with_a_tiny_step_return(scenario):

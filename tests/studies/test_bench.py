@@ -140,3 +140,22 @@ def test_the_sweeps_ceiling_is_the_parents_work_and_the_cases_split_evenly(monke
     assert out["speedup"] == pytest.approx(serial / cluster)
     assert out["parent_s"] == pytest.approx(0.3)
     assert out["ceiling_over_serial"] == pytest.approx(serial / (0.3 + 0.12 * n / 2))
+
+
+@pytest.mark.parametrize("quick, written", [(True, "benchmark-quick.json"),
+                                            (False, "results/benchmark.json")])
+def test_a_quick_bench_does_not_write_over_the_committed_file(root, tmp_path, monkeypatch,
+                                                               capsys, quick, written):
+    """Without --out a --quick run writes benchmark-quick.json, not results/benchmark.json."""
+    from ocp import cli
+    from ocp.studies import bench
+
+    m = {"wall_s_median": 1.0, "objective": 1.0, "within_limits": True}
+    monkeypatch.setattr(bench, "run_all", lambda *a, **k: {
+        "pointwise_vs_ocp": {"pointwise": m, "ocp": m}, "targets": {}})
+    monkeypatch.chdir(tmp_path)
+    args = ["bench", str(root / "environment.toml"), "--quiet", *(["--quick"] if quick else [])]
+    assert cli.main(args) == 0
+    files = sorted(str(p.relative_to(tmp_path)) for p in tmp_path.rglob("*") if p.is_file())
+    assert files == [written]
+    assert ("--quick run" in capsys.readouterr().out) == quick

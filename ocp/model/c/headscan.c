@@ -7,6 +7,7 @@
  * unchecked internal versions. */
 #include "headscan.h"
 
+#include <float.h>
 #include <math.h>
 #include <stddef.h>
 #include <string.h>
@@ -149,6 +150,22 @@ int headscan_pointwise_step(const double *q, const double *Xd, const double *F, 
     return step(q, Xd, F, p, K, k0, q_next);
 }
 
+/* Whether the step d (5 finite values, dq2 the sum of their squares) is shorter than tol: as
+ * dq2 < tol^2 where neither that sum nor tol^2 under- or overflows (the same bits as ever), else
+ * by the norm scaled by the largest |d_k|, so that a tol below 1.5e-154 (tol^2 is 0) or a step
+ * above 1.3e154 (dq2 is inf) is still compared as |d| < tol; any finite step is below +inf. */
+static int step_below(const double *d, double dq2, double tol) {
+    const double t2 = tol * tol;
+    double m = 0.0, s = 0.0;
+    int k;
+    if (dq2 >= DBL_MIN && dq2 <= DBL_MAX && t2 >= DBL_MIN && t2 <= DBL_MAX) return dq2 < t2;
+    if (tol == HUGE_VAL) return 1;
+    for (k = 0; k < 5; ++k) m = fmax(m, fabs(d[k]));
+    if (m == 0.0) return 1; /* tol > 0 */
+    for (k = 0; k < 5; ++k) s += (d[k] / m) * (d[k] / m);
+    return m * sqrt(s) < tol;
+}
+
 int headscan_pointwise_trajectory(int n, const double *X, int i, const double *F, const double *p,
                                   const double *q0, double K, double k0, double tol,
                                   int max_iter, double *Q, int *iterations) {
@@ -165,18 +182,18 @@ int headscan_pointwise_trajectory(int n, const double *X, int i, const double *F
         memcpy(Xd, X + 4 * at, sizeof Xd);
         if (i == 2) Xd[3] = -Xd[3];
         for (it = 1; it <= max_iter; ++it) {
-            double dq2 = 0.0;
+            double dq2 = 0.0, d[5];
             if (step(q, Xd, F + 3 * at, p, K, k0, qn)) {
                 memcpy(Q + 5 * at, q, sizeof q); /* the last finite iterate */
                 iterations[s] = it;
                 return -(s + 1);
             }
             for (k = 0; k < 5; ++k) {
-                double d = qn[k] - q[k];
-                dq2 += d * d;
+                d[k] = qn[k] - q[k];
+                dq2 += d[k] * d[k];
                 q[k] = qn[k];
             }
-            if (dq2 < tol * tol) break;
+            if (step_below(d, dq2, tol)) break;
         }
         if (it > max_iter) ++failed;
         iterations[s] = it;
@@ -470,9 +487,8 @@ int headscan_valid_intervals(int n, const double *X, const double *F, const doub
     for (s = 0; s < n; ++s) {
         const size_t at = (size_t)s;
         if (headscan_repeats(X, F, at) && headscan_repeats_value(d2, at)) {
-            lo[s] = lo[s - 1]; /* a dwell: the same search */
-            hi[s] = hi[s - 1];
-            ok[s] = ok[s - 1];
+            ok[s] = ok[s - 1]; /* a dwell: the same search, whose lo and hi exist if it held */
+            if (ok[s]) lo[s] = lo[s - 1], hi[s] = hi[s - 1];
         } else {
             ok[s] = !interval(X + 4 * at, F + 3 * at, d2[s], si, sj, p, bounds, d2_min, d2_max,
                               step, tol, lo + s, hi + s);

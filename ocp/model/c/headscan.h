@@ -160,8 +160,8 @@ int headscan_pointwise_trajectory(int n, const double *X, int i, const double *F
  * narrower than the step can be missed. X, F, d2 may hold any doubles (non-finite: not valid).
  * Returns 0 (lo, hi finite, d2_min <= lo <= d2 <= hi <= d2_max, valid at both), 1 if d2 itself
  * is not valid (or not in the stroke), HEADSCAN_BAD_ARGUMENT for an argument outside its range
- * (a branch not in {1, 2}, a NULL pointer, b, stroke, step or tol as above); lo and hi are left
- * untouched unless it returns 0. */
+ * (a branch not in {1, 2}, a NULL pointer, p not all finite, b, stroke, step or tol as above);
+ * lo and hi are left untouched unless it returns 0. */
 int headscan_valid_interval(const double *X, const double *F, double d2, int i, int j,
                             const double *p, const double *b, double d2_min, double d2_max,
                             double step, double tol, double *lo, double *hi);
