@@ -109,7 +109,7 @@ COMMANDS: dict[str, tuple[str, list, Callable[[argparse.Namespace], int]]] = {
         ENV, _out(None, "directory to write the library into"),
     ], _delegate("ocp.outputs.export")),
     "view": ("3D pictures (and an animation) of the inspection", [
-        ENV, _out("results", "output directory"),
+        ENV, _out("view", "output directory"),
         ("--times", {"help": "comma-separated instants [s] to draw (default: a few)"}),
         ("--animate", {"action": "store_true", "help": "also write an animation"}), QUIET,
     ], _delegate("ocp.outputs.view")),
