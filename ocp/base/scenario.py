@@ -61,7 +61,9 @@ class _Required:
 
 #: Default of a key that the file must give.
 REQUIRED: Any = _Required()
-TWO_TURNS = 4 * math.pi
+#: [rad] a joint range's bound: two turns each way, 4 pi, as printed (12.5664, just above 4 pi),
+#: so that the bound the key table shows is accepted.
+TWO_TURNS = 12.5664
 
 
 @dataclass(frozen=True)
@@ -634,7 +636,7 @@ def from_dict(raw: dict[str, Any], where: str = "environment.toml",
 
     t = top.table("limits")
     limits = Limits(**t.values())
-    if limits.d2[1] - limits.d2[0] < MIN_STROKE:
+    if limits.d2[1] - limits.d2[0] < MIN_STROKE * (1 - 1e-12):  # [0.4, 0.41] is 0.01 m long
         raise t.fail("d2", f"stroke {list(limits.d2)} is shorter than {MIN_STROKE} m")
     t.done()
 

@@ -90,15 +90,19 @@ class Trajectory:
         return f"t = {self.t[k]:.3f} s, penetration {int(self.penetration[k])} ({state})"
 
 
-def _check_line(a: np.ndarray, b: np.ndarray, k: int) -> None:
+def _check_line(a: np.ndarray, b: np.ndarray, k: int, scenario: Scenario) -> None:
     d = b[:2] - a[:2]
     n2 = float(d @ d)
     s = 0.0 if n2 == 0 else float(np.clip(-(a[:2] @ d) / n2, 0.0, 1.0))
     closest = np.linalg.norm(a[:2] + s * d)
     if closest < AXIS_CLEARANCE:
+        keys = ("penetrations.cx", "penetrations.cy", "penetrations.full_head",
+                "penetrations.sectors")
         raise PlanningError(
-            f"the move from penetration {k} to {k + 1} passes {closest:.3g} m from the head's "
-            f"axis, where alpha is undefined")
+            f"{scenario.source}: [penetrations] cx, cy: the move from penetration {k} to "
+            f"{k + 1} passes {closest:.3g} m from the head's axis (closer than "
+            f"{AXIS_CLEARANCE} m), where alpha is undefined; move a penetration off that line"
+            f"{scenario.origin(*keys)}")
 
 
 Phase = tuple[float, str, int, Profile | None]  # (start time, "dwell" or "move", index, profile)
@@ -116,7 +120,7 @@ def schedule(scenario: Scenario, pens: list[Penetration] | None = None
         phases.append((t, "dwell", k, None))
         t += task.dwell
         if k + 1 < len(pens):
-            _check_line(pen.C, pens[k + 1].C, k)
+            _check_line(pen.C, pens[k + 1].C, k, scenario)
             prof = trapezoid(float(np.linalg.norm(pens[k + 1].C - pen.C)), task.v_max, task.a_max)
             phases.append((t, "move", k, prof))
             t += prof.duration

@@ -21,6 +21,7 @@ from ocp.base.scenario import (
     REQUIRED,
     SCHEMA,
     ScenarioError,
+    _fmt,
     from_dict,
     key_table,
     load,
@@ -345,3 +346,19 @@ def test_with_changes_takes_numpy_values(scenario):
     assert arrays == plain
     with pytest.raises(ScenarioError, match="payload_mass"):
         scenario.with_changes(robot=replace(scenario.robot, payload_mass=np.float64(-1.0)))
+
+
+@pytest.mark.parametrize("key", ["theta1", "theta3", "theta4", "theta5"])
+def test_a_joint_range_at_its_printed_bounds_is_accepted(root, key):
+    """The key table's bounds, as printed, are valid values: a user copies them."""
+    k = KEYS[f"limits.{key}"]
+    lo, hi = float(_fmt(k.lo)), float(_fmt(k.hi))
+    sc = load(root / "environment.toml", [f"limits.{key}=[{lo!r}, {hi!r}]"])
+    assert getattr(sc.limits, key) == (lo, hi)
+
+
+def test_the_shortest_stroke_is_accepted_as_written(root):
+    """[0.4, 0.41] is 0.01 m long, though 0.41 - 0.4 is just below 0.01 in doubles."""
+    assert load(root / "environment.toml", ["limits.d2=[0.4, 0.41]"]).limits.d2 == (0.4, 0.41)
+    with pytest.raises(ScenarioError, match=r"shorter than 0\.01 m"):
+        load(root / "environment.toml", ["limits.d2=[0.4, 0.4099]"])

@@ -18,7 +18,7 @@ from ocp.methods.optimal import branches
 from ocp.methods.optimal import solvers as solver
 from ocp.methods.optimal.guess import initial_guess
 from ocp.methods.problem import statement
-from ocp.methods.solution import objective
+from ocp.methods.solution import measures, objective
 from ocp.model.poses import criterion, poses, torques
 from ocp.task.planner import plan
 
@@ -126,6 +126,41 @@ def test_pruning_keeps_the_best_branch(root, overrides):
     for v in full.info["branches"].values():
         if v["ok"]:
             assert v["dp_estimate"] <= (1 + branches.PRUNE_MARGIN / 2) * v["objective"]
+
+
+@pytest.mark.parametrize("failing, margin, answered", [((1, 1), branches.PRUNE_MARGIN, False),
+                                                      ((1, 2), np.inf, True)])
+def test_a_branch_that_fails_below_the_best_objective_leaves_no_answer(
+        root, monkeypatch, failing, margin, answered):
+    """A solver failing on a branch whose DP estimate is below the best objective found means
+    the best solved branch is not shown the optimum over the branches: no answer, the reason
+    named, that branch's trajectory kept as the last iterate. A branch failing above it (here
+    [1, 2], solved because nothing is pruned) changes nothing."""
+    sc = load(root / "environment.toml", SHORT)
+    traj = plan(sc)
+    real = branches.solve_branch
+
+    def solve_branch(traj, scenario, b, *a, **k):
+        if b == failing:
+            return branches._failed(b, traj, "interior line search failed", 0.0)
+        return real(traj, scenario, b, *a, **k)
+
+    monkeypatch.setattr(branches, "solve_branch", solve_branch)
+    sol = branches.solve_branches(traj, sc, True, margin)
+    entries = sol.info["branches"]
+    assert entries[f"{failing[0]}{failing[1]}"]["status"] == "interior line search failed"
+    assert sol.ok is answered
+    if answered:
+        assert sol.branch == (1, 1)
+    else:
+        assert sol.branch == (1, 2) and np.isfinite(sol.Q).all()
+        est = entries["11"]["dp_estimate"]
+        assert est < entries["12"]["objective"]
+        assert sol.status.startswith("no optimum over the branches: branch [1, 1] is not "
+                                     "solved (interior line search failed) and its DP "
+                                     f"estimate {est:.4g} is below the objective")
+        m = measures(sol, traj, sc)
+        assert "objective" not in m and m["last_iterate"]["objective"] > 0
 
 
 @pytest.mark.slow

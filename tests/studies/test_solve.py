@@ -160,6 +160,9 @@ def test_move_through_the_head_axis_is_exit_2(root, tmp_path, capsys):
     assert cli.main(args) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "passes" in err[0] and "axis" in err[0]
+    # the file, the keys and the overrides they came from, as every other refusal names them
+    assert f"{root / 'environment.toml'}: [penetrations] cx, cy: " in err[0]
+    assert "--set penetrations.cx=[0.5, -0.5]" in err[0]
     assert not (tmp_path / "o").exists()
 
 

@@ -3,7 +3,9 @@
 Per branch: the statement (ocp.methods.problem), a dynamic-programming initial guess (guess),
 the transcription and the NLP solver chosen in the scenario (solvers). "auto" ranks the branches
 by their guess and keeps the feasible one with the lowest objective; every branch's outcome is
-reported. The guess is made valid between its stages (Guess.repaired) only on a branch that is
+reported. A branch that is neither solved nor shown worse (not proven infeasible, not pruned,
+and its estimate below the best objective or none) leaves the OCP without an answer: the best
+solved branch is then filed as a last iterate, not as the optimum over the branches. The guess is made valid between its stages (Guess.repaired) only on a branch that is
 solved: where its path cannot be made valid (it crossed a gap between valid intervals between
 two stages), the DP is made again with a stage at every sample, and a branch whose path still
 cannot be, or whose DP could not decide (GuessError), is reported as not solved, never as
@@ -149,6 +151,25 @@ def solve_branches(traj: Trajectory, scenario: Scenario, quiet: bool, prune_marg
         head = "no feasible branch" if proven else "no branch solved"
         return Solution("ocp", branches[0], np.full((5, traj.samples), np.nan),
                         f"{head} ({reasons})", False, wall, {"branches": tried})
-    return Solution("ocp", best.branch, best.Q, best.status, True, wall,
-                    {**best.info, "guess_s": guess_s[best.branch], "branches": tried,
-                     "branch_wall_s": guess_s[best.branch] + best.wall_s})
+    info = {**best.info, "guess_s": guess_s[best.branch], "branches": tried,
+            "branch_wall_s": guess_s[best.branch] + best.wall_s}
+    open_ = unsettled(tried, best_J)
+    if open_:
+        # the best solved branch is not shown best: its trajectory is kept as the last
+        # iterate (measures), never as the OCP's answer
+        k, v = open_[0]
+        why = (f"its DP estimate {v['dp_estimate']:.4g} is below" if "dp_estimate" in v else
+               "it has no estimate to compare with")
+        return Solution("ocp", best.branch, best.Q,
+                        f"no optimum over the branches: branch [{k[0]}, {k[1]}] is not solved "
+                        f"({v['status']}) and {why} the objective {best_J:.4g} of branch "
+                        f"{list(best.branch)}, the best solved", False, wall, info)
+    return Solution("ocp", best.branch, best.Q, best.status, True, wall, info)
+
+
+def unsettled(tried: dict[str, dict[str, Any]], best_J: float) -> list[tuple[str, dict]]:
+    """The branches that neither were solved nor are shown worse than best_J: not proven
+    infeasible, not pruned, and a DP estimate below best_J or none (their guess failed)."""
+    return [(k, v) for k, v in tried.items()
+            if not v["ok"] and not v["status"].startswith(("infeasible", "pruned"))
+            and v.get("dp_estimate", -np.inf) < best_J]

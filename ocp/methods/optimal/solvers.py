@@ -98,8 +98,10 @@ def solve(prob: Problem, d2_guess: np.ndarray, options: dict[str, Any] | None = 
     if not out.success:
         name, row, v = out.worst
         k = tr.sample_of(name, row)
-        status = (f"{out.solver} {out.status}; worst constraint {name} at "
-                  f"{traj.describe(min(k, traj.samples - 1))}, violated by {v:.3g}")
+        where = traj.describe(min(k, traj.samples - 1))
+        status = (f"{out.solver} {out.status}; worst constraint {name} at {where}, violated by "
+                  f"{v:.3g}" if v > 0 else f"{out.solver} {out.status}; no constraint is "
+                  f"violated at its last iterate (the closest: {name} at {where})")
         return Solution("ocp", prob.branch, Q, status, False, wall, info)
     failed = prob.check(d2, (Q, c4))
     if failed:
