@@ -5,11 +5,12 @@ the transcription and the NLP solver chosen in the scenario (solvers). "auto" ra
 by their guess and keeps the feasible one with the lowest objective; every branch's outcome is
 reported. A branch that is neither solved nor shown worse (not proven infeasible, not pruned,
 and its estimate below the best objective or none) leaves the OCP without an answer: the best
-solved branch is then filed as a last iterate, not as the optimum over the branches. The guess is made valid between its stages (Guess.repaired) only on a branch that is
-solved: where its path cannot be made valid (it crossed a gap between valid intervals between
-two stages), the DP is made again with a stage at every sample, and a branch whose path still
-cannot be, or whose DP could not decide (GuessError), is reported as not solved, never as
-infeasible (a claim about the guess, not the problem); a pruned branch's path is not checked.
+solved branch is then filed as a last iterate, not as the optimum over the branches. The
+guess is made valid between its stages (Guess.repaired) only on a branch that is solved: where
+its path cannot be made valid (it crossed a gap between valid intervals between two stages),
+the DP is made again with a stage at every sample, and a branch whose path still cannot be, or
+whose DP could not decide (GuessError), is reported as not solved, never as infeasible (a claim
+about the guess, not the problem); a pruned branch's path is not checked.
 """
 
 from __future__ import annotations
