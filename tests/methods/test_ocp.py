@@ -4,6 +4,7 @@ failures reported as failures."""
 from __future__ import annotations
 
 import json
+import re
 from dataclasses import replace
 
 import numpy as np
@@ -186,7 +187,12 @@ def test_solver_failure_is_not_an_answer(short_scenario, name, options, status):
     prob = statement(traj, short_scenario, (1, 1))
     sol = solver.solve(prob, initial_guess(prob).d2, options, solver=name)
     assert not sol.ok
-    assert status in sol.status and "worst constraint" in sol.status
+    # the worst constraint named with its violation, or, where the last iterate violates none,
+    # said so (as after two steps from a valid guess here) with the closest one
+    assert status in sol.status
+    assert re.search(r"; (worst constraint \w+ at t = [0-9.]+ s, .*, violated by \S+|no "
+                     r"constraint is violated at its last iterate \(the closest: \w+ at t = "
+                     r"[0-9.]+ s, )", sol.status), sol.status
     assert sol.info["solver"] == name
 
 
