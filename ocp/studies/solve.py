@@ -264,7 +264,8 @@ def solution_figures(traj: Trajectory, sols: dict[str, Solution], ons: dict[str,
                 f"{pair[0]} alone{absent(sols, ('pointwise', 'intuitive'))}")
         jobs.append(("fig10_torques_intuitive.png", partial(
             figures.fig_torques, traj, {n: tau[n] for n in pair},
-            f"Fig. 10 — torques and criterion, {what} ({case})")))
+            f"Fig. 10 — torques and criterion, {what}{' d2' if len(pair) == 2 else ''} "
+            f"({case})")))
         jobs.append(("fig11_d2.png", partial(
             figures.fig_d2, traj, {n: ok[n].d2 for n in pair}, scenario,
             f"Fig. 11 — linear-axis position d2, {what} ({case})")))
