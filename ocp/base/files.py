@@ -57,7 +57,7 @@ def atomic_path(path: Path, mode: int = 0o644) -> Iterator[Path]:
     path = Path(path)
     if path.is_symlink():  # written through to the link's target, the link kept
         path = path.resolve()
-    if path.exists() and not path.is_file():  # a rename would replace a device, FIFO, folder
+    if _special(path):  # a rename would replace a device, FIFO, socket or folder
         raise UserError(f"{path}: exists and is not a regular file; not replaced")
     fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}-", suffix=path.suffix, dir=path.parent)
     os.close(fd)
@@ -135,9 +135,10 @@ def check_out_file(path: Path, flag: str = "--out") -> Path:
     path = Path(path)
     if path.is_symlink():
         path = _resolved(path, flag)
-    if path.is_dir():
+    kind = _special(path)
+    if kind == "a directory":
         raise UserError(f"{flag} {path}: is a directory, expected a file name")
-    if path.exists() and not path.is_file():
+    if kind:
         raise UserError(f"{flag} {path}: exists and is not a regular file (a device, FIFO or "
                         f"socket), which a write would replace")
     parent = _nearest_existing(path.parent)
@@ -147,6 +148,14 @@ def check_out_file(path: Path, flag: str = "--out") -> Path:
     return path
 
 
+def _special(path: Path) -> str | None:
+    """What ``path`` (a link followed) is where it exists and is not a regular file: "a
+    directory" or "not a regular file" (a device, FIFO or socket); None otherwise."""
+    if not path.exists() or path.is_file():
+        return None
+    return "a directory" if path.is_dir() else "not a regular file"
+
+
 def check_destinations(folder: Path, names: Iterable[str], flag: str = "--out") -> None:
     """Before any work: every name in ``folder`` is absent or a regular file (or a link to one).
     A folder, device, FIFO or socket there would be replaced, or stop the run midway."""
@@ -154,8 +163,8 @@ def check_destinations(folder: Path, names: Iterable[str], flag: str = "--out") 
         path = folder / name
         if path.is_symlink():
             path = _resolved(path, flag)
-        if path.exists() and not path.is_file():
-            kind = "a directory" if path.is_dir() else "not a regular file"
+        kind = _special(path)
+        if kind:
             raise UserError(f"{flag} {folder}: {path} is {kind}; remove it or choose another "
                             f"folder")
 
@@ -190,10 +199,8 @@ class Staging:
     moves the files in one by one instead, for folders that hold other things too (results/).
     """
 
-    def __init__(self, out: Path, merge: bool = False, names: Iterable[str] = ()):
+    def __init__(self, out: Path, merge: bool = False):
         self.out, self.merge = check_out_dir(Path(out), whole=not merge), merge
-        if merge:
-            check_destinations(self.out, names)
         if not merge and self.out.is_dir() and not is_output_folder(self.out):
             raise UserError(f"--out {self.out}: exists and is not a headscan output folder "
                             f"(no {MARKER} or summary.json); choose a new or empty folder")

@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from ocp.base.errors import UserError
-from ocp.base.files import Staging
+from ocp.base.files import Staging, check_destinations
 from ocp.model.clib import HANDWRITTEN, HEADERS, SOURCES
 from symbolic.generated import PARAM_NAMES
 
@@ -116,8 +116,9 @@ def export(out: Path, scenario: Scenario, overrides: Sequence[str] = ()) -> list
         raise UserError(f"--out {out}: holds {', '.join(foreign)}, not written by headscan "
                         f"codegen (no {MARKER}), which the library's files would replace; "
                         f"choose another folder or remove them")
+    check_destinations(out, [*LIBRARY_NAMES, MARKER])
     header = example_header(scenario, overrides)
-    with Staging(out, merge=True, names=[*LIBRARY_NAMES, MARKER]) as stage:
+    with Staging(out, merge=True) as stage:
         for home, name in LIBRARY_FILES:
             if name == EXAMPLE_DATA:
                 stage.path(name).write_text(header)

@@ -298,9 +298,8 @@ def _bench_section(root: Path) -> list[str]:
                     f"{_f(sc['fitted_exponent'], '.2f')}, between successive sizes {pair}; the "
                     f"last step, {_f(sc.get('largest_step_exponent'), '.2f')}, is judged "
                     f"(issue 4's target, at most 1.2: {sc['target_exponent_at_most_1_2']}; "
-                    f"issue 13's, at "
-                    f"most 1.05, is in the targets table above), since fixed costs dominate the "
-                    f"smallest size."]
+                    f"issue 13's, at most 1.05, is in the targets table above), since fixed "
+                    f"costs dominate the smallest size."]
     bd = b.get("bounds", {})
     if "default" in bd:
         def pair(x: dict) -> str:

@@ -445,7 +445,7 @@ def main(args: argparse.Namespace) -> int:
     sol = optimal.solve(traj, sc, quiet=True)
     if not sol.ok:
         raise UserError(f"ocp failed, nothing drawn: {sol.status}", 1)
-    with Staging(out, merge=True, names=names) as stage:
+    with Staging(out, merge=True) as stage:
         fig, _ = draw_instants(sc, traj, sol.Q, ks, sol.branch)
         write_png(fig, stage.path(names[0]), PNG_DPI)
         plt.close(fig)

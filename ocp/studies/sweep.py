@@ -456,7 +456,6 @@ def run_sweep(env: str, base: tuple[str, ...], params: list[Param], out: Path,
                 prog.update(len(done), f", {failures} failed")
     rows = [done[case_id(c)] for c in grid]
     keys = [p.key for p in params]
-    out.mkdir(parents=True, exist_ok=True)
     # the table and its figure replace the old ones together, or neither does
     with atomic_path(table) as csv_tmp, atomic_path(figure) as png_tmp:
         write_csv(csv_tmp, rows, keys)

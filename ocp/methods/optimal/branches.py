@@ -34,6 +34,8 @@ from ocp.task.planner import Trajectory
 #: measured at most +1.8 % (guess.Guess;
 #: tests/methods/test_ocp.py::test_pruning_keeps_the_best_branch).
 PRUNE_MARGIN = 0.05
+#: How a branch's status begins where it is shown to hold no better answer than those solved.
+SHOWN_WORSE = ("infeasible", "pruned")
 
 
 def _failed(branch: Branch, traj: Trajectory, status: str, start: float) -> Solution:
@@ -148,7 +150,7 @@ def solve_branches(traj: Trajectory, scenario: Scenario, quiet: bool, prune_marg
     if best is None:
         reasons = "; ".join(f"branch {k}: {v['status']}" for k, v in tried.items())
         # Infeasible is a claim about the problem; a solver's failure on a branch is not one.
-        proven = all(v["status"].startswith(("infeasible", "pruned")) for v in tried.values())
+        proven = all(v["status"].startswith(SHOWN_WORSE) for v in tried.values())
         head = "no feasible branch" if proven else "no branch solved"
         return Solution("ocp", branches[0], np.full((5, traj.samples), np.nan),
                         f"{head} ({reasons})", False, wall, {"branches": tried})
@@ -172,5 +174,5 @@ def unsettled(tried: dict[str, dict[str, Any]], best_J: float) -> list[tuple[str
     """The branches that neither were solved nor are shown worse than best_J: not proven
     infeasible, not pruned, and a DP estimate below best_J or none (their guess failed)."""
     return [(k, v) for k, v in tried.items()
-            if not v["ok"] and not v["status"].startswith(("infeasible", "pruned"))
+            if not v["ok"] and not v["status"].startswith(SHOWN_WORSE)
             and v.get("dp_estimate", -np.inf) < best_J]
