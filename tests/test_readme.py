@@ -21,3 +21,20 @@ def test_the_readme_snippet_runs_as_printed():
                          text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == ["converged", "True"]
+
+
+def test_the_readme_points_at_paragraphs_the_speed_log_has():
+    """Every name the README quotes in a sentence that sends the reader to docs/performance.md
+    (not "X" above or below, its own) starts a paragraph (in bold) or a section there."""
+    def flat(path: str) -> str:
+        return " ".join((ROOT / path).read_text().split())
+
+    readme, log = flat("README.md"), flat("docs/performance.md")
+    starts = {m.group(1) for m in re.finditer(r"(?:\*\*|## )([^*.(]+)", log)}
+    sentences = [s for s in re.split(r"(?<=[.;:)])\s+(?=[A-Z(])", readme)
+                 if "docs/performance.md" in s]
+    # "X" above / below: the README's own paragraphs
+    names = {n for s in sentences for n in re.findall(r'"([^"]+)"(?! above| below)', s)}
+    assert len(names) >= 6, names
+    missing = [n for n in names if not any(st.strip().startswith(n) for st in starts)]
+    assert not missing, missing

@@ -3,7 +3,8 @@
 A transcription turns the statement (ocp.methods.problem) into an NLP, maps the NLP's solution
 back to d2 on the samples, maps a violated row back to a sample, and may refine itself (an
 active set) after a solve. The derivatives are assembled by hand from the compiled per-sample
-functions, not by AD of a mapped graph, which measured 10x slower (README, "The OCP").
+functions, not by AD of a mapped graph, which measured 10x slower (README, "The
+optimal-control problem").
 """
 
 from __future__ import annotations
