@@ -30,7 +30,8 @@ def test_the_readme_points_at_paragraphs_the_speed_log_has():
         return " ".join((ROOT / path).read_text().split())
 
     readme, log = flat("README.md"), flat("docs/performance.md")
-    starts = {m.group(1) for m in re.finditer(r"(?:\*\*|## )([^*.(]+)", log)}
+    starts = {m.group(1) for m in re.finditer(r"\*\*([^*]+)\*\*", log)}
+    starts |= set(re.findall(r"^## (.+)$", (ROOT / "docs/performance.md").read_text(), re.M))
     sentences = [s for s in re.split(r"(?<=[.;:)])\s+(?=[A-Z(])", readme)
                  if "docs/performance.md" in s]
     # "X" above / below: the README's own paragraphs
