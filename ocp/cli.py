@@ -6,14 +6,16 @@ import argparse
 import errno
 import gc
 import json
+import os
+import signal
 import sys
 from collections.abc import Callable
 from pathlib import Path
 
 from ocp.base import parallel
 from ocp.base.errors import UserError
-from ocp.base.files import check_out_dir
-from ocp.base.scenario import Scenario, ScenarioError, load
+from ocp.base.files import Staging, check_destinations, check_out_dir, names_not_ours
+from ocp.base.scenario import Scenario, ScenarioError, check_once, load
 from ocp.task.planner import PlanningError
 
 
@@ -30,11 +32,26 @@ def cmd_points(args: argparse.Namespace) -> int:
 
 
 def cmd_derive(args: argparse.Namespace) -> int:
-    from symbolic.codegen import GENERATED, derive
+    from symbolic.codegen import DERIVE_MARKER, GENERATED, GENERATED_NAMES, derive
 
     out = check_out_dir(Path(args.out), whole=False) if args.out else GENERATED
-    for path in derive(out):
-        print(path)
+    ours = out.resolve() == GENERATED.resolve()
+    mine = [] if ours else names_not_ours(out, GENERATED_NAMES, DERIVE_MARKER)
+    if mine:
+        raise UserError(f"--out {out}: holds {', '.join(mine)}, not written by headscan derive "
+                        f"(no {DERIVE_MARKER}), which the generated files would replace; "
+                        f"choose another folder or remove them")
+    check_destinations(out, [*GENERATED_NAMES, DERIVE_MARKER])
+    files = derive()
+    # staged beside out and moved in one by one: a kill never leaves a file half-written
+    with Staging(out, merge=True) as stage:
+        for name, text in files.items():
+            stage.path(name).write_text(text)
+        if not ours:
+            stage.path(DERIVE_MARKER).write_text("written by headscan derive, which replaces "
+                                                 "the generated files here when run again\n")
+        for path in stage.commit():
+            print(path)
     return 0
 
 
@@ -170,6 +187,7 @@ def main(argv: list[str] | None = None) -> int:
     run: Callable[[argparse.Namespace], int] = args.run
     try:
         parallel.threads()  # a bad $HEADSCAN_THREADS is refused before any work
+        check_once(getattr(args, "set", None) or ())
         if getattr(args, "out", None) == "":
             raise UserError("--out is empty: name the folder or file to write")
         return run(args)
@@ -197,9 +215,16 @@ def entry() -> None:
     the collector's work (gc.freeze: `headscan solve` collected for 82 ms, 60 ms so), and an
     exit without a last collection of the process's objects, which took 0.13-0.16 s of each
     run. Not in main, which a long-lived process (tests, a notebook) may call: there the
-    frozen garbage would stay."""
+    frozen garbage would stay. A reader of the output that went away (`| head`) ends the
+    command as SIGPIPE ends a shell tool, status 141, without a traceback: what it wrote to
+    files is whole (atomic), only the printed rest is lost."""
     gc.freeze()
-    code = main()
+    try:
+        code = main()
+    except BrokenPipeError:
+        # stdout to /dev/null, so that the interpreter's last flush does not fail again
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        code = 128 + signal.SIGPIPE
     gc.freeze()
     sys.exit(code)
 

@@ -809,9 +809,16 @@ def package_source() -> str:
         f"OCP_STAGE = {OCP_STAGE!r}", ""])
 
 
-def derive(out: Path = GENERATED) -> list[Path]:
-    """Derive the model and write every generated file into out; returns the paths written."""
-    out.mkdir(parents=True, exist_ok=True)
+#: Marks a folder other than symbolic/generated that `headscan derive` wrote, where it may
+#: replace its files again.
+DERIVE_MARKER = ".headscan-derive"
+#: The files `headscan derive` writes into symbolic/generated (or its --out).
+GENERATED_NAMES = ("model.py", f"{OCP_STAGE}.c", "headscan_model.c", "headscan_model.h",
+                   "__init__.py")
+
+
+def derive() -> dict[str, str]:
+    """Derive the model: every generated file's text, by name (GENERATED_NAMES)."""
     functions = model_functions()
     reduced = [eliminate(g) for g in functions]
     c_body, c_protos = c_source(functions, reduced)
@@ -823,9 +830,5 @@ def derive(out: Path = GENERATED) -> list[Path]:
         "headscan_model.h": c_protos,
         "__init__.py": package_source(),
     }
-    written = []
-    for name, text in files.items():
-        path = out / name
-        path.write_text(text)
-        written.append(path)
-    return written
+    assert tuple(files) == GENERATED_NAMES
+    return files

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import fnmatch
 import json
 import math
 import os
@@ -23,8 +24,13 @@ import numpy as np
 
 from ocp.base.errors import UserError
 
-#: Marks a folder as a headscan output folder, so a swap never replaces anything else.
+#: Marks a folder as a headscan output folder, so a swap never replaces anything else; it lists
+#: the names the run wrote, so that a file put there since is never swapped away with the run.
 MARKER = ".headscan-output"
+MARKER_TEXT = "written by headscan; the folder is replaced whole\n"
+#: What a folder written before the marker listed its names may hold (a summary.json, the
+#: trajectories and figures of `headscan solve`): anything else there is the user's.
+UNLISTED_OUTPUTS = (MARKER, "summary.json", "trajectory_*.csv", "*.png")
 
 
 def jsonable(obj: Any) -> Any:
@@ -169,6 +175,15 @@ def check_destinations(folder: Path, names: Iterable[str], flag: str = "--out") 
                             f"folder")
 
 
+def names_not_ours(out: Path, names: Iterable[str], marker: str) -> list[str]:
+    """The names of ``names`` that the folder ``out`` holds although the command that writes
+    them never wrote there (no ``marker`` file): a user's own files, which a copy would
+    replace."""
+    if not out.is_dir() or (out / marker).exists():
+        return []
+    return [n for n in names if (out / n).exists() or (out / n).is_symlink()]
+
+
 def _alive(pid: int) -> bool:
     try:
         os.kill(pid, 0)
@@ -201,9 +216,8 @@ class Staging:
 
     def __init__(self, out: Path, merge: bool = False):
         self.out, self.merge = check_out_dir(Path(out), whole=not merge), merge
-        if not merge and self.out.is_dir() and not is_output_folder(self.out):
-            raise UserError(f"--out {self.out}: exists and is not a headscan output folder "
-                            f"(no {MARKER} or summary.json); choose a new or empty folder")
+        if not merge and self.out.is_dir():
+            check_replaceable(self.out)
         try:
             self.out.parent.mkdir(parents=True, exist_ok=True)
             clean_stale(self.out)
@@ -233,7 +247,7 @@ class Staging:
                 os.replace(self.dir / name, self.out / name)
             self.discard()
             return [self.out / n for n in self.names]
-        (self.dir / MARKER).write_text("written by headscan; the folder is replaced whole\n")
+        (self.dir / MARKER).write_text(MARKER_TEXT + "".join(f"{n}\n" for n in self.names))
         os.chmod(self.dir, 0o777 & ~_umask())
         if not self.out.exists():
             os.rename(self.dir, self.out)
@@ -257,9 +271,37 @@ class Staging:
             self.discard()
 
 
-def is_output_folder(path: Path) -> bool:
-    """An empty folder, or one a headscan run wrote (the marker, or a summary.json of old)."""
-    return not any(path.iterdir()) or (path / MARKER).exists() or (path / "summary.json").exists()
+def foreign_entries(path: Path) -> list[str] | None:
+    """The entries of the folder ``path`` that no headscan run wrote there ([] for an empty
+    folder or one holding a run alone), or None where no run wrote it (no MARKER, nor a
+    summary.json of a run from before the marker): what a swap of the folder would destroy."""
+    names = sorted(p.name for p in path.iterdir())
+    marker = path / MARKER
+    if marker.is_file():
+        text = marker.read_text(errors="replace")
+        listed = text[len(MARKER_TEXT):].splitlines() if text.startswith(MARKER_TEXT) else []
+        if listed:
+            return [n for n in names if n != MARKER and n not in listed]
+    elif names and "summary.json" not in names:
+        return None
+    return [n for n in names if not any(fnmatch.fnmatchcase(n, g) for g in UNLISTED_OUTPUTS)
+            or not (path / n).is_file()]
+
+
+def check_replaceable(out: Path) -> None:
+    """UserError unless the existing folder ``out`` may be replaced whole: empty or a headscan
+    run's alone (foreign_entries), and writable (a folder made read-only is not replaced)."""
+    foreign = foreign_entries(out)
+    if foreign is None:
+        raise UserError(f"--out {out}: exists and is not a headscan output folder (no "
+                        f"{MARKER} or summary.json); choose a new or empty folder")
+    if foreign:
+        shown = ", ".join(foreign[:3]) + (f" and {len(foreign) - 3} more" if len(foreign) > 3
+                                          else "")
+        raise UserError(f"--out {out}: holds {shown}, which no headscan run wrote there and a "
+                        f"run would replace with the folder; move them or choose another folder")
+    if not os.access(out, os.W_OK | os.X_OK):
+        raise UserError(f"--out {out}: cannot write in {out}: Permission denied")
 
 
 def clean_stale(out: Path) -> None:

@@ -529,7 +529,7 @@ class _Table:
         if key.kind == "branch_or_auto" and v == "auto":
             return None
         if not isinstance(v, list) or len(v) != 2 or any(
-                isinstance(x, bool) or x not in (1, 2) for x in v):
+                isinstance(x, bool) or not isinstance(x, int) or x not in (1, 2) for x in v):
             raise self.fail(key.name, f"expected {key.allowed()}, got {_show(v)}")
         return (int(v[0]), int(v[1]))
 
@@ -694,6 +694,17 @@ def parse_value(text: str) -> Any:
         return tomllib.loads(f"v = {text}")["v"]
     except (tomllib.TOMLDecodeError, RecursionError):
         return text
+
+
+def check_once(assignments: Sequence[str], flag: str = "--set") -> None:
+    """ScenarioError where the user sets a key twice: the last would win without a word (the
+    toolkit's own cases, such as the bench's, set a key over the user's on purpose)."""
+    seen: dict[str, str] = {}
+    for a in assignments:
+        key = a.split("=", 1)[0].strip()
+        if key in seen:
+            raise ScenarioError(f"{flag} {key}: given twice ({seen[key]}, {a}); give it once")
+        seen[key] = a
 
 
 def apply_override(raw: dict[str, Any], assignment: str, flag: str = "--set") -> str:

@@ -22,7 +22,7 @@ from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
-from ocp.base.scenario import Branch, Limits, Range, Scenario
+from ocp.base.scenario import BRANCHES, Branch, Limits, Range, Scenario
 from ocp.model import cgrid, clib
 from ocp.model.functions import evaluate
 from ocp.model.poses import branch_signs, poses, torques
@@ -112,6 +112,11 @@ class SampleConstraints:
     stroke: Range
     bounds: np.ndarray          # b of path_residuals (symbolic.generated.BOUND_NAMES)
     groups: tuple[SampleGroup, ...]
+
+    def __post_init__(self) -> None:
+        # a branch the C searches would refuse much later, with its arguments in a row
+        if tuple(self.branch) not in BRANCHES or any(isinstance(x, bool) for x in self.branch):
+            raise ValueError(f"branch {self.branch!r}: expected one of {list(BRANCHES)}")
 
     def row_flags(self) -> np.ndarray:
         """True at the residual rows of the groups (the rows that decide validity)."""

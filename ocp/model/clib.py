@@ -21,6 +21,7 @@ import numpy as np
 
 import symbolic.generated
 from ocp.base import parallel
+from ocp.base.errors import UserError
 from symbolic.generated import BOUND_NAMES, OCP_STAGE, PARAM_NAMES
 
 GENERATED = Path(symbolic.generated.__file__).parent
@@ -51,9 +52,12 @@ def compiler() -> str:
     raise CompilerError("no C compiler found (set CC or install gcc)")
 
 
+CACHE_ENV = "HEADSCAN_CACHE"
+
+
 def cache_root() -> Path:
     """Where compiled libraries are kept: $HEADSCAN_CACHE or ~/.cache/headscan."""
-    return Path(os.environ.get("HEADSCAN_CACHE", Path.home() / ".cache" / "headscan"))
+    return Path(os.environ.get(CACHE_ENV, Path.home() / ".cache" / "headscan"))
 
 
 Files = tuple[tuple[Path, str], ...]
@@ -71,7 +75,11 @@ def compile_cached(sources: Files, headers: Files, flags: tuple[str, ...], name:
     target = cache_root() / h.hexdigest()[:16] / name
     if target.exists():
         return target
-    target.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+    except (FileExistsError, NotADirectoryError):  # a file where a folder of the cache goes
+        raise UserError(f"${CACHE_ENV} {cache_root()}: cannot hold the compiled libraries "
+                        f"({target.parent} cannot be a folder); set it to a folder") from None
     fd, tmp = tempfile.mkstemp(prefix=f".{name}.", dir=target.parent)
     os.close(fd)
     cmd = [compiler(), *flags, *INCLUDES, *map(str, paths), "-lm", "-o", tmp]

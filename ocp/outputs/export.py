@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from ocp.base.errors import UserError
-from ocp.base.files import Staging, check_destinations
+from ocp.base.files import Staging, check_destinations, names_not_ours
 from ocp.model.clib import HANDWRITTEN, HEADERS, SOURCES
 from symbolic.generated import PARAM_NAMES
 
@@ -96,14 +96,6 @@ def example_header(scenario: Scenario, overrides: Sequence[str] = ()) -> str:
     return "\n".join(out)
 
 
-def foreign_files(out: Path) -> list[str]:
-    """The library's names that out holds although no codegen wrote there (no MARKER): a
-    user's own Makefile or README.md, which a copy would replace."""
-    if not out.is_dir() or (out / MARKER).exists():
-        return []
-    return [n for n in LIBRARY_NAMES if (out / n).exists() or (out / n).is_symlink()]
-
-
 def export(out: Path, scenario: Scenario, overrides: Sequence[str] = ()) -> list[Path]:
     """Copy the library into out and write example_data.h there; returns the paths written.
 
@@ -111,7 +103,7 @@ def export(out: Path, scenario: Scenario, overrides: Sequence[str] = ()) -> list
     it was; files of out that are not the library's are kept, and the library's are replaced
     only in a folder that codegen wrote before (MARKER).
     """
-    foreign = foreign_files(out)
+    foreign = names_not_ours(out, LIBRARY_NAMES, MARKER)  # a project's own Makefile
     if foreign:
         raise UserError(f"--out {out}: holds {', '.join(foreign)}, not written by headscan "
                         f"codegen (no {MARKER}), which the library's files would replace; "

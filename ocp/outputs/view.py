@@ -444,7 +444,12 @@ def main(args: argparse.Namespace) -> int:
         print(f"view: solving the OCP ({traj.samples} samples)", file=sys.stderr, flush=True)
     sol = optimal.solve(traj, sc, quiet=True)
     if not sol.ok:
-        raise UserError(f"ocp failed, nothing drawn: {sol.status}", 1)
+        # what this run would have drawn, of an earlier run, is no picture of this scenario
+        stale = [out / n for n in names if (out / n).is_file()]
+        for path in stale:
+            path.unlink()
+        removed = f" (removed the earlier {', '.join(p.name for p in stale)})" if stale else ""
+        raise UserError(f"ocp failed, nothing drawn{removed}: {sol.status}", 1)
     with Staging(out, merge=True) as stage:
         fig, _ = draw_instants(sc, traj, sol.Q, ks, sol.branch)
         write_png(fig, stage.path(names[0]), PNG_DPI)

@@ -105,10 +105,36 @@ def parse_param(text: str) -> Param:
             # 10:20:3 of an integer key: 10, 15, 20 (10:20:4 gives 13.333, which it refuses)
             values = tuple(int(v) if v == int(v) else v for v in values)
     else:
-        values = tuple(parse_value(v.strip()) for v in spec.split(",") if v.strip())
-        if not values:
+        items = [v.strip() for v in list_items(spec)]
+        if not any(items):
             raise UserError(f"--param {text}: empty list")
+        if not all(items):
+            raise UserError(f"--param {text}: an empty value in the list (a comma too many?)")
+        values = tuple(parse_value(v) for v in items)
+    twice = next((v for i, v in enumerate(values) if v in values[:i]), None)
+    if twice is not None:
+        # the same case twice (1.0 and 1 too): its rows could not be told apart
+        raise UserError(f"--param {text}: the value {_toml(twice)} twice; give each value once")
     return Param(key, values)
+
+
+def list_items(spec: str) -> list[str]:
+    """'v1,v2,...' split at the commas outside brackets and quotes, so that a list-valued key
+    sweeps whole lists ('[0, 1.2],[0, 1.5]') and a quoted string may hold a comma."""
+    items, depth, quote, start = [], 0, "", 0
+    for i, ch in enumerate(spec):
+        if quote:
+            quote = "" if ch == quote else quote
+        elif ch in "\"'":
+            quote = ch
+        elif ch == "[":
+            depth += 1
+        elif ch == "]":
+            depth -= 1
+        elif ch == "," and depth == 0:
+            items.append(spec[start:i])
+            start = i + 1
+    return [*items, spec[start:]]
 
 
 def _integer(text: str) -> bool:
@@ -300,18 +326,27 @@ def plot(path: Path, rows: list[dict[str, Any]], params: list[Param]) -> None:
     plt = pyplot()
     first, rest = params[0], params[1:]
     fig, (ax, ax2) = plt.subplots(1, 2, figsize=(12, 4.8))
-    groups: dict[tuple, list[dict[str, Any]]] = {}
-    for r in rows:
-        groups.setdefault(tuple(r.get(p.key) for p in rest), []).append(r)
-    for n, (key, grp) in enumerate(sorted(groups.items(), key=lambda kv: str(kv[0]))):
-        grp = sorted(grp, key=lambda r: r[first.key])
+    # a number on its axis; any other value (a list, a string, a boolean) at its place in the
+    # --param list, named by its tick
+    numeric = all(isinstance(v, int | float) and not isinstance(v, bool) for v in first.values)
+    place = {_toml(v): i for i, v in enumerate(first.values)}
+
+    def at(r: dict[str, Any]) -> Any:
+        return r[first.key] if numeric else place[_toml(r[first.key])]
+
+    groups: dict[str, tuple[tuple, list[dict[str, Any]]]] = {}
+    for r in rows:  # by the values' TOML: a list value is no dict key
+        values = tuple(r.get(p.key) for p in rest)
+        groups.setdefault(" ".join(map(_toml, values)), (values, []))[1].append(r)
+    for n, (_, (key, grp)) in enumerate(sorted(groups.items())):
+        grp = sorted(grp, key=at)
         ok = [r for r in grp if r["ok"]]
         name = ", ".join(label(p.key, v) for p, v in zip(rest, key, strict=True)) or "OCP"
-        x = [r[first.key] for r in ok]
+        x = [at(r) for r in ok]
         ax.plot(x, [r["objective"] for r in ok], "o-", color=f"C{n}", label=name)
         ax2.plot(x, [max(r[f"peak_tau{i}"] for i in (3, 4, 5)) for r in ok], "o-",
                  color=f"C{n}", label=name)
-        bad = [r[first.key] for r in grp if not r["ok"]]
+        bad = [at(r) for r in grp if not r["ok"]]
         for a in (ax, ax2):
             a.plot(bad, [0.03 + 0.04 * n] * len(bad), "x", color=f"C{n}", ms=8,
                    transform=a.get_xaxis_transform(), clip_on=False,
@@ -325,13 +360,32 @@ def plot(path: Path, rows: list[dict[str, Any]], params: list[Param]) -> None:
     ax2.set_title("Peak IGUS joint torque (OCP)", y=1.0)
     for a in (ax, ax2):
         a.set_xlabel(label(first.key))
+        if not numeric:
+            a.set_xticks(range(len(first.values)), [_toml(v) for v in first.values])
         a.ticklabel_format(axis="y", useOffset=False)
+        _at_least_a_percent(a)
         a.grid(alpha=0.3)
     ax.legend(fontsize=8)
     ax2.legend(fontsize=8)
     fixed_layout(fig, columns=2)
     write_png(fig, path, DPI)
     plt.close(fig)
+
+
+def _at_least_a_percent(ax: Any) -> None:
+    """The y axis at least 2 % of its values wide: values equal but for rounding (a key the
+    objective does not depend on) drawn flat, not over twelve-digit ticks wider than the
+    margin for them; [0, 1] where no case solved (the marks of those are not data)."""
+    ys = [float(y) for line in ax.get_lines() if line.get_transform() == ax.transData
+          for y in line.get_ydata() if math.isfinite(float(y))]
+    if not ys:
+        ax.set_ylim(0.0, 1.0)
+        return
+    lo, hi = min(ys), max(ys)
+    mid = 0.5 * (lo + hi)
+    half = 0.01 * abs(mid) or 1.0
+    if hi - lo < 2 * half:
+        ax.set_ylim(mid - half, mid + half)
 
 
 def max_workers() -> int:
@@ -445,6 +499,10 @@ def run_sweep(env: str, base: tuple[str, ...], params: list[Param], out: Path,
         with _solved(env_abs, base, todo, with_pointwise, scheduler, workers, serial,
                      dask_defaults) as rows:
             out.mkdir(parents=True, exist_ok=True)
+            # The table and figure of the journal as it was: gone until this run writes its
+            # own, so that a run stopped midway leaves none that looks like its answer.
+            for stale in (table, figure):
+                stale.unlink(missing_ok=True)
             drop_torn_line(journal)
             for row in rows:
                 # The digest of the inputs checked here, unless the worker's own reading of the

@@ -101,6 +101,8 @@ BAD = [
      r"\[limits\] tau4_max: -1 is outside the allowed range \[0.001, 10000\] N m"),
     ("ocp.transcription=3", r"\[ocp\] transcription: expected \"spline\" or \"samples\", got 3"),
     ("penetrations.cx=[]", r"\[penetrations\] cx: expected 1 to 500 numbers, got 0"),
+    # a branch is two whole numbers, as an integer key is: 1.0 is refused like max_iter=2000.0
+    ("ocp.branch=[1.0, 1]", r"\[ocp\] branch: expected \"auto\" or \[i, j\].*got \[1.0, 1\]"),
 ]
 
 
@@ -160,6 +162,22 @@ def test_missing_file_and_bad_toml(tmp_path, capsys):
 def test_unknown_override_key(root, capsys):
     assert cli.main(["points", str(root / "environment.toml"), "--set", "robot.L9=1"]) == 2
     assert "unknown key robot.L9" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("command", ["points", "solve", "view", "codegen", "urdf", "bench",
+                                     "sweep"])
+def test_a_key_set_twice_is_one_line_before_any_work(root, tmp_path, capsys, command):
+    """`--set head.a=1.69 --set head.a=1.7`: one of the two would be dropped without a word."""
+    out = tmp_path / {"urdf": "o.urdf", "bench": "o.json"}.get(command, "o")
+    args = [command, str(root / "environment.toml"),
+            *([] if command == "points" else ["--out", str(out)]),
+            *(["--param", "robot.L1=1.2,1.3"] if command == "sweep" else []),
+            "--set", "head.a=1.69", "--set", " head.a = 1.7"]
+    assert cli.main(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["headscan: error: --set head.a: given twice (head.a=1.69,  head.a = 1.7); "
+                   "give it once"], err
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_copy_of_default_loads(root, tmp_path):

@@ -371,3 +371,14 @@ def test_narrow_intervals_at_many_stages_are_passed(root):
     sol, ref = optimal.solve(traj, tight), optimal.solve(traj, loose)
     assert sol.ok and ref.ok, (sol.status, ref.status)
     assert _J(traj, tight, sol) >= _J(traj, loose, ref) * (1 - 1e-9)
+
+
+@pytest.mark.parametrize("branch", [(3, 3), (1, 3), (1, 0), (1, -1), (True, 1), (1,)])
+def test_a_branch_that_is_none_of_the_four_is_refused_by_the_statement(short_scenario,
+                                                                         branch):
+    """At once, naming the four: the C searches would refuse it much later, with their
+    arguments in a row."""
+    traj = plan(short_scenario)
+    with pytest.raises(ValueError, match=r"expected one of \[\(1, 1\), \(1, 2\), \(2, 1\)"):
+        statement(traj, short_scenario, branch)
+    assert statement(traj, short_scenario, (2, 1)).per_sample.branch == (2, 1)

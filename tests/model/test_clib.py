@@ -13,12 +13,14 @@ import re
 import shutil
 import subprocess
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
 from reference import valid_pose
 
 from ocp import cli
+from ocp.base.errors import UserError
 from ocp.base.scenario import load
 from ocp.methods.pointwise import casadi_step, start_pose
 from ocp.methods.problem import bound_vector
@@ -632,3 +634,17 @@ def test_benchmark_driver_builds_and_reports_every_function(scenario):
     for v in out.values():
         assert v["ns_per_call"] > 0 and len(v["ns_per_call_runs"]) == 3
         assert v["ns_per_call"] == sorted(v["ns_per_call_runs"])[1]
+
+
+@pytest.mark.parametrize("where", ["a file", "under a file", "/dev/null"])
+def test_a_cache_that_cannot_be_a_folder_is_one_line(tmp_path, monkeypatch, where):
+    """$HEADSCAN_CACHE naming a file (or a path under one): one line, exit 2, nothing made."""
+    afile = tmp_path / "afile"
+    afile.write_text("mine")
+    root = {"a file": afile, "under a file": afile / "sub", "/dev/null": Path("/dev/null")}[where]
+    monkeypatch.setenv(clib.CACHE_ENV, str(root))
+    with pytest.raises(UserError) as err:
+        clib.compile_cached(clib.SOURCES, clib.HEADERS, ("-O0", "-shared"), "libprobe.so")
+    assert err.value.code == 2 and "\n" not in str(err.value)
+    assert f"${clib.CACHE_ENV} {root}: cannot hold the compiled libraries" in str(err.value)
+    assert afile.read_text() == "mine" and sorted(p.name for p in tmp_path.iterdir()) == ["afile"]

@@ -161,6 +161,15 @@ def test_failed_solution_is_not_drawn(tmp_path, root, capsys, monkeypatch):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "Infeasible_Problem_Detected" in err
     assert not out.exists()
+    # An earlier run's picture in the folder is not left to pass for this run's; the folder's
+    # other files are kept.
+    out.mkdir()
+    for name in ("view.png", "inspection.gif", "notes.txt"):
+        (out / name).write_text("earlier")
+    assert cli.main(short_args(root, out, "--quiet")) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "(removed the earlier view.png)" in err, err
+    assert sorted(p.name for p in out.iterdir()) == ["inspection.gif", "notes.txt"]
 
 
 def test_out_that_is_a_file_is_one_line_exit_2(tmp_path, root, capsys):

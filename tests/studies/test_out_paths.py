@@ -138,25 +138,54 @@ def test_a_special_file_as_out_is_refused_and_kept(root, tmp_path, capsys, kind)
     assert target.exists() and not target.is_file()
 
 
-@pytest.mark.parametrize("name", ["view", "sweep", "codegen"])
+#: A command's marker, where it writes its names only into a folder it wrote before.
+MARKERS = {"codegen": ".headscan-codegen", "derive": ".headscan-derive"}
+
+
+@pytest.mark.parametrize("name", ["view", "sweep", "codegen", "derive"])
+@pytest.mark.parametrize("kind", ["folder", "fifo"])
 def test_an_output_name_taken_by_a_folder_is_refused_before_any_work(root, tmp_path, capsys,
-                                                                     name):
-    """In a folder that a command writes into (view, sweep, codegen), one of its file names
-    being a folder is refused in one line before any work, and the folder is left as it was."""
+                                                                     name, kind):
+    """In a folder that a command writes into (view, sweep, codegen, derive), one of its file
+    names being a folder or a FIFO (which a write would wait on for ever) is refused in one
+    line before any work, and the folder is left as it was."""
     out = tmp_path / "o"
-    taken = {"view": "view.png", "sweep": "sweep.csv", "codegen": "Makefile"}[name]
-    (out / taken).mkdir(parents=True)
-    if name == "codegen":
-        (out / ".headscan-codegen").write_text("")
+    out.mkdir()
+    taken = {"view": "view.png", "sweep": "sweep.csv", "codegen": "Makefile",
+             "derive": "headscan_model.h"}[name]
+    if kind == "folder":
+        (out / taken).mkdir()
+    else:
+        os.mkfifo(out / taken)
+    marker = MARKERS.get(name)
+    if marker:
+        (out / marker).write_text("")
     t = time.perf_counter()
     assert cli.main(command(name, root, str(out))) == 2
     assert time.perf_counter() - t < BEFORE_WORK_S
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith(f"headscan: error: --out {out}: "), err
-    assert str(out / taken) in err[0] and "is a directory" in err[0]
-    assert sorted(p.name for p in out.iterdir()) == sorted([taken, *(
-        [".headscan-codegen"] if name == "codegen" else [])])
+    assert str(out / taken) in err[0]
+    assert ("is a directory" if kind == "folder" else "not a regular file") in err[0]
+    assert sorted(p.name for p in out.iterdir()) == sorted([taken, *([marker] if marker
+                                                                     else [])])
     assert [p.name for p in tmp_path.iterdir()] == ["o"]
+
+
+@pytest.mark.parametrize("name", ["codegen", "derive"])
+def test_a_users_own_file_of_a_generated_name_is_refused_and_kept(root, tmp_path, capsys, name):
+    """A folder codegen (derive) never wrote that holds a file of one of its names (a
+    project's own Makefile, model.py): refused in one line before any work, the file kept."""
+    out = tmp_path / "proj"
+    out.mkdir()
+    own = {"codegen": "Makefile", "derive": "model.py"}[name]
+    (out / own).write_text("mine")
+    t = time.perf_counter()
+    assert cli.main(command(name, root, str(out))) == 2
+    assert time.perf_counter() - t < BEFORE_WORK_S
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"holds {own}, not written by headscan {name}" in err[0], err
+    assert [p.name for p in out.iterdir()] == [own] and (out / own).read_text() == "mine"
 
 
 def test_symlinked_files_and_loops(tmp_path, capsys):
@@ -191,3 +220,35 @@ def test_an_existing_folder_is_not_touched_by_the_probe(root, tmp_path, capsys):
     assert cli.main(command("solve", root, str(mine))) == 2
     assert "not a headscan output folder" in capsys.readouterr().err
     assert mine.stat().st_mtime == 1_000_000_000
+
+
+def test_derive_writes_its_files_and_its_marker_and_may_write_there_again(tmp_path, capsys,
+                                                                          monkeypatch):
+    """The writing of `headscan derive --out` (the derivation itself stubbed by the committed
+    files, which tests/symbolic/test_generated.py holds to a fresh derivation)."""
+    from symbolic import codegen
+
+    committed = {n: (codegen.GENERATED / n).read_text() for n in codegen.GENERATED_NAMES}
+    monkeypatch.setattr(codegen, "derive", lambda: dict(committed))
+    out = tmp_path / "gen"
+    for _ in range(2):
+        assert cli.main(["derive", "--out", str(out)]) == 0
+        printed = capsys.readouterr().out.split()
+        assert sorted(Path(p).name for p in printed) == sorted([*committed, MARKERS["derive"]])
+        assert {n: (out / n).read_text() for n in committed} == committed
+    assert [p.name for p in tmp_path.iterdir()] == ["gen"]  # no staging folder left
+
+
+def test_a_reader_that_went_away_ends_the_command_as_sigpipe_would(root):
+    """`headscan points --json | head -c 10`: the pipe closed before the table is printed
+    ends the command with status 141 (128 + SIGPIPE), as a shell tool, and no traceback."""
+    import signal
+    import subprocess
+    import sys
+
+    proc = subprocess.Popen([sys.executable, "-m", "ocp.cli", "points", "--json"], cwd=root,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc.stdout.close()  # the reader is gone before the first line
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=120) == 128 + signal.SIGPIPE, err
+    assert "Traceback" not in err and "Exception ignored" not in err, err

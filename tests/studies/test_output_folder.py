@@ -125,3 +125,22 @@ def test_a_killed_run_never_mixes_two_runs(root, tmp_path):
     assert solve(root, out, "--no-figures") == 0
     assert consistent(out)
     assert not list(tmp_path.glob(".out.*"))
+
+
+def test_a_run_folder_holding_the_users_files_is_refused_untouched(root, tmp_path, capsys):
+    """The scenario the run reads, put in the folder of an earlier run, is never swapped away
+    with it: one line, exit 2, the folder as it was."""
+    out = tmp_path / "run"
+    assert solve(root, out, "--method", "intuitive", "--no-figures") == 0
+    mine = out / "my.toml"
+    mine.write_text((root / "environment.toml").read_text())
+    before = sorted(p.name for p in out.iterdir())
+    capsys.readouterr()
+    args = ["solve", str(mine), "--out", str(out), "--quiet", "--method", "intuitive",
+            "--no-figures", *[a for s in SHORT for a in ("--set", s)]]
+    assert cli.main(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "holds my.toml" in err[0], err
+    assert sorted(p.name for p in out.iterdir()) == before
+    mine.unlink()
+    assert solve(root, out, "--method", "intuitive", "--no-figures") == 0

@@ -117,3 +117,39 @@ def test_resume_refuses_other_inputs_and_drops_a_torn_line(root, tmp_path, capsy
     lines = journal.read_text().splitlines()
     assert len(lines) == 2 and lines[0] == rows[0]
     assert {json.loads(x)["case"] for x in lines} == {"robot.L1=1.2", "robot.L1=1.3"}
+
+
+def test_a_resume_stopped_midway_leaves_no_table_of_the_earlier_grid(root, tmp_path,
+                                                                     monkeypatch):
+    """A finished sweep resumed on a larger grid and stopped before its end (Ctrl-C): the
+    journal keeps every case solved, and no sweep.csv or sweep.png of the smaller grid is left
+    to pass for this run's; the next resume writes the whole grid's."""
+    import contextlib
+
+    from ocp.studies import sweep
+
+    env, out = str(root / "environment.toml"), tmp_path / "out"
+    small, large = [Param("robot.L1", (1.2, 1.3))], [Param("robot.L1", (1.2, 1.25, 1.3))]
+    run_sweep(env, BASE, small, out, quiet=True, serial=True, with_pointwise=False)
+    assert (out / "sweep.csv").exists() and (out / "sweep.png").exists()
+    solved = sweep._solved
+
+    @contextlib.contextmanager
+    def interrupted(*args, **kw):
+        def rows():
+            raise KeyboardInterrupt
+            yield
+        yield rows()
+
+    monkeypatch.setattr(sweep, "_solved", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(env, BASE, large, out, resume=True, quiet=True, serial=True,
+                  with_pointwise=False)
+    assert sorted(p.name for p in out.iterdir()) == ["sweep.jsonl"]
+    assert len(read_journal(out / "sweep.jsonl")) == 2
+    monkeypatch.setattr(sweep, "_solved", solved)
+    rows = run_sweep(env, BASE, large, out, resume=True, quiet=True, serial=True,
+                     with_pointwise=False)
+    with (out / "sweep.csv").open() as fh:
+        assert [r["robot.L1"] for r in csv.DictReader(fh)] == ["1.2", "1.25", "1.3"]
+    assert len(rows) == 3

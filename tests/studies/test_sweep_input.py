@@ -259,3 +259,71 @@ def test_the_table_and_figure_are_replaced_together(root, tmp_path, capsys, jour
     assert (out / "sweep.csv").read_text() == "the old table"
     assert (out / "sweep.png").read_bytes() == before["sweep.png"]
     assert sorted(p.name for p in out.iterdir()) == ["sweep.csv", "sweep.jsonl", "sweep.png"]
+
+
+@pytest.mark.parametrize("spec, message", [
+    ("robot.L1=1.2,1.2", "the value 1.2 twice"),
+    ("robot.L1=1.0,1", "the value 1 twice"),
+    ("robot.L1=1.2:1.2:3", "the value 1.2 twice"),
+    ("robot.L1=1.2,", "an empty value in the list"),
+    ("robot.L1=1.2,,1.3", "an empty value in the list"),
+])
+def test_a_value_twice_or_an_empty_one_is_one_line(root, tmp_path, capsys, spec, message):
+    """Two cases of one value could not be told apart in the journal or the table; an empty
+    item is a slip of the keyboard, not a value."""
+    code = cli.main(["sweep", str(root / "environment.toml"), "--out", str(tmp_path / "o"),
+                     "--param", spec, "--quiet"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and message in err[0], err
+    assert not (tmp_path / "o").exists()
+
+
+def test_list_and_string_values_are_swept_whole():
+    assert parse_param("limits.d2=[0, 1.2],[0,1.5]").values == ([0, 1.2], [0, 1.5])
+    assert parse_param('ocp.solver="ipopt","auto"').values == ("ipopt", "auto")
+    assert parse_param('ocp.solver="a,b"').values == ("a,b",)
+    assert cases([parse_param("limits.d2=[0, 1.2],[0,1.5]")]) == [("limits.d2=[0, 1.2]",),
+                                                                   ("limits.d2=[0, 1.5]",)]
+
+
+def synthetic_rows(params, ok=True, objective=lambda i: 225.129 + 1e-9 * i):
+    """Rows as the journal holds them (no solve): one per case of the grid."""
+    rows = []
+    for i, case in enumerate(cases(params)):
+        row = {"case": case_id(case), "ok": ok, "objective": objective(i),
+               **{f"peak_tau{k}": 6.18 + 1e-10 * i for k in (3, 4, 5)}}
+        for p, assignment in zip(params, case, strict=True):
+            row[p.key] = json.loads(json.dumps(parse_param(assignment).values[0]))
+        rows.append(row)
+    return rows
+
+
+@pytest.mark.parametrize("ok", [True, False])
+def test_the_figure_takes_any_key_and_values_equal_but_for_rounding(tmp_path, ok):
+    """Lists and strings along the axis or in the legend, at their places in --param with their
+    TOML as ticks; values equal to 1e-9 drawn flat on an axis at least 2 % wide; with no case
+    solved, [0, 1]."""
+    import matplotlib.pyplot as plt
+
+    from ocp.studies import sweep
+
+    params = [parse_param('ocp.solver="ipopt","auto"'), parse_param("limits.d2=[0,1.2],[0,1.5]")]
+    axes = []
+    show = plt.Figure.savefig
+
+    def keep(fig, *args, **kw):
+        axes.extend(fig.axes)
+        return show(fig, *args, **kw)
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(plt.Figure, "savefig", keep)
+        sweep.plot(tmp_path / "s.png", synthetic_rows(params, ok), params)
+    assert (tmp_path / "s.png").read_bytes()[:4] == b"\x89PNG"
+    assert len(axes) == 2
+    for ax, value in zip(axes, (225.129, 6.18), strict=True):  # the criterion, the peak
+        assert [t.get_text() for t in ax.get_xticklabels()] == ['"ipopt"', '"auto"']
+        lo, hi = ax.get_ylim()
+        if ok:
+            assert lo < value < hi and hi - lo >= 0.0199 * value
+        else:
+            assert (lo, hi) == (0.0, 1.0)

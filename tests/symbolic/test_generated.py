@@ -14,20 +14,20 @@ from ocp.base.scenario import BRANCHES
 from ocp.methods.problem import sample_constraints
 from ocp.model import cgrid, clib
 from ocp.model.functions import function
-from symbolic.codegen import GENERATED, SAMPLE_ROWS, derive
+from symbolic.codegen import GENERATED, GENERATED_NAMES, SAMPLE_ROWS, derive
 from symbolic.generated import BOUND_NAMES, PARAM_NAMES
 from symbolic.generated.model import SHAPES
 
 
 @pytest.mark.slow
-def test_regenerating_gives_the_committed_files(tmp_path):
-    written = derive(tmp_path)
-    assert written
-    for path in written:
-        committed = GENERATED / path.name
-        assert committed.exists(), f"{path.name} is generated but not committed"
-        assert path.read_text() == committed.read_text(), (
-            f"symbolic/generated/{path.name} differs from a fresh `headscan derive`")
+def test_regenerating_gives_the_committed_files():
+    files = derive()
+    assert tuple(files) == GENERATED_NAMES
+    for name, text in files.items():
+        committed = GENERATED / name
+        assert committed.exists(), f"{name} is generated but not committed"
+        assert text == committed.read_text(), (
+            f"symbolic/generated/{name} differs from a fresh `headscan derive`")
 
 
 @pytest.fixture(scope="module")
