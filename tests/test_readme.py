@@ -39,3 +39,19 @@ def test_the_readme_points_at_paragraphs_the_speed_log_has():
     assert len(names) >= 6, names
     missing = [n for n in names if not any(st.strip().startswith(n) for st in starts)]
     assert not missing, missing
+
+
+def test_every_column_of_the_committed_sweep_table_is_named_with_its_unit():
+    """The README's row of sweep.csv names each column the committed table has (a swept key
+    takes the scenario's unit); a range like `peak_tau3`-`peak_tau5` names those between."""
+    import csv
+
+    text = " ".join((ROOT / "README.md").read_text().split())
+    row = text[text.index("A row of `sweep.csv` is one case"):].split(". ", 1)[0]
+    named = set(re.findall(r"`([a-z_0-9]+)`", row))
+    for m in re.finditer(r"`([a-z_]+)(\d)`-`\1(\d)`", row):
+        named |= {f"{m.group(1)}{i}" for i in range(int(m.group(2)), int(m.group(3)) + 1)}
+    with (ROOT / "results" / "sweep" / "sweep.csv").open() as fh:
+        columns = next(csv.reader(fh))
+    swept = [c for c in columns if "." in c]
+    assert swept and not [c for c in columns if c not in swept and c not in named]

@@ -104,6 +104,18 @@ UNITS = {
     "peak_over_rating": "1 (max_i |tau_i| / tau_i_max; for a joint without a rating, |tau_i| "
                         "/ (1 N m))",
     "nlp_objective": "the OCP's objective with the smoothness term (N^2 m^2 s)",
+    "dp_estimate": "N^2 m^2 s (the objective of a branch's DP guess, on its grid)",
+    "largest_gain": "N^2 m^2 (the criterion at one sample, eq. 24: how far a draw beat it)",
+    "largest_gap": "N^2 m^2 (the criterion at one sample above its global minimum)",
+    "largest_gap_d2": "m", "objective_global": "N^2 m^2 s",
+    "v_max": "m/s (the end effector's)", "a_max": "m/s^2 (the end effector's)",
+    "contact_fraction": "1 (the share of the samples in contact)",
+    "percent_above": "% (above the lower bound)",
+    "max_abs_c4": "1 (|cos theta4|, 1 where the arm is stretched)",
+    "K": "1 (eq. 26's task-error gain)",
+    "k0": "eq. 26's gradient gain: the joint step per unit of the criterion's gradient",
+    "tolerance": "m and rad (the stopping rule |dQ| < tolerance)",
+    "iterations": "count (per sample)", "iterations_elsewhere_median": "count (per sample)",
 }
 
 

@@ -10,9 +10,12 @@ from __future__ import annotations
 
 import math
 import shutil
+import sys
 from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
+
+import numpy as np
 
 from ocp.base.errors import UserError
 from ocp.base.files import Staging, check_destinations, names_not_ours
@@ -52,16 +55,32 @@ def _array(name: str, size: str, values: Sequence[float], comments: Sequence[str
     return [*lines, "};"]
 
 
-def example_header(scenario: Scenario, overrides: Sequence[str] = ()) -> str:
-    """example_data.h: p, X of penetration 0, the intuitive d2 (eq. 29) and F, for example.c."""
+def example_inputs(scenario: Scenario) -> tuple[np.ndarray, np.ndarray, float, np.ndarray]:
+    """example.c's p, X of penetration 0, its intuitive d2 (eq. 29) and F (eq. 16)."""
     from ocp.methods.intuitive import intuitive_d2
     from ocp.task.head import contact_force, penetrations
 
     pen = penetrations(scenario)[0]
-    p = scenario.robot.params()
-    F = contact_force(scenario.task.force, pen.axis)
-    X = pen.X
-    d2 = float(intuitive_d2(X))
+    return (scenario.robot.params(), pen.X, float(intuitive_d2(pen.X)),
+            contact_force(scenario.task.force, pen.axis))
+
+
+def example_unreachable(scenario: Scenario) -> str | None:
+    """Why example.c would exit 1 with this scenario (its pose unreachable: |c4| > 1 on branch
+    [1, 1]), or None where it prints the torques."""
+    from ocp.model.poses import poses
+
+    p, X, d2, _ = example_inputs(scenario)
+    _, c4 = poses(np.asarray(X, float), np.asarray(d2), (1, 1), p)
+    if abs(float(c4)) <= 1.0:
+        return None
+    return (f"penetration 0 is not reachable at its intuitive d2 = {d2:.4g} m on branch [1, 1] "
+            f"(|c4| = {abs(float(c4)):.3g} > 1)")
+
+
+def example_header(scenario: Scenario, overrides: Sequence[str] = ()) -> str:
+    """example_data.h: p, X of penetration 0, the intuitive d2 (eq. 29) and F, for example.c."""
+    p, X, d2, F = example_inputs(scenario)
     source = Path(scenario.source).name
     if overrides:
         source += " with " + ", ".join(f"--set {o}" for o in overrides)
@@ -138,4 +157,8 @@ def main(args: argparse.Namespace) -> int:
         raise UserError(f"codegen: {exc}") from None
     for path in written:
         print(path)
+    why = example_unreachable(scenario)
+    if why:  # the library is whole; its example program has nothing to show here
+        print(f"headscan: note: example.c will exit 1 with this scenario: {why}",
+              file=sys.stderr)
     return 0

@@ -130,6 +130,21 @@ def test_example_follows_scenario_overrides(tmp_path, root, payload_scenario, ca
     assert abs(got[1] - python_torques(load(root / "environment.toml"))[1]) > 1.0
 
 
+def test_an_example_that_cannot_run_is_noted_and_it_exits_1(tmp_path, root, capsys):
+    """L4 = 5 m: penetration 0 out of reach at its intuitive d2. The library is written (exit
+    0) with one line that says the example will exit 1, and the example built from it does."""
+    out = tmp_path / "far"
+    assert codegen(str(root / "environment.toml"), "--set", "robot.L4=5", "--out",
+                   str(out)) == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "example.c will exit 1" in err[0] and "not reachable" in err[0]
+    make(out, "example")
+    result = run([str(out / "example")])
+    assert result.returncode == 1 and "not reachable" in result.stderr
+    assert codegen(str(root / "environment.toml"), "--out", str(tmp_path / "near")) == 0
+    assert capsys.readouterr().err == ""
+
+
 @pytest.fixture(scope="module")
 def sanitized(tmp_path_factory, root):
     """The library built with ASan and UBSan, and the random driver linked against it."""

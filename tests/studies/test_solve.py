@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -54,6 +55,24 @@ def test_summary_records_its_inputs_and_units(root, solved):
                     "d2_max_accel", "peak_over_rating"):
             assert key in m and key in s["units"], (name, key)
     assert list(s["units"]["trajectory_csv"]) == list(CSV_COLUMNS)
+    assert not unitless(s, set(s["units"])), unitless(s, set(s["units"]))
+
+
+#: A name that carries its unit: wall_s, spread_m, largest_difference_Nm, peak_rss_mb...
+CARRIES_UNIT = re.compile(r"_(s|m|Nm|kg|mb|N|rad)$")
+
+
+def unitless(node, units: set[str], path: tuple[str, ...] = ()) -> list[str]:
+    """The paths of the real numbers in node whose name, and every name above it, carries no
+    unit and has none in "units" (a count is a whole number; a flag a boolean)."""
+    if any(CARRIES_UNIT.search(k) or k in units for k in path):
+        return []
+    if isinstance(node, dict):
+        return [q for k, v in node.items() if k not in ("units", "inputs")
+                for q in unitless(v, units, (*path, k))]
+    if isinstance(node, list):
+        return [q for v in node for q in unitless(v, units, path)]
+    return [".".join(path)] if isinstance(node, float) else []
 
 
 def test_figure_titles_name_only_the_methods_drawn():
