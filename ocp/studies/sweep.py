@@ -21,7 +21,9 @@ import itertools
 import json
 import math
 import os
+import signal
 import sys
+import threading
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -459,11 +461,28 @@ def client_for(scheduler: str | None, workers: int | None, dask_defaults: bool =
     # Linux only: fork is unsafe on macOS, where Python's default is spawn for that reason.
     method = "fork" if sys.platform.startswith("linux") else "spawn"
     settings = {} if dask_defaults else QUIET
-    with dask.config.set({"distributed.worker.multiprocessing-method": method, **settings}):
+    with dask.config.set({"distributed.worker.multiprocessing-method": method, **settings}), \
+            _workers_ignore_ctrl_c():
         # One thread per worker, and one per case (parallel.ENV): the workers take the cores.
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                dashboard_address=None, env={parallel.ENV: "1"})
     return Client(cluster), cluster
+
+
+@contextlib.contextmanager
+def _workers_ignore_ctrl_c() -> Iterator[None]:
+    """SIGINT ignored while the workers start, which they keep: Ctrl-C reaches the whole
+    process group, and each worker printed the tracebacks of its interrupted event loop; the
+    sweep's own process stops them as it closes the cluster. Only where Python takes signals
+    (the main thread)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    before = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, before)
 
 
 def run_sweep(env: str, base: tuple[str, ...], params: list[Param], out: Path,

@@ -153,3 +153,23 @@ def test_a_resume_stopped_midway_leaves_no_table_of_the_earlier_grid(root, tmp_p
     with (out / "sweep.csv").open() as fh:
         assert [r["robot.L1"] for r in csv.DictReader(fh)] == ["1.2", "1.25", "1.3"]
     assert len(rows) == 3
+
+
+def test_ctrl_c_stops_a_sweep_without_its_workers_tracebacks(root, tmp_path):
+    """Ctrl-C reaches the whole process group: the sweep says it was interrupted (exit 130)
+    and its workers, which ignore SIGINT, print no traceback; the journal keeps its cases."""
+    out = tmp_path / "out"
+    args = [sys.executable, "-m", "ocp.cli", "sweep", str(root / "environment.toml"),
+            "--out", str(out), "--workers", "2", "--quiet", "--no-pointwise",
+            "--param", "robot.L1=1.15:1.35:40", *[a for s in SHORT for a in ("--set", s)]]
+    proc = subprocess.Popen(args, cwd=root, start_new_session=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    journal = out / "sweep.jsonl"
+    deadline = time.time() + 120
+    while time.time() < deadline and len(read_journal(journal)) < 2:
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGINT)
+    err = proc.communicate(timeout=60)[1]
+    assert proc.returncode == 130, err
+    assert "headscan: interrupted" in err and "Traceback" not in err, err
+    assert 2 <= len(read_journal(journal)) < 40
