@@ -24,18 +24,19 @@ def test_the_readme_snippet_runs_as_printed():
 
 
 def test_the_readme_points_at_paragraphs_the_speed_log_has():
-    """Every name the README quotes in a sentence that sends the reader to docs/performance.md
+    """Every name the README quotes in a paragraph that sends the reader to docs/performance.md
     (not "X" above or below, its own) starts a paragraph (in bold) or a section there."""
     def flat(path: str) -> str:
         return " ".join((ROOT / path).read_text().split())
 
-    readme, log = flat("README.md"), flat("docs/performance.md")
+    log = flat("docs/performance.md")
     starts = {m.group(1) for m in re.finditer(r"\*\*([^*]+)\*\*", log)}
     starts |= set(re.findall(r"^## (.+)$", (ROOT / "docs/performance.md").read_text(), re.M))
-    sentences = [s for s in re.split(r"(?<=[.;:)])\s+(?=[A-Z(])", readme)
-                 if "docs/performance.md" in s]
-    # "X" above / below: the README's own paragraphs
-    names = {n for s in sentences for n in re.findall(r'"([^"]+)"(?! above| below)', s)}
+    paragraphs = [" ".join(b.split()) for b in (ROOT / "README.md").read_text().split("\n\n")
+                  if "docs/performance.md" in b]
+    # A paragraph's name is capitalised; "X" above / below is one of the README's own
+    names = {n for s in paragraphs for n, own in re.findall(r'"([^"]+)"( above| below)?', s)
+             if not own and n[0].isupper()}
     assert len(names) >= 6, names
     missing = [n for n in names if not any(st.strip().startswith(n) for st in starts)]
     assert not missing, missing
