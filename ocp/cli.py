@@ -14,7 +14,7 @@ from pathlib import Path
 
 from ocp.base import parallel
 from ocp.base.errors import UserError
-from ocp.base.files import Staging, check_destinations, check_out_dir, names_not_ours
+from ocp.base.files import Staging, check_destinations, check_names_ours, check_out_dir
 from ocp.base.scenario import Scenario, ScenarioError, check_once, load
 from ocp.task.planner import PlanningError
 
@@ -36,12 +36,10 @@ def cmd_derive(args: argparse.Namespace) -> int:
 
     out = check_out_dir(Path(args.out), whole=False) if args.out else GENERATED
     ours = out.resolve() == GENERATED.resolve()
-    mine = [] if ours else names_not_ours(out, GENERATED_NAMES, DERIVE_MARKER)
-    if mine:
-        raise UserError(f"--out {out}: holds {', '.join(mine)}, not written by headscan derive "
-                        f"(no {DERIVE_MARKER}), which the generated files would replace; "
-                        f"choose another folder or remove them")
-    check_destinations(out, [*GENERATED_NAMES, DERIVE_MARKER])
+    if not ours:
+        check_names_ours(out, GENERATED_NAMES, DERIVE_MARKER, "derive")
+    check_destinations(out, [*GENERATED_NAMES, DERIVE_MARKER],
+                       "--out" if args.out else "headscan derive into")
     files = derive()
     # staged beside out and moved in one by one: a kill never leaves a file half-written
     with Staging(out, merge=True) as stage:
@@ -221,6 +219,7 @@ def entry() -> None:
     gc.freeze()
     try:
         code = main()
+        sys.stdout.flush()  # here, not at the exit: a short output is still in the buffer
     except BrokenPipeError:
         # stdout to /dev/null, so that the interpreter's last flush does not fail again
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())

@@ -31,6 +31,9 @@ MARKER_TEXT = "written by headscan; the folder is replaced whole\n"
 #: What a folder written before the marker listed its names may hold (a summary.json, the
 #: trajectories and figures of `headscan solve`): anything else there is the user's.
 UNLISTED_OUTPUTS = (MARKER, "summary.json", "trajectory_*.csv", "*.png")
+#: What a file browser leaves in a folder it showed, no user's work: a run's folder holding
+#: one stays a run's folder.
+BROWSER_LEFTOVERS = (".DS_Store", "Thumbs.db", "desktop.ini")
 
 
 def jsonable(obj: Any) -> Any:
@@ -175,13 +178,17 @@ def check_destinations(folder: Path, names: Iterable[str], flag: str = "--out") 
                             f"folder")
 
 
-def names_not_ours(out: Path, names: Iterable[str], marker: str) -> list[str]:
-    """The names of ``names`` that the folder ``out`` holds although the command that writes
-    them never wrote there (no ``marker`` file): a user's own files, which a copy would
-    replace."""
+def check_names_ours(out: Path, names: Iterable[str], marker: str, command: str) -> None:
+    """UserError where the folder ``out`` holds a file of one of ``names`` although
+    ``command``, which writes them, never wrote there (no ``marker`` file): a user's own
+    (a project's Makefile, a model.py), which a copy would replace."""
     if not out.is_dir() or (out / marker).exists():
-        return []
-    return [n for n in names if (out / n).exists() or (out / n).is_symlink()]
+        return
+    mine = [n for n in names if (out / n).exists() or (out / n).is_symlink()]
+    if mine:
+        raise UserError(f"--out {out}: holds {', '.join(mine)}, not written by headscan "
+                        f"{command} (no {marker}), which its files would replace; choose "
+                        f"another folder or remove them")
 
 
 def _alive(pid: int) -> bool:
@@ -229,7 +236,8 @@ class Staging:
 
     def path(self, name: str) -> Path:
         """Where to write ``name`` inside the staged folder."""
-        self.names.append(name)
+        if name not in self.names:
+            self.names.append(name)
         return self.dir / name
 
     def write(self, name: str, writer: Callable[[Path], Any]) -> None:
@@ -244,9 +252,17 @@ class Staging:
             check_destinations(self.out, self.names)  # all of them before any is moved in
             self.out.mkdir(parents=True, exist_ok=True)
             for name in self.names:
-                os.replace(self.dir / name, self.out / name)
+                dest = self.out / name
+                if dest.is_symlink():  # written through to the link's target, the link kept
+                    with atomic_path(dest) as tmp:
+                        shutil.copyfile(self.dir / name, tmp)
+                else:
+                    os.replace(self.dir / name, dest)
             self.discard()
             return [self.out / n for n in self.names]
+        if self.out.is_dir():
+            # again: a file put there while the run worked is not swapped away with the folder
+            check_replaceable(self.out)
         (self.dir / MARKER).write_text(MARKER_TEXT + "".join(f"{n}\n" for n in self.names))
         os.chmod(self.dir, 0o777 & ~_umask())
         if not self.out.exists():
@@ -275,7 +291,7 @@ def foreign_entries(path: Path) -> list[str] | None:
     """The entries of the folder ``path`` that no headscan run wrote there ([] for an empty
     folder or one holding a run alone), or None where no run wrote it (no MARKER, nor a
     summary.json of a run from before the marker): what a swap of the folder would destroy."""
-    names = sorted(p.name for p in path.iterdir())
+    names = sorted(p.name for p in path.iterdir() if p.name not in BROWSER_LEFTOVERS)
     marker = path / MARKER
     if marker.is_file():
         text = marker.read_text(errors="replace")

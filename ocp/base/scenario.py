@@ -702,6 +702,8 @@ def check_once(assignments: Sequence[str], flag: str = "--set") -> None:
     seen: dict[str, str] = {}
     for a in assignments:
         key = a.split("=", 1)[0].strip()
+        if "=" not in a or not key:
+            continue  # apply_override says what is wrong with it
         if key in seen:
             raise ScenarioError(f"{flag} {key}: given twice ({seen[key]}, {a}); give it once")
         seen[key] = a

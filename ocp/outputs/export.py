@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ocp.base.errors import UserError
-from ocp.base.files import Staging, check_destinations, names_not_ours
+from ocp.base.files import Staging, check_destinations, check_names_ours
 from ocp.model.clib import HANDWRITTEN, HEADERS, SOURCES
 from symbolic.generated import PARAM_NAMES
 
@@ -66,16 +66,18 @@ def example_inputs(scenario: Scenario) -> tuple[np.ndarray, np.ndarray, float, n
 
 
 def example_unreachable(scenario: Scenario) -> str | None:
-    """Why example.c would exit 1 with this scenario (its pose unreachable: |c4| > 1 on branch
-    [1, 1]), or None where it prints the torques."""
-    from ocp.model.poses import poses
+    """Why example.c would exit 1 with this scenario (its pose unreachable on branch [1, 1],
+    or its torques not finite), or None where it prints the torques."""
+    from ocp.model.poses import poses, torques
 
-    p, X, d2, _ = example_inputs(scenario)
-    _, c4 = poses(np.asarray(X, float), np.asarray(d2), (1, 1), p)
-    if abs(float(c4)) <= 1.0:
-        return None
-    return (f"penetration 0 is not reachable at its intuitive d2 = {d2:.4g} m on branch [1, 1] "
-            f"(|c4| = {abs(float(c4)):.3g} > 1)")
+    p, X, d2, F = example_inputs(scenario)
+    Q, c4 = poses(np.asarray(X, float), np.asarray(d2), (1, 1), p)
+    if not abs(float(c4)) <= 1.0 or not np.isfinite(Q).all():
+        return (f"penetration 0 is not reachable at its intuitive d2 = {d2:.4g} m on branch "
+                f"[1, 1] (|c4| = {abs(float(c4)):.3g} > 1)")
+    if not np.isfinite(torques(Q[:, None], np.asarray(F, float)[:, None], p)).all():
+        return "the torques at penetration 0 are not finite"
+    return None
 
 
 def example_header(scenario: Scenario, overrides: Sequence[str] = ()) -> str:
@@ -122,11 +124,7 @@ def export(out: Path, scenario: Scenario, overrides: Sequence[str] = ()) -> list
     it was; files of out that are not the library's are kept, and the library's are replaced
     only in a folder that codegen wrote before (MARKER).
     """
-    foreign = names_not_ours(out, LIBRARY_NAMES, MARKER)  # a project's own Makefile
-    if foreign:
-        raise UserError(f"--out {out}: holds {', '.join(foreign)}, not written by headscan "
-                        f"codegen (no {MARKER}), which the library's files would replace; "
-                        f"choose another folder or remove them")
+    check_names_ours(out, LIBRARY_NAMES, MARKER, "codegen")
     check_destinations(out, [*LIBRARY_NAMES, MARKER])
     header = example_header(scenario, overrides)
     with Staging(out, merge=True) as stage:

@@ -113,20 +113,27 @@ def parse_param(text: str) -> Param:
         if not all(items):
             raise UserError(f"--param {text}: an empty value in the list (a comma too many?)")
         values = tuple(parse_value(v) for v in items)
-    twice = next((v for i, v in enumerate(values) if v in values[:i]), None)
-    if twice is not None:
+    seen: set[str] = set()
+    for v in values:
         # the same case twice (1.0 and 1 too): its rows could not be told apart
-        raise UserError(f"--param {text}: the value {_toml(twice)} twice; give each value once")
+        same = _toml(float(v)) if isinstance(v, int | float) and not isinstance(v, bool) \
+            else _toml(v)
+        if same in seen:
+            raise UserError(f"--param {text}: the value {_toml(v)} twice; give each value once")
+        seen.add(same)
     return Param(key, values)
 
 
 def list_items(spec: str) -> list[str]:
     """'v1,v2,...' split at the commas outside brackets and quotes, so that a list-valued key
     sweeps whole lists ('[0, 1.2],[0, 1.5]') and a quoted string may hold a comma."""
-    items, depth, quote, start = [], 0, "", 0
+    items, depth, quote, start, escaped = [], 0, "", 0, False
     for i, ch in enumerate(spec):
         if quote:
-            quote = "" if ch == quote else quote
+            # TOML's basic strings escape a quote with a backslash; its literal strings do not
+            if ch == quote and not escaped:
+                quote = ""
+            escaped = quote == '"' and ch == "\\" and not escaped
         elif ch in "\"'":
             quote = ch
         elif ch == "[":
@@ -136,6 +143,8 @@ def list_items(spec: str) -> list[str]:
         elif ch == "," and depth == 0:
             items.append(spec[start:i])
             start = i + 1
+    if quote or depth:  # unbalanced (an apostrophe in a bare word): the commas alone
+        return spec.split(",")
     return [*items, spec[start:]]
 
 
@@ -462,25 +471,30 @@ def client_for(scheduler: str | None, workers: int | None, dask_defaults: bool =
     method = "fork" if sys.platform.startswith("linux") else "spawn"
     settings = {} if dask_defaults else QUIET
     with dask.config.set({"distributed.worker.multiprocessing-method": method, **settings}), \
-            _workers_ignore_ctrl_c():
+            _workers_ignore_ctrl_c() as pressed:
         # One thread per worker, and one per case (parallel.ENV): the workers take the cores.
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                dashboard_address=None, env={parallel.ENV: "1"})
+    if pressed:  # Ctrl-C while they started: taken now, with the workers stopped
+        cluster.close()
+        raise KeyboardInterrupt
     return Client(cluster), cluster
 
 
 @contextlib.contextmanager
-def _workers_ignore_ctrl_c() -> Iterator[None]:
-    """SIGINT ignored while the workers start, which they keep: Ctrl-C reaches the whole
-    process group, and each worker printed the tracebacks of its interrupted event loop; the
-    sweep's own process stops them as it closes the cluster. Only where Python takes signals
-    (the main thread)."""
+def _workers_ignore_ctrl_c() -> Iterator[list[int]]:
+    """Ctrl-C reaches the whole process group, and each worker printed the tracebacks of its
+    interrupted event loop: while the workers are forked, SIGINT only adds to the list this
+    yields, and they keep that handler, so they ignore it; the caller takes a Ctrl-C of that
+    time once they are up. (Spawned workers, off Linux, start with Python's own handler.) Only
+    where Python takes signals, the main thread."""
+    pressed: list[int] = []
     if threading.current_thread() is not threading.main_thread():
-        yield
+        yield pressed
         return
-    before = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    before = signal.signal(signal.SIGINT, lambda signum, frame: pressed.append(signum))
     try:
-        yield
+        yield pressed
     finally:
         signal.signal(signal.SIGINT, before)
 
@@ -520,8 +534,8 @@ def run_sweep(env: str, base: tuple[str, ...], params: list[Param], out: Path,
             out.mkdir(parents=True, exist_ok=True)
             # The table and figure of the journal as it was: gone until this run writes its
             # own, so that a run stopped midway leaves none that looks like its answer.
-            for stale in (table, figure):
-                stale.unlink(missing_ok=True)
+            for stale in (table, figure):  # a link's target: the link is written through
+                (stale.resolve() if stale.is_symlink() else stale).unlink(missing_ok=True)
             drop_torn_line(journal)
             for row in rows:
                 # The digest of the inputs checked here, unless the worker's own reading of the

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import os
-
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -95,5 +93,39 @@ def test_a_folder_without_write_permission_is_refused_untouched(tmp_path, monkey
         Staging(out)
     assert (snapshot(out), out.stat().st_ino) == before
     monkeypatch.undo()
-    os.chmod(out, 0o755)
     run_folder(out)
+
+
+def test_a_file_put_in_the_folder_while_the_run_works_is_kept(tmp_path):
+    """Checked again as the run commits: refused, the staged run discarded, the file kept."""
+    out = run_folder(tmp_path / "out")
+    with Staging(out) as stage:
+        stage.path("summary.json").write_text("{}")
+        (out / "thesis.tex").write_text("mine")
+        with pytest.raises(UserError, match=r"holds thesis\.tex"):
+            stage.commit()
+    assert (out / "thesis.tex").read_text() == "mine"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]  # no staging folder left
+
+
+def test_a_file_browsers_leftovers_do_not_make_a_run_folder_the_users(tmp_path):
+    out = run_folder(tmp_path / "out")
+    (out / ".DS_Store").write_bytes(b"\0")
+    (out / "Thumbs.db").write_bytes(b"\0")
+    check_replaceable(out)
+    run_folder(out)
+    assert not (out / ".DS_Store").exists()
+
+
+def test_a_merge_writes_through_a_symlinked_file_and_keeps_the_link(tmp_path):
+    """As a single file's write does (atomic_path): the link's target gets the new text."""
+    elsewhere = tmp_path / "elsewhere.txt"
+    elsewhere.write_text("old")
+    out = tmp_path / "shared"
+    out.mkdir()
+    (out / "view.png").symlink_to(elsewhere)
+    with Staging(out, merge=True) as stage:
+        stage.path("view.png").write_text("new")
+        stage.path("view.png")  # named twice: listed once
+        assert stage.commit() == [out / "view.png"]
+    assert (out / "view.png").is_symlink() and elsewhere.read_text() == "new"

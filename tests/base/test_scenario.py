@@ -180,6 +180,20 @@ def test_a_key_set_twice_is_one_line_before_any_work(root, tmp_path, capsys, com
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.parametrize("sets, message", [
+    (["foo", "foo"], "--set foo: expected table.key=value"),
+    (["=x", "=y"], "--set =x: no key before '='"),
+    (["head.a", "head.a=1.7"], "--set head.a: expected table.key=value"),
+])
+def test_a_malformed_set_given_twice_is_named_for_what_is_wrong(root, capsys, sets, message):
+    args = ["points", str(root / "environment.toml")]
+    for s in sets:
+        args += ["--set", s]
+    assert cli.main(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0], err
+
+
 def test_copy_of_default_loads(root, tmp_path):
     shutil.copy(root / "environment.toml", tmp_path / "environment.toml")
     assert load(tmp_path / "environment.toml").robot.L1 == 1.2

@@ -237,17 +237,27 @@ def test_derive_writes_its_files_and_its_marker_and_may_write_there_again(tmp_pa
         assert sorted(Path(p).name for p in printed) == sorted([*committed, MARKERS["derive"]])
         assert {n: (out / n).read_text() for n in committed} == committed
     assert [p.name for p in tmp_path.iterdir()] == ["gen"]  # no staging folder left
+    # a generated file linked elsewhere is written through, the link kept
+    elsewhere = tmp_path / "model_elsewhere.py"
+    elsewhere.write_text("old")
+    (out / "model.py").unlink()
+    (out / "model.py").symlink_to(elsewhere)
+    assert cli.main(["derive", "--out", str(out)]) == 0
+    assert (out / "model.py").is_symlink() and elsewhere.read_text() == committed["model.py"]
 
 
-def test_a_reader_that_went_away_ends_the_command_as_sigpipe_would(root):
-    """`headscan points --json | head -c 10`: the pipe closed before the table is printed
-    ends the command with status 141 (128 + SIGPIPE), as a shell tool, and no traceback."""
+@pytest.mark.parametrize("extra", [[], ["--json"]])
+def test_a_reader_that_went_away_ends_the_command_as_sigpipe_would(root, extra):
+    """`headscan points | true`: the pipe closed before the table is printed ends the command
+    with status 141 (128 + SIGPIPE), as a shell tool, and no traceback; the short table
+    (buffered until the exit where stdout is not unbuffered) and the long one alike."""
     import signal
     import subprocess
     import sys
 
-    proc = subprocess.Popen([sys.executable, "-m", "ocp.cli", "points", "--json"], cwd=root,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONUNBUFFERED"}
+    proc = subprocess.Popen([sys.executable, "-m", "ocp.cli", "points", *extra], cwd=root,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
     proc.stdout.close()  # the reader is gone before the first line
     err = proc.stderr.read().decode()
     assert proc.wait(timeout=120) == 128 + signal.SIGPIPE, err

@@ -132,6 +132,10 @@ def test_a_resume_stopped_midway_leaves_no_table_of_the_earlier_grid(root, tmp_p
     small, large = [Param("robot.L1", (1.2, 1.3))], [Param("robot.L1", (1.2, 1.25, 1.3))]
     run_sweep(env, BASE, small, out, quiet=True, serial=True, with_pointwise=False)
     assert (out / "sweep.csv").exists() and (out / "sweep.png").exists()
+    # the table kept elsewhere through a link: written through, the link kept
+    elsewhere = tmp_path / "table.csv"
+    (out / "sweep.csv").rename(elsewhere)
+    (out / "sweep.csv").symlink_to(elsewhere)
     solved = sweep._solved
 
     @contextlib.contextmanager
@@ -145,14 +149,15 @@ def test_a_resume_stopped_midway_leaves_no_table_of_the_earlier_grid(root, tmp_p
     with pytest.raises(KeyboardInterrupt):
         run_sweep(env, BASE, large, out, resume=True, quiet=True, serial=True,
                   with_pointwise=False)
-    assert sorted(p.name for p in out.iterdir()) == ["sweep.jsonl"]
+    assert sorted(p.name for p in out.iterdir()) == ["sweep.csv", "sweep.jsonl"]
+    assert (out / "sweep.csv").is_symlink() and not elsewhere.exists()
     assert len(read_journal(out / "sweep.jsonl")) == 2
     monkeypatch.setattr(sweep, "_solved", solved)
     rows = run_sweep(env, BASE, large, out, resume=True, quiet=True, serial=True,
                      with_pointwise=False)
-    with (out / "sweep.csv").open() as fh:
+    with elsewhere.open() as fh:
         assert [r["robot.L1"] for r in csv.DictReader(fh)] == ["1.2", "1.25", "1.3"]
-    assert len(rows) == 3
+    assert (out / "sweep.csv").is_symlink() and len(rows) == 3
 
 
 def test_ctrl_c_stops_a_sweep_without_its_workers_tracebacks(root, tmp_path):

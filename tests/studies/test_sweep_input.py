@@ -282,6 +282,8 @@ def test_list_and_string_values_are_swept_whole():
     assert parse_param("limits.d2=[0, 1.2],[0,1.5]").values == ([0, 1.2], [0, 1.5])
     assert parse_param('ocp.solver="ipopt","auto"').values == ("ipopt", "auto")
     assert parse_param('ocp.solver="a,b"').values == ("a,b",)
+    assert parse_param(r'ocp.solver="x\",y",z').values == ('x",y', "z")
+    assert parse_param("penetrations.full_head=true,1").values == (True, 1)  # not the same
     assert cases([parse_param("limits.d2=[0, 1.2],[0,1.5]")]) == [("limits.d2=[0, 1.2]",),
                                                                    ("limits.d2=[0, 1.5]",)]
 
@@ -327,3 +329,30 @@ def test_the_figure_takes_any_key_and_values_equal_but_for_rounding(tmp_path, ok
             assert lo < value < hi and hi - lo >= 0.0199 * value
         else:
             assert (lo, hi) == (0.0, 1.0)
+
+
+def test_a_ctrl_c_while_the_workers_start_is_taken_once_they_are_up(monkeypatch):
+    """The workers are forked with a SIGINT handler that only marks the time (so they ignore a
+    Ctrl-C of the process group); the sweep's process raises it after, with the cluster
+    closed, and its own handler is back."""
+    import os
+    import signal
+
+    import distributed
+
+    from ocp.studies import sweep
+
+    closed = []
+
+    class Starting:
+        def __init__(self, **kw):
+            os.kill(os.getpid(), signal.SIGINT)  # Ctrl-C in the middle of the start
+
+        def close(self):
+            closed.append(True)
+
+    monkeypatch.setattr(distributed, "LocalCluster", Starting)
+    before = signal.getsignal(signal.SIGINT)
+    with pytest.raises(KeyboardInterrupt):
+        sweep.client_for(None, 1)
+    assert closed == [True] and signal.getsignal(signal.SIGINT) is before
