@@ -173,20 +173,25 @@ plt.show()
 # %% [markdown]
 # ## Change one parameter and solve again
 # Edit `CHANGE` (any scenario key, e.g. `"robot.payload_mass=3"`, `"task.force=40"`,
-# `"robot.L1=1.1"`) and run the cell.
+# `"robot.L1=1.3"`) and run the cell. A change the OCP cannot solve (`"robot.L1=1.1"`: the first
+# penetration out of reach) prints why, and draws nothing for it.
 
 # %%
 CHANGE = "robot.payload_mass=3"
 changed = load(ROOT / "environment.toml", [CHANGE])
 traj2 = plan(changed)
 oc2 = optimal.solve(traj2, changed)
-m2 = measures(oc2, traj2, changed)
-print(f"{CHANGE}: ocp {oc2.status} on branch {list(oc2.branch)}, objective "
-      f"{m2['objective']:.1f} N^2 m^2 s, peak |tau| = "
-      f"{', '.join(f'{x:.2f}' for x in m2['peak_torque_Nm'])} N m")
+if oc2.ok:
+    m2 = measures(oc2, traj2, changed)
+    print(f"{CHANGE}: ocp {oc2.status} on branch {list(oc2.branch)}, objective "
+          f"{m2['objective']:.1f} N^2 m^2 s, peak |tau| = "
+          f"{', '.join(f'{x:.2f}' for x in m2['peak_torque_Nm'])} N m")
+else:  # no answer to measure or draw: the reason instead
+    print(f"{CHANGE}: the OCP has no answer: {oc2.status}")
 plt.figure(figsize=(10, 3))
 plt.plot(traj.t, oc.d2, label="default")
-plt.plot(traj2.t, oc2.d2, label=CHANGE)
+if oc2.ok:
+    plt.plot(traj2.t, oc2.d2, label=CHANGE)
 plt.ylabel("d2 [m]")
 plt.xlabel("t [s]")
 plt.legend()

@@ -760,6 +760,12 @@ def read_raw(path: str | Path) -> dict[str, Any]:
 
 def load(path: str | Path = "environment.toml", overrides: Sequence[str] = ()) -> Scenario:
     """Read, override ('table.key=value') and validate a scenario file."""
+    if isinstance(overrides, str):  # iterated, it would be one override per character
+        raise TypeError(f"overrides: a sequence of 'table.key=value' strings, got the string "
+                        f"{overrides!r}; pass [{overrides!r}]")
+    if not isinstance(path, str | Path):
+        raise TypeError(f"path: a scenario file's path, got {type(path).__name__} (a dict of "
+                        f"tables: from_dict)")
     raw = read_raw(path)
     origins = {}
     for assignment in overrides:

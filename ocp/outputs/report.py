@@ -413,11 +413,12 @@ def _sweep_section(root: Path) -> list[str]:
             + (f", and L1 = {', '.join(bad)} m has no OCP solution (infeasible or not "
                f"solved)" if bad else ""))
     if words:
-        out += ["Reading: " + "; ".join(words) + ". A lower column brings the arm's base nearer "
-                "the head, so the IGUS arm works less stretched up. Below the best height the "
-                "innermost penetrations leave the arm's reach within the joint ranges and the "
-                "reach margin. The optimum sits at the lowest column that still reaches every "
-                "penetration.", ""]
+        out += ["Reading: " + "; ".join(words) + ". A lower column puts the shoulder (joint 3, "
+                "at z = L1) farther below the head, whose penetrations lie above it, so the arm "
+                "reaches farther up. Below the best height the innermost penetrations, the "
+                "highest, leave the arm's reach within the joint ranges and the reach margin. "
+                "The optimum sits at the lowest column that still reaches every penetration.",
+                ""]
     return out
 
 

@@ -394,3 +394,11 @@ def test_the_shortest_stroke_is_accepted_as_written(root):
     assert load(root / "environment.toml", ["limits.d2=[0.4, 0.41]"]).limits.d2 == (0.4, 0.41)
     with pytest.raises(ScenarioError, match=r"shorter than 0\.01 m"):
         load(root / "environment.toml", ["limits.d2=[0.4, 0.4099]"])
+
+
+def test_the_python_api_names_a_wrong_argument_type(root):
+    with pytest.raises(TypeError, match=r"pass \['robot.payload_mass=3'\]"):
+        load(root / "environment.toml", "robot.payload_mass=3")
+    for wrong in ({}, None):
+        with pytest.raises(TypeError, match="from_dict"):
+            load(wrong)

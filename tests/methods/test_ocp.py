@@ -382,3 +382,23 @@ def test_a_branch_that_is_none_of_the_four_is_refused_by_the_statement(short_sce
     with pytest.raises(ValueError, match=r"expected one of \[\(1, 1\), \(1, 2\), \(2, 1\)"):
         statement(traj, short_scenario, branch)
     assert statement(traj, short_scenario, (2, 1)).per_sample.branch == (2, 1)
+
+
+@pytest.mark.parametrize("guess, spacing, message", [
+    ("short", 0.1, r"shape \(\d+,\), got \(10,\)"),
+    ("column", 0.1, r"shape \(\d+,\), got \(\d+, 1\)"),
+    ("scalar", 0.1, r"got \(\)"),
+    ("path", 0.0, r"knot_spacing 0.0 s: outside \[0.001, 10\] s"),
+    ("path", 1e9, r"knot_spacing 1000000000.0 s: outside"),
+    ("path", float("nan"), r"knot_spacing nan s: outside"),
+])
+def test_a_guess_or_knot_spacing_a_solve_cannot_take_is_named(short_scenario, guess, spacing,
+                                                                message):
+    """Through the Python API: one ValueError naming the argument, before any work (a guess of
+    the wrong shape had blamed the task's arrays, or indexed past them)."""
+    traj = plan(short_scenario)
+    prob = statement(traj, short_scenario, (1, 1))
+    g = initial_guess(prob)
+    d2 = {"short": np.zeros(10), "column": g.path[:, None], "scalar": 0.4, "path": g.path}[guess]
+    with pytest.raises(ValueError, match=message):
+        solver.solve(prob, d2, knot_spacing=spacing, repair=g.repaired)

@@ -187,3 +187,21 @@ def test_a_massless_link5_without_payload_is_a_finite_model(scenario, q, v, a):
     model, data = model_of(sc)
     got = pin.rnea(model, data, pin_q(model, q), v, a)
     np.testing.assert_allclose(got, toolkit_rnea(sc, q, v, a), rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("folder", ["a--b", "x-->y", "ends-"])
+def test_a_scenario_path_that_would_end_a_comment_keeps_the_file_well_formed(tmp_path, root,
+                                                                            folder):
+    """The scenario's path is in the file's first comment, where XML allows no "--": a strict
+    parser reads the file, and the path is still recognisable there."""
+    import shutil
+    import xml.etree.ElementTree as ET
+
+    env = tmp_path / folder / "env.toml"
+    env.parent.mkdir()
+    shutil.copy(root / "environment.toml", env)
+    out = tmp_path / "robot.urdf"
+    assert cli.main(["urdf", str(env), "--out", str(out)]) == 0
+    assert ET.parse(out).getroot().tag == "robot"
+    assert folder.replace("--", "- -") in out.read_text()
+    assert pin.buildModelFromUrdf(str(out)).nv == 5

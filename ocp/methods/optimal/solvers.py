@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from ocp.base.scenario import SOLVERS
+from ocp.base.scenario import KEYS, SOLVERS
 from ocp.methods.optimal import interior, ipopt
 from ocp.methods.optimal.nlp import Outcome, Transcription
 from ocp.methods.optimal.peak import PeakSpline
@@ -56,6 +56,14 @@ def solve(prob: Problem, d2_guess: np.ndarray, options: dict[str, Any] | None = 
         raise ValueError(f"unknown transcription {transcription!r}")
     if solver not in SOLVERS:
         raise ValueError(f"unknown solver {solver!r}")
+    spacing = KEYS["ocp.knot_spacing"]
+    if not spacing.lo <= knot_spacing <= spacing.hi:  # NaN too
+        raise ValueError(f"knot_spacing {knot_spacing!r} s: outside [{spacing.lo:g}, "
+                         f"{spacing.hi:g}] s, the range of the scenario's ocp.knot_spacing")
+    shape = np.shape(d2_guess)
+    if shape != (prob.traj.samples,):
+        raise ValueError(f"d2_guess: expected one d2 [m] per sample, shape "
+                         f"({prob.traj.samples},), got {shape}")
     intervals = prob.valid_intervals(d2_guess, repair)
     d2_guess = intervals.guess
     t_int = time.perf_counter() - start
