@@ -696,14 +696,23 @@ def parse_value(text: str) -> Any:
         return text
 
 
+def override_parts(assignment: str) -> tuple[str, str] | None:
+    """(key, value text) of 'table.key=value', each stripped; None without '=' or a key."""
+    if "=" not in assignment:
+        return None
+    key, text = (s.strip() for s in assignment.split("=", 1))
+    return (key, text) if key else None
+
+
 def check_once(assignments: Sequence[str], flag: str = "--set") -> None:
     """ScenarioError where the user sets a key twice: the last would win without a word (the
     toolkit's own cases, such as the bench's, set a key over the user's on purpose)."""
     seen: dict[str, str] = {}
     for a in assignments:
-        key = a.split("=", 1)[0].strip()
-        if "=" not in a or not key:
+        parts = override_parts(a)
+        if parts is None:
             continue  # apply_override says what is wrong with it
+        key = parts[0]
         if key in seen:
             raise ScenarioError(f"{flag} {key}: given twice ({seen[key]}, {a}); give it once")
         seen[key] = a
@@ -714,11 +723,12 @@ def apply_override(raw: dict[str, Any], assignment: str, flag: str = "--set") ->
 
     Any key the schema knows can be set, also one the file leaves out (an optional key, or a
     whole optional table)."""
-    if "=" not in assignment:
-        raise ScenarioError(f"{flag} {assignment}: expected table.key=value")
-    path, text = (s.strip() for s in assignment.split("=", 1))
-    if not path:
-        raise ScenarioError(f"{flag} {assignment}: no key before '=' (expected table.key=value)")
+    parts = override_parts(assignment)
+    if parts is None:
+        raise ScenarioError(f"{flag} {assignment}: " + (
+            "no key before '=' (expected table.key=value)" if "=" in assignment
+            else "expected table.key=value"))
+    path, text = parts
     if path not in KEYS:
         raise ScenarioError(f"{flag} {assignment}: unknown key {path}")
     *tables, key = path.split(".")

@@ -42,6 +42,7 @@ from ocp.base.scenario import (
     ScenarioError,
     apply_override,
     from_dict,
+    override_parts,
     parse_value,
     read_raw,
 )
@@ -168,7 +169,7 @@ def check_keys(base: tuple[str, ...], params: list[Param]) -> None:
     """UserError where a key is swept twice, or is also given by --set: one of the two would
     be dropped without a word."""
     seen: set[str] = set()
-    fixed = {a.split("=", 1)[0].strip(): a for a in base}
+    fixed = {parts[0]: a for a in base if (parts := override_parts(a))}
     for p in params:
         if p.key in seen:
             raise UserError(f"--param {p.key}: given twice; give all its values in one --param")
@@ -535,7 +536,7 @@ def run_sweep(env: str, base: tuple[str, ...], params: list[Param], out: Path,
             # The table and figure of the journal as it was: gone until this run writes its
             # own, so that a run stopped midway leaves none that looks like its answer.
             for stale in (table, figure):  # a link's target: the link is written through
-                (stale.resolve() if stale.is_symlink() else stale).unlink(missing_ok=True)
+                stale.resolve().unlink(missing_ok=True)
             drop_torn_line(journal)
             for row in rows:
                 # The digest of the inputs checked here, unless the worker's own reading of the
